@@ -1,0 +1,5 @@
+"""``python -m vegasim``."""
+
+from vegasim.cli.main import entry
+
+entry()

@@ -1,0 +1,252 @@
+"""Pinhole cameras with the conventions of the original 3DGS code.
+
+- World-to-camera follows OpenCV axes: x right, y down, z forward (into the scene).
+- ``rotation`` is camera-to-world (its columns are the camera axes in world coordinates) and
+  ``position`` is the camera centre, exactly as 3DGS's ``cameras.json`` stores them.
+- The principal point is the image centre: a view-space point ``(x, y, z)`` lands at
+  ``u = fx·x/z + W/2``, ``v = fy·y/z + H/2`` in continuous pixel coordinates where pixel ``i``
+  covers ``[i, i+1)``; the 3DGS rasterizer evaluates pixel ``i`` at ``i`` with means shifted
+  by ``-0.5``, which is the same thing.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from .errors import UserError
+
+
+@dataclass(frozen=True, eq=False)
+class Camera:
+    """A pinhole camera (see the module docstring for conventions)."""
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    rotation: np.ndarray  # [3, 3] camera-to-world
+    position: np.ndarray  # [3] camera centre, world
+    znear: float = 0.01
+    zfar: float = 100.0
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        r = np.asarray(self.rotation, np.float64).reshape(3, 3)
+        p = np.asarray(self.position, np.float64).reshape(3)
+        if not (np.isfinite(r).all() and np.isfinite(p).all()):
+            raise ValueError("camera rotation and position must be finite")
+        if abs(np.linalg.det(r) - 1.0) > 1e-3 or np.abs(r.T @ r - np.eye(3)).max() > 1e-3:
+            raise ValueError("camera rotation must be a proper rotation matrix")
+        if self.width <= 0 or self.height <= 0 or self.fx <= 0 or self.fy <= 0:
+            raise ValueError("camera width, height, fx and fy must be positive")
+        r.flags.writeable = False
+        p.flags.writeable = False
+        object.__setattr__(self, "rotation", r)
+        object.__setattr__(self, "position", p)
+
+    # -- constructors --------------------------------------------------------------------
+    @staticmethod
+    def look_at(
+        eye: Sequence[float],
+        target: Sequence[float],
+        *,
+        width: int,
+        height: int,
+        fov_x_deg: float = 60.0,
+        up: Sequence[float] = (0.0, -1.0, 0.0),
+        name: str = "",
+    ) -> "Camera":
+        """A camera at ``eye`` looking at ``target``; ``up`` is world up (default -y, as
+        the OpenCV-style scenes of 3DGS have y pointing down)."""
+        eye_ = np.asarray(eye, np.float64)
+        fwd = np.asarray(target, np.float64) - eye_
+        fwd /= np.linalg.norm(fwd)
+        upv = np.asarray(up, np.float64)
+        right = np.cross(fwd, upv)  # with up = -y and fwd = +z this gives +x
+        if np.linalg.norm(right) < 1e-9:
+            raise ValueError("look_at: view direction is parallel to up")
+        right /= np.linalg.norm(right)
+        down = np.cross(fwd, right)
+        rot = np.stack([right, down, fwd], axis=1)
+        fx = 0.5 * width / math.tan(math.radians(fov_x_deg) / 2)
+        return Camera(width, height, fx, fx, rot, eye_, name=name)
+
+    @staticmethod
+    def from_pose(
+        position: Sequence[float],
+        quat_wxyz: Sequence[float],
+        *,
+        width: int,
+        height: int,
+        fov_x_deg: float = 60.0,
+        name: str = "",
+    ) -> "Camera":
+        """A camera from a centre and a camera-to-world rotation quaternion (w, x, y, z)."""
+        fx = 0.5 * width / math.tan(math.radians(fov_x_deg) / 2)
+        return Camera(width, height, fx, fx, quat_to_rotmat(quat_wxyz), position, name=name)
+
+    # -- derived -------------------------------------------------------------------------
+    @property
+    def world_to_view(self) -> np.ndarray:
+        """4x4 world-to-camera matrix (float64)."""
+        m = np.eye(4)
+        m[:3, :3] = self.rotation.T
+        m[:3, 3] = -self.rotation.T @ self.position
+        return m
+
+    @property
+    def fov_x(self) -> float:
+        """Horizontal field of view in radians."""
+        return 2 * math.atan(self.width / (2 * self.fx))
+
+    @property
+    def fov_y(self) -> float:
+        """Vertical field of view in radians."""
+        return 2 * math.atan(self.height / (2 * self.fy))
+
+    @property
+    def forward(self) -> np.ndarray:
+        """Viewing direction in world space (unit)."""
+        return self.rotation[:, 2]
+
+    def to_view(self, points: np.ndarray) -> np.ndarray:
+        """World points [N, 3] -> view space [N, 3]."""
+        return (np.asarray(points, np.float64) - self.position) @ self.rotation
+
+    def project(self, points: np.ndarray) -> np.ndarray:
+        """World points [N, 3] -> continuous pixel coordinates [N, 2] and depth, as [N, 3]."""
+        v = self.to_view(points)
+        z = v[:, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = self.fx * v[:, 0] / z + self.width / 2
+            w = self.fy * v[:, 1] / z + self.height / 2
+        return np.stack([u, w, z], axis=1)
+
+    def frustum_planes(self) -> np.ndarray:
+        """The six frustum planes [6, 4] in world space as ``(n, d)`` with inward unit
+        normals: a point ``x`` is inside when ``n·x + d >= 0`` for every plane. Order:
+        near, far, left, right, top, bottom."""
+        tx = self.width / (2 * self.fx)
+        ty = self.height / (2 * self.fy)
+        # Inward normals in view space.
+        nv = np.array(
+            [
+                [0, 0, 1],
+                [0, 0, -1],
+                [1, 0, tx],
+                [-1, 0, tx],
+                [0, 1, ty],
+                [0, -1, ty],
+            ],
+            dtype=np.float64,
+        )
+        nv /= np.linalg.norm(nv, axis=1, keepdims=True)
+        dv = np.zeros(6)
+        dv[0] = -self.znear
+        dv[1] = self.zfar
+        nw = nv @ self.rotation.T  # rotate normals to world
+        dw = dv - nw @ self.position
+        return np.concatenate([nw, dw[:, None]], axis=1)
+
+    def with_size(self, width: int, height: int) -> "Camera":
+        """The same pose and field of view at another resolution."""
+        sx, sy = width / self.width, height / self.height
+        return Camera(
+            width, height, self.fx * sx, self.fy * sy, self.rotation, self.position,
+            self.znear, self.zfar, self.name,
+        )
+
+
+def quat_to_rotmat(q: Sequence[float]) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) -> 3x3 rotation matrix (float64)."""
+    w, x, y, z = np.asarray(q, np.float64) / np.linalg.norm(q)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def rotmat_to_quat(r: np.ndarray) -> np.ndarray:
+    """3x3 rotation matrix -> unit quaternion (w, x, y, z) with w >= 0."""
+    r = np.asarray(r, np.float64)
+    t = np.trace(r)
+    if t > 0:
+        s = math.sqrt(t + 1.0) * 2
+        q = [0.25 * s, (r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s]
+    else:
+        i = int(np.argmax(np.diag(r)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = math.sqrt(1.0 + r[i, i] - r[j, j] - r[k, k]) * 2
+        q = [0.0] * 4
+        q[0] = (r[k, j] - r[j, k]) / s
+        q[1 + i] = 0.25 * s
+        q[1 + j] = (r[j, i] + r[i, j]) / s
+        q[1 + k] = (r[k, i] + r[i, k]) / s
+    q = np.asarray(q)
+    q /= np.linalg.norm(q)
+    return q if q[0] >= 0 else -q
+
+
+# -- cameras.json ------------------------------------------------------------------------
+def read_cameras_json(path: str | Path) -> list[Camera]:
+    """Read a 3DGS ``cameras.json``; any deviation from the format is a :class:`UserError`
+    naming the file and the entry."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise UserError("file not found", where=str(path)) from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise UserError(f"not JSON ({e})", where=str(path)) from None
+    if not isinstance(data, list):
+        raise UserError("expected a list of camera objects (3DGS cameras.json)", where=str(path))
+    cams = []
+    for i, c in enumerate(data):
+        where = f"{path}[{i}]"
+        if not isinstance(c, dict):
+            raise UserError("expected a camera object", where=where)
+        missing = [k for k in ("width", "height", "position", "rotation", "fx", "fy") if k not in c]
+        if missing:
+            raise UserError(f"missing key(s) {', '.join(missing)}", where=where)
+        try:
+            cams.append(
+                Camera(
+                    int(c["width"]),
+                    int(c["height"]),
+                    float(c["fx"]),
+                    float(c["fy"]),
+                    np.asarray(c["rotation"], np.float64).reshape(3, 3),
+                    np.asarray(c["position"], np.float64).reshape(3),
+                    name=str(c.get("img_name", i)),
+                )
+            )
+        except (TypeError, ValueError) as e:
+            raise UserError(f"bad camera ({e})", where=where) from None
+    return cams
+
+
+def write_cameras_json(path: str | Path, cameras: Sequence[Camera]) -> None:
+    """Write cameras in the 3DGS ``cameras.json`` layout."""
+    out = [
+        {
+            "id": i,
+            "img_name": c.name or f"{i:05d}",
+            "width": c.width,
+            "height": c.height,
+            "position": c.position.tolist(),
+            "rotation": c.rotation.tolist(),
+            "fy": c.fy,
+            "fx": c.fx,
+        }
+        for i, c in enumerate(cameras)
+    ]
+    Path(path).write_text(json.dumps(out, indent=1))
