@@ -59,16 +59,17 @@ class Camera:
         width: int,
         height: int,
         fov_x_deg: float = 60.0,
-        up: Sequence[float] = (0.0, -1.0, 0.0),
+        up: Sequence[float] = (0.0, 1.0, 0.0),
         name: str = "",
     ) -> "Camera":
-        """A camera at ``eye`` looking at ``target``; ``up`` is world up (default -y, as
-        the OpenCV-style scenes of 3DGS have y pointing down)."""
+        """A camera at ``eye`` looking at ``target``; ``up`` is world up. vegasim's synthetic
+        scenes are y-up (the default); COLMAP-trained 3DGS scenes are often y-down: pass
+        ``up=(0, -1, 0)`` for those."""
         eye_ = np.asarray(eye, np.float64)
         fwd = np.asarray(target, np.float64) - eye_
         fwd /= np.linalg.norm(fwd)
         upv = np.asarray(up, np.float64)
-        right = np.cross(fwd, upv)  # with up = -y and fwd = +z this gives +x
+        right = np.cross(fwd, upv)  # camera x: fwd × up (OpenCV: x right, y down)
         if np.linalg.norm(right) < 1e-9:
             raise ValueError("look_at: view direction is parallel to up")
         right /= np.linalg.norm(right)

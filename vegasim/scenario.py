@@ -1,0 +1,390 @@
+"""Scenario files: what to simulate, parsed into frozen, validated records.
+
+A scenario is a TOML file with one table per stage of the data flow (DESIGN.md): ``[scene]``,
+``[render]``, ``[viewpoint]``, ``[network]``, ``[encoder]``, ``[device]``, ``[player]``,
+``[output]``. Every key has a default, so the smallest scenario names only its scene. Unknown
+keys, wrong types, out-of-range values and missing files are :class:`UserError` s naming the
+file, the key path and what was expected, in one line.
+
+Relative paths are resolved against the scenario file's folder first and then against the
+project root (where ``traces/`` and ``scenarios/`` live), so that the shipped scenarios can
+say ``traces/orbit.csv``. A bare name without a suffix that matches a shipped scenario
+(``quickstart``) may be given wherever a scenario path is expected.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import tomllib
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from .errors import UserError
+
+PROJECT_ROOT = Path(__file__).resolve().parent.parent
+SCENARIO_DIR = PROJECT_ROOT / "scenarios"
+TRACE_DIR = PROJECT_ROOT / "traces"
+
+PosInt = Annotated[int, Field(gt=0)]
+NonNegFloat = Annotated[float, Field(ge=0)]
+
+
+class _Section(BaseModel):
+    """Base of every scenario table: frozen, unknown keys rejected, docs on every field."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True)
+
+
+class MotionSpec(_Section):
+    """A scripted motion applied to one object of a static PLY (``scene.source = "ply-motion"``)."""
+
+    object: int
+    """Object id the motion applies to."""
+    kind: Literal["path", "spin", "bounce", "orbit", "sway"]
+    """Motion family: a rigid ``path`` through waypoints, a ``spin`` about an axis, a ``bounce``
+    (a ball's vertical hops), an ``orbit`` about a centre, a ``sway`` (small oscillation)."""
+    params: dict[str, Any] = Field(default_factory=dict)
+    """Parameters of the motion family (see docs/scenarios.md), e.g. ``{axis = [0, 1, 0],
+    period_s = 4}`` for a spin."""
+
+
+class SceneConfig(_Section):
+    """Where the Gaussians come from."""
+
+    source: Literal["preset", "ply-sequence", "ply-motion"] = "preset"
+    """``preset``: a built-in synthetic video; ``ply-sequence``: a folder of per-frame 3DGS
+    PLYs; ``ply-motion``: one PLY animated by scripted per-object motions."""
+    preset: str = "quickstart"
+    """Preset name when ``source = "preset"`` (``quickstart``, ``kitchen``, ``court``)."""
+    path: str = ""
+    """PLY folder (``ply-sequence``) or PLY file (``ply-motion``)."""
+    labels: str = ""
+    """Optional per-Gaussian object labels (JSON or .npy) for PLY sources; empty: the PLY's
+    own ``object_id`` property, else a spatial clustering."""
+    cluster_objects: PosInt = 8
+    """Objects to cluster into when a PLY has no labels."""
+    motions: tuple[MotionSpec, ...] = ()
+    """Scripted motions for ``ply-motion``."""
+    frames: Annotated[int, Field(ge=0)] = 0
+    """Frames to use from the start of the video; 0 uses all of them."""
+    fps: Annotated[float, Field(gt=0)] = 30.0
+    """Video frame rate in frames per second (presets and PLY sequences)."""
+    duration_s: Annotated[float, Field(gt=0)] = 3.0
+    """Length of a ``ply-motion`` video in seconds."""
+    scale: Annotated[float, Field(gt=0)] = 1.0
+    """Multiplies preset Gaussian counts (e.g. 0.25 for quick experiments)."""
+
+    @model_validator(mode="after")
+    def _path_needed(self) -> "SceneConfig":
+        if self.source != "preset" and not self.path:
+            raise ValueError(f"path is required when source = {self.source!r}")
+        return self
+
+
+class RenderConfig(_Section):
+    """The display: resolution and field of view of the viewer's camera."""
+
+    width: PosInt = 480
+    """Image width in pixels."""
+    height: PosInt = 270
+    """Image height in pixels."""
+    fov_deg: Annotated[float, Field(gt=1, lt=179)] = 60.0
+    """Horizontal field of view in degrees (a viewpoint trace may override it per sample)."""
+    background: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Background colour, RGB in [0, 1]."""
+
+    @field_validator("background")
+    @classmethod
+    def _unit(cls, v: tuple[float, float, float]) -> tuple[float, float, float]:
+        if any(not 0.0 <= c <= 1.0 for c in v):
+            raise ValueError("each background channel must lie in [0, 1]")
+        return v
+
+
+class ViewpointConfig(_Section):
+    """How the viewer moves (6DoF)."""
+
+    trace: str = ""
+    """Viewpoint trace CSV (time_s, px, py, pz, qw, qx, qy, qz[, fov_deg]); empty: the scene's
+    default trace."""
+    generator: Literal["", "orbit", "walk", "seated"] = ""
+    """Generate a trace instead of reading one: ``orbit``, ``walk`` (walk-through) or
+    ``seated`` (small head motion with occasional quick turns)."""
+
+
+class NetworkConfig(_Section):
+    """The link that delivers the stream."""
+
+    trace: str = "traces/bw-constant-300.csv"
+    """Bandwidth trace CSV (time_s, mbps), repeated when the run outlasts it."""
+    rtt_ms: NonNegFloat = 20.0
+    """Round-trip time per chunk request in milliseconds."""
+    startup_s: NonNegFloat = 0.5
+    """Seconds of video buffered before playback starts (start-up delay)."""
+    buffer_s: Annotated[float, Field(gt=0)] = 10.0
+    """Player buffer capacity in seconds of video; the link pauses when it is full."""
+    on_corrupt: Literal["stop", "conceal"] = "stop"
+    """A chunk failing its checksum stops the run, or is concealed by reusing the last good GOV."""
+
+
+class EncoderConfig(_Section):
+    """The Vega encoder (paper §5). Defaults reproduce the paper's table sizes."""
+
+    levels: PosInt = 16
+    """Hash-grid levels L."""
+    features: PosInt = 2
+    """Features per level F."""
+    base_resolution: PosInt = 16
+    """Coarsest grid resolution N_min."""
+    finest_resolution: PosInt = 2048
+    """Finest grid resolution N_max (growth b = exp(ln(N_max/N_min)/(L-1)))."""
+    big_log2_table: Annotated[int, Field(ge=8, le=24)] = 19
+    """log2 of the big (key-frame) hash table size T."""
+    tiny_log2_table: Annotated[int, Field(ge=4, le=20)] = 11
+    """log2 of the tiny (residual-frame) hash table size T."""
+    mlp_hidden: PosInt = 64
+    """Width of the MLP's hidden layers."""
+    mlp_layers: PosInt = 2
+    """Number of hidden layers."""
+    key_iters: PosInt = 400
+    """Training iterations for a key frame's big hash and MLP (paper: 15,000 photometric)."""
+    residual_iters: PosInt = 60
+    """Training iterations for a residual frame's tiny hash (paper: 2,000)."""
+    lr: Annotated[float, Field(gt=0)] = 1e-2
+    """Adam learning rate for hash tables and MLP."""
+    batch: PosInt = 65536
+    """Gaussians × view directions per training step."""
+    dynamicity: Literal["gradient", "displacement"] = "gradient"
+    """How dynamicity is measured: Eq. 2-4 gradients, or attribute displacement."""
+    dyn_threshold: Annotated[float, Field(ge=0, le=1)] = 0.5
+    """Objects with dyn > threshold store their non-colour attributes in residual frames."""
+    dyn_iters: PosInt = 8
+    """K, the iterations the gradient magnitudes are averaged over (Eq. 3)."""
+    dyn_width: PosInt = 320
+    """Training-image width for the dynamicity pass (reduced resolution)."""
+    gov: Literal["rd", "fixed"] = "rd"
+    """GOV planning: greedy rate-distortion (§5.4) or fixed length."""
+    gov_length: PosInt = 30
+    """GOV length in frames when ``gov = "fixed"``; also the longest GOV the RD planner makes."""
+    rd_lambda: Annotated[float, Field(gt=0)] = 0.003
+    """λ in C = R + λ·D (R in bytes, D the SSE over 8-bit RGB of the rig's views)."""
+    rd_window: PosInt = 5
+    """Sliding-window length estimating C_res."""
+    quantize: Literal["none", "fp16", "int16"] = "none"
+    """Quantisation of non-colour attributes in residual frames."""
+    rig_width: PosInt = 320
+    """Width of the training rig's images (ground truth for distortion and dynamicity)."""
+
+
+class DeviceConfig(_Section):
+    """The simulated phone."""
+
+    name: str = "galaxy-s24"
+    """Device profile: a name from ``vegasim profiles`` or a path to a profile TOML."""
+    config: Literal["cpu", "cpu+gpu", "cpu+gpu+npu"] = "cpu+gpu+npu"
+    """Processor configuration (paper Table 2): which processors the tasks may use."""
+    jitter: bool = True
+    """Apply the profile's multiplicative latency jitter."""
+    thermal: bool = False
+    """Enable the profile's thermal/DVFS throttling model."""
+
+
+class PlayerConfig(_Section):
+    """The view-adaptive player (paper §6)."""
+
+    policy: str = "vega"
+    """Scheduling policy (``vegasim profiles`` lists devices; policies: vega, random, all, ...)."""
+    target_fps: Annotated[float, Field(gt=0)] = 30.0
+    """Frame-rate target: the frame deadline is 1/target_fps."""
+    safety_margin: Annotated[float, Field(ge=0, lt=1)] = 0.1
+    """Fraction of each budget held back to absorb latency jitter (0 = the paper's rule)."""
+    reuse: Literal["colour", "object"] = "colour"
+    """What a reused object keeps: its last colours and depth order on current geometry
+    (``colour``), or its whole last state including geometry (``object``)."""
+    order: Literal["pipeline", "exact"] = "pipeline"
+    """Raster blending order: as the pipeline sorted it (stale for reused objects), or
+    re-sorted by true depth (separates stale-order from stale-colour error)."""
+    vsync_hz: NonNegFloat = 0.0
+    """Show frames at the next display refresh of this rate (0: as soon as done)."""
+    policy_params: dict[str, Any] = Field(default_factory=dict)
+    """Knobs passed to the policy (its dataclass fields)."""
+
+
+class OutputConfig(_Section):
+    """What a run writes."""
+
+    dir: str = "runs/{name}-{policy}-{device}"
+    """Run directory; ``{name}``, ``{policy}``, ``{device}``, ``{config}``, ``{seed}`` expand."""
+    save_frames: bool = False
+    """Write rendered and ground-truth images per frame."""
+    trace: bool = True
+    """Write trace.json (Chrome Trace Event format, for Perfetto)."""
+    render: bool = True
+    """Decode and rasterize every frame to measure quality (False: timeline only)."""
+
+
+class Scenario(_Section):
+    """A whole scenario: one table per stage."""
+
+    name: str = ""
+    """Scenario name; defaults to the file's stem."""
+    description: str = ""
+    """One line saying what the scenario is for."""
+    seed: Annotated[int, Field(ge=0)] = 0
+    """Seed of every random stream of the run (jitter, random policy, generators)."""
+    scene: SceneConfig = SceneConfig()
+    render: RenderConfig = RenderConfig()
+    viewpoint: ViewpointConfig = ViewpointConfig()
+    network: NetworkConfig = NetworkConfig()
+    encoder: EncoderConfig = EncoderConfig()
+    device: DeviceConfig = DeviceConfig()
+    player: PlayerConfig = PlayerConfig()
+    output: OutputConfig = OutputConfig()
+    source_file: str = Field(default="", exclude=True)
+    """Where the scenario was read from (set by the loader)."""
+
+    # -- derived ---------------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        """The fully resolved scenario as plain data (defaults filled in)."""
+        return self.model_dump(mode="json")
+
+    def content_hash(self) -> str:
+        """A short hash of everything that determines a run's outputs."""
+        blob = json.dumps(self.to_dict(), sort_keys=True)
+        return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+    def resolve_path(self, value: str, key: str) -> Path:
+        """Resolve a path-valued key (see the module docstring); a missing file is a
+        :class:`UserError` naming the scenario file and the key."""
+        return resolve_path(value, key, Path(self.source_file) if self.source_file else None)
+
+    def with_overrides(self, overrides: dict[str, Any]) -> "Scenario":
+        """A copy with dotted-key overrides applied (``{"player.policy": "random"}``), validated."""
+        data = self.to_dict()
+        for dotted, value in overrides.items():
+            _set_dotted(data, dotted, value)
+        return _validate(data, self.source_file or "<overrides>")
+
+
+# -- loading -----------------------------------------------------------------------------
+def find_scenario(name_or_path: str | Path) -> Path:
+    """A path to a scenario file: the path itself, or a shipped scenario's name."""
+    p = Path(name_or_path)
+    if p.exists():
+        return p
+    if p.suffix == "" and (SCENARIO_DIR / f"{p.name}.toml").exists():
+        return SCENARIO_DIR / f"{p.name}.toml"
+    shipped = ", ".join(sorted(f.stem for f in SCENARIO_DIR.glob("*.toml")))
+    raise UserError(f"no such scenario file (shipped scenarios: {shipped})", where=str(p))
+
+
+def load_scenario(name_or_path: str | Path, overrides: dict[str, Any] | None = None) -> Scenario:
+    """Read, validate and resolve a scenario file (defaults filled, paths checked)."""
+    path = find_scenario(name_or_path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise UserError(f"not valid TOML ({e})", where=str(path)) from None
+    except UnicodeDecodeError:
+        raise UserError("not a text file", where=str(path)) from None
+    data.setdefault("name", path.stem)
+    for dotted, value in (overrides or {}).items():
+        _set_dotted(data, dotted, value)
+    data["source_file"] = str(path)
+    scenario = _validate(data, str(path))
+    check_files(scenario)
+    return scenario
+
+
+def check_files(s: Scenario) -> None:
+    """Every file a scenario names must exist; raises :class:`UserError` otherwise."""
+    if s.scene.source != "preset":
+        s.resolve_path(s.scene.path, "scene.path")
+    if s.scene.labels:
+        s.resolve_path(s.scene.labels, "scene.labels")
+    if s.viewpoint.trace:
+        s.resolve_path(s.viewpoint.trace, "viewpoint.trace")
+    s.resolve_path(s.network.trace, "network.trace")
+    if s.device.name.endswith(".toml"):
+        s.resolve_path(s.device.name, "device.name")
+
+
+def resolve_path(value: str, key: str, scenario_file: Path | None) -> Path:
+    """Resolve ``value`` against the scenario's folder, then the project root."""
+    p = Path(value).expanduser()
+    candidates = [p] if p.is_absolute() else []
+    if not p.is_absolute():
+        if scenario_file is not None:
+            candidates.append(scenario_file.parent / p)
+        candidates += [Path.cwd() / p, PROJECT_ROOT / p]
+    for c in candidates:
+        if c.exists():
+            return c
+    where = f"{scenario_file}: {key}" if scenario_file else key
+    raise UserError(f"file not found: {value}", where=where)
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """``key.path=value`` from the command line; the value is read as TOML when it parses
+    (numbers, booleans, arrays, quoted strings) and as a bare string otherwise."""
+    if "=" not in text:
+        raise UserError(f"expected key=value, got {text!r}", where="--set")
+    key, raw = text.split("=", 1)
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw
+    return key.strip(), value
+
+
+def _set_dotted(data: dict, dotted: str, value: Any) -> None:
+    keys = dotted.split(".")
+    node = data
+    for k in keys[:-1]:
+        node = node.setdefault(k, {})
+        if not isinstance(node, dict):
+            raise UserError(f"{k} is not a table", where=dotted)
+    node[keys[-1]] = value
+
+
+def _validate(data: dict, where: str) -> Scenario:
+    try:
+        return Scenario.model_validate(data)
+    except ValidationError as e:
+        raise UserError(_one_line(e), where=where) from None
+
+
+def _one_line(e: ValidationError) -> str:
+    """The first validation error as ``key.path: what was expected (got X)``."""
+    errs = e.errors(include_url=False)
+    err = errs[0]
+    loc = ".".join(str(x) for x in err["loc"] if not str(x).startswith("function-"))
+    msg = err["msg"]
+    if err["type"] == "extra_forbidden":
+        msg = "unknown key"
+    elif msg.startswith("Value error, "):
+        msg = msg[len("Value error, ") :]
+    got = err.get("input")
+    text = f"{loc}: {msg}" if loc else msg
+    if err["type"] != "extra_forbidden" and not isinstance(got, dict) and got is not None:
+        text += f" (got {got!r})"
+    more = len(errs) - 1
+    return text + (f" (and {more} more error{'s' if more > 1 else ''})" if more else "")
+
+
+def field_docs(model: type[BaseModel] = Scenario, prefix: str = "") -> list[tuple[str, str, str]]:
+    """(key path, default, description) for every key: the scenario reference's source."""
+    rows: list[tuple[str, str, str]] = []
+    for name, f in model.model_fields.items():
+        if f.exclude:
+            continue
+        ann = f.annotation
+        if isinstance(ann, type) and issubclass(ann, _Section):
+            rows += field_docs(ann, f"{prefix}{name}.")
+            continue
+        default = f.get_default(call_default_factory=True)
+        rows.append((f"{prefix}{name}", json.dumps(default, default=str), f.description or ""))
+    return rows
