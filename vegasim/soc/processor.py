@@ -1,0 +1,150 @@
+"""Simulated processors: priority resources with a latency table, busy time and power.
+
+A :class:`Processor` is a :class:`vegasim.core.PriorityResource` with ``lanes`` slots; its
+behaviour comes from data (the device profile), never from branches on its name. A task is
+run with :meth:`Processor.execute` (a generator: ``yield from cpu.execute(...)`` inside a DES
+process), which waits for a lane, holds it for the latency model's time (times jitter, over
+the thermal speed), and reports the slice to the run's ``on_slice`` callback.
+
+Accounting:
+
+- ``busy_ns`` is lane-time spent on tasks; utilisation over an interval is
+  ``busy_ns / (lanes · interval)``.
+- Energy: a processor draws ``idle_w`` all the time and ``active_w − idle_w`` more per
+  fully busy processor, so ``E = idle_w·T + (active_w − idle_w)·busy_ns/lanes``.
+- Thermal (optional): a heat state ``h`` follows utilisation with time constant ``tau_s``
+  (first order: over an interval of length dt with busy fraction u, ``h ← u + (h − u)·e^(−dt/τ)``);
+  past ``threshold`` throughput falls, ``speed = max(min_speed, 1 − slope·(h − threshold))``,
+  and a task's time is divided by ``speed``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Generator
+
+from ..core import Environment, PriorityResource
+from .latency import Jitter, LatencyModel
+from .profile import ProcessorSpec, ThermalSpec
+
+
+@dataclass(frozen=True, slots=True)
+class TaskSlice:
+    """One task run on one processor lane (times in simulated ns)."""
+
+    processor: str
+    lane: int
+    task: str
+    start_ns: int
+    end_ns: int
+    frame: int
+    object: int  # -1 for per-frame tasks
+    gaussians: int
+    queued_ns: int  # time spent waiting for a lane
+
+    @property
+    def duration_ns(self) -> int:
+        return self.end_ns - self.start_ns
+
+
+class Processor(PriorityResource):
+    """A CPU, GPU or NPU: ``lanes`` slots served by priority (lower first), ties FIFO."""
+
+    __slots__ = ("name", "spec", "thermal", "busy_ns", "_free_lanes", "_jitter", "_heat", "_heat_t", "_heat_busy", "on_slice")
+
+    def __init__(
+        self,
+        env: Environment,
+        name: str,
+        spec: ProcessorSpec,
+        *,
+        jitter: Jitter | None = None,
+        thermal: ThermalSpec | None = None,
+        on_slice: Callable[[TaskSlice], None] | None = None,
+    ) -> None:
+        super().__init__(env, spec.lanes)
+        self.name = name
+        self.spec = spec
+        self.thermal = thermal
+        self.busy_ns = 0
+        self._free_lanes = list(range(spec.lanes))
+        self._jitter = jitter
+        self._heat = 0.0
+        self._heat_t = 0
+        self._heat_busy = 0
+        self.on_slice = on_slice
+
+    @property
+    def kind(self) -> str:
+        return self.spec.kind
+
+    @property
+    def lanes(self) -> int:
+        return self.spec.lanes
+
+    # -- time ----------------------------------------------------------------------------
+    def speed(self) -> float:
+        """Current throughput factor (1.0 unless the thermal model throttles)."""
+        th = self.thermal
+        if th is None:
+            return 1.0
+        now = self.env.now
+        dt = now - self._heat_t
+        if dt > 0:
+            u = min(1.0, (self.busy_ns - self._heat_busy) / (dt * self.lanes))
+            self._heat = u + (self._heat - u) * math.exp(-dt / (th.tau_s * 1e9))
+            self._heat_t, self._heat_busy = now, self.busy_ns
+        return max(th.min_speed, 1.0 - th.slope * max(0.0, self._heat - th.threshold))
+
+    @property
+    def heat(self) -> float:
+        """The thermal heat state h in [0, 1] (0 when the thermal model is off)."""
+        return self._heat
+
+    def duration_ns(self, model: LatencyModel, features: dict[str, float]) -> int:
+        """Actual time of a task here: the model's time × jitter ÷ thermal speed, in ns."""
+        t_ms = model.predict_ms(**features)
+        if self._jitter is not None:
+            t_ms *= self._jitter.factor(self.name)
+        return max(0, int(round(t_ms * 1e6 / self.speed())))
+
+    # -- running tasks -------------------------------------------------------------------
+    def execute(
+        self,
+        task: str,
+        model: LatencyModel,
+        features: dict[str, float],
+        *,
+        priority: int = 0,
+        frame: int = -1,
+        obj: int = -1,
+    ) -> Generator:
+        """Run one task (a DES sub-generator): wait for a lane, hold it, report the slice.
+        Returns the :class:`TaskSlice`."""
+        env = self.env
+        asked = env.now
+        with self.request(priority) as req:
+            yield req
+            lane = self._free_lanes.pop(0)
+            start = env.now
+            dur = self.duration_ns(model, features)
+            yield env.timeout(dur)
+            self.busy_ns += dur
+            self._free_lanes.append(lane)
+            self._free_lanes.sort()
+        s = TaskSlice(self.name, lane, task, start, start + dur, frame, obj, int(features.get("gaussians", 0)), start - asked)
+        if self.on_slice is not None:
+            self.on_slice(s)
+        return s
+
+    # -- accounting ----------------------------------------------------------------------
+    def utilisation(self, elapsed_ns: int) -> float:
+        """Busy fraction over ``elapsed_ns`` of simulated time."""
+        return self.busy_ns / (self.lanes * elapsed_ns) if elapsed_ns > 0 else 0.0
+
+    def energy_j(self, elapsed_ns: int, busy_ns: int | None = None) -> float:
+        """Energy in joules over ``elapsed_ns`` with ``busy_ns`` lane-time busy (default: all so far)."""
+        busy = self.busy_ns if busy_ns is None else busy_ns
+        s = self.spec
+        return (s.idle_w * elapsed_ns + (s.active_w - s.idle_w) * busy / self.lanes) * 1e-9
