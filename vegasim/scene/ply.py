@@ -1,0 +1,519 @@
+"""Standard 3DGS PLY files: fast reading and writing.
+
+The layout is that of the original 3DGS code (graphdeco-inria/gaussian-splatting,
+``scene/gaussian_model.py``, ``save_ply``/``load_ply``): one ``vertex`` element in
+``binary_little_endian`` with the float properties
+
+- ``x y z``            the means;
+- ``nx ny nz``          normals (always zero in 3DGS; ignored on load, written as zeros);
+- ``f_dc_0..2``         the DC SH coefficient per channel;
+- ``f_rest_0..M-1``     the higher SH coefficients, **channel-major**: 3DGS stores its
+  ``[N, K-1, 3]`` tensor transposed to ``[N, 3, K-1]`` and flattened, so all R coefficients come
+  first, then G, then B. ``M = 3(K-1)`` is 0, 9, 24 or 45 (SH degree 0..3);
+- ``opacity``           the logit of the opacity;
+- ``scale_0..2``        the log of the scales;
+- ``rot_0..3``          the rotation quaternion, w x y z, *unnormalised* (3DGS normalises it
+  when it builds the covariance; so do we, on load).
+
+Other properties are kept aside (``PlyFile.extra``) and otherwise ignored, e.g. the all-zero
+``transform`` of the PlayCanvas export or Gaussian Grouping's ``obj_dc_0..15`` identity
+features (see :mod:`vegasim.scene.labels`). An integer or float ``object_id`` property is read
+as the object id of each Gaussian.
+
+Activations: :func:`read_ply` applies ``sigmoid`` to the opacity, ``exp`` to the scales and
+normalises the quaternion, so a :class:`~vegasim.gaussians.Gaussians` holds activated values.
+:func:`write_ply` stores ``logit``/``log`` of those activated values (computed in float64 and
+rounded to float32). Means, SH, quaternions and object ids therefore survive write-then-read
+bit for bit (a quaternion already unit to float32 precision is not normalised again); opacities
+and scales survive to float32 rounding (relative error ~1e-7, usually exact; opacities of exactly 0 or 1 are clipped to ``[1e-12, 1 - 2^-24]`` so that their logit is
+finite, and scales of 0 to 1e-30). For a bit-exact copy of a file use :func:`read_ply_raw` and
+:func:`write_ply_raw`, which move the stored (un-activated) values untouched.
+
+Speed: the header is parsed here and the body is read with a single ``np.fromfile`` into a
+structured dtype, then gathered into columns; 250K Gaussians load in tens of milliseconds
+(docs/benchmarks/ply.md). ``plyfile`` is not used (without its memory map it takes seconds).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+
+from ..errors import UserError
+from ..gaussians import Gaussians
+
+# PLY scalar type names (both spellings of the spec) -> little-endian numpy dtype.
+PLY_TYPES: dict[str, str] = {
+    "char": "i1", "int8": "i1",
+    "uchar": "u1", "uint8": "u1",
+    "short": "<i2", "int16": "<i2",
+    "ushort": "<u2", "uint16": "<u2",
+    "int": "<i4", "int32": "<i4",
+    "uint": "<u4", "uint32": "<u4",
+    "float": "<f4", "float32": "<f4",
+    "double": "<f8", "float64": "<f8",
+}  # fmt: skip
+# numpy dtype -> the PLY type name 3DGS tools expect when we write.
+_NP_TO_PLY = {
+    np.dtype("i1"): "char", np.dtype("u1"): "uchar",
+    np.dtype("<i2"): "short", np.dtype("<u2"): "ushort",
+    np.dtype("<i4"): "int", np.dtype("<u4"): "uint",
+    np.dtype("<f4"): "float", np.dtype("<f8"): "double",
+}  # fmt: skip
+
+REQUIRED = (
+    "x", "y", "z", "f_dc_0", "f_dc_1", "f_dc_2", "opacity",
+    "scale_0", "scale_1", "scale_2", "rot_0", "rot_1", "rot_2", "rot_3",
+)  # fmt: skip
+F_REST_COUNTS = {0: 0, 9: 1, 24: 2, 45: 3}  # number of f_rest properties -> SH degree
+_STANDARD_RE = re.compile(r"^(x|y|z|nx|ny|nz|opacity|f_dc_\d+|f_rest_\d+|scale_\d+|rot_\d+)$")
+_MAX_HEADER = 1 << 20  # a header longer than 1 MiB is not a 3DGS PLY
+
+
+@dataclass(frozen=True)
+class PlyElement:
+    """One element of a PLY header: its name, row count and scalar properties."""
+
+    name: str
+    count: int
+    properties: tuple[tuple[str, str], ...]  # (name, numpy dtype string)
+    lists: tuple[str, ...] = ()  # names of list properties (variable-length rows)
+
+    @property
+    def has_lists(self) -> bool:
+        return bool(self.lists)
+
+    @property
+    def dtype(self) -> np.dtype:
+        """The structured dtype of one row (only defined without list properties)."""
+        return np.dtype([(n, t) for n, t in self.properties])
+
+
+@dataclass(frozen=True)
+class PlyHeader:
+    """A parsed PLY header: where the body starts and what it holds."""
+
+    path: Path
+    header_bytes: int
+    elements: tuple[PlyElement, ...]
+    comments: tuple[str, ...] = ()
+
+    def element(self, name: str) -> PlyElement:
+        for e in self.elements:
+            if e.name == name:
+                return e
+        raise UserError(f"no '{name}' element in the PLY header", where=str(self.path))
+
+
+@dataclass(frozen=True, eq=False)
+class PlyFile:
+    """What :func:`read_ply_file` found in a 3DGS PLY.
+
+    ``has_object_ids`` is False when the file has no ``object_id`` property (then
+    ``gaussians.object_ids`` is all zeros and the caller should label the Gaussians some
+    other way). ``extra`` holds the vertex properties that are not part of the 3DGS layout
+    (``transform``, ``obj_dc_*``, ...), each [N], as stored."""
+
+    path: Path
+    gaussians: Gaussians
+    has_object_ids: bool
+    extra: Mapping[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        return self.gaussians.n
+
+
+# -- header ------------------------------------------------------------------------------
+def read_header(path: str | Path) -> PlyHeader:
+    """Parse the header of a binary little-endian PLY; anything else is a :class:`UserError`."""
+    path = Path(path)
+    where = str(path)
+    try:
+        with open(path, "rb") as f:
+            head = f.read(min(_MAX_HEADER, max(os.fstat(f.fileno()).st_size, 0)))
+    except FileNotFoundError:
+        raise UserError("file not found", where=where) from None
+    except IsADirectoryError:
+        raise UserError("is a folder, expected a .ply file", where=where) from None
+    if not head.startswith(b"ply"):
+        raise UserError("not a PLY file (it does not start with 'ply')", where=where)
+    end = head.find(b"end_header")
+    if end < 0:
+        raise UserError("not a PLY file (no 'end_header' in its first 1 MiB)", where=where)
+    stop = head.find(b"\n", end)
+    if stop < 0:
+        raise UserError("PLY header ends without a newline after 'end_header'", where=where)
+    try:
+        lines = head[:end].decode("ascii").splitlines()
+    except UnicodeDecodeError:
+        raise UserError("PLY header is not ASCII text", where=where) from None
+    elements: list[PlyElement] = []
+    comments: list[str] = []
+    fmt = None
+    cur: dict | None = None
+    for lineno, raw in enumerate(lines[1:], start=2):
+        words = raw.split()
+        if not words:
+            continue
+        kw = words[0]
+        if kw in ("comment", "obj_info"):
+            comments.append(raw[len(kw) :].strip())
+        elif kw == "format":
+            fmt = words[1] if len(words) > 1 else ""
+            if fmt == "ascii":
+                raise UserError(
+                    "ascii PLY is not supported; save it as binary_little_endian "
+                    "(e.g. plyfile: PlyData(..., text=False))",
+                    where=where,
+                )
+            if fmt != "binary_little_endian":
+                raise UserError(
+                    f"PLY format {fmt!r} is not supported; expected binary_little_endian "
+                    "(the 3DGS layout)",
+                    where=where,
+                )
+        elif kw == "element":
+            if len(words) != 3 or not words[2].isdigit():
+                raise UserError(f"bad PLY header line {lineno}: {raw.strip()!r}", where=where)
+            if cur is not None:
+                elements.append(_element(cur))
+            cur = {"name": words[1], "count": int(words[2]), "props": [], "lists": []}
+        elif kw == "property":
+            if cur is None:
+                raise UserError(f"PLY header line {lineno}: property before any element", where=where)
+            if len(words) >= 2 and words[1] == "list":
+                cur["lists"].append(words[-1])
+                continue
+            if len(words) != 3:
+                raise UserError(f"bad PLY header line {lineno}: {raw.strip()!r}", where=where)
+            if words[1] not in PLY_TYPES:
+                raise UserError(
+                    f"property {words[2]!r} has unknown PLY type {words[1]!r}", where=where
+                )
+            cur["props"].append((words[2], PLY_TYPES[words[1]]))
+        else:
+            raise UserError(f"bad PLY header line {lineno}: {raw.strip()!r}", where=where)
+    if fmt is None:
+        raise UserError("PLY header has no 'format' line", where=where)
+    if cur is not None:
+        elements.append(_element(cur))
+    for e in elements:
+        seen = [n for n, _ in e.properties]
+        dup = {n for n in seen if seen.count(n) > 1}
+        if dup:
+            raise UserError(f"element {e.name!r} repeats property {sorted(dup)[0]!r}", where=where)
+    return PlyHeader(path, stop + 1, tuple(elements), tuple(comments))
+
+
+def _element(d: dict) -> PlyElement:
+    return PlyElement(d["name"], d["count"], tuple(d["props"]), tuple(d["lists"]))
+
+
+# -- raw body ----------------------------------------------------------------------------
+def _read_vertex_table(path: Path) -> tuple[PlyHeader, np.ndarray]:
+    """The header and the ``vertex`` rows as one structured array (one ``np.fromfile``)."""
+    header = read_header(path)
+    where = str(path)
+    offset = header.header_bytes
+    vertex = None
+    for e in header.elements:
+        if e.name == "vertex":
+            vertex = e
+            break
+        if e.has_lists:
+            # Rows of variable length before the vertices: we cannot seek past them cheaply.
+            raise UserError(
+                f"element {e.name!r} with list properties comes before 'vertex' (not a 3DGS PLY)",
+                where=where,
+            )
+        offset += e.count * e.dtype.itemsize
+    if vertex is None:
+        raise UserError("no 'vertex' element in the PLY header (not a 3DGS PLY)", where=where)
+    if vertex.has_lists:
+        raise UserError(
+            f"vertex property {vertex.lists[0]!r} is a list; 3DGS PLYs hold scalar properties only",
+            where=where,
+        )
+    dtype = vertex.dtype
+    need = offset + vertex.count * dtype.itemsize
+    size = path.stat().st_size
+    if size < need:
+        raise UserError(
+            f"truncated PLY body: expected {need - header.header_bytes} bytes after the header "
+            f"for {vertex.count} vertices, found {size - header.header_bytes}",
+            where=where,
+        )
+    with open(path, "rb") as f:
+        f.seek(offset)
+        table = np.fromfile(f, dtype=dtype, count=vertex.count)
+    if table.shape[0] != vertex.count:  # the file shrank under us
+        raise UserError(
+            f"truncated PLY body: expected {vertex.count} vertices, read {table.shape[0]}",
+            where=where,
+        )
+    return header, table
+
+
+def read_ply_raw(path: str | Path) -> tuple[dict[str, np.ndarray], int]:
+    """Every vertex property as stored (no activation, no checks): ``({name: [N]}, N)``.
+
+    The arrays are columns of one structured array read in a single ``np.fromfile``; they are
+    strided views, copy them if you need contiguous memory."""
+    _, table = _read_vertex_table(Path(path))
+    return {name: table[name] for name in table.dtype.names or ()}, int(table.shape[0])
+
+
+def write_ply_raw(path: str | Path, props: Mapping[str, np.ndarray]) -> None:
+    """Write ``{name: [N]}`` as one binary little-endian ``vertex`` element, in the order given
+    (the inverse of :func:`read_ply_raw`: a raw read-then-write copies a file's vertex data
+    bit for bit)."""
+    if not props:
+        raise ValueError("write_ply_raw: no properties to write")
+    cols = {k: np.asarray(v) for k, v in props.items()}
+    n = next(iter(cols.values())).shape[0]
+    fields = []
+    for k, v in cols.items():
+        if v.shape != (n,):
+            raise ValueError(f"write_ply_raw: property {k!r} has shape {v.shape}, expected ({n},)")
+        dt = v.dtype.newbyteorder("<") if v.dtype.byteorder == ">" else v.dtype
+        if dt not in _NP_TO_PLY:
+            raise ValueError(f"write_ply_raw: property {k!r} has unsupported dtype {v.dtype}")
+        fields.append((k, dt))
+    table = np.empty(n, dtype=fields)
+    for k, v in cols.items():
+        table[k] = v
+    _write_table(Path(path), table)
+
+
+def _write_table(path: Path, table: np.ndarray) -> None:
+    lines = ["ply", "format binary_little_endian 1.0", f"element vertex {table.shape[0]}"]
+    for name in table.dtype.names or ():
+        lines.append(f"property {_NP_TO_PLY[table.dtype[name]]} {name}")
+    lines.append("end_header")
+    with open(path, "wb") as f:
+        f.write(("\n".join(lines) + "\n").encode("ascii"))
+        table.tofile(f)
+
+
+# -- 3DGS --------------------------------------------------------------------------------
+def read_ply_file(path: str | Path) -> PlyFile:
+    """Read a 3DGS PLY (see the module docstring); bad input is a one-line :class:`UserError`
+    naming the file and what is wrong."""
+    path = Path(path)
+    where = str(path)
+    _, table = _read_vertex_table(path)
+    n = int(table.shape[0])
+    dtypes = {name: table.dtype[name] for name in table.dtype.names or ()}
+
+    missing = [p for p in REQUIRED if p not in dtypes]
+    if missing:
+        raise UserError(
+            f"missing required vertex property {missing[0]!r}"
+            + (f" (and {len(missing) - 1} more)" if len(missing) > 1 else "")
+            + " of the 3DGS layout",
+            where=where,
+        )
+    rest_names = sorted(
+        (p for p in dtypes if p.startswith("f_rest_")), key=lambda s: _suffix(s, where)
+    )
+    if len(rest_names) not in F_REST_COUNTS:
+        raise UserError(
+            f"{len(rest_names)} f_rest_* properties; expected 0, 9, 24 or 45 (SH degree 0..3)",
+            where=where,
+        )
+    if [_suffix(s, where) for s in rest_names] != list(range(len(rest_names))):
+        raise UserError("f_rest_* properties are not numbered 0..M-1", where=where)
+    float_names = list(REQUIRED) + rest_names
+    for p in float_names:
+        if dtypes[p].kind != "f":
+            raise UserError(
+                f"vertex property {p!r} is {_ply_type(dtypes[p])}; expected float", where=where
+            )
+
+    # The float columns as one float32 block [N, W] (a single copy) and each name's column.
+    block, col = _float_block(table, float_names)
+    if n and not np.isfinite(block).all():  # fast check first; find the culprit only on failure
+        colbad = ~np.isfinite(block).all(axis=0)  # [W]
+        badnames = [p for p in float_names if colbad[col[p]]]
+        if badnames:
+            rows = [int(np.argmax(~np.isfinite(block[:, col[p]]))) for p in badnames]
+            row = min(rows)
+            p = badnames[rows.index(row)]
+            raise UserError(
+                f"vertex property {p!r} is {block[row, col[p]]} at row {row} (NaN/inf values)",
+                where=where,
+            )
+
+    def cols(names: list[str]) -> np.ndarray:  # [N, len(names)], a view when adjacent
+        c = [col[k] for k in names]
+        if c == list(range(c[0], c[0] + len(c))):
+            return block[:, c[0] : c[0] + len(c)]
+        return block[:, c]
+
+    means = cols(["x", "y", "z"])
+    logit = block[:, col["opacity"]].astype(np.float64)
+    log_scale = cols(["scale_0", "scale_1", "scale_2"]).astype(np.float64)
+    rot = cols(["rot_0", "rot_1", "rot_2", "rot_3"])
+    k1 = len(rest_names) // 3
+    sh = np.empty((n, 1 + k1, 3), np.float32)
+    sh[:, 0] = cols(["f_dc_0", "f_dc_1", "f_dc_2"])
+    if k1:
+        # Channel-major [N, 3, K-1] -> [N, K-1, 3].
+        sh[:, 1:] = cols(rest_names).reshape(n, 3, k1).transpose(0, 2, 1)
+
+    qn = np.linalg.norm(rot.astype(np.float64), axis=1)
+    if n and (qn == 0).any():
+        raise UserError(f"zero rotation quaternion (rot_0..3) at row {int(np.argmax(qn == 0))}", where=where)
+    # Normalise in float64; quaternions already unit to float32 precision are kept as they
+    # are, so that writing a record and reading it back gives the same quaternions exactly.
+    unit = np.abs(qn - 1.0) <= 2.0**-22
+    quats = np.where(unit[:, None], rot, rot / qn[:, None]).astype(np.float32)
+    with np.errstate(over="ignore"):
+        scales = np.exp(log_scale).astype(np.float32)
+    if n and not np.isfinite(scales).all():
+        row = int(np.argwhere(~np.isfinite(scales))[0, 0])
+        raise UserError(
+            f"scale at row {row} overflows: exp of log-scale {log_scale[row].max():.4g}", where=where
+        )
+    # Stable sigmoid in float64: exp(-log(1 + exp(-x))).
+    opac = np.exp(-np.logaddexp(0.0, -logit)).astype(np.float32)
+
+    has_ids = "object_id" in dtypes
+    if has_ids:
+        ids = _object_ids(table["object_id"], where)
+    else:
+        ids = np.zeros(n, np.int32)
+    consumed = set(float_names) | {"object_id"}
+    extra = {
+        k: table[k].copy()
+        for k in dtypes
+        if k not in consumed and not _STANDARD_RE.match(k)
+    }
+    try:
+        g = Gaussians(means, quats, scales, opac, sh, ids)
+    except ValueError as e:  # should not happen after the checks above; name the file anyway
+        raise UserError(str(e), where=where) from None
+    return PlyFile(path, g, has_ids, extra)
+
+
+def read_ply(path: str | Path) -> Gaussians:
+    """The Gaussians of a 3DGS PLY (activated; object ids all zero when the file has none:
+    use :func:`read_ply_file` to know whether it had any)."""
+    return read_ply_file(path).gaussians
+
+
+def write_ply(
+    path: str | Path,
+    gaussians: Gaussians,
+    *,
+    extra: Mapping[str, np.ndarray] | None = None,
+    object_ids: bool = True,
+) -> None:
+    """Write ``gaussians`` in the standard 3DGS layout (see the module docstring), with an
+    ``int object_id`` property unless ``object_ids`` is False, then the ``extra`` properties
+    ([N] arrays of any PLY scalar type) in the order given. Other 3DGS tools read the file
+    and ignore the additional properties."""
+    path = Path(path)
+    g = gaussians
+    n = g.n
+    k1 = g.sh.shape[1] - 1
+    extra = dict(extra or {})
+    for name, v in extra.items():
+        if _STANDARD_RE.match(name) or name == "object_id":
+            raise ValueError(f"write_ply: extra property {name!r} clashes with the 3DGS layout")
+        if np.shape(v) != (n,):
+            raise ValueError(f"write_ply: extra property {name!r} has shape {np.shape(v)}, expected ({n},)")
+    names = ["x", "y", "z", "nx", "ny", "nz", "f_dc_0", "f_dc_1", "f_dc_2"]
+    names += [f"f_rest_{i}" for i in range(3 * k1)]
+    names += ["opacity", "scale_0", "scale_1", "scale_2", "rot_0", "rot_1", "rot_2", "rot_3"]
+    fields = [(nm, "<f4") for nm in names]
+    if object_ids:
+        fields.append(("object_id", "<i4"))
+    for name, v in extra.items():
+        dt = np.asarray(v).dtype
+        dt = dt.newbyteorder("<") if dt.byteorder == ">" else dt
+        if dt not in _NP_TO_PLY:
+            raise ValueError(f"write_ply: extra property {name!r} has unsupported dtype {dt}")
+        fields.append((name, dt.str))
+
+    # Fill the float part as one [N, P] matrix (fast), then copy it into the table.
+    mat = np.zeros((n, len(names)), np.float32)
+    mat[:, 0:3] = g.means
+    mat[:, 6:9] = g.sh[:, 0]
+    c = 9
+    mat[:, c : c + 3 * k1] = g.sh[:, 1:].transpose(0, 2, 1).reshape(n, 3 * k1)
+    c += 3 * k1
+    p = np.clip(g.opacities.astype(np.float64), 1e-12, 1.0 - 2.0**-24)
+    mat[:, c] = np.log(p) - np.log1p(-p)
+    mat[:, c + 1 : c + 4] = np.log(np.maximum(g.scales.astype(np.float64), 1e-30))
+    mat[:, c + 4 : c + 8] = g.quats
+    if len(fields) == len(names):
+        table = mat.view(np.dtype(fields)).reshape(n)
+    else:
+        table = np.empty(n, dtype=fields)
+        table_f = table.view(np.uint8).reshape(n, table.dtype.itemsize)[:, : 4 * len(names)]
+        table_f[:] = mat.view(np.uint8).reshape(n, 4 * len(names))
+        if object_ids:
+            table["object_id"] = g.object_ids
+        for name, v in extra.items():
+            table[name] = v
+    _write_table(path, table)
+
+
+# -- helpers -----------------------------------------------------------------------------
+def _float_block(table: np.ndarray, names: list[str]) -> tuple[np.ndarray, dict[str, int]]:
+    """The columns ``names`` of a structured array as a float32 block [N, W] and the column
+    of each name in it. When every wanted column is an aligned float32 (the 3DGS case) the
+    block is one contiguous copy of the row span that holds them; otherwise a gathered copy."""
+    n = table.shape[0]
+    dt = table.dtype
+    offsets = {k: dt.fields[k][1] for k in names}
+    if dt.itemsize % 4 == 0 and all(
+        dt[k] == np.dtype("<f4") and o % 4 == 0 for k, o in offsets.items()
+    ):
+        # View each row as float32 words (columns we do not want may read as garbage floats;
+        # they are never used) and copy the span from the first to the last wanted word.
+        full = table.view(np.float32).reshape(n, dt.itemsize // 4)
+        lo = min(offsets.values()) // 4
+        hi = max(offsets.values()) // 4 + 1
+        return np.ascontiguousarray(full[:, lo:hi]), {k: o // 4 - lo for k, o in offsets.items()}
+    out = np.empty((n, len(names)), np.float32)
+    for j, k in enumerate(names):
+        out[:, j] = table[k]
+    return out, {k: j for j, k in enumerate(names)}
+
+
+def _object_ids(col: np.ndarray, where: str) -> np.ndarray:
+    """An ``object_id`` column (integer or integral float) as int32."""
+    if col.dtype.kind == "f":
+        if col.size and not np.isfinite(col).all():
+            row = int(np.argmax(~np.isfinite(col)))
+            raise UserError(f"vertex property 'object_id' is {col[row]} at row {row}", where=where)
+        r = np.rint(col)
+        if col.size and (r != col).any():
+            row = int(np.argmax(r != col))
+            raise UserError(
+                f"vertex property 'object_id' is {col[row]} at row {row}; expected whole numbers",
+                where=where,
+            )
+        col = r
+    if col.size and (col.min() < np.iinfo(np.int32).min or col.max() > np.iinfo(np.int32).max):
+        raise UserError("vertex property 'object_id' does not fit in int32", where=where)
+    return col.astype(np.int32)
+
+
+def _suffix(name: str, where: str) -> int:
+    tail = name.rsplit("_", 1)[-1]
+    if not tail.isdigit():
+        raise UserError(f"vertex property {name!r} does not end in a number", where=where)
+    return int(tail)
+
+
+def _ply_type(dt: np.dtype) -> str:
+    return _NP_TO_PLY.get(dt.newbyteorder("<") if dt.byteorder == ">" else dt, str(dt))
