@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -76,6 +77,20 @@ class SceneConfig(_Section):
     """Length of a ``ply-motion`` video in seconds."""
     scale: Annotated[float, Field(gt=0)] = 1.0
     """Multiplies preset Gaussian counts (e.g. 0.25 for quick experiments)."""
+    up: tuple[float, float, float] = (0.0, -1.0, 0.0)
+    """World up of a PLY scene: orients its training rig and is the default axis of spins,
+    bounces and orbits. The default is the COLMAP/3DGS convention (y down), which the real
+    scene follows; presets are y-up and ignore this key."""
+    front: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    """Direction from a PLY scene's centre towards its training rig (the side the scene
+    faces); unused when a PLY folder has a cameras.json, and by presets."""
+
+    @field_validator("up", "front")
+    @classmethod
+    def _nonzero(cls, v: tuple[float, float, float]) -> tuple[float, float, float]:
+        if not all(math.isfinite(c) for c in v) or not any(v):
+            raise ValueError("must be a finite, non-zero [x, y, z] vector")
+        return v
 
     @model_validator(mode="after")
     def _path_needed(self) -> "SceneConfig":
