@@ -1,0 +1,290 @@
+"""Object dynamicity (paper §5.3, Eq. 2-4; §10): which objects residual frames must store.
+
+Two measures of how much an object moves between a GOV's key frame and its first residual
+frame, normalised and thresholded the same way:
+
+- ``gradient`` (the paper's): start the residual frame's non-colour parameters at the key
+  frame's and run K optimisation steps against ground-truth images of the residual frame,
+  cycling through the training rig's views, with the loss ``0.8·MSE + 0.2·(1 − SSIM)``
+  (Eq. 2). ``m(g)`` is the mean over the K steps of the L2 norm of the loss gradient with
+  respect to Gaussian g's parameters of one attribute (Eq. 3), ``M(O)`` the mean of ``m`` over
+  the object's Gaussians. Parameters are those 3DGS optimises: means, raw quaternions,
+  log-scales, logit opacities; colour (SH) is held at the key frame's and never differentiated
+  (§10: lighting changes go to colour, not to motion).
+- ``displacement`` (fast, no rendering): ``M(O)`` is the mean over the object's Gaussians of
+  the L2 norm of the attribute's change from the key frame (quaternions sign-invariant).
+
+Normalisation (Eq. 4, per attribute, then averaged): ``dyn_a(O) = M_a(O) / max_O M_a(O)``;
+``dyn(O)`` is the mean of ``dyn_a(O)`` over the attributes whose maximum is not zero (an
+attribute that no object changes says nothing about motion; with gradients all four are
+non-zero as soon as anything moves). Where nothing moves (every maximum zero) every object
+is static: ``dyn = 0``.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from ..camera import Camera
+from ..gaussians import Gaussians
+
+log = logging.getLogger(__name__)
+
+ATTRS = ("means", "quats", "scales", "opacities")
+LOSS_MSE, LOSS_SSIM = 0.8, 0.2  # α, β of Eq. 2
+# Adam learning rates of the 3DGS reference (position scaled by the scene's extent), used for
+# the K residual-frame steps.
+LR = {"means": 1.6e-4, "quats": 1e-3, "scales": 5e-3, "opacities": 5e-2}
+NOISE_MSE = 1e-9
+"""Where the key frame, rendered with the fast renderer, matches every target view to this MSE
+(on [0, 1] images), the frame is taken as identical to the key frame and every object as
+static. The check must come before optimising: Adam turns even rounding-level gradients into
+full-size steps, which would then read as motion."""
+SCALE_FLOOR = 1e-8
+
+
+@dataclass(frozen=True)
+class Dynamicity:
+    """Dynamicity of every object of one GOV (arrays aligned with ``object_ids``)."""
+
+    method: str
+    object_ids: tuple[int, ...]
+    raw: dict[str, np.ndarray]  # attr -> [O] M_a(O), unnormalised
+    per_attr: dict[str, np.ndarray]  # attr -> [O] dyn_a(O) in [0, 1]
+    dyn: np.ndarray  # [O] dyn(O) in [0, 1]
+
+    def dynamic(self, threshold: float) -> tuple[int, ...]:
+        """Ids of the objects with ``dyn > threshold`` (Eq. 4)."""
+        return tuple(o for o, d in zip(self.object_ids, self.dyn) if d > threshold)
+
+    def as_dict(self) -> dict[int, float]:
+        return {o: float(d) for o, d in zip(self.object_ids, self.dyn)}
+
+    @staticmethod
+    def static(object_ids: Sequence[int], method: str) -> "Dynamicity":
+        """Every object static (e.g. a GOV without residual frames)."""
+        z = np.zeros(len(object_ids))
+        return Dynamicity(method, tuple(object_ids), {a: z for a in ATTRS}, {a: z for a in ATTRS}, z)
+
+
+def normalise(method: str, object_ids: Sequence[int], raw: dict[str, np.ndarray]) -> Dynamicity:
+    """Eq. 4 per attribute, then the mean over attributes that something changes."""
+    per: dict[str, np.ndarray] = {}
+    used = []
+    for a in ATTRS:
+        r = np.asarray(raw[a], np.float64)
+        mx = float(r.max()) if r.size else 0.0
+        per[a] = r / mx if mx > 0 else np.zeros_like(r)
+        if mx > 0:
+            used.append(a)
+    dyn = np.mean([per[a] for a in used], axis=0) if used else np.zeros(len(object_ids))
+    return Dynamicity(method, tuple(int(o) for o in object_ids), {a: np.asarray(raw[a], np.float64) for a in ATTRS}, per, dyn)
+
+
+def _object_means(values: np.ndarray, object_ids: np.ndarray, ids: Sequence[int]) -> np.ndarray:
+    """Mean of per-Gaussian ``values`` [N] over each object's Gaussians -> [O]."""
+    sums = np.zeros(len(ids))
+    counts = np.zeros(len(ids))
+    pos = {int(o): i for i, o in enumerate(ids)}
+    idx = np.array([pos[int(o)] for o in object_ids], np.int64) if len(object_ids) else np.zeros(0, np.int64)
+    np.add.at(sums, idx, values.astype(np.float64))
+    np.add.at(counts, idx, 1.0)
+    return np.divide(sums, counts, out=np.zeros_like(sums), where=counts > 0)
+
+
+# -- displacement ------------------------------------------------------------------------
+def displacement_dynamicity(key: Gaussians, frame: Gaussians, object_ids: Sequence[int]) -> Dynamicity:
+    """Dynamicity from the attributes' change between the key frame and ``frame`` (same
+    Gaussians in the same order, as the scene contract guarantees)."""
+    if key.n != frame.n or not np.array_equal(key.object_ids, frame.object_ids):
+        raise ValueError("key and frame must hold the same Gaussians in the same order")
+    dq = np.minimum(
+        np.linalg.norm(frame.quats - key.quats, axis=1),
+        np.linalg.norm(frame.quats + key.quats, axis=1),
+    )
+    per_g = {
+        "means": np.linalg.norm(frame.means - key.means, axis=1),
+        "quats": dq,
+        "scales": np.linalg.norm(frame.scales - key.scales, axis=1),
+        "opacities": np.abs(frame.opacities - key.opacities),
+    }
+    raw = {a: _object_means(v, key.object_ids, object_ids) for a, v in per_g.items()}
+    return normalise("displacement", object_ids, raw)
+
+
+# -- differentiable SSIM -----------------------------------------------------------------
+def gaussian_window(size: int = 11, sigma: float = 1.5) -> np.ndarray:
+    """The normalised 1-D Gaussian window of SSIM (Wang et al. 2004; 3DGS's ``ssim``)."""
+    x = np.arange(size, dtype=np.float64) - (size - 1) / 2
+    w = np.exp(-(x**2) / (2 * sigma**2))
+    return w / w.sum()
+
+
+def ssim_torch(img: Any, ref: Any, *, size: int = 11, sigma: float = 1.5) -> Any:
+    """Differentiable mean SSIM of two [H, W, 3] torch images in [0, 1].
+
+    11x11 Gaussian window (σ = 1.5), C1 = 0.01², C2 = 0.03², population variances, averaged
+    over the *valid* window positions (no padding). That equals scikit-image's
+    ``structural_similarity(gaussian_weights=True, sigma=1.5, use_sample_covariance=False,
+    data_range=1, channel_axis=-1)`` (which crops the 5-pixel border it padded), the metric
+    :func:`vegasim.render.metrics.ssim` reports; the tests check the two agree.
+    """
+    import torch
+    import torch.nn.functional as F
+
+    if img.shape != ref.shape or img.ndim != 3 or img.shape[2] != 3:
+        raise ValueError(f"expected two [H, W, 3] images, got {tuple(img.shape)} and {tuple(ref.shape)}")
+    if img.shape[0] < size or img.shape[1] < size:
+        raise ValueError(f"images must be at least {size}x{size} for SSIM")
+    w1 = torch.as_tensor(gaussian_window(size, sigma), dtype=img.dtype)
+    win = (w1[:, None] * w1[None, :]).expand(3, 1, size, size).contiguous()
+    x = img.permute(2, 0, 1)[None]
+    y = ref.permute(2, 0, 1)[None]
+
+    def filt(t: Any) -> Any:
+        return F.conv2d(t, win, groups=3)
+
+    mx, my = filt(x), filt(y)
+    sxx = filt(x * x) - mx * mx
+    syy = filt(y * y) - my * my
+    sxy = filt(x * y) - mx * my
+    c1, c2 = 0.01**2, 0.03**2
+    s = ((2 * mx * my + c1) * (2 * sxy + c2)) / ((mx * mx + my * my + c1) * (sxx + syy + c2))
+    return s.mean()
+
+
+def photometric_loss(img: Any, ref: Any) -> Any:
+    """Eq. 2: ``0.8·MSE + 0.2·(1 − SSIM)`` of [H, W, 3] torch images."""
+    mse = ((img - ref) ** 2).mean()
+    return LOSS_MSE * mse + LOSS_SSIM * (1.0 - ssim_torch(img, ref))
+
+
+# -- gradient ----------------------------------------------------------------------------
+DiffRender = Callable[..., Any]
+"""``render(means, quats, scales, opacities, sh, camera, background) -> image [H, W, 3]``
+(torch, differentiable in the first four)."""
+
+
+def _default_render() -> DiffRender:
+    from ..render.torch_twin import render_torch
+
+    def run(means, quats, scales, opacities, sh, camera, background):
+        out = render_torch(means, quats, scales, opacities, sh, camera, background)
+        return getattr(out, "image", out)
+
+    return run
+
+
+def gradient_dynamicity(
+    key: Gaussians,
+    targets: Sequence[np.ndarray],  # V x [H, W, 3] ground truth of the residual frame
+    cameras: Sequence[Camera],  # V cameras matching the targets
+    object_ids: Sequence[int],
+    *,
+    iters: int,
+    background: Sequence[float] = (0.0, 0.0, 0.0),
+    extent: float = 1.0,
+    render: DiffRender | None = None,
+    progress: Callable[[int], None] | None = None,
+    threads: int | None = None,
+) -> Dynamicity:
+    """Eq. 2-4 dynamicity (module docstring): K = ``iters`` Adam steps of the residual frame's
+    non-colour parameters, starting at the key frame's, view ``k mod V`` at step k.
+
+    :param extent: the scene's spatial extent, scaling the position learning rate as 3DGS does.
+    :param render: a differentiable renderer (default: :func:`vegasim.render.torch_twin.render_torch`).
+    """
+    import torch
+
+    if len(targets) != len(cameras) or not targets:
+        raise ValueError("gradient_dynamicity needs one target image per camera (at least one)")
+    render = render or _default_render()
+    old_threads = torch.get_num_threads()
+    if threads:
+        torch.set_num_threads(threads)
+    try:
+        means = torch.tensor(key.means, dtype=torch.float32, requires_grad=True)
+        quats = torch.tensor(key.quats, dtype=torch.float32, requires_grad=True)
+        log_s = torch.tensor(np.log(np.maximum(key.scales, SCALE_FLOOR)), dtype=torch.float32, requires_grad=True)
+        op = np.clip(key.opacities.astype(np.float64), 1e-6, 1 - 1e-6)
+        logit_o = torch.tensor(np.log(op / (1 - op)), dtype=torch.float32, requires_grad=True)
+        params = {"means": means, "quats": quats, "scales": log_s, "opacities": logit_o}
+        sh = torch.tensor(key.sh, dtype=torch.float32)
+        opt = torch.optim.Adam(
+            [
+                {"params": [means], "lr": LR["means"] * extent},
+                {"params": [quats], "lr": LR["quats"]},
+                {"params": [log_s], "lr": LR["scales"]},
+                {"params": [logit_o], "lr": LR["opacities"]},
+            ],
+            eps=1e-15,
+        )
+        tgt = [torch.from_numpy(np.clip(np.ascontiguousarray(t, np.float32), 0, 1)) for t in targets]
+        used = sorted({k % len(cameras) for k in range(iters)})
+        if _max_mse_fast(key, [cameras[v] for v in used], [targets[v] for v in used], background) < NOISE_MSE:
+            log.info("dynamicity: the frame matches its key frame in every view: all static")
+            return Dynamicity.static(object_ids, "gradient")
+        acc = {a: np.zeros(key.n) for a in ATTRS}
+        for k in range(iters):
+            v = k % len(cameras)
+            opt.zero_grad(set_to_none=True)
+            q = quats / quats.norm(dim=1, keepdim=True).clamp_min(1e-12)
+            img = render(means, q, log_s.exp(), torch.sigmoid(logit_o), sh, cameras[v], background)
+            img = img.clamp(0.0, 1.0)
+            loss = photometric_loss(img, tgt[v])
+            loss.backward()
+            for a, p in params.items():
+                g = p.grad
+                if g is None:
+                    continue
+                g2 = g.detach().double().reshape(key.n, -1)
+                acc[a] += g2.norm(dim=1).numpy()
+            opt.step()
+            if progress is not None:
+                progress(1)
+        raw = {a: _object_means(acc[a] / iters, key.object_ids, object_ids) for a in ATTRS}
+        return normalise("gradient", object_ids, raw)
+    finally:
+        torch.set_num_threads(old_threads)
+
+
+def _max_mse_fast(
+    key: Gaussians, cameras: Sequence[Camera], targets: Sequence[np.ndarray], background: Sequence[float]
+) -> float:
+    """Largest MSE over the views between the key frame (fast renderer) and the targets."""
+    from ..render import render
+
+    worst = 0.0
+    for cam, t in zip(cameras, targets):
+        img = np.clip(render(key, cam, background=background).image, 0, 1)
+        worst = max(worst, float(np.mean((img - np.clip(t, 0, 1)) ** 2)))
+    return worst
+
+
+# -- comparing the two -------------------------------------------------------------------
+def ranks(x: np.ndarray) -> np.ndarray:
+    """Ranks from 1, ties given their average rank."""
+    x = np.asarray(x, np.float64)
+    order = np.argsort(x, kind="stable")
+    r = np.empty(len(x))
+    r[order] = np.arange(1, len(x) + 1)
+    for v in np.unique(x):
+        m = x == v
+        if m.sum() > 1:
+            r[m] = r[m].mean()
+    return r
+
+
+def spearman(a: np.ndarray, b: np.ndarray) -> float:
+    """Spearman rank correlation (Pearson of average ranks); NaN when either is constant."""
+    ra, rb = ranks(a), ranks(b)
+    if len(ra) < 2 or np.ptp(ra) == 0 or np.ptp(rb) == 0:
+        return math.nan
+    ra -= ra.mean()
+    rb -= rb.mean()
+    return float((ra @ rb) / math.sqrt((ra @ ra) * (rb @ rb)))
