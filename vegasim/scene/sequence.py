@@ -231,9 +231,11 @@ class PlySequence(SceneSource):
     @staticmethod
     def _order(g: Gaussians, ids: np.ndarray) -> Gaussians:
         order = np.argsort(ids, kind="stable")
-        if (order == np.arange(order.size)).all() and np.array_equal(g.object_ids, ids):
-            return g
-        return g.with_(object_ids=ids).take(order)
+        if (order == np.arange(order.size)).all():
+            return g if np.array_equal(g.object_ids, ids) else g.with_(object_ids=ids)
+        # One gather and one validation (with_ then take would validate twice).
+        return Gaussians(g.means[order], g.quats[order], g.scales[order], g.opacities[order],
+                         g.sh[order], np.asarray(ids)[order])  # fmt: skip
 
     def params(self) -> dict:
         files = self.files[: self.n_frames]
