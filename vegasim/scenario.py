@@ -63,8 +63,10 @@ class SceneConfig(_Section):
     path: str = ""
     """PLY folder (``ply-sequence``) or PLY file (``ply-motion``)."""
     labels: str = ""
-    """Optional per-Gaussian object labels (JSON or .npy) for PLY sources; empty: the PLY's
-    own ``object_id`` property, else a spatial clustering."""
+    """Optional per-Gaussian object labels for PLY sources (a JSON array, a .npy array, a
+    segmentation export, vegasim's labels.json, or Gaussian Grouping classifier weights
+    .pt/.safetensors/.npz for the PLY's obj_dc_* features); empty: the PLY's own
+    ``object_id`` property, else a spatial clustering."""
     cluster_objects: PosInt = 8
     """Objects to cluster into when a PLY has no labels."""
     motions: tuple[MotionSpec, ...] = ()

@@ -33,7 +33,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
     p.add_argument(
         "--frames", default=":", metavar="A:B",
-        help="frames to export, a Python-style half-open range (e.g. 0:30; write --frames=-10: for the last ten)",
+        help="frames to export, a Python-style half-open range (0:30; --frames=-10: for the last ten)",
     )  # fmt: skip
     p.add_argument(
         "--force", action="store_true",
@@ -91,7 +91,8 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("exists and is not a folder", where=str(out))
     existing = sorted(p.name for p in out.iterdir()) if out.is_dir() else []
     if existing and not args.force:
-        raise UserError("folder is not empty (use --force to replace a previous export)", where=str(out))
+        msg = "folder is not empty (use --force to replace a previous export)"
+        raise UserError(msg, where=str(out))
     foreign = [n for n in existing if not _EXPORT_FILE.match(n)]
     if foreign:
         raise UserError(

@@ -292,7 +292,8 @@ def read_classifier(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     except UserError:
         raise
     except Exception as e:  # noqa: BLE001 - any loader failure is the user's file
-        raise UserError(f"cannot read classifier weights ({type(e).__name__}: {e})", where=where) from None
+        msg = f"cannot read classifier weights ({type(e).__name__}: {e})"
+        raise UserError(msg, where=where) from None
     wkeys = sorted(k for k in tensors if k == "weight" or k.endswith(".weight"))
     bkeys = sorted(k for k in tensors if k == "bias" or k.endswith(".bias"))
     if len(wkeys) != 1:

@@ -201,8 +201,16 @@ class _Params:
     def has(self, name: str) -> bool:
         return name in self.params
 
-    def number(self, name: str, default: float | None = None, *, lo: float | None = None,
-               lo_open: bool = False, hi: float | None = None, hi_open: bool = False) -> float:  # fmt: skip
+    def number(
+        self,
+        name: str,
+        default: float | None = None,
+        *,
+        lo: float | None = None,
+        lo_open: bool = False,
+        hi: float | None = None,
+        hi_open: bool = False,
+    ) -> float:
         self.used.add(name)
         if name not in self.params:
             if default is None:
@@ -213,21 +221,26 @@ class _Params:
             raise self.fail(name, f"expected a finite number (got {v!r})")
         v = float(v)
         if lo is not None and (v < lo or (lo_open and v == lo)):
-            raise self.fail(name, f"expected a number {'>' if lo_open else '>='} {lo:g} (got {v:g})")
+            op = ">" if lo_open else ">="
+            raise self.fail(name, f"expected a number {op} {lo:g} (got {v:g})")
         if hi is not None and (v > hi or (hi_open and v == hi)):
-            raise self.fail(name, f"expected a number {'<' if hi_open else '<='} {hi:g} (got {v:g})")
+            op = "<" if hi_open else "<="
+            raise self.fail(name, f"expected a number {op} {hi:g} (got {v:g})")
         return v
 
-    def vector(self, name: str, default: Sequence[float] | None = None, *, unit: bool = False) -> np.ndarray:
+    def vector(
+        self, name: str, default: Sequence[float] | None = None, *, unit: bool = False
+    ) -> np.ndarray:
         self.used.add(name)
         if name not in self.params:
             if default is None:
                 raise self.fail(name, "required ([x, y, z])")
             v = np.asarray(default, np.float64)
         else:
-            v = _vec3(self.params[name])
+            got = self.params[name]
+            v = _vec3(got)
             if v is None:
-                raise self.fail(name, f"expected [x, y, z] of finite numbers (got {self.params[name]!r})")
+                raise self.fail(name, f"expected [x, y, z] of finite numbers (got {got!r})")
         if unit:
             norm = float(np.linalg.norm(v))
             if norm == 0:
@@ -286,12 +299,14 @@ def _path(p: _Params, oid: int) -> Motion:
             raise p.fail(f"waypoints[{j}]", f"expected [x, y, z] of finite numbers (got {v!r})")
         wp.append(a)
     ts = p.params.get("times_s")
-    if (not isinstance(ts, (list, tuple)) or len(ts) != len(wp)
-            or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in ts)):  # fmt: skip
+    numbers = isinstance(ts, (list, tuple)) and all(
+        isinstance(x, (int, float)) and not isinstance(x, bool) for x in ts
+    )
+    if not numbers or len(ts) != len(wp):
         raise p.fail("times_s", f"required: a list of {len(wp)} numbers, one per waypoint")
     times = np.asarray(ts, np.float64)
     if not np.isfinite(times).all() or times[0] < 0 or (np.diff(times) <= 0).any():
-        raise p.fail("times_s", f"expected finite, >= 0 and strictly increasing times (got {list(ts)})")
+        raise p.fail("times_s", f"expected finite, >= 0, strictly increasing times (got {list(ts)})")
     interp = p.choice("interp", "linear", ("linear", "catmull-rom"))
     loop = p.boolean("loop", False)
     return PathMotion(oid, "path", np.stack(wp), times, interp, loop)
@@ -312,17 +327,28 @@ def parse_motion(
     p = _Params(spec.params or {}, key, where)
     oid = int(spec.object)
     kind = spec.kind
-    period = lambda: p.number("period_s", lo=0, lo_open=True)  # noqa: E731
+
+    def period() -> float:
+        return p.number("period_s", lo=0, lo_open=True)
+
+    def phase_deg() -> float:
+        return p.number("phase_deg", 0.0)
+
     if kind == "path":
         m: Motion = _path(p, oid)
     elif kind == "spin":
-        m = SpinMotion(oid, kind, p.vector("axis", up, unit=True), period(), p.number("phase_deg", 0.0))
+        m = SpinMotion(oid, kind, p.vector("axis", up, unit=True), period(), phase_deg())
     elif kind == "bounce":
-        m = BounceMotion(oid, kind, p.number("height", lo=0, lo_open=True), period(),
-                         p.vector("up", up, unit=True), p.number("phase", 0.0, lo=0, hi=1, hi_open=True))  # fmt: skip
+        height = p.number("height", lo=0, lo_open=True)
+        m = BounceMotion(
+            oid, kind, height, period(), p.vector("up", up, unit=True),
+            p.number("phase", 0.0, lo=0, hi=1, hi_open=True),
+        )  # fmt: skip
     elif kind == "orbit":
-        m = OrbitMotion(oid, kind, p.vector("center", centre), p.vector("axis", up, unit=True),
-                        period(), p.number("phase_deg", 0.0), p.boolean("turn", True))  # fmt: skip
+        m = OrbitMotion(
+            oid, kind, p.vector("center", centre), p.vector("axis", up, unit=True),
+            period(), phase_deg(), p.boolean("turn", True),
+        )  # fmt: skip
     elif kind == "sway":
         has_lin, has_ang = p.has("amplitude"), p.has("amplitude_deg")
         if has_lin == has_ang:
@@ -330,13 +356,13 @@ def parse_motion(
             raise p.fail("amplitude", "give exactly one of amplitude (world units) or amplitude_deg")
         h = horizontal_axis(up)
         if has_lin:
-            m = SwayMotion(oid, kind, period(), amplitude=p.number("amplitude", lo=0, lo_open=True),
-                           direction=p.vector("direction", h, unit=True),
-                           phase_deg=p.number("phase_deg", 0.0))  # fmt: skip
+            amp = p.number("amplitude", lo=0, lo_open=True)
+            d = p.vector("direction", h, unit=True)
+            m = SwayMotion(oid, kind, period(), amplitude=amp, direction=d, phase_deg=phase_deg())
         else:
-            m = SwayMotion(oid, kind, period(),
-                           amplitude_deg=p.number("amplitude_deg", lo=0, lo_open=True, hi=90),
-                           axis=p.vector("axis", h, unit=True), phase_deg=p.number("phase_deg", 0.0))  # fmt: skip
+            deg = p.number("amplitude_deg", lo=0, lo_open=True, hi=90)
+            ax = p.vector("axis", h, unit=True)
+            m = SwayMotion(oid, kind, period(), amplitude_deg=deg, axis=ax, phase_deg=phase_deg())
     else:  # the scenario schema already restricts kinds; keep a clear message anyway
         raise UserError(f"{key}.kind: unknown motion kind {kind!r}", where=where)
     p.check_unknown()

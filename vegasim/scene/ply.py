@@ -24,9 +24,10 @@ Activations: :func:`read_ply` applies ``sigmoid`` to the opacity, ``exp`` to the
 normalises the quaternion, so a :class:`~vegasim.gaussians.Gaussians` holds activated values.
 :func:`write_ply` stores ``logit``/``log`` of those activated values (computed in float64 and
 rounded to float32). Means, SH, quaternions and object ids therefore survive write-then-read
-bit for bit (a quaternion already unit to float32 precision is not normalised again); opacities
-and scales survive to float32 rounding (relative error ~1e-7, usually exact; opacities of exactly 0 or 1 are clipped to ``[1e-12, 1 - 2^-24]`` so that their logit is
-finite, and scales of 0 to 1e-30). For a bit-exact copy of a file use :func:`read_ply_raw` and
+bit for bit (a quaternion already unit to float32 precision is not normalised again);
+opacities and scales survive to float32 rounding (relative error below 3e-7, usually exact).
+Opacities of exactly 0 or 1 are clipped to ``[1e-12, 1 - 2^-24]`` so that their logit is
+finite, and scales of 0 to 1e-30. For a bit-exact copy of a file use :func:`read_ply_raw` and
 :func:`write_ply_raw`, which move the stored (un-activated) values untouched.
 
 Speed: the header is parsed here and the body is read with a single ``np.fromfile`` into a
@@ -186,7 +187,8 @@ def read_header(path: str | Path) -> PlyHeader:
             cur = {"name": words[1], "count": int(words[2]), "props": [], "lists": []}
         elif kw == "property":
             if cur is None:
-                raise UserError(f"PLY header line {lineno}: property before any element", where=where)
+                msg = f"PLY header line {lineno}: property before any element"
+                raise UserError(msg, where=where)
             if len(words) >= 2 and words[1] == "list":
                 cur["lists"].append(words[-1])
                 continue
@@ -369,7 +371,8 @@ def read_ply_file(path: str | Path) -> PlyFile:
 
     qn = np.linalg.norm(rot.astype(np.float64), axis=1)
     if n and (qn == 0).any():
-        raise UserError(f"zero rotation quaternion (rot_0..3) at row {int(np.argmax(qn == 0))}", where=where)
+        row = int(np.argmax(qn == 0))
+        raise UserError(f"zero rotation quaternion (rot_0..3) at row {row}", where=where)
     # Normalise in float64; quaternions already unit to float32 precision are kept as they
     # are, so that writing a record and reading it back gives the same quaternions exactly.
     unit = np.abs(qn - 1.0) <= 2.0**-22
@@ -379,7 +382,8 @@ def read_ply_file(path: str | Path) -> PlyFile:
     if n and not np.isfinite(scales).all():
         row = int(np.argwhere(~np.isfinite(scales))[0, 0])
         raise UserError(
-            f"scale at row {row} overflows: exp of log-scale {log_scale[row].max():.4g}", where=where
+            f"scale at row {row} overflows: exp of log-scale {log_scale[row].max():.4g}",
+            where=where,
         )
     # Stable sigmoid in float64: exp(-log(1 + exp(-x))).
     opac = np.exp(-np.logaddexp(0.0, -logit)).astype(np.float32)
@@ -428,7 +432,9 @@ def write_ply(
         if _STANDARD_RE.match(name) or name == "object_id":
             raise ValueError(f"write_ply: extra property {name!r} clashes with the 3DGS layout")
         if np.shape(v) != (n,):
-            raise ValueError(f"write_ply: extra property {name!r} has shape {np.shape(v)}, expected ({n},)")
+            raise ValueError(
+                f"write_ply: extra property {name!r} has shape {np.shape(v)}, expected ({n},)"
+            )
     names = ["x", "y", "z", "nx", "ny", "nz", "f_dc_0", "f_dc_1", "f_dc_2"]
     names += [f"f_rest_{i}" for i in range(3 * k1)]
     names += ["opacity", "scale_0", "scale_1", "scale_2", "rot_0", "rot_1", "rot_2", "rot_3"]

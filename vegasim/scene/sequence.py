@@ -33,7 +33,7 @@ from ..camera import Camera, read_cameras_json
 from ..errors import UserError
 from ..gaussians import Gaussians
 from .base import ObjectInfo, SceneSource
-from .labels import Labels, read_label_file, resolve_labels
+from .labels import Labels, resolve_labels
 from .motion import Motion, apply_rigid, compose, parse_motion
 from .ply import read_ply_file
 
@@ -150,6 +150,8 @@ class PlySequence(SceneSource):
         self._slices = _object_slices(ids_sorted)
         self._objects = lab.object_infos()
         self._put(0, self._order(first.gaussians, lab.ids))
+        log.info("%s: %d frames, %d Gaussians, %d objects (labels: %s)", self.name,
+                 self.n_frames, self._n, len(self._objects), lab.source or "per-frame object_id")  # fmt: skip
 
     @staticmethod
     def _list_frames(folder: Path) -> list[Path]:
@@ -163,9 +165,8 @@ class PlySequence(SceneSource):
                 raise UserError(f"PLY file name has no frame number: {p.name}", where=str(folder))
             k = int(m.group(1))
             if k in numbered:
-                raise UserError(
-                    f"frame number {k} appears twice ({numbered[k].name}, {p.name})", where=str(folder)
-                )
+                msg = f"frame number {k} appears twice ({numbered[k].name}, {p.name})"
+                raise UserError(msg, where=str(folder))
             numbered[k] = p
         return [numbered[k] for k in sorted(numbered)]
 
@@ -200,9 +201,8 @@ class PlySequence(SceneSource):
             )
         if self._per_frame_ids:
             if not pf.has_object_ids:
-                raise UserError(
-                    f"no object_id property, but frame 0 ({self.files[0].name}) has one", where=where
-                )
+                msg = f"no object_id property, but frame 0 ({self.files[0].name}) has one"
+                raise UserError(msg, where=where)
             ids = pf.gaussians.object_ids
             self._check_counts(ids, where)
         else:
@@ -223,8 +223,8 @@ class PlySequence(SceneSource):
         if got != want:
             diff = sorted(set(got) | set(want), key=lambda k: (got.get(k) == want.get(k), k))[0]
             raise UserError(
-                f"object {diff} has {got.get(diff, 0)} Gaussians but {want.get(diff, 0)} in frame 0 "
-                f"({self.files[0].name}); every frame needs the same Gaussians per object",
+                f"object {diff} has {got.get(diff, 0)} Gaussians but {want.get(diff, 0)} in "
+                f"frame 0 ({self.files[0].name}); every frame needs the same Gaussians per object",
                 where=where,
             )
 
@@ -268,7 +268,8 @@ class PlySequence(SceneSource):
         """Union of the means' bounds over up to five frames spread over the video (reading
         every frame of a long sequence only for camera placement would be too slow)."""
         if self._bounds is None:
-            picks = sorted({int(round(x)) for x in np.linspace(0, self.n_frames - 1, min(5, self.n_frames))})
+            spread = np.linspace(0, self.n_frames - 1, min(5, self.n_frames))
+            picks = sorted({int(round(x)) for x in spread})
             los, his = [], []
             for i in picks:
                 m = self.frame(i).means
@@ -360,10 +361,11 @@ class PlyMotion(SceneSource):
             base = c + self.up * float(((pts - c) @ self.up).min())
             self._pivots[oid] = (c, base)
             olo, ohi = pts.min(0), pts.max(0)
-            self._rest_box[oid] = np.array(
-                [[x, y, z] for x in (olo[0], ohi[0]) for y in (olo[1], ohi[1]) for z in (olo[2], ohi[2])]
-            )  # [8, 3] corners
+            corners = np.array(np.meshgrid(*zip(olo, ohi), indexing="ij")).reshape(3, 8).T
+            self._rest_box[oid] = corners  # [8, 3]
         self._objects = lab.object_infos(dynamic=set(self._by_object))
+        log.info("%s: %d Gaussians, %d objects (labels: %s), %d moving, %d frames", self.name,
+                 pf.n, len(self._objects), lab.source, len(self._by_object), self.n_frames)  # fmt: skip
         static = np.ones(means.shape[0], bool)
         for oid in self._by_object:
             static[self._slices[oid]] = False
