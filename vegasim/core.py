@@ -1,0 +1,807 @@
+"""The discrete-event kernel: environment, events, processes and resources.
+
+Everything in vegasim that takes simulated time goes through this module, and this module
+knows nothing of the rest of vegasim (no imports from it; standard library only).
+
+Time is an integer number of **nanoseconds**, so runs are exact and repeatable. The event
+queue is a heap of ``(time, seq, event)`` entries; ``seq`` grows with every insertion, so
+events due at the same time fire in the order they were scheduled, never by chance.
+"Urgent" entries (process starts, interrupts, the stop marker of ``run(until=t)``) take
+their ``seq`` from a second counter that starts far below zero: at equal times they go
+before every ordinary entry and keep their own order. This is SimPy's
+``(time, priority, seq)`` order in one integer less.
+
+The public surface copies SimPy's basics (``Environment.process/timeout/event/run/step/peek``,
+``Event.succeed/fail``, ``AllOf``/``AnyOf``, ``Process.interrupt``, ``Resource`` and
+``PriorityResource`` with ``with res.request() as req: yield req``), so models port over and
+the two can be benchmarked on the same model. Differences, all deliberate:
+
+* delays and ``until`` are non-negative ints (numpy integers are accepted), never floats;
+* an uncaught error in a process surfaces from :meth:`Environment.run` as a
+  :class:`SimulationError` that names the process and chains the original exception;
+* ``Resource.release`` takes effect at once and returns an already-processed event (SimPy
+  schedules a ``Release`` event), so a hand-over costs one heap entry, not two;
+* a process that ends with nobody waiting on it is marked processed without a heap entry.
+
+Speed comes from doing little per event: slotted objects, one tuple per heap entry, and a
+fast path for the common case of exactly one process waiting on an event (a process yielding
+a timeout): the waiter is kept in ``Event._proc`` and resumed straight from the loop in
+:meth:`Environment.run`, without a callback list or a bound method.
+
+Tracing hook: a resource may carry an ``observer`` (see :class:`ResourceObserver`) whose
+``on_request``, ``on_grant`` and ``on_release`` are called with ``(resource, request, now)``.
+Without one, the cost is one ``is not None`` test per call.
+"""
+
+from __future__ import annotations
+
+import operator
+from collections import deque
+from heapq import heapify, heappop, heappush
+from itertools import count
+from typing import Any, Callable, ClassVar, Generator, Iterable, Iterator, Protocol
+
+__all__ = [
+    "PENDING", "Infinity", "Interrupt", "SimulationError", "EmptySchedule", "Event", "Timeout",
+    "Process", "Condition", "ConditionValue", "AllOf", "AnyOf", "Environment", "Request",
+    "PriorityRequest", "FifoQueue", "PriorityQueue", "Resource", "PriorityResource",
+    "ResourceObserver",
+]
+
+PENDING: Any = object()
+"""Value of an event that has not been triggered yet."""
+
+Infinity: float = float("inf")
+"""What :meth:`Environment.peek` returns when nothing is scheduled."""
+
+_URGENT_BASE = -(1 << 62)  # urgent seqs sort before all ordinary ones (which start at 0)
+_PROCESSED: tuple[()] = ()  # Event._cbs once processed: falsy and iterable, like no callbacks
+_new = object.__new__  # builds an event without running __init__ (hot paths set the slots)
+
+
+class Interrupt(Exception):
+    """Thrown into a process by :meth:`Process.interrupt`; ``cause`` is what the caller gave."""
+
+    @property
+    def cause(self) -> Any:
+        """The cause passed to :meth:`Process.interrupt`."""
+        return self.args[0]
+
+
+class SimulationError(RuntimeError):
+    """An event failed and nothing handled it; ``__cause__`` is the original exception."""
+
+
+class EmptySchedule(Exception):
+    """Raised by :meth:`Environment.step` when no event is left."""
+
+
+class _StopSimulation(Exception):
+    """Raised by the callback that ends :meth:`Environment.run`; carries its return value."""
+
+
+def _as_ns(value: Any, what: str) -> int:
+    """Return *value* as a non-negative Python int, or raise a ValueError saying why not."""
+    if type(value) is not int:
+        if isinstance(value, bool) or not hasattr(value, "__index__"):
+            raise ValueError(f"{what} must be an int number of nanoseconds, "
+                             f"got {value!r} ({type(value).__name__})")
+        value = operator.index(value)  # numpy integers; keeps time arithmetic in Python ints
+    if value < 0:
+        raise ValueError(f"{what} must be >= 0 ns, got {value}")
+    return value
+
+
+class Event:
+    """Something that may happen at a point in simulated time.
+
+    An event is *pending*, then *triggered* by :meth:`succeed` or :meth:`fail` (which put it
+    on the heap), then *processed* (its callbacks have run; ``callbacks`` is then ``None``).
+    Callbacks are called with the event as their one argument, in the order they were added.
+    A failed event that nobody handles (a waiting process or a condition "defuses" it)
+    makes :meth:`Environment.run` raise :class:`SimulationError`.
+    """
+
+    # _cbs is None while no callback was added (the list is made on demand: most events
+    # never get one), a list, or _PROCESSED once the callbacks have run.
+    __slots__ = ("env", "_cbs", "_value", "_ok", "_defused", "_proc")
+
+    def __init__(self, env: Environment) -> None:
+        self.env = env
+        self._cbs: list[Callable[[Event], None]] | tuple[()] | None = None
+        self._value: Any = PENDING
+        self._proc: Process | None = None  # the one process waiting, when it came first
+
+    def __repr__(self) -> str:
+        return f"<{type(self).__name__} at {id(self):#x}>"
+
+    @property
+    def triggered(self) -> bool:
+        """True once the event has a value (it may still wait on the heap)."""
+        return self._value is not PENDING
+
+    @property
+    def callbacks(self) -> list[Callable[[Event], None]] | None:
+        """Functions called with this event when it is processed; None once it has been."""
+        cbs = self._cbs
+        if cbs is None:
+            cbs = self._cbs = []
+        return None if cbs is _PROCESSED else cbs  # type: ignore[return-value]
+
+    @callbacks.setter
+    def callbacks(self, value: list[Callable[[Event], None]] | None) -> None:
+        self._cbs = _PROCESSED if value is None else value
+
+    @property
+    def processed(self) -> bool:
+        """True once the event's callbacks have run."""
+        return self._cbs is _PROCESSED
+
+    @property
+    def ok(self) -> bool:
+        """True if the event succeeded; AttributeError before it is triggered."""
+        return self._ok
+
+    @property
+    def defused(self) -> bool:
+        """True when a failure has been handled (so it will not crash the run)."""
+        return getattr(self, "_defused", False)
+
+    @defused.setter
+    def defused(self, value: bool) -> None:
+        self._defused = value
+
+    @property
+    def value(self) -> Any:
+        """The event's value (an exception for a failed event); AttributeError while pending."""
+        if self._value is PENDING:
+            raise AttributeError(f"value of {self!r} is not yet available")
+        return self._value
+
+    def succeed(self, value: Any = None) -> Event:
+        """Trigger the event with *value*: it will be processed at the current time."""
+        if self._value is not PENDING:
+            raise RuntimeError(f"{self!r} has already been triggered")
+        self._ok = True
+        self._value = value
+        env = self.env
+        heappush(env._heap, (env._now, next(env._seq), self))
+        return self
+
+    def fail(self, exception: BaseException) -> Event:
+        """Trigger the event as failed: waiters get *exception* thrown into them."""
+        if self._value is not PENDING:
+            raise RuntimeError(f"{self!r} has already been triggered")
+        if not isinstance(exception, BaseException):
+            raise TypeError(f"{exception!r} is not an exception")
+        self._ok = False
+        self._defused = False
+        self._value = exception
+        env = self.env
+        heappush(env._heap, (env._now, next(env._seq), self))
+        return self
+
+    def __and__(self, other: Event) -> Condition:
+        return AllOf(self.env, (self, other))
+
+    def __or__(self, other: Event) -> Condition:
+        return AnyOf(self.env, (self, other))
+
+
+class Timeout(Event):
+    """An event that succeeds *delay* nanoseconds after it is created."""
+
+    __slots__ = ()
+
+    def __init__(self, env: Environment, delay: int, value: Any = None) -> None:
+        if type(delay) is not int or delay < 0:
+            delay = _as_ns(delay, "timeout delay")
+        self.env = env
+        self._cbs = None
+        self._value = value
+        self._ok = True
+        self._proc = None
+        heappush(env._heap, (env._now + delay, next(env._seq), self))
+
+
+class Process(Event):
+    """Runs a generator that yields events; the process resumes when each one is processed.
+
+    A yielded event's value is sent back into the generator (a failed event's exception is
+    thrown in). The process is itself an event: it succeeds with the generator's return
+    value, or fails with the exception that escaped it.
+    """
+
+    __slots__ = ("_gen", "_target", "_name")
+
+    def __init__(self, env: Environment, generator: Generator[Event, Any, Any],
+                 name: str | None = None) -> None:
+        if not hasattr(generator, "throw"):
+            raise ValueError(f"{generator!r} is not a generator")
+        self.env = env
+        self._cbs = None
+        self._value = PENDING
+        self._proc = None
+        self._gen = generator
+        self._name = name
+        start = _new(Event)  # processed before ordinary events due now, like SimPy's Initialize
+        start.env = env
+        start._cbs = None
+        start._ok = True
+        start._value = None
+        start._proc = self
+        self._target: Event | None = start
+        heappush(env._heap, (env._now, next(env._useq), start))
+
+    def __repr__(self) -> str:
+        return f"<Process {self.name!r} at {id(self):#x}>"
+
+    @property
+    def name(self) -> str:
+        """The name given to :meth:`Environment.process`, else the generator function's."""
+        return self._name or getattr(self._gen, "__name__", repr(self._gen))
+
+    @property
+    def target(self) -> Event | None:
+        """The event the process waits for; None once it has ended."""
+        return self._target
+
+    @property
+    def is_alive(self) -> bool:
+        """True until the generator returns or raises."""
+        return self._value is PENDING
+
+    def interrupt(self, cause: Any = None) -> None:
+        """Throw :class:`Interrupt` (*cause*) into the process, urgently, at the current time."""
+        env = self.env
+        if self._value is not PENDING:
+            raise RuntimeError(f"{self!r} has ended and cannot be interrupted")
+        if self is env._active:
+            raise RuntimeError(f"{self!r} cannot interrupt itself")
+        ev = Event(env)
+        ev._ok = False
+        ev._defused = True  # the interrupt belongs to this process only; never crashes the run
+        ev._value = Interrupt(cause)
+        ev.callbacks.append(self._interrupted)
+        heappush(env._heap, (env._now, next(env._useq), ev))
+
+    def _interrupted(self, ev: Event) -> None:
+        if self._value is not PENDING:
+            return  # it ended before this (second) interrupt came due
+        target = self._target
+        if target is not None and target._cbs is not _PROCESSED:  # stop waiting for it
+            if target._proc is self:
+                target._proc = None
+            else:
+                target._cbs.remove(self._resume)  # type: ignore[union-attr]
+        self._resume(ev)
+
+    def _resume(self, ev: Event) -> None:
+        """Feed *ev*'s outcome to the generator until it waits on an unprocessed event."""
+        env = self.env
+        env._active = self
+        gen = self._gen
+        while ev is not None:
+            try:
+                if ev._ok:
+                    nxt = gen.send(ev._value)
+                else:
+                    ev._defused = True  # this process takes the failure over
+                    nxt = gen.throw(ev._value)
+            except Exception as exc:
+                self._ended(exc)
+                break
+            ev = self._wait(nxt)
+        env._active = None
+
+    def _wait(self, ev: Event) -> Event | None:
+        """Wait for *ev*; return the event to go on with at once if there is nothing to wait for."""
+        try:
+            cbs = ev._cbs
+        except AttributeError:  # not an event: raise at the offending yield
+            return _bad_yield(self, ev)
+        if cbs is _PROCESSED:
+            return ev  # already processed: its value goes straight back in
+        if cbs is None and ev._proc is None:
+            ev._proc = self  # fast path: sole waiter, resumed straight from the loop
+        else:
+            ev.callbacks.append(self._resume)  # type: ignore[union-attr]
+        self._target = ev
+        return None
+
+    def _ended(self, exc: Exception) -> None:
+        """The generator returned (StopIteration) or raised *exc*: trigger this process."""
+        env = self.env
+        self._target = None
+        if type(exc) is StopIteration:
+            self._ok = True
+            self._value = exc.value
+            if self._cbs or self._proc is not None:
+                heappush(env._heap, (env._now, next(env._seq), self))
+            else:
+                self._cbs = _PROCESSED  # nobody waits: processed at once, no heap entry
+        else:
+            exc.add_note(f"(in vegasim process {self.name!r} at t={env._now} ns)")
+            self._ok = False
+            self._defused = False
+            self._value = exc
+            heappush(env._heap, (env._now, next(env._seq), self))
+
+
+def _bad_yield(proc: Process, obj: Any) -> Event:
+    ev = Event(proc.env)
+    ev._ok = False
+    ev._value = TypeError(f"process {proc.name!r} yielded {obj!r}, which is not an Event")
+    return ev
+
+
+class ConditionValue(dict):
+    """Value of a condition: ``{event: value}`` for its events processed so far, in order."""
+
+    @property
+    def events(self) -> list[Event]:
+        """The events that had happened, in the condition's order."""
+        return list(self)
+
+    def todict(self) -> dict[Event, Any]:
+        """A plain dict copy."""
+        return dict(self)
+
+
+class Condition(Event):
+    """Succeeds when ``evaluate(events, n_done)`` is true; fails as soon as one event fails.
+
+    Its value, built when it is processed, maps each (recursively, for nested conditions)
+    event already processed to that event's value.
+    """
+
+    __slots__ = ("_evaluate", "_events", "_count")
+
+    def __init__(self, env: Environment, evaluate: Callable[[tuple[Event, ...], int], bool],
+                 events: Iterable[Event]) -> None:
+        Event.__init__(self, env)
+        self._evaluate = evaluate
+        self._events = tuple(events)
+        self._count = 0
+        if not self._events:
+            self.succeed(ConditionValue())
+            return
+        for ev in self._events:
+            if ev.env is not env:
+                raise ValueError("a condition cannot mix events of different environments")
+        self.callbacks.append(self._build_value)
+        for ev in self._events:
+            if ev._cbs is _PROCESSED:
+                self._check(ev)
+            else:
+                ev.callbacks.append(self._check)  # type: ignore[union-attr]
+
+    def _check(self, ev: Event) -> None:
+        if self._value is not PENDING:
+            return
+        self._count += 1
+        if not ev._ok:
+            ev._defused = True
+            self.fail(ev._value)
+        elif self._evaluate(self._events, self._count):
+            self.succeed()
+
+    def _build_value(self, _: Event) -> None:
+        self._drop_checks()
+        if self._ok:
+            self._value = value = ConditionValue()
+            self._populate(value)
+
+    def _populate(self, value: ConditionValue) -> None:
+        for ev in self._events:
+            if isinstance(ev, Condition):
+                ev._populate(value)
+            elif ev._cbs is _PROCESSED:
+                value[ev] = ev._value
+
+    def _drop_checks(self) -> None:
+        # Pending events must not keep this condition alive (nor call it) any longer.
+        for ev in self._events:
+            cbs = ev._cbs
+            if cbs and self._check in cbs:
+                cbs.remove(self._check)  # type: ignore[union-attr]
+            if isinstance(ev, Condition):
+                ev._drop_checks()
+
+    @staticmethod
+    def all_events(events: tuple[Event, ...], n_done: int) -> bool:
+        return len(events) == n_done
+
+    @staticmethod
+    def any_events(events: tuple[Event, ...], n_done: int) -> bool:
+        return n_done > 0 or not events
+
+
+class AllOf(Condition):
+    """Succeeds when all *events* have succeeded."""
+
+    __slots__ = ()
+
+    def __init__(self, env: Environment, events: Iterable[Event]) -> None:
+        super().__init__(env, Condition.all_events, events)
+
+
+class AnyOf(Condition):
+    """Succeeds when any of *events* has succeeded."""
+
+    __slots__ = ()
+
+    def __init__(self, env: Environment, events: Iterable[Event]) -> None:
+        super().__init__(env, Condition.any_events, events)
+
+
+def _stop(ev: Event) -> None:
+    """Callback that ends :meth:`Environment.run` when its ``until`` event is processed."""
+    if ev._ok:
+        raise _StopSimulation(ev._value)
+    ev._defused = True
+    raise _failure(ev)
+
+
+def _failure(ev: Event) -> SimulationError:
+    exc = ev._value
+    who = f"process {ev.name!r}" if isinstance(ev, Process) else repr(ev)
+    err = SimulationError(f"{who} failed at t={ev.env._now} ns: {type(exc).__name__}: {exc}")
+    err.__cause__ = exc
+    return err
+
+
+class Environment:
+    """Simulated time (int ns) and the heap of events due; runs them in order."""
+
+    __slots__ = ("_now", "_heap", "_seq", "_useq", "_active", "_done")
+
+    def __init__(self, initial_time: int = 0) -> None:
+        self._now = _as_ns(initial_time, "initial_time")
+        self._heap: list[tuple[int, int, Event]] = []
+        self._seq = count()
+        self._useq = count(_URGENT_BASE)
+        self._active: Process | None = None
+        done = Event(self)  # what Resource.release returns: already processed, value None
+        done._ok, done._value, done._cbs = True, None, _PROCESSED
+        self._done = done
+
+    @property
+    def now(self) -> int:
+        """Current simulated time in nanoseconds."""
+        return self._now
+
+    @property
+    def active_process(self) -> Process | None:
+        """The process whose generator is running now, if any."""
+        return self._active
+
+    def process(self, generator: Generator[Event, Any, Any], name: str | None = None) -> Process:
+        """Start *generator* as a process (at the current time, before ordinary events)."""
+        return Process(self, generator, name)
+
+    def timeout(self, delay: int, value: Any = None) -> Timeout:
+        """An event that succeeds with *value* after *delay* ns."""
+        # Timeout.__init__ inlined: this is the hottest call of most models.
+        if type(delay) is not int or delay < 0:
+            delay = _as_ns(delay, "timeout delay")
+        ev = _new(Timeout)
+        ev.env = self
+        ev._cbs = None
+        ev._value = value
+        ev._ok = True
+        ev._proc = None
+        heappush(self._heap, (self._now + delay, next(self._seq), ev))
+        return ev
+
+    def event(self) -> Event:
+        """A plain event, to be triggered by hand."""
+        return Event(self)
+
+    def all_of(self, events: Iterable[Event]) -> AllOf:
+        """A condition that succeeds when all *events* have."""
+        return AllOf(self, events)
+
+    def any_of(self, events: Iterable[Event]) -> AnyOf:
+        """A condition that succeeds when any of *events* has."""
+        return AnyOf(self, events)
+
+    def schedule(self, event: Event, delay: int = 0) -> None:
+        """Put an already triggered *event* on the heap, *delay* ns from now."""
+        heappush(self._heap, (self._now + _as_ns(delay, "delay"), next(self._seq), event))
+
+    def peek(self) -> int | float:
+        """Time of the next event, or :data:`Infinity` when nothing is scheduled."""
+        return self._heap[0][0] if self._heap else Infinity
+
+    def step(self) -> None:
+        """Process the next event; :class:`EmptySchedule` if there is none.
+
+        :meth:`run` inlines this body for speed; the two must stay in step.
+        """
+        try:
+            self._now, _, ev = heappop(self._heap)
+        except IndexError:
+            raise EmptySchedule() from None
+        callbacks = ev._cbs
+        ev._cbs = _PROCESSED
+        proc = ev._proc
+        if proc is not None:
+            proc._resume(ev)
+        if callbacks:
+            _call(self, ev, callbacks)
+        if not ev._ok and not ev._defused:
+            raise _failure(ev)
+
+    def run(self, until: int | Event | None = None) -> Any:
+        """Process events until *until* and return its value.
+
+        * ``None``: until nothing is left;
+        * an int time: events due before that time (not at it: they stay on the heap, as in
+          SimPy) and ``now`` ends at *until*;
+        * an event: until it is processed; returns its value. :class:`RuntimeError` if the
+          heap runs dry before that (a deadlock: nothing will ever trigger it).
+        """
+        if until is not None:
+            if not isinstance(until, Event):
+                at = _as_ns(until, "until")
+                if at <= self._now:
+                    raise ValueError(f"until ({at} ns) must be later than now ({self._now} ns)")
+                until = Event(self)
+                until._ok, until._value = True, None
+                heappush(self._heap, (at, next(self._useq), until))
+            elif until._cbs is _PROCESSED:
+                return until.value
+            until.callbacks.append(_stop)  # type: ignore[union-attr]
+        heap = self._heap
+        pop = heappop
+        try:
+            while heap:
+                self._now, _, ev = pop(heap)
+                callbacks = ev._cbs
+                ev._cbs = _PROCESSED
+                proc = ev._proc
+                if proc is not None and ev._ok:
+                    # Process._resume inlined for its common case: the generator yields an
+                    # event nobody waits on yet (a fresh timeout, a request).
+                    self._active = proc
+                    try:
+                        nxt = proc._gen.send(ev._value)
+                    except Exception as exc:
+                        proc._ended(exc)
+                    else:
+                        try:
+                            fast = nxt._cbs is None and nxt._proc is None
+                        except AttributeError:
+                            fast = False
+                        if fast:
+                            nxt._proc = proc
+                            proc._target = nxt
+                        else:
+                            nxt = proc._wait(nxt)
+                            if nxt is not None:
+                                proc._resume(nxt)
+                    self._active = None
+                    if callbacks is None:
+                        continue  # a succeeded event with no callbacks: nothing more to do
+                elif proc is not None:
+                    proc._resume(ev)
+                if callbacks:
+                    _call(self, ev, callbacks)
+                if not ev._ok and not ev._defused:
+                    raise _failure(ev)
+        except _StopSimulation as stop:
+            return stop.args[0]
+        if until is not None:
+            raise RuntimeError(f"no events left, but the until event {until!r} never happened "
+                               f"(now={self._now} ns): a deadlock?")
+        return None
+
+
+def _call(env: Environment, ev: Event, callbacks: list[Callable[[Event], None]]) -> None:
+    """Run *ev*'s callbacks; if one stops the run, keep the rest for when it resumes."""
+    for i, callback in enumerate(callbacks):
+        try:
+            callback(ev)
+        except _StopSimulation:
+            rest = callbacks[i + 1:]
+            if rest:
+                ev._cbs = rest
+                heappush(env._heap, (env._now, next(env._useq), ev))
+            raise
+
+
+# --------------------------------------------------------------------------- resources
+
+
+class ResourceObserver(Protocol):
+    """What ``Resource(..., observer=...)`` calls; for tracing, never for changing state.
+
+    ``on_release`` is also called when a request that was never granted is withdrawn (its
+    ``usage_since`` is then ``None``).
+    """
+
+    def on_request(self, resource: Resource, request: Request, now: int) -> None: ...
+
+    def on_grant(self, resource: Resource, request: Request, now: int) -> None: ...
+
+    def on_release(self, resource: Resource, request: Request, now: int) -> None: ...
+
+
+class Request(Event):
+    """A request for one slot of a resource; succeeds when the slot is granted.
+
+    As a context manager, leaving the ``with`` block releases the slot, or withdraws the
+    request if it was never granted (for instance when an interrupt arrives while waiting).
+    """
+
+    __slots__ = ("resource", "proc", "usage_since")
+
+    def __init__(self, resource: Resource) -> None:
+        env = resource.env
+        self.env = env
+        self._cbs = None
+        self._value = PENDING
+        self._proc = None
+        self.resource = resource
+        self.proc = env._active
+        self.usage_since: int | None = None
+
+    def __enter__(self) -> Request:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, *_: Any) -> None:
+        # A generator being closed (GeneratorExit) must not hand the slot to anybody.
+        if exc_type is not GeneratorExit:
+            self.resource.release(self)
+
+
+class PriorityRequest(Request):
+    """A request with a priority: lower values are served first, ties first come first."""
+
+    __slots__ = ("priority",)
+
+    def __init__(self, resource: Resource, priority: int = 0) -> None:
+        self.priority = priority
+        super().__init__(resource)
+
+
+class FifoQueue(deque):
+    """Waiting requests served first come, first served."""
+
+    push = deque.append
+    pop = deque.popleft  # type: ignore[assignment]
+
+
+class PriorityQueue:
+    """Waiting requests served lowest ``priority`` first, then first come, first served."""
+
+    __slots__ = ("_heap", "_seq")
+
+    def __init__(self) -> None:
+        self._heap: list[tuple[Any, int, PriorityRequest]] = []
+        self._seq = count()
+
+    def push(self, request: PriorityRequest) -> None:
+        heappush(self._heap, (request.priority, next(self._seq), request))
+
+    def pop(self) -> PriorityRequest:
+        return heappop(self._heap)[2]
+
+    def remove(self, request: PriorityRequest) -> None:
+        for i, entry in enumerate(self._heap):
+            if entry[2] is request:
+                self._heap[i] = self._heap[-1]
+                self._heap.pop()
+                heapify(self._heap)
+                return
+        raise ValueError(f"{request!r} is not waiting")
+
+    def __len__(self) -> int:
+        return len(self._heap)
+
+    def __iter__(self) -> Iterator[PriorityRequest]:
+        """Waiting requests in the order they will be served."""
+        return (entry[2] for entry in sorted(self._heap))
+
+
+class Resource:
+    """*capacity* slots; a request is granted when a slot is free, else it waits in ``queue``.
+
+    The queue discipline is the class attribute ``Queue`` (a type with ``push``, ``pop``,
+    ``remove``, ``__len__`` and ``__iter__``), as SimPy's ``PutQueue``; a subclass changes
+    that (and :meth:`request`, to build its own request type), not branches in here.
+    """
+
+    Queue: ClassVar[type] = FifoQueue
+
+    __slots__ = ("env", "capacity", "users", "queue", "observer")
+
+    def __init__(self, env: Environment, capacity: int = 1,
+                 observer: ResourceObserver | None = None) -> None:
+        if type(capacity) is not int or capacity < 1:
+            raise ValueError(f"capacity must be an int >= 1, got {capacity!r}")
+        self.env = env
+        self.capacity = capacity
+        self.users: list[Request] = []  # granted and not yet released, in grant order
+        self.queue = self.Queue()
+        self.observer = observer
+
+    @property
+    def count(self) -> int:
+        """Number of slots in use."""
+        return len(self.users)
+
+    def request(self) -> Request:
+        """Ask for a slot; yield the returned event to wait until it is granted."""
+        return self._put(Request(self))
+
+    def _put(self, req: Request) -> Request:
+        """Grant *req* now if a slot is free, else queue it."""
+        if self.observer is not None:
+            self.observer.on_request(self, req, self.env._now)
+        if len(self.users) < self.capacity:
+            self._grant(req)
+        else:
+            self.queue.push(req)
+        return req
+
+    def _grant(self, req: Request) -> None:
+        env = self.env
+        self.users.append(req)
+        req.usage_since = env._now
+        req._ok = True
+        req._value = None
+        heappush(env._heap, (env._now, next(env._seq), req))
+        if self.observer is not None:
+            self.observer.on_grant(self, req, env._now)
+
+    def release(self, request: Request) -> Event:
+        """Give *request*'s slot back (or withdraw it if still waiting); takes effect now.
+
+        Returns an already processed event, so ``yield res.release(req)`` goes straight on.
+        Releasing a request twice, or one of another resource, does nothing.
+        """
+        users = self.users
+        if request.usage_since is not None:
+            try:
+                users.remove(request)
+            except ValueError:
+                return self.env._done  # released before
+            if self.observer is not None:
+                self.observer.on_release(self, request, self.env._now)
+            queue = self.queue
+            while queue and len(users) < self.capacity:
+                self._grant(queue.pop())
+        elif request._value is PENDING and request.resource is self:
+            try:
+                self.queue.remove(request)
+            except ValueError:
+                return self.env._done  # withdrawn before
+            if self.observer is not None:
+                self.observer.on_release(self, request, self.env._now)
+        return self.env._done
+
+
+class PriorityResource(Resource):
+    """A resource whose waiting requests are served by ``priority`` (lower first), ties FIFO."""
+
+    Queue = PriorityQueue
+
+    __slots__ = ()
+
+    def request(self, priority: int = 0) -> PriorityRequest:  # type: ignore[override]
+        """Ask for a slot with *priority* (lower is served first)."""
+        return self._put(PriorityRequest(self, priority))  # type: ignore[return-value]
+
+
+def _prime() -> None:
+    # CPython 3.11 specialises a function's bytecode when the function is entered for the
+    # eighth time; a loop entered before that keeps running slower generic bytecode. A model
+    # calls run() once, so enter it eight times here (on empty environments, microseconds):
+    # this is worth about 25% on the timeout benchmark (docs/benchmarks/des.md).
+    for _ in range(8):
+        Environment().run()
+
+
+_prime()
