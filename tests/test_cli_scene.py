@@ -149,3 +149,13 @@ def test_real_scene_export(cli, real_scene, tmp_path):
     assert "3 frames x 4,721 Gaussians x 252 bytes" in out
     labels = json.loads((tmp_path / "fruit" / "labels.json").read_text())
     assert labels["objects"][0]["name"] == "unlabelled" and labels["objects"][3]["role"] == "dynamic"
+
+
+def test_export_is_byte_identical_when_repeated(cli, scenario, tmp_path):
+    for name in ("a", "b"):
+        code, _, err = cli("scene", scenario, "--out", tmp_path / name, "--frames", "0:3")
+        assert code == 0, err
+    files = sorted(p.name for p in (tmp_path / "a").iterdir())
+    assert files == sorted(p.name for p in (tmp_path / "b").iterdir())
+    for f in files:
+        assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "b" / f).read_bytes(), f

@@ -6,6 +6,8 @@ import struct
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from vegasim.errors import UserError
 from vegasim.gaussians import Gaussians
@@ -266,3 +268,21 @@ def test_real_scene_loads(real_scene):
     lo, hi = g.means.min(0), g.means.max(0)
     np.testing.assert_allclose(lo, [0.486, -0.012, -2.249], atol=2e-3)
     np.testing.assert_allclose(hi, [1.002, 0.250, -2.020], atol=2e-3)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    n=st.integers(0, 40),
+    degree=st.integers(0, 3),
+    seed=st.integers(0, 2**16),
+)
+def test_round_trip_property(tmp_path_factory, n, degree, seed):
+    path = tmp_path_factory.mktemp("rt") / "a.ply"
+    g = _random_gaussians(n, degree, seed)
+    write_ply(path, g)
+    h = read_ply(path)
+    assert h.n == n and h.sh_degree == degree
+    for name in ("means", "sh", "quats", "object_ids"):
+        assert getattr(h, name).tobytes() == getattr(g, name).tobytes(), name
+    np.testing.assert_allclose(h.opacities, g.opacities, rtol=3e-7)
+    np.testing.assert_allclose(h.scales, g.scales, rtol=3e-7)
