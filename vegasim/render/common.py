@@ -1,0 +1,205 @@
+"""What every renderer backend shares: the output record, camera constants, SH constants and
+input checking.
+
+The semantics are those of the original 3DGS rasterizer (graphdeco-inria
+diff-gaussian-rasterization, ``forward.cu``); DESIGN.md "Renderer" lists them. The constants
+below are the rasterizer's own.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+from ..camera import Camera
+from ..gaussians import Gaussians
+
+TILE = 16  # BLOCK_X = BLOCK_Y in the CUDA rasterizer
+NEAR_Z = 0.2  # in_frustum: view depth <= 0.2 is dropped
+FOV_CLAMP = 1.3  # computeCov2D clamps x/z and y/z to +-1.3 tan(fov/2)
+COV2D_BLUR = 0.3  # added to the 2D covariance's diagonal (low-pass filter)
+LAMBDA_FLOOR = 0.1  # max(0.1, mid^2 - det) in the eigenvalue for the radius
+ALPHA_MAX = 0.99
+ALPHA_MIN = 1.0 / 255.0
+T_STOP = 1e-4  # a pixel stops when T * (1 - alpha) < T_STOP
+
+# Real spherical harmonics constants (sh_utils / auxiliary.h).
+SH_C0 = 0.28209479177387814
+SH_C1 = 0.4886025119029199
+SH_C2 = (
+    1.0925484305920792,
+    -1.0925484305920792,
+    0.31539156525252005,
+    -1.0925484305920792,
+    0.5462742152960396,
+)
+SH_C3 = (
+    -0.5900435899266435,
+    2.890611442640554,
+    -0.4570457994644658,
+    0.3731763325901154,
+    -0.4570457994644658,
+    1.445305721320277,
+    -0.5900435899266435,
+)
+
+BACKENDS = ("fast", "torch", "oracle")
+
+
+@dataclass(frozen=True, eq=False)
+class RenderOutput:
+    """One rendered view.
+
+    ``image`` is linear float32 [H, W, 3] as blended (``C + T·background``), before any
+    clipping or quantisation. ``depth`` is the accumulated ``Σ z_i·α_i·T_i`` (the view depth
+    weighted by blend weight, as the depth-output forks of the 3DGS rasterizer give it;
+    divide by ``alpha`` for the expected depth of the covered part). ``alpha`` is ``1 - T``.
+    ``object_map`` is the object id of the Gaussian with the largest blend weight ``α·T`` at
+    each pixel (the front-most one on ties), -1 where nothing was blended.
+
+    ``stats``: ``n_drawn`` (Gaussians with a non-empty tile rectangle), ``tile_pairs`` (sum
+    of their rectangles' tile counts, the CUDA rasterizer's number of sort keys) and
+    ``timings_ms`` with ``preprocess``, ``binning`` and ``blend``.
+    """
+
+    image: np.ndarray  # [H, W, 3] float32
+    depth: np.ndarray | None = None  # [H, W] float32
+    alpha: np.ndarray | None = None  # [H, W] float32
+    object_map: np.ndarray | None = None  # [H, W] int32
+    stats: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class CameraConsts:
+    """The numbers of a camera the rasterizer uses, in float64."""
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    tan_fovx: float
+    tan_fovy: float
+    world_to_view: np.ndarray  # [3, 3] rotation part (camera.rotation transposed)
+    translation: np.ndarray  # [3] so that view = world_to_view @ p + translation
+    campos: np.ndarray  # [3] camera centre, world
+
+    @property
+    def grid(self) -> tuple[int, int]:
+        """Tiles across and down."""
+        return (self.width + TILE - 1) // TILE, (self.height + TILE - 1) // TILE
+
+
+def camera_consts(camera: Camera) -> CameraConsts:
+    """Extract the rasterizer's camera constants from a :class:`Camera`."""
+    r = np.ascontiguousarray(camera.rotation.T, dtype=np.float64)
+    pos = np.asarray(camera.position, np.float64)
+    return CameraConsts(
+        width=int(camera.width),
+        height=int(camera.height),
+        fx=float(camera.fx),
+        fy=float(camera.fy),
+        tan_fovx=camera.width / (2.0 * camera.fx),
+        tan_fovy=camera.height / (2.0 * camera.fy),
+        world_to_view=r,
+        translation=-r @ pos,
+        campos=pos.copy(),
+    )
+
+
+def parse_background(background: Sequence[float]) -> np.ndarray:
+    """The background as float64 [3]; raises ``ValueError`` unless three finite numbers."""
+    bg = np.asarray(background, dtype=np.float64).reshape(-1)
+    if bg.shape != (3,) or not np.isfinite(bg).all():
+        raise ValueError(f"background must be three finite numbers, got {background!r}")
+    return bg
+
+
+def check_colors(colors: np.ndarray | None, n: int) -> np.ndarray | None:
+    """Per-Gaussian RGB [N, 3] as contiguous float32, or None."""
+    if colors is None:
+        return None
+    c = np.ascontiguousarray(colors, dtype=np.float32)
+    if c.shape != (n, 3):
+        raise ValueError(f"colors has shape {c.shape}, expected ({n}, 3)")
+    if not np.isfinite(c).all():
+        raise ValueError("colors must be finite")
+    return c
+
+
+def check_order(order: np.ndarray | None, n: int) -> np.ndarray | None:
+    """A supplied blending order [M] as int64 indices into the Gaussians, or None."""
+    if order is None:
+        return None
+    o = np.asarray(order)
+    if o.ndim != 1 or not (o.size == 0 or np.issubdtype(o.dtype, np.integer)):
+        raise ValueError("order must be a 1-D integer array of Gaussian indices")
+    o = np.ascontiguousarray(o, dtype=np.int64)
+    if o.size and (o.min() < 0 or o.max() >= n):
+        raise ValueError(f"order holds indices outside 0..{n - 1}")
+    return o
+
+
+def tile_rect(mx: float, my: float, radius: float, grid: tuple[int, int]) -> tuple[int, ...]:
+    """getRect of the CUDA rasterizer: tiles ``[x0, x1) x [y0, y1)`` that the square of
+    half-side ``radius`` around the 2D mean touches, clamped to the grid. C's ``(int)``
+    truncates towards zero, as Python's ``int`` does; both ends are clamped at 0 after it."""
+    gx, gy = grid
+
+    def clamp(v: float, hi: int) -> int:
+        if not math.isfinite(v):
+            return 0 if v < 0 else hi
+        return min(hi, max(0, int(v)))
+
+    return (
+        clamp((mx - radius) / TILE, gx),
+        clamp((my - radius) / TILE, gy),
+        clamp((mx + radius + TILE - 1) / TILE, gx),
+        clamp((my + radius + TILE - 1) / TILE, gy),
+    )
+
+
+def eval_sh_numpy(sh: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+    """RGB from SH coefficients [N, K, 3] along unit directions [N, 3] (computeColorFromSH
+    before the +0.5 and the clamp), in the dtype of the inputs."""
+    k = sh.shape[1]
+    x, y, z = dirs[:, 0:1], dirs[:, 1:2], dirs[:, 2:3]
+    res = SH_C0 * sh[:, 0]
+    if k > 1:
+        res = res - SH_C1 * y * sh[:, 1] + SH_C1 * z * sh[:, 2] - SH_C1 * x * sh[:, 3]
+    if k > 4:
+        xx, yy, zz = x * x, y * y, z * z
+        xy, yz, xz = x * y, y * z, x * z
+        res = (
+            res
+            + SH_C2[0] * xy * sh[:, 4]
+            + SH_C2[1] * yz * sh[:, 5]
+            + SH_C2[2] * (2.0 * zz - xx - yy) * sh[:, 6]
+            + SH_C2[3] * xz * sh[:, 7]
+            + SH_C2[4] * (xx - yy) * sh[:, 8]
+        )
+        if k > 9:
+            res = (
+                res
+                + SH_C3[0] * y * (3.0 * xx - yy) * sh[:, 9]
+                + SH_C3[1] * xy * z * sh[:, 10]
+                + SH_C3[2] * y * (4.0 * zz - xx - yy) * sh[:, 11]
+                + SH_C3[3] * z * (2.0 * zz - 3.0 * xx - 3.0 * yy) * sh[:, 12]
+                + SH_C3[4] * x * (4.0 * zz - xx - yy) * sh[:, 13]
+                + SH_C3[5] * z * (xx - yy) * sh[:, 14]
+                + SH_C3[6] * x * (xx - 3.0 * yy) * sh[:, 15]
+            )
+    return res
+
+
+def check_inputs(
+    gaussians: Gaussians,
+    colors: np.ndarray | None,
+    order: np.ndarray | None,
+    background: Sequence[float],
+) -> tuple[np.ndarray | None, np.ndarray | None, np.ndarray]:
+    """Validate the optional inputs of :func:`vegasim.render.render` in one place."""
+    n = gaussians.n
+    return check_colors(colors, n), check_order(order, n), parse_background(background)

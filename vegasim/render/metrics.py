@@ -1,0 +1,209 @@
+"""Image quality metrics: PSNR, SSIM, CIEDE2000 ΔE and (optionally) FLIP.
+
+Every metric first clips both images to [0, 1] (DESIGN.md "Ground truth"): the renderer's
+float output can leave that range and a display cannot. Images are [H, W, 3] RGB, read as
+sRGB-encoded values, which is what a 3DGS rasterizer's output is trained to be.
+
+Choices, stated once:
+
+- **PSNR** uses peak 1 and the mean squared error over all pixels and channels. Identical
+  images would give infinity; :data:`PSNR_CAP_DB` (100 dB) is returned instead, and every
+  value is capped there so that means over frames stay finite.
+- **SSIM** is scikit-image's ``structural_similarity`` with ``channel_axis=-1``,
+  ``data_range=1``, ``gaussian_weights=True``, ``sigma=1.5``, ``use_sample_covariance=False``
+  (an 11x11 Gaussian window, the Wang et al. 2004 reference the usual 3DGS evaluation
+  copies). One difference from the 3DGS training code's ``ssim``: scikit-image averages over
+  the valid interior (5 px cropped on every side), where 3DGS zero-pads the borders.
+- **ΔE (CIEDE2000)**: mean over pixels. ``delta_e2000`` is the oracle through colour-science
+  (sRGB decoding, sRGB → XYZ with the sRGB matrix, XYZ → CIE Lab with the D65 white);
+  ``delta_e2000_fast`` is the same chain in float32 numpy, tested against it.
+- **FLIP** (``flip``) uses NVIDIA's ``flip-evaluator`` package in LDR mode when it is
+  installed (``pip install vegasim[flip]``); it is never required.
+- **LPIPS** is not offered: it needs network weights that cannot be fetched here.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+PSNR_CAP_DB = 100.0
+
+# colour-science's sRGB colourspace (IEC 61966-2-1 matrix, rounded to 4 digits) and the
+# CIE 1931 2° D65 white point xy = (0.3127, 0.3290).
+_SRGB_TO_XYZ = np.array(
+    [[0.4124, 0.3576, 0.1805], [0.2126, 0.7152, 0.0722], [0.0193, 0.1192, 0.9505]]
+)
+_D65_XY = (0.3127, 0.3290)
+_D65_XYZ = np.array([_D65_XY[0] / _D65_XY[1], 1.0, (1.0 - _D65_XY[0] - _D65_XY[1]) / _D65_XY[1]])
+
+
+def _pair(img: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Both images as float arrays clipped to [0, 1]; shapes must match and be [H, W, 3]."""
+    a = np.asarray(img)
+    b = np.asarray(ref)
+    if a.shape != b.shape:
+        raise ValueError(f"image shapes differ: {a.shape} vs {b.shape}")
+    if a.ndim != 3 or a.shape[2] != 3:
+        raise ValueError(f"expected [H, W, 3] images, got {a.shape}")
+    return np.clip(a, 0.0, 1.0), np.clip(b, 0.0, 1.0)
+
+
+def mse(img: np.ndarray, ref: np.ndarray) -> float:
+    """Mean squared error over pixels and channels, after clipping to [0, 1]."""
+    a, b = _pair(img, ref)
+    d = a.astype(np.float64) - b.astype(np.float64)
+    return float(np.mean(d * d))
+
+
+def psnr(img: np.ndarray, ref: np.ndarray) -> float:
+    """PSNR in dB with peak 1, capped at :data:`PSNR_CAP_DB` (identical images)."""
+    e = mse(img, ref)
+    if e <= 10.0 ** (-PSNR_CAP_DB / 10.0):
+        return PSNR_CAP_DB
+    return float(-10.0 * math.log10(e))
+
+
+def ssim(img: np.ndarray, ref: np.ndarray) -> float:
+    """Mean SSIM (scikit-image, Gaussian 11x11 window σ = 1.5, see the module docstring)."""
+    from skimage.metrics import structural_similarity
+
+    a, b = _pair(img, ref)
+    return float(
+        structural_similarity(
+            a.astype(np.float64), b.astype(np.float64), channel_axis=-1, data_range=1.0,
+            gaussian_weights=True, sigma=1.5, use_sample_covariance=False,
+        )
+    )
+
+
+def _lab_colour_science(rgb: np.ndarray) -> np.ndarray:  # [..., 3]
+    import colour
+
+    xyz = colour.sRGB_to_XYZ(rgb, apply_cctf_decoding=True)
+    return colour.XYZ_to_Lab(xyz, illuminant=np.array(_D65_XY))
+
+
+def delta_e2000_map(img: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """Per-pixel CIEDE2000 ΔE [H, W] via colour-science (float64, the oracle)."""
+    import colour
+
+    a, b = _pair(img, ref)
+    return colour.delta_E(
+        _lab_colour_science(a.astype(np.float64)),
+        _lab_colour_science(b.astype(np.float64)),
+        method="CIE 2000",
+    )
+
+
+def delta_e2000(img: np.ndarray, ref: np.ndarray) -> float:
+    """Mean CIEDE2000 ΔE via colour-science (sRGB → XYZ → Lab, D65)."""
+    return float(np.mean(delta_e2000_map(img, ref)))
+
+
+# -- fast float32 CIEDE2000 ---------------------------------------------------------------
+def srgb_to_lab(rgb: np.ndarray) -> np.ndarray:  # [..., 3] in [0, 1]
+    """sRGB-encoded RGB -> CIE Lab (D65), float32, the same chain as colour-science."""
+    c = np.asarray(rgb, np.float32)
+    lin = np.where(
+        c <= np.float32(0.04045),
+        c / np.float32(12.92),
+        ((c + np.float32(0.055)) / np.float32(1.055)) ** np.float32(2.4),
+    )
+    m = (_SRGB_TO_XYZ / _D65_XYZ[:, None]).astype(np.float32)  # XYZ / white folded in
+    t = lin @ m.T
+    eps = np.float32((24.0 / 116.0) ** 3)
+    f = np.where(t > eps, np.cbrt(t), t * np.float32(841.0 / 108.0) + np.float32(16.0 / 116.0))
+    lab = np.empty_like(f)
+    lab[..., 0] = 116.0 * f[..., 1] - 16.0
+    lab[..., 1] = 500.0 * (f[..., 0] - f[..., 1])
+    lab[..., 2] = 200.0 * (f[..., 1] - f[..., 2])
+    return lab
+
+
+def _ciede2000(lab1: np.ndarray, lab2: np.ndarray) -> np.ndarray:  # [..., 3] float32 each
+    """CIEDE2000 on Lab arrays, written as colour-science's intermediate_attributes_CIE2000
+    (same branch rules for hue differences and achromatic colours), in float32."""
+    f = np.float32
+    l1, a1, b1 = lab1[..., 0], lab1[..., 1], lab1[..., 2]
+    l2, a2, b2 = lab2[..., 0], lab2[..., 1], lab2[..., 2]
+    c_bar = (np.hypot(a1, b1) + np.hypot(a2, b2)) * f(0.5)
+    c7 = c_bar**7
+    g = f(0.5) * (f(1.0) - np.sqrt(c7 / (c7 + f(25.0**7))))
+    ap1 = (f(1.0) + g) * a1
+    ap2 = (f(1.0) + g) * a2
+    cp1 = np.hypot(ap1, b1)
+    cp2 = np.hypot(ap2, b2)
+    deg = f(180.0 / math.pi)
+    hp1 = np.where((b1 == 0) & (ap1 == 0), f(0.0), np.mod(np.arctan2(b1, ap1) * deg, f(360.0)))
+    hp2 = np.where((b2 == 0) & (ap2 == 0), f(0.0), np.mod(np.arctan2(b2, ap2) * deg, f(360.0)))
+    dl = l2 - l1
+    dc = cp2 - cp1
+    dh_raw = hp2 - hp1
+    cprod = cp1 * cp2
+    dh = np.where(dh_raw > 180, dh_raw - f(360.0), np.where(dh_raw < -180, dh_raw + f(360.0), dh_raw))
+    dh = np.where(cprod == 0, f(0.0), dh)
+    rad = f(math.pi / 180.0)
+    d_big_h = f(2.0) * np.sqrt(cprod) * np.sin(dh * (rad * f(0.5)))
+    l_bar = (l1 + l2) * f(0.5)
+    cp_bar = (cp1 + cp2) * f(0.5)
+    hsum = hp1 + hp2
+    far = np.abs(hp1 - hp2) > 180
+    h_bar = np.where(far, np.where(hsum < 360, hsum + f(360.0), hsum - f(360.0)), hsum) * f(0.5)
+    h_bar = np.where(cprod == 0, hsum, h_bar)
+    t = (
+        f(1.0)
+        - f(0.17) * np.cos((h_bar - f(30.0)) * rad)
+        + f(0.24) * np.cos((f(2.0) * h_bar) * rad)
+        + f(0.32) * np.cos((f(3.0) * h_bar + f(6.0)) * rad)
+        - f(0.20) * np.cos((f(4.0) * h_bar - f(63.0)) * rad)
+    )
+    d_theta = f(30.0) * np.exp(-(((h_bar - f(275.0)) / f(25.0)) ** 2))
+    cb7 = cp_bar**7
+    r_c = f(2.0) * np.sqrt(cb7 / (cb7 + f(25.0**7)))
+    l50 = (l_bar - f(50.0)) ** 2
+    s_l = f(1.0) + f(0.015) * l50 / np.sqrt(f(20.0) + l50)
+    s_c = f(1.0) + f(0.045) * cp_bar
+    s_h = f(1.0) + f(0.015) * cp_bar * t
+    r_t = -np.sin(f(2.0) * d_theta * rad) * r_c
+    ql, qc, qh = dl / s_l, dc / s_c, d_big_h / s_h
+    return np.sqrt(np.maximum(ql * ql + qc * qc + qh * qh + r_t * qc * qh, f(0.0)))
+
+
+def delta_e2000_fast_map(img: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """Per-pixel CIEDE2000 ΔE [H, W] in float32 numpy."""
+    a, b = _pair(img, ref)
+    return _ciede2000(srgb_to_lab(a), srgb_to_lab(b))
+
+
+def delta_e2000_fast(img: np.ndarray, ref: np.ndarray) -> float:
+    """Mean CIEDE2000 ΔE, float32 numpy (agrees with :func:`delta_e2000` to < 1e-3)."""
+    return float(np.mean(delta_e2000_fast_map(img, ref), dtype=np.float64))
+
+
+# -- FLIP (optional) ----------------------------------------------------------------------
+def flip_available() -> bool:
+    """Whether NVIDIA's ``flip-evaluator`` package is importable."""
+    try:
+        import flip_evaluator  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def flip(img: np.ndarray, ref: np.ndarray, *, ppd: float = 67.0) -> float:
+    """Mean LDR-FLIP error (0 = identical) at ``ppd`` pixels per degree (FLIP's default 67).
+
+    :raises ImportError: when ``flip-evaluator`` is not installed (``pip install vegasim[flip]``).
+    """
+    try:
+        import flip_evaluator
+    except ImportError as e:
+        raise ImportError("FLIP needs the flip-evaluator package: pip install vegasim[flip]") from e
+    a, b = _pair(img, ref)
+    _, mean_err, _ = flip_evaluator.evaluate(
+        np.ascontiguousarray(b, np.float32), np.ascontiguousarray(a, np.float32), "LDR",
+        applyMagma=False, parameters={"ppd": float(ppd)},
+    )
+    return float(mean_err)

@@ -1,0 +1,450 @@
+"""A differentiable pure-torch twin of the rasterizer.
+
+Same semantics as the fast path and the oracle (DESIGN.md "Renderer"), written with torch
+tensor operations so that autograd gives gradients with respect to means, scales,
+rotations, opacities and colours or SH coefficients. The encoder's dynamicity uses it at
+reduced resolution on scenes where most Gaussians are off-screen or small, so it works on
+*pixel-splat pairs* rather than on dense tiles:
+
+1. preprocess every Gaussian in front of the near plane (differentiable), then decide under
+   ``no_grad`` which ones the rasterizer draws (non-empty tile rectangle) and in what order;
+2. under ``no_grad``, list the candidate pixels of each drawn splat (its tight
+   ``alpha >= 1/255`` box, inside its tile rectangle and the image), evaluate alpha there and
+   keep the pairs that pass the reference tests; sort them by pixel (stably, so each pixel's
+   pairs stay front to back);
+3. apply the early stop per pixel from the running transmittance (a segmented cumulative sum
+   of ``log(1 - alpha)`` in float64);
+4. recompute alpha on the surviving pairs *with* gradients, form the exclusive transmittance
+   ``T_i = exp(Σ_{j<i} log(1 - α_j))`` per pixel by the same segmented cumulative sum, and
+   accumulate ``Σ α_i T_i c_i + T_final · background`` with ``index_add``.
+
+The discrete choices (culling, tile rectangles, the alpha threshold, the early stop) are
+piecewise constant, so leaving them out of the graph gives the true gradient almost
+everywhere. Two places differ from the CUDA backward on purpose: the ``min(0.99, ·)`` clamp
+and the x/z, y/z clamp of the Jacobian pass zero gradient where they are active (they are
+flat there), as autograd computes them.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Sequence
+
+import numpy as np
+
+from ..camera import Camera
+from ..gaussians import Gaussians
+from .common import (
+    ALPHA_MAX,
+    ALPHA_MIN,
+    COV2D_BLUR,
+    FOV_CLAMP,
+    LAMBDA_FLOOR,
+    NEAR_Z,
+    SH_C0,
+    SH_C1,
+    SH_C2,
+    SH_C3,
+    T_STOP,
+    TILE,
+    RenderOutput,
+    camera_consts,
+    check_inputs,
+)
+
+_CHUNK = 1 << 21  # candidate pixel-splat pairs evaluated at once (bounds peak memory)
+
+
+def eval_sh_torch(sh, dirs):  # [S, K, 3], [S, 3] -> [S, 3]
+    """computeColorFromSH before +0.5, differentiable in both arguments."""
+    k = sh.shape[1]
+    x, y, z = dirs[:, 0:1], dirs[:, 1:2], dirs[:, 2:3]
+    res = SH_C0 * sh[:, 0]
+    if k > 1:
+        res = res - SH_C1 * y * sh[:, 1] + SH_C1 * z * sh[:, 2] - SH_C1 * x * sh[:, 3]
+    if k > 4:
+        xx, yy, zz = x * x, y * y, z * z
+        xy, yz, xz = x * y, y * z, x * z
+        res = (
+            res
+            + SH_C2[0] * xy * sh[:, 4]
+            + SH_C2[1] * yz * sh[:, 5]
+            + SH_C2[2] * (2.0 * zz - xx - yy) * sh[:, 6]
+            + SH_C2[3] * xz * sh[:, 7]
+            + SH_C2[4] * (xx - yy) * sh[:, 8]
+        )
+        if k > 9:
+            res = (
+                res
+                + SH_C3[0] * y * (3.0 * xx - yy) * sh[:, 9]
+                + SH_C3[1] * xy * z * sh[:, 10]
+                + SH_C3[2] * y * (4.0 * zz - xx - yy) * sh[:, 11]
+                + SH_C3[3] * z * (2.0 * zz - 3.0 * xx - 3.0 * yy) * sh[:, 12]
+                + SH_C3[4] * x * (4.0 * zz - xx - yy) * sh[:, 13]
+                + SH_C3[5] * z * (xx - yy) * sh[:, 14]
+                + SH_C3[6] * x * (xx - 3.0 * yy) * sh[:, 15]
+            )
+    return res
+
+
+def _segment_starts(pix):  # [P] sorted -> [P] index of each pair's segment start
+    import torch
+
+    p = pix.shape[0]
+    first = torch.ones(p, dtype=torch.bool)
+    if p > 1:
+        first[1:] = pix[1:] != pix[:-1]
+    pos = torch.arange(p)
+    starts = torch.where(first, pos, torch.zeros_like(pos))
+    return torch.cummax(starts, 0).values
+
+
+def _pairs_numba(mx, my, ca, cb, cc, op, rect, w, h):  # [V] x6, [V, 4] tiles
+    """The blending pairs listed by the numba kernel: (pixel [P], splat [P]) grouped by
+    pixel in increasing order, front to back within a pixel."""
+    import torch
+
+    from .._jit import num_threads
+    from . import _fast_kernels as fk
+    from . import _twin_kernels as tk
+
+    gx, gy = (w + TILE - 1) // TILE, (h + TILE - 1) // TILE
+    rect_np = np.ascontiguousarray(rect.numpy(), dtype=np.int32)
+    v = rect_np.shape[0]
+    n_chunks = max(1, min(4 * num_threads(), v // 4096 + 1))
+    tile_start, tile_list = fk.bin_tiles(rect_np, np.arange(v, dtype=np.int64), gx * gy, gx, n_chunks)
+    cols = [np.ascontiguousarray(x.numpy(), dtype=np.float64) for x in (mx, my, ca, cb, cc, op)]
+    n_work = min(gx * gy, 16 * num_threads())
+    pix_count = np.zeros(h * w, np.int64)
+    pix_start = np.zeros(h * w + 1, np.int64)
+    dummy = np.zeros(1, np.int64)
+    tk.list_pairs(*cols, tile_start, tile_list, w, h, n_work, False, pix_start, dummy, pix_count)
+    np.cumsum(pix_count, out=pix_start[1:])
+    sid = np.empty(int(pix_start[-1]), np.int64)
+    tk.list_pairs(*cols, tile_start, tile_list, w, h, n_work, True, pix_start, sid, pix_count)
+    pix = np.repeat(np.arange(h * w, dtype=np.int64), pix_count)
+    return torch.from_numpy(pix), torch.from_numpy(sid)
+
+
+def _pairs_torch(mxd, myd, cad, cbd, ccd, opd, rect, w, h):  # [V] x6, [V, 4] tiles
+    """The same listing as :func:`_pairs_numba` in torch tensor operations (slower; kept
+    as an independent check of the kernel)."""
+    import torch
+
+    dt = mxd.dtype
+    x0, y0, x1, y1 = rect.unbind(1)
+    lvl = torch.log(torch.clamp(opd, min=1e-30) / ALPHA_MIN) + 1e-6
+    cdet = cad * ccd - cbd * cbd
+    ex = torch.sqrt(torch.clamp(2.0 * lvl * ccd / cdet, min=0.0)) * (1 + 1e-5) + 1e-4
+    ey = torch.sqrt(torch.clamp(2.0 * lvl * cad / cdet, min=0.0)) * (1 + 1e-5) + 1e-4
+    px_lo = torch.maximum(torch.ceil(mxd - ex), x0 * TILE).long()
+    px_hi = torch.minimum(torch.floor(mxd + ex), torch.clamp(x1 * TILE, max=w) - 1).long()
+    py_lo = torch.maximum(torch.ceil(myd - ey), y0 * TILE).long()
+    py_hi = torch.minimum(torch.floor(myd + ey), torch.clamp(y1 * TILE, max=h) - 1).long()
+    nxp = torch.clamp(px_hi - px_lo + 1, min=0)
+    nyp = torch.clamp(py_hi - py_lo + 1, min=0)
+    counts = torch.where(opd >= ALPHA_MIN, nxp * nyp, torch.zeros_like(nxp))
+    ends = torch.cumsum(counts, 0)
+    pix_parts, sid_parts, al_parts = [], [], []
+    v = counts.shape[0]
+    s0 = 0
+    while s0 < v:
+        # Splats s0..s1-1 with at most _CHUNK candidates (at least one splat).
+        base = ends[s0 - 1].item() if s0 else 0
+        s1 = int(torch.searchsorted(ends, base + _CHUNK, right=True).item())
+        s1 = min(v, max(s1, s0 + 1))
+        total = int(counts[s0:s1].sum().item())
+        if total:
+            sid = torch.repeat_interleave(torch.arange(s0, s1), counts[s0:s1])
+            local = torch.arange(total) - (ends[sid] - counts[sid] - base)
+            ppx = px_lo[sid] + local % nxp[sid]
+            ppy = py_lo[sid] + local // nxp[sid]
+            dx = mxd[sid] - ppx.to(dt)
+            dy = myd[sid] - ppy.to(dt)
+            power = -0.5 * (cad[sid] * dx * dx + ccd[sid] * dy * dy) - cbd[sid] * dx * dy
+            alpha = torch.clamp(opd[sid] * torch.exp(power), max=ALPHA_MAX)
+            ok = (power <= 0) & (alpha >= ALPHA_MIN)
+            pix_parts.append((ppy * w + ppx)[ok])
+            sid_parts.append(sid[ok])
+            al_parts.append(alpha[ok])
+        s0 = s1
+    if not pix_parts:
+        e = torch.zeros(0, dtype=torch.long)
+        return e, e.clone()
+    pix, sid, alpha = torch.cat(pix_parts), torch.cat(sid_parts), torch.cat(al_parts)
+    # Candidates were generated in drawing order, so a stable sort by pixel keeps each
+    # pixel's splats front to back.
+    perm = torch.sort(pix, stable=True).indices
+    pix, sid, alpha = pix[perm], sid[perm], alpha[perm]
+    starts = _segment_starts(pix)
+    la = torch.log1p(-alpha.double())
+    incl = torch.cumsum(la, 0)
+    incl = incl - (incl[starts] - la[starts])
+    live = incl >= math.log(T_STOP)  # T·(1 - α) < 1e-4 stops the pixel, this splat too
+    return pix[live], sid[live]
+
+
+def _project(means, quats, scales, cam, wv, campos):  # [S,3] [S,4] [S,3], [3,3] [3] tensors
+    """preprocessCUDA up to the 2D covariance, differentiable, written element-wise (torch's
+    batched 3x3 products are slow on the CPU). Returns view depth ``tz``, the 2D mean
+    ``mx, my`` and the blurred 2D covariance ``a, b, c`` ([[a, b], [b, c]]), each [S]."""
+    import torch
+
+    d = means - campos
+    tx = d @ wv[0]
+    ty = d @ wv[1]
+    tz = d @ wv[2]
+    q = quats / quats.norm(dim=1, keepdim=True)
+    qw, qx, qy, qz = q.unbind(1)
+    s0, s1, s2 = scales.unbind(1)
+    # M = R S (rows of R scaled per column), Sigma = M M^T.
+    m = [
+        [(1 - 2 * (qy * qy + qz * qz)) * s0, 2 * (qx * qy - qw * qz) * s1, 2 * (qx * qz + qw * qy) * s2],
+        [2 * (qx * qy + qw * qz) * s0, (1 - 2 * (qx * qx + qz * qz)) * s1, 2 * (qy * qz - qw * qx) * s2],
+        [2 * (qx * qz - qw * qy) * s0, 2 * (qy * qz + qw * qx) * s1, (1 - 2 * (qx * qx + qy * qy)) * s2],
+    ]  # fmt: skip
+
+    def sig(i, j):
+        return m[i][0] * m[j][0] + m[i][1] * m[j][1] + m[i][2] * m[j][2]
+
+    v = {(i, j): sig(i, j) for i in range(3) for j in range(i, 3)}
+    vv = [[v[(min(i, j), max(i, j))] for j in range(3)] for i in range(3)]
+    limx, limy = FOV_CLAMP * cam.tan_fovx, FOV_CLAMP * cam.tan_fovy
+    cx = torch.clamp(tx / tz, -limx, limx) * tz
+    cy = torch.clamp(ty / tz, -limy, limy) * tz
+    j00, j02 = cam.fx / tz, -cam.fx * cx / (tz * tz)
+    j11, j12 = cam.fy / tz, -cam.fy * cy / (tz * tz)
+    w = cam.world_to_view
+    t0 = [j00 * float(w[0, k]) + j02 * float(w[2, k]) for k in range(3)]  # rows of J W
+    t1 = [j11 * float(w[1, k]) + j12 * float(w[2, k]) for k in range(3)]
+    u = [vv[k][0] * t0[0] + vv[k][1] * t0[1] + vv[k][2] * t0[2] for k in range(3)]
+    uw = [vv[k][0] * t1[0] + vv[k][1] * t1[1] + vv[k][2] * t1[2] for k in range(3)]
+    a = t0[0] * u[0] + t0[1] * u[1] + t0[2] * u[2] + COV2D_BLUR
+    b = t0[0] * uw[0] + t0[1] * uw[1] + t0[2] * uw[2]
+    c = t1[0] * uw[0] + t1[1] * uw[1] + t1[2] * uw[2] + COV2D_BLUR
+    mx = cam.fx * tx / tz + cam.width / 2.0 - 0.5
+    my = cam.fy * ty / tz + cam.height / 2.0 - 0.5
+    return tz, mx, my, a, b, c
+
+
+def _decide_torch(means, quats, scales, idx, cam, wv, campos, ordered):  # [N,..], [M]
+    """Culling, tile rectangles and drawing order in torch: (Gaussian indices [V] in
+    drawing order, rectangles [V, 4] in tiles as float)."""
+    import torch
+
+    tz0 = (means[idx] - campos) @ wv[2]
+    idx = idx[tz0 > NEAR_Z]
+    tz, mx, my, a, b, c = _project(means[idx], quats[idx], scales[idx], cam, wv, campos)
+    det = a * c - b * b
+    mid = 0.5 * (a + c)
+    lam = mid + torch.sqrt(torch.clamp(mid * mid - det, min=LAMBDA_FLOOR))
+    radius = torch.ceil(3.0 * torch.sqrt(lam))
+    gx, gy = cam.grid
+    # getRect; C's (int) truncates towards zero, then both ends are clamped at 0.
+    rect = torch.stack(
+        [
+            torch.clamp(torch.trunc((mx - radius) / TILE), 0, gx),
+            torch.clamp(torch.trunc((my - radius) / TILE), 0, gy),
+            torch.clamp(torch.trunc((mx + radius + TILE - 1) / TILE), 0, gx),
+            torch.clamp(torch.trunc((my + radius + TILE - 1) / TILE), 0, gy),
+        ],
+        1,
+    )
+    area = (rect[:, 2] - rect[:, 0]) * (rect[:, 3] - rect[:, 1])
+    sel = torch.nonzero((det != 0) & (area > 0)).squeeze(1)
+    if not ordered:  # stable by depth: equal depths keep index order
+        sel = sel[torch.sort(tz[sel], stable=True).indices]
+    return idx[sel], rect[sel].long()
+
+
+def _decide_numba(means, quats, scales, idx, cam, ordered):  # numpy [N,..], [M]
+    """The same decisions with the fast path's preprocess kernel (float64 geometry, float32
+    depth keys sorted by a stable radix sort)."""
+    import torch
+
+    from . import _fast_kernels as fk
+
+    m = idx.shape[0]
+    packed = np.empty((m, fk.PACK), np.float64)
+    rect = np.empty((m, 4), np.int32)
+    depth32 = np.empty(m, np.float32)
+    dummy_sh = np.zeros((1, 1, 3), np.float32)
+    fk.preprocess(
+        means, quats, scales, np.zeros(means.shape[0], np.float32), dummy_sh,
+        np.zeros((means.shape[0], 3), np.float32), True, idx,
+        cam.world_to_view, cam.translation, cam.campos, cam.fx, cam.fy,
+        cam.width, cam.height, cam.tan_fovx, cam.tan_fovy, packed, rect, depth32,
+    )
+    area = (rect[:, 2] - rect[:, 0]).astype(np.int64) * (rect[:, 3] - rect[:, 1])
+    drawn = np.flatnonzero(area > 0)
+    if not ordered and drawn.size:
+        drawn = drawn[fk.radix_argsort_f32(np.ascontiguousarray(depth32[drawn]))]
+    return torch.from_numpy(idx[drawn]), torch.from_numpy(rect[drawn].astype(np.int64))
+
+
+def rasterize_torch(
+    means, quats, scales, opacities, colors_or_sh,  # [N,3] [N,4] [N,3] [N] [N,3]|[N,K,3]
+    camera: Camera,
+    background: Sequence[float] = (0.0, 0.0, 0.0),
+    order=None,  # [M] int
+    *,
+    object_ids=None,  # [N] int, for the object map
+    aux: bool = False,
+    pairs: str = "numba",
+) -> dict:
+    """The full twin: a dict with ``image`` [H, W, 3] (a tensor in the dtype of ``means``,
+    differentiable), and with ``aux`` also ``depth``, ``alpha`` [H, W] and ``object_map``
+    [H, W] (int64, -1 where empty), plus ``stats`` as :class:`RenderOutput` has them.
+
+    ``pairs`` picks who makes the discrete decisions (culling, drawing order, which pixel-
+    splat pairs blend): ``"numba"`` (the fast kernels, on detached values) or ``"torch"``
+    (tensor operations only; slower, an independent check)."""
+    import torch
+
+    if pairs not in ("numba", "torch"):
+        raise ValueError(f"pairs must be 'numba' or 'torch', got {pairs!r}")
+    t0 = time.perf_counter()
+    dt = means.dtype
+    n = means.shape[0]
+    cam = camera_consts(camera)
+    h, w = cam.height, cam.width
+    wv = torch.as_tensor(cam.world_to_view, dtype=dt)  # rows = camera axes in world
+    campos = torch.as_tensor(cam.campos, dtype=dt)
+    bg = torch.as_tensor(np.asarray(background, np.float64), dtype=dt)
+    is_sh = colors_or_sh.dim() == 3
+    ordered = order is not None
+    idx = np.arange(n, dtype=np.int64) if order is None else np.asarray(order, np.int64)
+
+    # -- which Gaussians are drawn, in what order (no gradients) ----------------------------
+    with torch.no_grad():
+        if pairs == "numba":
+            def np32(x):
+                return np.ascontiguousarray(x.detach().numpy(), dtype=np.float32)
+
+            gidx, rect = _decide_numba(np32(means), np32(quats), np32(scales), idx, cam, ordered)
+        else:
+            gidx, rect = _decide_torch(
+                means.detach(), quats.detach(), scales.detach(), torch.from_numpy(idx),
+                cam, wv, campos, ordered,
+            )
+        tile_pairs = int(((rect[:, 2] - rect[:, 0]) * (rect[:, 3] - rect[:, 1])).sum().item())
+
+    # -- differentiable preprocess of the drawn splats, in drawing order ---------------------
+    tz_s, mx_s, my_s, a, b, c = _project(means[gidx], quats[gidx], scales[gidx], cam, wv, campos)
+    det = a * c - b * b
+    ca, cb, cc = c / det, -b / det, a / det
+    op = opacities[gidx]
+    if is_sh:
+        d = means[gidx] - campos
+        d = d / d.norm(dim=1, keepdim=True)
+        rgb = torch.clamp(eval_sh_torch(colors_or_sh[gidx], d) + 0.5, min=0.0)
+    else:
+        rgb = torch.clamp(colors_or_sh[gidx], min=0.0)
+    t1 = time.perf_counter()
+
+    # -- which pixel-splat pairs blend, front to back (no gradients) -------------------------
+    with torch.no_grad():
+        lister = _pairs_numba if pairs == "numba" else _pairs_torch
+        pix, sid = lister(
+            mx_s.detach(), my_s.detach(), ca.detach(), cb.detach(), cc.detach(), op.detach(),
+            rect, w, h,
+        )
+        starts = _segment_starts(pix)
+    t2 = time.perf_counter()
+
+    # -- differentiable compositing on the surviving pairs ----------------------------------
+    pxf = (pix % w).to(dt)
+    pyf = (pix // w).to(dt)
+    dx = mx_s[sid] - pxf
+    dy = my_s[sid] - pyf
+    power = -0.5 * (ca[sid] * dx * dx + cc[sid] * dy * dy) - cb[sid] * dx * dy
+    alpha = torch.clamp(op[sid] * torch.exp(power), max=ALPHA_MAX)
+    la = torch.log1p(-alpha).double()
+    cs = torch.cumsum(la, 0)
+    excl = cs - la
+    trans = torch.exp(excl - excl[starts]).to(dt)  # T before each splat, per pixel
+    wgt = alpha * trans
+    npx = h * w
+    img = torch.zeros(npx, 3, dtype=dt).index_add(0, pix, wgt[:, None] * rgb[sid])
+    log_tf = torch.zeros(npx, dtype=torch.float64).index_add(0, pix, la)
+    t_final = torch.exp(log_tf).to(dt)
+    image = (img + t_final[:, None] * bg).reshape(h, w, 3)
+    out = {"image": image}
+    if aux:
+        out["depth"] = torch.zeros(npx, dtype=dt).index_add(0, pix, wgt * tz_s[sid]).reshape(h, w)
+        out["alpha"] = (1.0 - t_final).reshape(h, w)
+        with torch.no_grad():
+            wd = wgt.detach()
+            best = torch.zeros(npx, dtype=dt).scatter_reduce(0, pix, wd, "amax", include_self=True)
+            pos = torch.arange(pix.shape[0])
+            big = pix.shape[0]
+            cand = torch.where((wd == best[pix]) & (wd > 0), pos, torch.full_like(pos, big))
+            first = torch.full((npx,), big, dtype=torch.long).scatter_reduce(0, pix, cand, "amin")
+            objmap = torch.full((npx,), -1, dtype=torch.long)
+            hit = first < big
+            if object_ids is not None and bool(hit.any()):
+                oid = torch.from_numpy(np.asarray(object_ids, dtype=np.int64))
+                objmap[hit] = oid[gidx[sid[first[hit]]]]
+            out["object_map"] = objmap.reshape(h, w)
+    t3 = time.perf_counter()
+    out["stats"] = {
+        "n_drawn": int(gidx.shape[0]),
+        "tile_pairs": tile_pairs,
+        "pixel_pairs": int(pix.shape[0]),
+        "timings_ms": {
+            "preprocess": (t1 - t0) * 1e3,
+            "binning": (t2 - t1) * 1e3,
+            "blend": (t3 - t2) * 1e3,
+        },
+    }
+    return out
+
+
+def render_torch(
+    means, quats, scales, opacities, colors_or_sh,  # [N,3] [N,4] [N,3] [N] [N,3]|[N,K,3]
+    camera: Camera,
+    background: Sequence[float] = (0.0, 0.0, 0.0),
+    order=None,  # [M] int
+):
+    """Differentiable render: image tensor [H, W, 3] in the dtype of ``means``.
+
+    ``colors_or_sh`` is per-Gaussian RGB [N, 3] (clamped at 0) or SH coefficients
+    [N, K, 3] (K = 1, 4, 9, 16). Quaternions are normalised inside (w, x, y, z); scales are
+    linear and opacities activated, as in :class:`~vegasim.gaussians.Gaussians`.
+    """
+    return rasterize_torch(means, quats, scales, opacities, colors_or_sh, camera, background, order)[
+        "image"
+    ]
+
+
+def render_torch_output(
+    gaussians: Gaussians,
+    camera: Camera,
+    *,
+    colors: np.ndarray | None = None,  # [N, 3]
+    order: np.ndarray | None = None,  # [M]
+    background: Sequence[float] = (0.0, 0.0, 0.0),
+    depth: bool = False,
+    alpha: bool = False,
+    object_map: bool = False,
+) -> RenderOutput:
+    """The twin behind :func:`vegasim.render.render` (float32, no gradients)."""
+    import torch
+
+    colors, order, bg = check_inputs(gaussians, colors, order, background)
+    g = gaussians
+    with torch.no_grad():
+        feats = torch.from_numpy(np.array(colors if colors is not None else g.sh))
+        out = rasterize_torch(
+            torch.from_numpy(np.array(g.means)), torch.from_numpy(np.array(g.quats)),
+            torch.from_numpy(np.array(g.scales)), torch.from_numpy(np.array(g.opacities)),
+            feats, camera, bg, order, object_ids=g.object_ids, aux=depth or alpha or object_map,
+        )
+    return RenderOutput(
+        image=out["image"].numpy().astype(np.float32),
+        depth=out["depth"].numpy().astype(np.float32) if depth else None,
+        alpha=out["alpha"].numpy().astype(np.float32) if alpha else None,
+        object_map=out["object_map"].numpy().astype(np.int32) if object_map else None,
+        stats=out["stats"],
+    )
