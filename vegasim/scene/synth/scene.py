@@ -1,0 +1,175 @@
+"""The synthetic scene source: canonical Gaussians built once, frames posed on demand.
+
+Memory is the canonical arrays (one frame's worth) plus the frame being made. Per frame,
+static objects cost a copy of their slice; each moving object gets one rigid transform per
+bone, applied to contiguous slices with a matrix product (means) and a 4x4 quaternion
+product (rotations), plus its deformation and recolouring if it has them. Arrays no object
+changes (opacities always; scales and SH when nothing deforms or recolours) are shared,
+read-only, between frames.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+
+from ...camera import Camera
+from ...gaussians import Gaussians
+from ..base import ObjectInfo, SceneSource
+from .objects import CanonObject, ObjectSpec, build_object
+from .shading import Lighting
+from .xform import quat_mul_left, rotmats_to_quats
+
+log = logging.getLogger(__name__)
+
+# Bump when the generator's output changes for the same parameters (enters the content hash).
+GENERATOR_VERSION = 1
+
+
+@dataclass(frozen=True, eq=False)
+class _Dyn:
+    """A moving object's place in the frame arrays and its canonical (local) data."""
+
+    index: int
+    start: int
+    canon: CanonObject
+    spec: ObjectSpec
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False
+    return a
+
+
+class SynthScene(SceneSource):
+    """A synthetic video built from object specs (see :mod:`vegasim.scene.synth`)."""
+
+    def __init__(
+        self,
+        name: str,
+        specs: Sequence[ObjectSpec],
+        *,
+        seed: int,
+        scale: float,
+        fps: float,
+        n_frames: int,
+        rig: Callable[[int, int], list[Camera]],
+        lighting: Lighting = Lighting(),
+        params: dict | None = None,
+    ) -> None:
+        t0 = time.perf_counter()
+        self.name = name
+        self.fps = float(fps)
+        self.n_frames = int(n_frames)
+        self._rig = rig
+        self._params = {
+            "generator": "vegasim.synth", "version": GENERATOR_VERSION, "preset": name,
+            "seed": int(seed), "scale": float(scale), "frames": self.n_frames, "fps": self.fps,
+            **(params or {}),
+        }
+        canons: list[CanonObject] = []
+        for k, spec in enumerate(specs):
+            rng = np.random.default_rng(np.random.SeedSequence([int(seed), k]))
+            n = max(64, int(round(spec.n * scale)))
+            canons.append(build_object(spec, n, rng, lighting))
+        self._objects = tuple(
+            ObjectInfo(k, s.name, s.role, c.n) for k, (s, c) in enumerate(zip(specs, canons))
+        )
+        starts = np.cumsum([0] + [c.n for c in canons])
+        self._dyn = tuple(
+            _Dyn(k, int(starts[k]), c, s)
+            for k, (s, c) in enumerate(zip(specs, canons)) if s.motion is not None
+        )
+        cat = lambda f: _readonly(np.concatenate([getattr(c, f) for c in canons]))  # noqa: E731
+        self._means, self._quats, self._scales = cat("means"), cat("quats"), cat("scales")
+        self._opacities, self._sh = cat("opacities"), cat("sh")
+        self._ids = _readonly(np.repeat(np.arange(len(canons), dtype=np.int32),
+                                        [c.n for c in canons]))
+        self._deforms = any(d.spec.motion.deforms for d in self._dyn)
+        self._recolours = any(d.spec.motion.recolours for d in self._dyn)
+        self.build_s = time.perf_counter() - t0
+        log.info("built %s: %d objects, %d Gaussians in %.2f s", name, len(canons),
+                 self.n_gaussians, self.build_s)
+
+    # -- SceneSource --------------------------------------------------------------------
+    @property
+    def objects(self) -> tuple[ObjectInfo, ...]:
+        return self._objects
+
+    def params(self) -> dict:
+        return dict(self._params)
+
+    def rig(self, width: int, height: int) -> list[Camera]:
+        return self._rig(width, height)
+
+    def frame(self, index: int) -> Gaussians:
+        t = self.check_index(index) / self.fps
+        means = self._means.copy()
+        quats = self._quats.copy()
+        scales = self._scales.copy() if self._deforms else self._scales
+        sh = self._sh.copy() if self._recolours else self._sh
+        for d in self._dyn:
+            self._pose(d, t, means, quats, scales, sh)
+        return Gaussians(means, quats, scales, self._opacities, sh, self._ids)
+
+    def _pose(self, d: _Dyn, t: float, means, quats, scales, sh) -> None:
+        """Write object ``d`` at time ``t`` into the frame arrays (in place)."""
+        m = d.spec.motion
+        c = d.canon
+        lm = c.means
+        if m.deforms:
+            lm, ls = m.deform(t, c.means, c.scales)
+            scales[d.start:d.start + c.n] = ls
+        if m.recolours:
+            sh[d.start:d.start + c.n, 0] = m.recolour(t, c.sh[:, 0], c.means)
+        rots, trans = m.bones(t)
+        qs = rotmats_to_quats(rots)
+        for b, (a, z) in enumerate(c.bone_slices):
+            if z == a:
+                continue
+            r = rots[b].astype(np.float32)
+            g0, g1 = d.start + a, d.start + z
+            np.matmul(lm[a:z], r.T, out=means[g0:g1])
+            means[g0:g1] += trans[b].astype(np.float32)
+            quat_mul_left(qs[b], c.quats[a:z], out=quats[g0:g1])
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds of every frame's means: static Gaussians directly; moving objects by the
+        corners of each bone's local box, posed at every frame (cheap and conservative)."""
+        if not hasattr(self, "_bounds"):
+            moving = np.zeros(len(self._ids), bool)
+            for d in self._dyn:
+                moving[d.start:d.start + d.canon.n] = True
+            pts = [self._means[~moving]] if (~moving).any() else []
+            times = np.arange(self.n_frames) / self.fps
+            for d in self._dyn:
+                pts.append(self._dyn_corners(d, times))
+            allp = np.concatenate(pts)
+            self._bounds = (allp.min(0).astype(np.float64), allp.max(0).astype(np.float64))
+        lo, hi = self._bounds
+        return lo.copy(), hi.copy()
+
+    def _dyn_corners(self, d: _Dyn, times: np.ndarray) -> np.ndarray:
+        c, m = d.canon, d.spec.motion
+        out = []
+        boxes = []
+        for a, z in c.bone_slices:
+            if z == a:
+                boxes.append(None)
+                continue
+            lo, hi = c.means[a:z].min(0), c.means[a:z].max(0)
+            if m.deforms:  # a flame stretches and sways: pad its box by half its size
+                pad = 0.5 * (hi - lo)
+                lo, hi = lo - pad, hi + pad
+            boxes.append(np.array([[x, y, z_] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                                   for z_ in (lo[2], hi[2])]))
+        for t in times:
+            rots, trans = m.bones(float(t))
+            for b, box in enumerate(boxes):
+                if box is not None:
+                    out.append(box @ rots[b].T + trans[b])
+        return np.concatenate(out)

@@ -1,0 +1,455 @@
+"""Viewpoint traces: how the viewer's head (the 6DoF camera) moves over time.
+
+A trace is a CSV with the header ``time_s,px,py,pz,qw,qx,qy,qz[,fov_deg]``: the camera centre
+and its camera-to-world rotation quaternion (w, x, y, z) with the OpenCV camera axes of
+:mod:`vegasim.camera` (x right, y down, z forward), optionally a horizontal field of view per
+sample. Between samples positions are interpolated linearly and rotations by slerp; before
+the first and after the last sample the pose is held (clamped).
+
+Generators make the motions 6DoF-video viewers make, sampled at ``rate_hz`` (90 Hz, a
+headset's pose rate, by default): :func:`orbit` (circling or sweeping around the scene),
+:func:`walk` (a walk-through along a smooth path, looking ahead and at the scene) and
+:func:`seated` (a seated viewer: head sway and breathing, with occasional quick turns of a
+few hundred degrees per second and back). :func:`default_viewpoint` orbits a scene that
+ships no trace. Generators are seeded (``np.random.default_rng``) and deterministic.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from .camera import Camera, rotmat_to_quat
+from .errors import UserError
+
+COLUMNS = ("time_s", "px", "py", "pz", "qw", "qx", "qy", "qz")
+FOV_COLUMN = "fov_deg"
+DEFAULT_RATE_HZ = 90.0
+LOOK_AHEAD_M = 0.5  # a walker looks at the path this far ahead
+
+
+# -- rotations ----------------------------------------------------------------------------
+def slerp(q0: np.ndarray, q1: np.ndarray, a: float) -> np.ndarray:
+    """Spherical linear interpolation of unit quaternions [4] (w, x, y, z) along the
+    shorter arc; ``a`` in [0, 1]."""
+    q0 = np.asarray(q0, np.float64)
+    q1 = np.asarray(q1, np.float64)
+    dot = float(q0 @ q1)
+    if dot < 0:  # q and -q are the same rotation: take the short way round
+        q1, dot = -q1, -dot
+    if dot > 0.9995:  # nearly equal: lerp is exact to float precision and avoids 0/0
+        q = q0 + a * (q1 - q0)
+    else:
+        th = math.acos(min(dot, 1.0))
+        q = (math.sin((1 - a) * th) * q0 + math.sin(a * th) * q1) / math.sin(th)
+    return q / np.linalg.norm(q)
+
+
+def look_rotation(forward: Sequence[float], up: Sequence[float] = (0.0, 1.0, 0.0),
+                  roll_rad: float = 0.0) -> np.ndarray:
+    """Camera-to-world rotation [3, 3] looking along ``forward`` with world ``up`` (the
+    convention of :meth:`Camera.look_at`), rolled by ``roll_rad`` about the view axis."""
+    f = np.asarray(forward, np.float64)
+    f = f / np.linalg.norm(f)
+    right = np.cross(f, np.asarray(up, np.float64))
+    if np.linalg.norm(right) < 1e-9:
+        raise ValueError("look_rotation: view direction is parallel to up")
+    right /= np.linalg.norm(right)
+    down = np.cross(f, right)
+    if roll_rad:
+        c, s = math.cos(roll_rad), math.sin(roll_rad)
+        right, down = c * right + s * down, -s * right + c * down
+    return np.stack([right, down, f], axis=1)
+
+
+def _yaw_pitch(forward: np.ndarray, up: np.ndarray, yaw: float, pitch: float) -> np.ndarray:
+    """``forward`` turned by ``yaw`` about ``up`` (positive: to the left, counter-clockwise
+    seen from above) and then ``pitch`` up."""
+    f = forward / np.linalg.norm(forward)
+    u = up / np.linalg.norm(up)
+    f = f * math.cos(yaw) + np.cross(u, f) * math.sin(yaw) + u * (u @ f) * (1 - math.cos(yaw))
+    right = np.cross(f, u)
+    right /= np.linalg.norm(right)
+    return f * math.cos(pitch) + np.cross(right, f) * math.sin(pitch)
+
+
+# -- the trace ---------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class ViewpointTrace:
+    """Timed camera poses (see the module docstring). Arrays are read-only."""
+
+    times: np.ndarray  # [T] seconds, strictly increasing
+    positions: np.ndarray  # [T, 3] camera centres, world
+    quats: np.ndarray  # [T, 4] camera-to-world rotations (w, x, y, z), unit
+    fovs: np.ndarray | None = None  # [T] horizontal FOV in degrees, or None
+    source: str = ""  # where it came from (a file, a generator), for messages
+
+    def __post_init__(self) -> None:
+        t = np.asarray(self.times, np.float64).reshape(-1)
+        p = np.asarray(self.positions, np.float64)
+        q = np.asarray(self.quats, np.float64)
+        n = t.shape[0]
+        if n == 0:
+            raise ValueError("a viewpoint trace needs at least one sample")
+        if p.shape != (n, 3) or q.shape != (n, 4):
+            raise ValueError(f"trace arrays: positions {p.shape}, quats {q.shape}, "
+                             f"expected ({n}, 3) and ({n}, 4)")
+        if n > 1 and not (np.diff(t) > 0).all():
+            raise ValueError("trace times must be strictly increasing")
+        norm = np.linalg.norm(q, axis=1, keepdims=True)
+        if (norm <= 0).any():
+            raise ValueError("trace quaternions must be non-zero")
+        q = q / norm
+        arrays = {"times": t, "positions": p, "quats": q}
+        if self.fovs is not None:
+            f = np.asarray(self.fovs, np.float64).reshape(-1)
+            if f.shape != (n,):
+                raise ValueError(f"trace fovs has shape {f.shape}, expected ({n},)")
+            arrays["fovs"] = f
+        for name, a in arrays.items():
+            a = np.ascontiguousarray(a)
+            a.flags.writeable = False
+            object.__setattr__(self, name, a)
+
+    # -- sizes ---------------------------------------------------------------------------
+    def __len__(self) -> int:
+        return int(self.times.shape[0])
+
+    @property
+    def duration_s(self) -> float:
+        """Time from the first to the last sample."""
+        return float(self.times[-1] - self.times[0])
+
+    # -- sampling ------------------------------------------------------------------------
+    def pose_at(self, t_s: float) -> tuple[np.ndarray, np.ndarray, float | None]:
+        """(position [3], quaternion [4], fov_deg or None) at ``t_s``: linear in position
+        and FOV, slerp in rotation, held before the first and after the last sample."""
+        t = self.times
+        if t_s <= t[0] or len(t) == 1:
+            return self.positions[0].copy(), self.quats[0].copy(), self._fov(0)
+        if t_s >= t[-1]:
+            return self.positions[-1].copy(), self.quats[-1].copy(), self._fov(len(t) - 1)
+        i = int(np.searchsorted(t, t_s, side="right")) - 1
+        a = (t_s - t[i]) / (t[i + 1] - t[i])
+        pos = self.positions[i] + a * (self.positions[i + 1] - self.positions[i])
+        quat = slerp(self.quats[i], self.quats[i + 1], a)
+        fov = None if self.fovs is None else float(self.fovs[i] + a * (self.fovs[i + 1] - self.fovs[i]))
+        return pos, quat, fov
+
+    def _fov(self, i: int) -> float | None:
+        return None if self.fovs is None else float(self.fovs[i])
+
+    def camera_at(self, t_s: float, width: int, height: int, fov_deg: float = 60.0) -> Camera:
+        """The viewer's camera at ``t_s``; the trace's own FOV wins over ``fov_deg``."""
+        pos, quat, fov = self.pose_at(t_s)
+        return Camera.from_pose(pos, quat, width=width, height=height,
+                                fov_x_deg=fov if fov is not None else fov_deg,
+                                name=f"t={t_s:.4f}")
+
+    # -- files ---------------------------------------------------------------------------
+    @staticmethod
+    def from_csv(path: str | Path) -> "ViewpointTrace":
+        """Read a trace CSV; any problem is a one-line :class:`UserError` naming the file,
+        the line and the column."""
+        path = Path(path)
+        where = str(path)
+        try:
+            text = path.read_text()
+        except FileNotFoundError:
+            raise UserError("viewpoint trace not found", where=where) from None
+        except (OSError, UnicodeDecodeError) as e:
+            raise UserError(f"cannot read viewpoint trace ({e})", where=where) from None
+        rows = list(csv.reader(text.splitlines()))
+        rows = [(k + 1, r) for k, r in enumerate(rows) if r and any(c.strip() for c in r)]
+        if not rows:
+            raise UserError(f"empty viewpoint trace (expected header {','.join(COLUMNS)})",
+                            where=where)
+        line, header = rows[0]
+        header = [h.strip() for h in header]
+        with_fov = header == list(COLUMNS) + [FOV_COLUMN]
+        if header != list(COLUMNS) and not with_fov:
+            raise UserError(f"line {line}: header must be {','.join(COLUMNS)}[,{FOV_COLUMN}] "
+                            f"(got {','.join(header)})", where=where)
+        if len(rows) < 2:
+            raise UserError("viewpoint trace has a header but no samples", where=where)
+        data = np.empty((len(rows) - 1, len(header)))
+        for k, (line, row) in enumerate(rows[1:]):
+            if len(row) != len(header):
+                raise UserError(f"line {line}: expected {len(header)} columns, got {len(row)}",
+                                where=where)
+            for j, cell in enumerate(row):
+                try:
+                    v = float(cell)
+                except ValueError:
+                    raise UserError(f"line {line}, column {header[j]}: expected a number, "
+                                    f"got {cell.strip()!r}", where=where) from None
+                if not math.isfinite(v):
+                    raise UserError(f"line {line}, column {header[j]}: not finite ({cell.strip()})",
+                                    where=where)
+                data[k, j] = v
+            if k and data[k, 0] <= data[k - 1, 0]:
+                raise UserError(f"line {line}, column time_s: times must be strictly "
+                                f"increasing ({data[k, 0]:g} after {data[k - 1, 0]:g})", where=where)
+            if not np.any(data[k, 4:8]):
+                raise UserError(f"line {line}, columns qw..qz: zero quaternion", where=where)
+            if with_fov and not 1.0 < data[k, 8] < 179.0:
+                raise UserError(f"line {line}, column {FOV_COLUMN}: expected 1 < fov < 179 "
+                                f"degrees (got {data[k, 8]:g})", where=where)
+        return ViewpointTrace(data[:, 0], data[:, 1:4], data[:, 4:8],
+                              data[:, 8] if with_fov else None, source=where)
+
+    def to_csv(self, path: str | Path) -> None:
+        """Write the trace as CSV (9 significant digits: lossless for what generators make
+        and for float32 poses)."""
+        cols = list(COLUMNS) + ([FOV_COLUMN] if self.fovs is not None else [])
+        lines = [",".join(cols)]
+        for i in range(len(self)):
+            vals = [self.times[i], *self.positions[i], *self.quats[i]]
+            if self.fovs is not None:
+                vals.append(self.fovs[i])
+            lines.append(",".join(f"{v:.9g}" for v in vals))
+        Path(path).write_text("\n".join(lines) + "\n")
+
+
+def _trace(times: np.ndarray, positions: np.ndarray, rotations: Sequence[np.ndarray],
+           source: str, fov_deg: float | None = None) -> ViewpointTrace:
+    quats = np.stack([rotmat_to_quat(r) for r in rotations])
+    # Keep consecutive quaternions in one hemisphere so the CSV reads smoothly.
+    for i in range(1, len(quats)):
+        if quats[i] @ quats[i - 1] < 0:
+            quats[i] = -quats[i]
+    fovs = None if fov_deg is None else np.full(len(times), float(fov_deg))
+    return ViewpointTrace(times, positions, quats, fovs, source=source)
+
+
+def _times(duration_s: float, rate_hz: float) -> np.ndarray:
+    if duration_s <= 0 or rate_hz <= 0:
+        raise ValueError("duration_s and rate_hz must be positive")
+    n = int(math.floor(duration_s * rate_hz + 1e-9)) + 1
+    return np.arange(n) / rate_hz
+
+
+# -- generators ---------------------------------------------------------------------------
+def orbit(
+    center: Sequence[float],
+    radius: float,
+    height: float,
+    period_s: float,
+    duration_s: float,
+    *,
+    start_deg: float = 0.0,
+    sweep_deg: float | None = None,
+    target: Sequence[float] | None = None,
+    up: Sequence[float] = (0.0, 1.0, 0.0),
+    rate_hz: float = DEFAULT_RATE_HZ,
+    fov_deg: float | None = None,
+) -> ViewpointTrace:
+    """Circle ``center`` at ``radius`` with the eye ``height`` above it (along ``up``),
+    once per ``period_s``, looking at ``target`` (default: the centre). Azimuth 0 is the
+    +z side (the scene's front); with ``sweep_deg`` the viewer sweeps back and forth over
+    that arc around ``start_deg`` instead of going all the way round (a room seen from
+    inside, where the far side of a full circle is a wall)."""
+    c = np.asarray(center, np.float64)
+    u = np.asarray(up, np.float64)
+    u = u / np.linalg.norm(u)
+    front = np.array([0.0, 0.0, 1.0]) if abs(u[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    front = front - (front @ u) * u
+    front /= np.linalg.norm(front)
+    side = np.cross(u, front)
+    tgt = c if target is None else np.asarray(target, np.float64)
+    t = _times(duration_s, rate_hz)
+    if sweep_deg is None:
+        az = math.radians(start_deg) + 2 * math.pi * t / period_s
+    else:
+        az = math.radians(start_deg) + math.radians(sweep_deg) / 2 * np.sin(2 * math.pi * t / period_s)
+    pos = c + radius * (np.cos(az)[:, None] * front + np.sin(az)[:, None] * side) + height * u
+    rots = [look_rotation(tgt - p, u) for p in pos]
+    return _trace(t, pos, rots, "orbit", fov_deg)
+
+
+def _catmull_rom(points: np.ndarray, samples_per_seg: int = 64) -> np.ndarray:
+    """A dense centripetal Catmull-Rom curve [M, 3] through ``points`` [K, 3]."""
+    p = np.concatenate([2 * points[:1] - points[1:2], points, 2 * points[-1:] - points[-2:-1]])
+    out = []
+    for i in range(1, len(p) - 2):
+        p0, p1, p2, p3 = p[i - 1], p[i], p[i + 1], p[i + 2]
+        t0 = 0.0
+        t1 = t0 + max(np.linalg.norm(p1 - p0), 1e-6) ** 0.5
+        t2 = t1 + max(np.linalg.norm(p2 - p1), 1e-6) ** 0.5
+        t3 = t2 + max(np.linalg.norm(p3 - p2), 1e-6) ** 0.5
+        for s in np.linspace(t1, t2, samples_per_seg, endpoint=False):
+            a1 = (t1 - s) / (t1 - t0) * p0 + (s - t0) / (t1 - t0) * p1
+            a2 = (t2 - s) / (t2 - t1) * p1 + (s - t1) / (t2 - t1) * p2
+            a3 = (t3 - s) / (t3 - t2) * p2 + (s - t2) / (t3 - t2) * p3
+            b1 = (t2 - s) / (t2 - t0) * a1 + (s - t0) / (t2 - t0) * a2
+            b2 = (t3 - s) / (t3 - t1) * a2 + (s - t1) / (t3 - t1) * a3
+            out.append((t2 - s) / (t2 - t1) * b1 + (s - t1) / (t2 - t1) * b2)
+    out.append(points[-1])
+    return np.asarray(out)
+
+
+def walk(
+    waypoints: Sequence[Sequence[float]],
+    speed: float,
+    *,
+    look_at: Sequence[float] | None = None,
+    look_weight: float = 0.6,
+    bob_m: float = 0.015,
+    step_hz: float = 1.8,
+    up: Sequence[float] = (0.0, 1.0, 0.0),
+    rate_hz: float = DEFAULT_RATE_HZ,
+    fov_deg: float | None = None,
+    seed: int = 0,
+) -> ViewpointTrace:
+    """A walk-through at ``speed`` m/s along a smooth curve through ``waypoints`` [K, 3]
+    (eye positions). The viewer looks ahead along the path, turned towards ``look_at`` by
+    ``look_weight`` (0: straight ahead, 1: always at it), with a small head bob per step."""
+    wp = np.asarray(waypoints, np.float64)
+    if wp.ndim != 2 or wp.shape[1] != 3 or len(wp) < 2:
+        raise ValueError("walk needs at least two [x, y, z] waypoints")
+    if speed <= 0:
+        raise ValueError("walk speed must be positive")
+    u = np.asarray(up, np.float64)
+    u = u / np.linalg.norm(u)
+    curve = _catmull_rom(wp)
+    seg = np.linalg.norm(np.diff(curve, axis=0), axis=1)
+    arc = np.concatenate([[0.0], np.cumsum(seg)])
+    t = _times(arc[-1] / speed, rate_hz)
+    s = np.minimum(t * speed, arc[-1])
+    # Extend the curve straight on past its end so there is always a point to look ahead at.
+    tail = curve[-1] + (curve[-1] - curve[-2]) / max(seg[-1], 1e-9) * LOOK_AHEAD_M
+    ext, ext_arc = np.vstack([curve, tail]), np.append(arc, arc[-1] + LOOK_AHEAD_M)
+    at = lambda d: np.stack([np.interp(d, ext_arc, ext[:, k]) for k in range(3)], axis=1)  # noqa: E731
+    pos, ahead = at(s), at(s + LOOK_AHEAD_M)
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 2]))
+    phase = rng.uniform(0, 2 * math.pi, 3)
+    rots = []
+    for i in range(len(t)):
+        fwd = ahead[i] - pos[i]
+        fwd = fwd - (fwd @ u) * u * 0.8  # walkers look ahead, a little down at most
+        fwd /= max(np.linalg.norm(fwd), 1e-9)
+        if look_at is not None:
+            to = np.asarray(look_at, np.float64) - pos[i]
+            fwd = (1 - look_weight) * fwd + look_weight * to / np.linalg.norm(to)
+        yaw = math.radians(2.0) * math.sin(2 * math.pi * 0.3 * t[i] + phase[0])
+        rots.append(look_rotation(_yaw_pitch(fwd, u, yaw, 0.0), u,
+                                  math.radians(1.0) * math.sin(math.pi * step_hz * t[i] + phase[1])))
+    pos = pos + bob_m * np.abs(np.sin(math.pi * step_hz * t + phase[2]))[:, None] * u
+    return _trace(t, pos, rots, "walk", fov_deg)
+
+
+def seated(
+    eye: Sequence[float],
+    target: Sequence[float],
+    duration_s: float,
+    seed: int = 0,
+    *,
+    sway_m: float = 0.02,
+    look_deg: float = 4.0,
+    turns_per_min: float = 5.0,
+    turn_deg: tuple[float, float] = (60.0, 110.0),
+    turn_speed_dps: float = 300.0,
+    hold_s: tuple[float, float] = (0.6, 1.6),
+    up: Sequence[float] = (0.0, 1.0, 0.0),
+    rate_hz: float = DEFAULT_RATE_HZ,
+    fov_deg: float | None = None,
+) -> ViewpointTrace:
+    """A seated viewer at ``eye`` watching ``target``: head sway of about ``sway_m`` and
+    breathing, small gaze drift of ``look_deg``, and about ``turns_per_min`` quick turns to
+    either side by ``turn_deg`` at a peak of ``turn_speed_dps`` degrees per second, held
+    for ``hold_s`` and turned back (objects leave the view and come back)."""
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 3]))
+    u = np.asarray(up, np.float64)
+    u = u / np.linalg.norm(u)
+    e = np.asarray(eye, np.float64)
+    base_fwd = np.asarray(target, np.float64) - e
+    base_fwd /= np.linalg.norm(base_fwd)
+    t = _times(duration_s, rate_hz)
+    # Head sway: a few incommensurate sines per axis (0.1-0.5 Hz), breathing at ~0.25 Hz.
+    freqs = rng.uniform(0.1, 0.5, (3, 3))
+    phases = rng.uniform(0, 2 * math.pi, (3, 3))
+    sway = (np.sin(2 * math.pi * freqs[None] * t[:, None, None] + phases[None]).sum(2)
+            * sway_m / 3)
+    breath = 0.004 * np.sin(2 * math.pi * rng.uniform(0.2, 0.3) * t + rng.uniform(0, 6.3))
+    pos = e + sway + breath[:, None] * u
+    gaze_f = rng.uniform(0.05, 0.3, (2, 3))
+    gaze_p = rng.uniform(0, 2 * math.pi, (2, 3))
+    yaw = math.radians(look_deg) * np.sin(2 * math.pi * gaze_f[0] * t[:, None] + gaze_p[0]).mean(1)
+    pitch = math.radians(look_deg / 2) * np.sin(2 * math.pi * gaze_f[1] * t[:, None]
+                                                 + gaze_p[1]).mean(1)
+    # Quick turns: exponential gaps, a smooth (raised-cosine) turn whose peak angular speed
+    # is turn_speed_dps, a hold, and the same turn back.
+    clock = rng.uniform(1.0, 3.0)
+    side = 1.0 if rng.uniform() < 0.5 else -1.0
+    while turns_per_min > 0 and clock < duration_s:
+        amp = math.radians(rng.uniform(*turn_deg)) * side
+        dur = abs(amp) * math.pi / 2 / math.radians(turn_speed_dps)  # peak of raised cosine
+        hold = rng.uniform(*hold_s)
+        a0, a1, a2, a3 = clock, clock + dur, clock + dur + hold, clock + 2 * dur + hold
+        ramp_up = np.clip((t - a0) / dur, 0, 1)
+        ramp_dn = np.clip((t - a2) / dur, 0, 1)
+        shape = 0.5 - 0.5 * np.cos(math.pi * ramp_up) - (0.5 - 0.5 * np.cos(math.pi * ramp_dn))
+        yaw = yaw + amp * np.where((t >= a0) & (t <= a3), shape, 0.0)
+        clock = a3 + rng.exponential(60.0 / turns_per_min)
+        side = -side if rng.uniform() < 0.7 else side
+    rots = [look_rotation(_yaw_pitch(base_fwd, u, yaw[i], pitch[i]), u) for i in range(len(t))]
+    return _trace(t, pos, rots, "seated", fov_deg)
+
+
+def default_viewpoint(scene, duration_s: float, seed: int = 0, *,
+                      rate_hz: float = DEFAULT_RATE_HZ) -> ViewpointTrace:
+    """An orbit for a scene that ships no trace, derived from its training rig: around the
+    point the rig's cameras look at, at their mean distance and height, sweeping over the
+    rig's azimuth range (a full circle when the rig surrounds the scene). Without a usable
+    rig it orbits ``scene.bounds()`` from outside."""
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 4]))
+    try:
+        cams = scene.rig(64, 48)
+    except Exception:  # noqa: BLE001 - a source without a rig still gets a viewpoint
+        cams = []
+    period = 12.0
+    if len(cams) >= 2:
+        up = -np.mean([c.rotation[:, 1] for c in cams], axis=0)
+        up /= np.linalg.norm(up)
+        center = _closest_point(cams)
+        rel = np.array([c.position - center for c in cams])
+        height = float(np.median(rel @ up))
+        flat = rel - (rel @ up)[:, None] * up
+        radius = float(np.median(np.linalg.norm(flat, axis=1)))
+        front = np.array([0.0, 0.0, 1.0]) if abs(up[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+        front = front - (front @ up) * up
+        front /= np.linalg.norm(front)
+        side = np.cross(up, front)
+        az = np.unwrap(np.sort(np.arctan2(flat @ side, flat @ front)))
+        gaps = np.diff(np.concatenate([az, az[:1] + 2 * math.pi]))
+        if gaps.max() < math.radians(90):  # cameras all round: a full orbit
+            return orbit(center, radius, height, period, duration_s, up=up, rate_hz=rate_hz,
+                         start_deg=float(rng.uniform(0, 360)))
+        # A front rig: sweep over its arc, centred on its middle.
+        k = int(np.argmax(gaps))
+        start = az[(k + 1) % len(az)]
+        span = (az[k] - start) % (2 * math.pi)
+        mid = math.degrees(start + span / 2)
+        return orbit(center, radius, height, period, duration_s, up=up, rate_hz=rate_hz,
+                     start_deg=mid, sweep_deg=max(math.degrees(span), 20.0))
+    lo, hi = scene.bounds()
+    center = (lo + hi) / 2
+    radius = 1.5 * float(np.linalg.norm(hi - lo)) / 2
+    return orbit(center, radius, 0.3 * radius, period, duration_s, rate_hz=rate_hz)
+
+
+def _closest_point(cams: Sequence[Camera]) -> np.ndarray:
+    """The point nearest (least squares) to every camera's optical axis: where a rig looks."""
+    a = np.zeros((3, 3))
+    b = np.zeros(3)
+    for c in cams:
+        d = c.forward
+        m = np.eye(3) - np.outer(d, d)
+        a += m
+        b += m @ c.position
+    return np.linalg.solve(a + 1e-9 * np.eye(3), b)
