@@ -97,7 +97,6 @@ class CountingObserver:
         self.present = 0
         self.last = 0
         self.area_ns = 0  # integral of jobs present (waiting or served) over time, job*ns
-        self.calls: list[tuple[str, int, int]] = []
 
     def _advance(self, now: int) -> None:
         self.area_ns += self.present * (now - self.last)

@@ -1,36 +1,37 @@
 """The discrete-event kernel: environment, events, processes and resources.
 
 Everything in vegasim that takes simulated time goes through this module, and this module
-knows nothing of the rest of vegasim (no imports from it; standard library only).
+knows nothing of the rest of vegasim (standard library only).
 
 Time is an integer number of **nanoseconds**, so runs are exact and repeatable. The event
 queue is a heap of ``(time, seq, event)`` entries; ``seq`` grows with every insertion, so
 events due at the same time fire in the order they were scheduled, never by chance.
-"Urgent" entries (process starts, interrupts, the stop marker of ``run(until=t)``) take
-their ``seq`` from a second counter that starts far below zero: at equal times they go
-before every ordinary entry and keep their own order. This is SimPy's
-``(time, priority, seq)`` order in one integer less.
+"Urgent" entries (process starts, interrupts, the stop marker of ``run(until=t)``) draw their
+``seq`` from a second counter that starts far below zero: at equal times they go before every
+ordinary entry and keep their own order. That is SimPy's ``(time, priority, seq)`` order with
+one integer less.
 
-The public surface copies SimPy's basics (``Environment.process/timeout/event/run/step/peek``,
+The surface copies SimPy's basics (``Environment.process/timeout/event/run/step/peek``,
 ``Event.succeed/fail``, ``AllOf``/``AnyOf``, ``Process.interrupt``, ``Resource`` and
 ``PriorityResource`` with ``with res.request() as req: yield req``), so models port over and
-the two can be benchmarked on the same model. Differences, all deliberate:
+the two can be benchmarked on the same model. Deliberate differences:
 
 * delays and ``until`` are non-negative ints (numpy integers are accepted), never floats;
 * an uncaught error in a process surfaces from :meth:`Environment.run` as a
-  :class:`SimulationError` that names the process and chains the original exception;
-* ``Resource.release`` takes effect at once and returns an already-processed event (SimPy
+  :class:`SimulationError` naming the process, chained to the original exception;
+* ``Resource.release`` takes effect at once and returns an already processed event (SimPy
   schedules a ``Release`` event), so a hand-over costs one heap entry, not two;
 * a process that ends with nobody waiting on it is marked processed without a heap entry.
 
-Speed comes from doing little per event: slotted objects, one tuple per heap entry, and a
-fast path for the common case of exactly one process waiting on an event (a process yielding
-a timeout): the waiter is kept in ``Event._proc`` and resumed straight from the loop in
-:meth:`Environment.run`, without a callback list or a bound method.
+Speed comes from doing little per event: slotted objects, a callback list made only when a
+callback is added, one tuple per heap entry, and a fast path for the common case of one
+process waiting on an event (a process yielding a timeout or a request): the waiter sits in
+``Event._proc`` and is resumed straight from the loop in :meth:`Environment.run`.
 
-Tracing hook: a resource may carry an ``observer`` (see :class:`ResourceObserver`) whose
-``on_request``, ``on_grant`` and ``on_release`` are called with ``(resource, request, now)``.
-Without one, the cost is one ``is not None`` test per call.
+Tracing hook: a resource may carry an ``observer`` (:class:`ResourceObserver`) whose
+``on_request``, ``on_grant`` and ``on_release`` are called with ``(resource, request, now)``;
+``request.tag`` is an opaque label the caller may set (say, the task it serves) and
+``request.proc`` the process that asked. Without an observer the cost is one ``is None`` test.
 """
 
 from __future__ import annotations
@@ -58,6 +59,8 @@ _URGENT_BASE = -(1 << 62)  # urgent seqs sort before all ordinary ones (which st
 _PROCESSED: tuple[()] = ()  # Event._cbs once processed: falsy and iterable, like no callbacks
 _new = object.__new__  # builds an event without running __init__ (hot paths set the slots)
 
+Callback = Callable[["Event"], None]
+
 
 class Interrupt(Exception):
     """Thrown into a process by :meth:`Process.interrupt`; ``cause`` is what the caller gave."""
@@ -81,12 +84,12 @@ class _StopSimulation(Exception):
 
 
 def _as_ns(value: Any, what: str) -> int:
-    """Return *value* as a non-negative Python int, or raise a ValueError saying why not."""
+    """*value* as a non-negative Python int, or a ValueError that says why not."""
     if type(value) is not int:
         if isinstance(value, bool) or not hasattr(value, "__index__"):
             raise ValueError(f"{what} must be an int number of nanoseconds, "
                              f"got {value!r} ({type(value).__name__})")
-        value = operator.index(value)  # numpy integers; keeps time arithmetic in Python ints
+        value = operator.index(value)  # numpy integers: keep time arithmetic in Python ints
     if value < 0:
         raise ValueError(f"{what} must be >= 0 ns, got {value}")
     return value
@@ -96,32 +99,26 @@ class Event:
     """Something that may happen at a point in simulated time.
 
     An event is *pending*, then *triggered* by :meth:`succeed` or :meth:`fail` (which put it
-    on the heap), then *processed* (its callbacks have run; ``callbacks`` is then ``None``).
-    Callbacks are called with the event as their one argument, in the order they were added.
-    A failed event that nobody handles (a waiting process or a condition "defuses" it)
-    makes :meth:`Environment.run` raise :class:`SimulationError`.
+    on the heap), then *processed*: its callbacks have run, in the order they were added, and
+    ``callbacks`` is ``None``. A failed event that nobody handles (a waiting process or a
+    condition "defuses" it) makes :meth:`Environment.run` raise :class:`SimulationError`.
     """
 
-    # _cbs is None while no callback was added (the list is made on demand: most events
-    # never get one), a list, or _PROCESSED once the callbacks have run.
+    # _cbs: None while no callback was added (most events never get one), then a list, and
+    # _PROCESSED once processed. _proc: the process waiting, when it was the first waiter.
     __slots__ = ("env", "_cbs", "_value", "_ok", "_defused", "_proc")
 
     def __init__(self, env: Environment) -> None:
         self.env = env
-        self._cbs: list[Callable[[Event], None]] | tuple[()] | None = None
+        self._cbs: list[Callback] | tuple[()] | None = None
         self._value: Any = PENDING
-        self._proc: Process | None = None  # the one process waiting, when it came first
+        self._proc: Process | None = None
 
     def __repr__(self) -> str:
         return f"<{type(self).__name__} at {id(self):#x}>"
 
     @property
-    def triggered(self) -> bool:
-        """True once the event has a value (it may still wait on the heap)."""
-        return self._value is not PENDING
-
-    @property
-    def callbacks(self) -> list[Callable[[Event], None]] | None:
+    def callbacks(self) -> list[Callback] | None:
         """Functions called with this event when it is processed; None once it has been."""
         cbs = self._cbs
         if cbs is None:
@@ -129,8 +126,13 @@ class Event:
         return None if cbs is _PROCESSED else cbs  # type: ignore[return-value]
 
     @callbacks.setter
-    def callbacks(self, value: list[Callable[[Event], None]] | None) -> None:
+    def callbacks(self, value: list[Callback] | None) -> None:
         self._cbs = _PROCESSED if value is None else value
+
+    @property
+    def triggered(self) -> bool:
+        """True once the event has a value (it may still wait on the heap)."""
+        return self._value is not PENDING
 
     @property
     def processed(self) -> bool:
@@ -144,7 +146,7 @@ class Event:
 
     @property
     def defused(self) -> bool:
-        """True when a failure has been handled (so it will not crash the run)."""
+        """True once a failure has been handled (so it will not crash the run)."""
         return getattr(self, "_defused", False)
 
     @defused.setter
@@ -153,13 +155,13 @@ class Event:
 
     @property
     def value(self) -> Any:
-        """The event's value (an exception for a failed event); AttributeError while pending."""
+        """The value (an exception for a failed event); AttributeError while pending."""
         if self._value is PENDING:
             raise AttributeError(f"value of {self!r} is not yet available")
         return self._value
 
     def succeed(self, value: Any = None) -> Event:
-        """Trigger the event with *value*: it will be processed at the current time."""
+        """Trigger the event with *value*; it is processed at the current time."""
         if self._value is not PENDING:
             raise RuntimeError(f"{self!r} has already been triggered")
         self._ok = True
@@ -169,7 +171,7 @@ class Event:
         return self
 
     def fail(self, exception: BaseException) -> Event:
-        """Trigger the event as failed: waiters get *exception* thrown into them."""
+        """Trigger the event as failed: its waiters get *exception* thrown into them."""
         if self._value is not PENDING:
             raise RuntimeError(f"{self!r} has already been triggered")
         if not isinstance(exception, BaseException):
@@ -189,7 +191,7 @@ class Event:
 
 
 class Timeout(Event):
-    """An event that succeeds *delay* nanoseconds after it is created."""
+    """An event that succeeds with *value* *delay* nanoseconds after it is created."""
 
     __slots__ = ()
 
@@ -205,11 +207,11 @@ class Timeout(Event):
 
 
 class Process(Event):
-    """Runs a generator that yields events; the process resumes when each one is processed.
+    """Runs a generator that yields events, resuming it as each one is processed.
 
     A yielded event's value is sent back into the generator (a failed event's exception is
-    thrown in). The process is itself an event: it succeeds with the generator's return
-    value, or fails with the exception that escaped it.
+    thrown in). The process is an event too: it succeeds with the generator's return value,
+    or fails with the exception that escaped it.
     """
 
     __slots__ = ("_gen", "_target", "_name")
@@ -224,7 +226,7 @@ class Process(Event):
         self._proc = None
         self._gen = generator
         self._name = name
-        start = _new(Event)  # processed before ordinary events due now, like SimPy's Initialize
+        start = _new(Event)  # processed before ordinary events due now, as SimPy's Initialize
         start.env = env
         start._cbs = None
         start._ok = True
@@ -260,9 +262,9 @@ class Process(Event):
             raise RuntimeError(f"{self!r} cannot interrupt itself")
         ev = Event(env)
         ev._ok = False
-        ev._defused = True  # the interrupt belongs to this process only; never crashes the run
+        ev._defused = True  # meant for this process only: never crashes the run
         ev._value = Interrupt(cause)
-        ev.callbacks.append(self._interrupted)
+        ev._cbs = [self._interrupted]
         heappush(env._heap, (env._now, next(env._useq), ev))
 
     def _interrupted(self, ev: Event) -> None:
@@ -276,7 +278,7 @@ class Process(Event):
                 target._cbs.remove(self._resume)  # type: ignore[union-attr]
         self._resume(ev)
 
-    def _resume(self, ev: Event) -> None:
+    def _resume(self, ev: Event | None) -> None:
         """Feed *ev*'s outcome to the generator until it waits on an unprocessed event."""
         env = self.env
         env._active = self
@@ -295,7 +297,7 @@ class Process(Event):
         env._active = None
 
     def _wait(self, ev: Event) -> Event | None:
-        """Wait for *ev*; return the event to go on with at once if there is nothing to wait for."""
+        """Wait for *ev*; return the event to go on with at once when there is no waiting."""
         try:
             cbs = ev._cbs
         except AttributeError:  # not an event: raise at the offending yield
@@ -303,7 +305,7 @@ class Process(Event):
         if cbs is _PROCESSED:
             return ev  # already processed: its value goes straight back in
         if cbs is None and ev._proc is None:
-            ev._proc = self  # fast path: sole waiter, resumed straight from the loop
+            ev._proc = self  # the fast path: resumed straight from the loop
         else:
             ev.callbacks.append(self._resume)  # type: ignore[union-attr]
         self._target = ev
@@ -336,7 +338,7 @@ def _bad_yield(proc: Process, obj: Any) -> Event:
 
 
 class ConditionValue(dict):
-    """Value of a condition: ``{event: value}`` for its events processed so far, in order."""
+    """Value of a condition: ``{event: value}`` for its events processed by then, in order."""
 
     @property
     def events(self) -> list[Event]:
@@ -349,10 +351,10 @@ class ConditionValue(dict):
 
 
 class Condition(Event):
-    """Succeeds when ``evaluate(events, n_done)`` is true; fails as soon as one event fails.
+    """Succeeds once ``evaluate(events, n_done)`` holds; fails as soon as one event fails.
 
-    Its value, built when it is processed, maps each (recursively, for nested conditions)
-    event already processed to that event's value.
+    Its value, built when it is processed, maps each event already processed (nested
+    conditions are flattened) to that event's value.
     """
 
     __slots__ = ("_evaluate", "_events", "_count")
@@ -366,10 +368,9 @@ class Condition(Event):
         if not self._events:
             self.succeed(ConditionValue())
             return
-        for ev in self._events:
-            if ev.env is not env:
-                raise ValueError("a condition cannot mix events of different environments")
-        self.callbacks.append(self._build_value)
+        if any(ev.env is not env for ev in self._events):
+            raise ValueError("a condition cannot mix events of different environments")
+        self._cbs = [self._build_value]
         for ev in self._events:
             if ev._cbs is _PROCESSED:
                 self._check(ev)
@@ -400,7 +401,7 @@ class Condition(Event):
                 value[ev] = ev._value
 
     def _drop_checks(self) -> None:
-        # Pending events must not keep this condition alive (nor call it) any longer.
+        # Events still pending must neither call this condition nor keep it alive.
         for ev in self._events:
             cbs = ev._cbs
             if cbs and self._check in cbs:
@@ -451,8 +452,20 @@ def _failure(ev: Event) -> SimulationError:
     return err
 
 
+def _call(env: Environment, ev: Event, callbacks: list[Callback]) -> None:
+    """Run *ev*'s callbacks; if one stops the run, keep the rest for when it goes on."""
+    for i, callback in enumerate(callbacks):
+        try:
+            callback(ev)
+        except _StopSimulation:
+            if i + 1 < len(callbacks):
+                ev._cbs = callbacks[i + 1:]
+                heappush(env._heap, (env._now, next(env._useq), ev))
+            raise
+
+
 class Environment:
-    """Simulated time (int ns) and the heap of events due; runs them in order."""
+    """Simulated time (int ns) and the heap of events due; processes them in order."""
 
     __slots__ = ("_now", "_heap", "_seq", "_useq", "_active", "_done")
 
@@ -473,16 +486,16 @@ class Environment:
 
     @property
     def active_process(self) -> Process | None:
-        """The process whose generator is running now, if any."""
+        """The process whose generator is running, if any."""
         return self._active
 
     def process(self, generator: Generator[Event, Any, Any], name: str | None = None) -> Process:
-        """Start *generator* as a process (at the current time, before ordinary events)."""
+        """Start *generator* as a process (now, before the ordinary events due now)."""
         return Process(self, generator, name)
 
     def timeout(self, delay: int, value: Any = None) -> Timeout:
         """An event that succeeds with *value* after *delay* ns."""
-        # Timeout.__init__ inlined: this is the hottest call of most models.
+        # Timeout.__init__, inlined: this is the hottest call of most models.
         if type(delay) is not int or delay < 0:
             delay = _as_ns(delay, "timeout delay")
         ev = _new(Timeout)
@@ -517,7 +530,7 @@ class Environment:
     def step(self) -> None:
         """Process the next event; :class:`EmptySchedule` if there is none.
 
-        :meth:`run` inlines this body for speed; the two must stay in step.
+        :meth:`run` inlines this body (with a fast path); the two must agree.
         """
         try:
             self._now, _, ev = heappop(self._heap)
@@ -525,22 +538,21 @@ class Environment:
             raise EmptySchedule() from None
         callbacks = ev._cbs
         ev._cbs = _PROCESSED
-        proc = ev._proc
-        if proc is not None:
-            proc._resume(ev)
+        if ev._proc is not None:
+            ev._proc._resume(ev)
         if callbacks:
             _call(self, ev, callbacks)
         if not ev._ok and not ev._defused:
             raise _failure(ev)
 
     def run(self, until: int | Event | None = None) -> Any:
-        """Process events until *until* and return its value.
+        """Process events until *until*; return its value.
 
-        * ``None``: until nothing is left;
-        * an int time: events due before that time (not at it: they stay on the heap, as in
-          SimPy) and ``now`` ends at *until*;
-        * an event: until it is processed; returns its value. :class:`RuntimeError` if the
-          heap runs dry before that (a deadlock: nothing will ever trigger it).
+        * ``None``: until no event is left;
+        * an int time: the events due before it (not at it: those stay on the heap, as in
+          SimPy); ``now`` is *until* afterwards;
+        * an event: until it has been processed; returns its value, and raises RuntimeError
+          if the heap runs dry first (a deadlock: nothing can trigger it any more).
         """
         if until is not None:
             if not isinstance(until, Event):
@@ -562,8 +574,8 @@ class Environment:
                 ev._cbs = _PROCESSED
                 proc = ev._proc
                 if proc is not None and ev._ok:
-                    # Process._resume inlined for its common case: the generator yields an
-                    # event nobody waits on yet (a fresh timeout, a request).
+                    # Process._resume and _wait inlined for the common case: the generator
+                    # yields an event that nobody waits on yet (a new timeout, a request).
                     self._active = proc
                     try:
                         nxt = proc._gen.send(ev._value)
@@ -578,12 +590,10 @@ class Environment:
                             nxt._proc = proc
                             proc._target = nxt
                         else:
-                            nxt = proc._wait(nxt)
-                            if nxt is not None:
-                                proc._resume(nxt)
+                            proc._resume(proc._wait(nxt))
                     self._active = None
                     if callbacks is None:
-                        continue  # a succeeded event with no callbacks: nothing more to do
+                        continue  # it succeeded and has no callbacks: done with it
                 elif proc is not None:
                     proc._resume(ev)
                 if callbacks:
@@ -598,24 +608,11 @@ class Environment:
         return None
 
 
-def _call(env: Environment, ev: Event, callbacks: list[Callable[[Event], None]]) -> None:
-    """Run *ev*'s callbacks; if one stops the run, keep the rest for when it resumes."""
-    for i, callback in enumerate(callbacks):
-        try:
-            callback(ev)
-        except _StopSimulation:
-            rest = callbacks[i + 1:]
-            if rest:
-                ev._cbs = rest
-                heappush(env._heap, (env._now, next(env._useq), ev))
-            raise
-
-
 # --------------------------------------------------------------------------- resources
 
 
 class ResourceObserver(Protocol):
-    """What ``Resource(..., observer=...)`` calls; for tracing, never for changing state.
+    """What ``Resource(..., observer=...)`` calls, for tracing (never to change state).
 
     ``on_release`` is also called when a request that was never granted is withdrawn (its
     ``usage_since`` is then ``None``).
@@ -629,15 +626,16 @@ class ResourceObserver(Protocol):
 
 
 class Request(Event):
-    """A request for one slot of a resource; succeeds when the slot is granted.
+    """A request for one slot of *resource*; succeeds when the slot is granted.
 
     As a context manager, leaving the ``with`` block releases the slot, or withdraws the
-    request if it was never granted (for instance when an interrupt arrives while waiting).
+    request if it was not granted (for instance when an interrupt came while waiting).
+    ``tag`` is the caller's opaque label for observers; ``usage_since`` the grant time.
     """
 
-    __slots__ = ("resource", "proc", "usage_since")
+    __slots__ = ("resource", "proc", "tag", "usage_since")
 
-    def __init__(self, resource: Resource) -> None:
+    def __init__(self, resource: Resource, tag: Any = None) -> None:
         env = resource.env
         self.env = env
         self._cbs = None
@@ -645,6 +643,7 @@ class Request(Event):
         self._proc = None
         self.resource = resource
         self.proc = env._active
+        self.tag = tag
         self.usage_since: int | None = None
 
     def __enter__(self) -> Request:
@@ -657,24 +656,24 @@ class Request(Event):
 
 
 class PriorityRequest(Request):
-    """A request with a priority: lower values are served first, ties first come first."""
+    """A request with a *priority*: lower values are served first, ties in arrival order."""
 
     __slots__ = ("priority",)
 
-    def __init__(self, resource: Resource, priority: int = 0) -> None:
+    def __init__(self, resource: Resource, priority: Any = 0, tag: Any = None) -> None:
         self.priority = priority
-        super().__init__(resource)
+        super().__init__(resource, tag)
 
 
 class FifoQueue(deque):
-    """Waiting requests served first come, first served."""
+    """Waiting requests, served first come, first served."""
 
     push = deque.append
     pop = deque.popleft  # type: ignore[assignment]
 
 
 class PriorityQueue:
-    """Waiting requests served lowest ``priority`` first, then first come, first served."""
+    """Waiting requests, served lowest ``priority`` first, then first come, first served."""
 
     __slots__ = ("_heap", "_seq")
 
@@ -689,11 +688,12 @@ class PriorityQueue:
         return heappop(self._heap)[2]
 
     def remove(self, request: PriorityRequest) -> None:
-        for i, entry in enumerate(self._heap):
+        heap = self._heap
+        for i, entry in enumerate(heap):
             if entry[2] is request:
-                self._heap[i] = self._heap[-1]
-                self._heap.pop()
-                heapify(self._heap)
+                heap[i] = heap[-1]
+                heap.pop()
+                heapify(heap)
                 return
         raise ValueError(f"{request!r} is not waiting")
 
@@ -701,16 +701,16 @@ class PriorityQueue:
         return len(self._heap)
 
     def __iter__(self) -> Iterator[PriorityRequest]:
-        """Waiting requests in the order they will be served."""
+        """The waiting requests in the order they will be served."""
         return (entry[2] for entry in sorted(self._heap))
 
 
 class Resource:
-    """*capacity* slots; a request is granted when a slot is free, else it waits in ``queue``.
+    """*capacity* slots; a request is granted when a slot is free, else waits in ``queue``.
 
     The queue discipline is the class attribute ``Queue`` (a type with ``push``, ``pop``,
-    ``remove``, ``__len__`` and ``__iter__``), as SimPy's ``PutQueue``; a subclass changes
-    that (and :meth:`request`, to build its own request type), not branches in here.
+    ``remove``, ``__len__`` and ``__iter__``), as SimPy's ``PutQueue``: a subclass changes
+    it (and :meth:`request`, to build its own request type) instead of branching in here.
     """
 
     Queue: ClassVar[type] = FifoQueue
@@ -732,12 +732,11 @@ class Resource:
         """Number of slots in use."""
         return len(self.users)
 
-    def request(self) -> Request:
+    def request(self, tag: Any = None) -> Request:
         """Ask for a slot; yield the returned event to wait until it is granted."""
-        return self._put(Request(self))
+        return self._put(Request(self, tag))
 
     def _put(self, req: Request) -> Request:
-        """Grant *req* now if a slot is free, else queue it."""
         if self.observer is not None:
             self.observer.on_request(self, req, self.env._now)
         if len(self.users) < self.capacity:
@@ -757,7 +756,7 @@ class Resource:
             self.observer.on_grant(self, req, env._now)
 
     def release(self, request: Request) -> Event:
-        """Give *request*'s slot back (or withdraw it if still waiting); takes effect now.
+        """Give *request*'s slot back, or withdraw it if still waiting; takes effect now.
 
         Returns an already processed event, so ``yield res.release(req)`` goes straight on.
         Releasing a request twice, or one of another resource, does nothing.
@@ -784,22 +783,23 @@ class Resource:
 
 
 class PriorityResource(Resource):
-    """A resource whose waiting requests are served by ``priority`` (lower first), ties FIFO."""
+    """A resource whose waiting requests are served by ``priority`` (lower first), then FIFO."""
 
     Queue = PriorityQueue
 
     __slots__ = ()
 
-    def request(self, priority: int = 0) -> PriorityRequest:  # type: ignore[override]
+    def request(  # type: ignore[override]
+            self, priority: Any = 0, tag: Any = None) -> PriorityRequest:
         """Ask for a slot with *priority* (lower is served first)."""
-        return self._put(PriorityRequest(self, priority))  # type: ignore[return-value]
+        return self._put(PriorityRequest(self, priority, tag))  # type: ignore[return-value]
 
 
 def _prime() -> None:
-    # CPython 3.11 specialises a function's bytecode when the function is entered for the
-    # eighth time; a loop entered before that keeps running slower generic bytecode. A model
-    # calls run() once, so enter it eight times here (on empty environments, microseconds):
-    # this is worth about 25% on the timeout benchmark (docs/benchmarks/des.md).
+    # CPython 3.11 specialises a function's bytecode when it is entered for the eighth time;
+    # a loop that starts before then runs on slower generic bytecode for its whole life. A
+    # model calls run() once, so enter it eight times here, on empty environments (a few
+    # microseconds): worth about 25% on the timeout benchmark (docs/benchmarks/des.md).
     for _ in range(8):
         Environment().run()
 
