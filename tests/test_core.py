@@ -690,44 +690,64 @@ def test_resource_never_exceeds_capacity_and_time_never_decreases(capacity, jobs
 
 
 # A small language of processes, run by both kernels: the traces must agree event for event
-# (SimPy accepts int times, so the two see exactly the same numbers).
+# (SimPy accepts int times, so the two see exactly the same numbers). No resources: there the
+# hand-over is deliberately immediate in vegasim (see the module docstring).
 step = st.one_of(
     st.tuples(st.just("sleep"), st.integers(0, 3)),
     st.tuples(st.just("spawn"), st.integers(0, 3)),
     st.tuples(st.just("join"), st.just(0)),
     st.tuples(st.just("any"), st.integers(0, 3)),
     st.tuples(st.just("all"), st.integers(0, 3)),
+    st.tuples(st.just("wait"), st.integers(0, 2)),
+    st.tuples(st.just("open"), st.integers(0, 2)),
+    st.tuples(st.just("kick"), st.integers(0, 5)),
 )
 
 
 def run_program(mod, programs):
     env = mod.Environment()
     trace = []
+    gates = [env.event() for _ in range(3)]
+    procs = []
 
     def proc(pid, prog, depth):
         children = []
         for k, (op, arg) in enumerate(prog):
-            if op == "sleep":
-                yield env.timeout(arg)
-            elif op == "spawn" and depth < 2:
-                children.append(env.process(proc(f"{pid}.{k}", programs[arg % len(programs)],
-                                                 depth + 1)))
-            elif op == "join" and children:
-                yield children.pop(0)
-            elif op == "any":
-                yield env.any_of([env.timeout(arg), env.timeout(arg + 1)])
-            elif op == "all":
-                yield env.all_of([env.timeout(arg), env.timeout(1)])
-            trace.append((env.now, pid, k))
+            got = None
+            try:
+                if op == "sleep":
+                    got = yield env.timeout(arg, value=arg)
+                elif op == "spawn" and depth < 2:
+                    child = env.process(proc(f"{pid}.{k}", programs[arg % len(programs)],
+                                             depth + 1))
+                    children.append(child)
+                    procs.append(child)
+                elif op == "join" and children:
+                    got = yield children.pop(0)
+                elif op == "any":
+                    yield env.any_of([env.timeout(arg), env.timeout(arg + 1)])
+                elif op == "all":
+                    yield env.all_of([env.timeout(arg), env.timeout(1)])
+                elif op == "wait":
+                    got = yield gates[arg]
+                elif op == "open" and not gates[arg].triggered:
+                    gates[arg].succeed(pid)
+                elif op == "kick":
+                    target = procs[arg % len(procs)]
+                    if target.is_alive and target is not env.active_process:
+                        target.interrupt(pid)
+            except mod.Interrupt as irq:
+                got = ("irq", irq.cause)
+            trace.append((env.now, pid, k, got))
         return pid
 
     for i, prog in enumerate(programs):
-        env.process(proc(str(i), prog, 0))
+        procs.append(env.process(proc(str(i), prog, 0)))
     env.run()
     return trace
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=80, deadline=None)
 @given(programs=st.lists(st.lists(step, max_size=6), min_size=1, max_size=4))
 def test_same_trace_as_simpy(programs):
     simpy = pytest.importorskip("simpy")

@@ -20,8 +20,9 @@ the two can be benchmarked on the same model. Deliberate differences:
 * an uncaught error in a process surfaces from :meth:`Environment.run` as a
   :class:`SimulationError` naming the process, chained to the original exception;
 * ``Resource.release`` takes effect at once and returns an already processed event (SimPy
-  schedules a ``Release`` event), so a hand-over costs one heap entry, not two;
-* a process that ends with nobody waiting on it is marked processed without a heap entry.
+  schedules a ``Release`` event), so a hand-over costs one heap entry, not two. Same-time
+  events around a hand-over may therefore run in another order than in SimPy; everything
+  else runs in SimPy's order exactly (the tests compare traces).
 
 Speed comes from doing little per event: slotted objects, a callback list made only when a
 callback is added, one tuple per heap entry, and a fast path for the common case of one
@@ -318,16 +319,12 @@ class Process(Event):
         if type(exc) is StopIteration:
             self._ok = True
             self._value = exc.value
-            if self._cbs or self._proc is not None:
-                heappush(env._heap, (env._now, next(env._seq), self))
-            else:
-                self._cbs = _PROCESSED  # nobody waits: processed at once, no heap entry
         else:
             exc.add_note(f"(in vegasim process {self.name!r} at t={env._now} ns)")
             self._ok = False
             self._defused = False
             self._value = exc
-            heappush(env._heap, (env._now, next(env._seq), self))
+        heappush(env._heap, (env._now, next(env._seq), self))
 
 
 def _bad_yield(proc: Process, obj: Any) -> Event:
