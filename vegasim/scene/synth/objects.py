@@ -125,7 +125,7 @@ def build_object(
             normals = normals @ place_r.T
             quats = quat_mul(rotmat_to_quat(place_r)[None], quats)
         sh = object_sh(albedo, normals, part.material, lighting, rng)
-        op = part.material.opacity * rng.uniform(0.92, 1.0, s.n)
+        op = part.material.opacity * rng.uniform(0.95, 1.0, s.n)
         chunks.append((part.bone, means, quats, scales, op, sh))
     n_bones = 1 if static else spec.motion.n_bones
     chunks.sort(key=lambda c: c[0])  # stable: parts keep their order within a bone

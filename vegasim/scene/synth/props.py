@@ -159,13 +159,13 @@ def hob(w: float = 0.6, d: float = 0.5) -> list[Part]:
     return parts
 
 
-def hood(w: float = 0.8) -> list[Part]:
-    """A steel extractor hood with a chimney (origin at its lower edge)."""
+def hood(w: float = 0.8, chimney: float = 0.42) -> list[Part]:
+    """A steel extractor hood (origin at its lower edge) with a ``chimney`` metres tall."""
     body = steel((0.72, 0.73, 0.75))
     return [
         Part(Box((w, 0.12, 0.5)), body, (0, 0.06, 0)),
         Part(Box((w * 0.8, 0.2, 0.4), skip=("-y",)), body, (0, 0.22, -0.03)),
-        Part(Box((0.3, 0.7, 0.25), skip=("-y",)), body, (0, 0.67, -0.08)),
+        Part(Box((0.3, chimney, 0.25), skip=("-y", "+y")), body, (0, 0.32 + chimney / 2, -0.08)),
     ]
 
 

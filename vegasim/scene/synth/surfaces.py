@@ -25,9 +25,10 @@ import numpy as np
 
 from .xform import rotmats_to_quats
 
-# In-plane Gaussian std-dev as a fraction of the point spacing: neighbours at distance d
-# overlap at ~exp(-0.5·(0.5/0.65)²) ≈ 0.74 of their peak, so the surface has no holes.
-INPLANE_FRACTION = 0.65
+# In-plane Gaussian std-dev as a fraction of the point spacing. With the ±0.3-cell jitter
+# and ~0.95 opacity, 0.8 keeps every point of a surface seen head-on at least 97% opaque
+# (tests/test_synth_surfaces.py measures it): closed, no holes, as a trained scene.
+INPLANE_FRACTION = 0.8
 # Normal-axis std-dev = in-plane / FLAT_RATIO ("a few times smaller", as trained 3DGS).
 FLAT_RATIO = 4.0
 
