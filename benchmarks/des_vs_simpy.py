@@ -131,8 +131,10 @@ def _queue_stats(dt: float, n_jobs: int, waits: list[float], warmup: int) -> dic
 # ------------------------------------------------------------------------- heapq floor
 
 
-def heapq_floor(seed: int, n_streams: int = 1000, total: int = 1_000_000) -> dict[str, Any]:
-    """The anchor's floor: heap of (time, seq, callback), float times, workload (a)."""
+def heapq_floor(seed: int, n_streams: int = 1000, total: int = 1_000_000,
+                int_ns: bool = False) -> dict[str, Any]:
+    """The anchor's floor: heap of (time, seq, callback), workload (a); float times, or with
+    *int_ns* the same draws as int nanoseconds, to show what integer time costs by itself."""
     rng, heap, seq, left = random.Random(seed), [], 0, [total]
 
     def cb(now):
@@ -141,8 +143,15 @@ def heapq_floor(seed: int, n_streams: int = 1000, total: int = 1_000_000) -> dic
         if left[0] >= n_streams:
             seq += 1; heapq.heappush(heap, (now + rng.random(), seq, cb))
 
+    def cb_ns(now):
+        nonlocal seq
+        left[0] -= 1
+        if left[0] >= n_streams:
+            seq += 1; heapq.heappush(heap, (now + int(rng.random() * 1e9), seq, cb_ns))
+
     for _ in range(n_streams):
-        seq += 1; heap.append((rng.random(), seq, cb))
+        seq += 1
+        heap.append((int(rng.random() * 1e9), seq, cb_ns) if int_ns else (rng.random(), seq, cb))
     heapq.heapify(heap)
     t0 = time.perf_counter()
     while heap:
@@ -189,9 +198,10 @@ def run_all(reps: int, scale: float) -> dict[str, Any]:
                                   for k, v in runs.items()}
             entry["ci95"] = {k: statistics.median(x["ci95"] for x in v) for k, v in runs.items()}
         out["models"][name] = entry
-    floor = [heapq_floor(s, total=max(1000, int(1_000_000 * scale))) for s in seeds]
-    out["floor_heapq_callbacks"] = {"runs": floor,
-                                    "median_rate": statistics.median(f["rate"] for f in floor)}
+    total = max(1000, int(1_000_000 * scale))
+    for key, int_ns in (("floor_heapq_callbacks", False), ("floor_heapq_int_ns", True)):
+        floor = [heapq_floor(s, total=total, int_ns=int_ns) for s in seeds]
+        out[key] = {"runs": floor, "median_rate": statistics.median(f["rate"] for f in floor)}
     return out
 
 
@@ -210,10 +220,12 @@ def table(out: dict[str, Any]) -> str:
         lines.append(f"{name:<20} {e['unit']:<9} {e['median_rate']['simpy']:>12,.0f} "
                      f"{e['median_rate']['vegasim']:>12,.0f} {e['ratio']:>5.2f}x  {per:<20} "
                      f"{wait}")
-    f = out["floor_heapq_callbacks"]["median_rate"]
     a = out["models"]["a_throughput"]["median_rate"]
-    lines.append(f"{'floor (heapq)':<20} {'events/s':<9} {f:>12,.0f}   "
-                 f"= {f / a['simpy']:.2f}x SimPy, {f / a['vegasim']:.2f}x vegasim on (a)")
+    for key, label in (("floor_heapq_callbacks", "floor (heapq)"),
+                       ("floor_heapq_int_ns", "floor (heapq, int ns)")):
+        f = out[key]["median_rate"]
+        lines.append(f"{label:<21} {'events/s':<8} {f:>12,.0f}   = {f / a['simpy']:.2f}x SimPy, "
+                     f"{f / a['vegasim']:.2f}x vegasim on (a)")
     return "\n".join(lines)
 
 

@@ -752,3 +752,24 @@ def run_program(mod, programs):
 def test_same_trace_as_simpy(programs):
     simpy = pytest.importorskip("simpy")
     assert run_program(core, programs) == run_program(simpy, programs)
+
+
+@pytest.mark.slow
+def test_benchmark_models_give_simpys_mean_waits():
+    """benchmarks/des_vs_simpy.py, scaled down: both kernels see the same waits."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "des_vs_simpy.py"
+    spec = importlib.util.spec_from_file_location("des_vs_simpy", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    out = bench.run_all(reps=1, scale=0.2)
+    for name in ("b_contention_3res", "c_mm1"):
+        waits = out["models"][name]["mean_wait"]
+        assert waits["vegasim"] == pytest.approx(waits["simpy"], rel=1e-6), name
+    # In (a) a thousand processes share one generator, so the draw order follows the event
+    # order, which sub-ns rounding changes at near-ties: the end times agree statistically.
+    a = out["models"]["a_throughput"]["runs"]
+    assert a["vegasim"][0]["sim_end_s"] == pytest.approx(a["simpy"][0]["sim_end_s"], rel=0.02)
+    assert "ratio" in bench.table(out)
