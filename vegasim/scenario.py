@@ -145,6 +145,9 @@ class NetworkConfig(_Section):
     """Player buffer capacity in seconds of video; the link pauses when it is full."""
     on_corrupt: Literal["stop", "conceal"] = "stop"
     """A chunk failing its checksum stops the run, or is concealed by reusing the last good GOV."""
+    stall_allowance_s: NonNegFloat = 30.0
+    """Playback gives up when simulated time passes the video's length plus this many seconds
+    (a dead or far too slow link ends the run, reporting its stalls, instead of hanging it)."""
 
 
 class EncoderConfig(_Section):
@@ -194,6 +197,11 @@ class EncoderConfig(_Section):
     """Quantisation of non-colour attributes in residual frames."""
     rig_width: PosInt = 320
     """Width of the training rig's images (ground truth for distortion and dynamicity)."""
+    rd_views: PosInt = 6
+    """Rig views (evenly spaced) whose summed SSE is a frame's distortion D in GOV planning."""
+    quality_views: PosInt = 3
+    """Cameras of the rig, at the display resolution and between the distortion views, that
+    the encoder-only quality (PSNR/SSIM against ground truth) is measured from."""
 
 
 class DeviceConfig(_Section):
@@ -228,6 +236,15 @@ class PlayerConfig(_Section):
     """Show frames at the next display refresh of this rate (0: as soon as done)."""
     policy_params: dict[str, Any] = Field(default_factory=dict)
     """Knobs passed to the policy (its dataclass fields)."""
+    stream: str = "vega"
+    """Which stream to play: ``vega``, ``3dgs`` (per-frame 3DGS, explicit SH, no hash or MLP)
+    or an ablation rung of Fig. 11 (``base``: explicit SH; ``big``: + big hash; ``tiny``:
+    + tiny hash; Vega adds dynamicity filtering)."""
+    max_fps: NonNegFloat = 0.0
+    """Frame limiter: start a frame no sooner than 1/max_fps after the previous one started
+    (0: none, the loop runs free as Vega's player does)."""
+    loops: PosInt = 1
+    """Play the video this many times in a row (long runs from a short stream)."""
 
 
 class OutputConfig(_Section):
@@ -241,6 +258,9 @@ class OutputConfig(_Section):
     """Write trace.json (Chrome Trace Event format, for Perfetto)."""
     render: bool = True
     """Decode and rasterize every frame to measure quality (False: timeline only)."""
+    fresh_every: Annotated[int, Field(ge=0)] = 10
+    """Every this many shown frames, also measure the all-computed image (every visible
+    object decoded fresh): the encoder's own loss beside the scheduling loss (0: never)."""
 
 
 class Scenario(_Section):

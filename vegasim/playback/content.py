@@ -1,0 +1,120 @@
+"""From an encoded stream to what the player uses: the timeline's layout, chunk checks.
+
+:func:`layout_from_reader` reads a :class:`vegasim.codec.container.StreamReader`'s manifest into
+a :class:`~.layout.StreamLayout`. Everything comes from the manifest except the objects' mean
+Gaussian scales (the raster's tile-pair estimate needs them), which are measured once from
+GOV 0's key frame and cached by the manifest's hash (``cache_dir("layouts")``).
+
+:func:`check_chunks` verifies every chunk's sha256 before the run starts (what a real player
+does on reception, done up front so that the timeline is not slowed by hashing): the
+engine then stops at the first corrupt chunk it needs, or conceals it
+(``network.on_corrupt``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..cache import cache_dir
+from ..errors import UserError
+from .layout import StreamLayout
+
+log = logging.getLogger(__name__)
+
+
+def manifest_hash(reader: Any) -> str:
+    """A short hash of the stream's manifest file (it names every chunk's sha256)."""
+    return hashlib.sha256((Path(reader.path) / "manifest.json").read_bytes()).hexdigest()[:16]
+
+
+def mean_scales(reader: Any, mhash: str) -> np.ndarray:
+    """Per object, the mean over its Gaussians of their largest linear scale [K], from GOV
+    0's key frame; cached on disk by manifest hash."""
+    path = cache_dir("layouts") / f"{mhash}-scales.npy"
+    if path.exists():
+        try:
+            return np.load(path)
+        except (OSError, ValueError):
+            pass  # a damaged cache entry is rebuilt
+    m = reader.manifest
+    gov = reader.load_gov(0)
+    out = np.array([float(np.asarray(gov.geometry(gov.key_frame, o.id)[2]).max(axis=1).mean()) if o.n_gaussians
+                    else 0.0 for o in m.objects])
+    tmp = path.with_suffix(".tmp.npy")
+    np.save(tmp, out)
+    tmp.replace(path)
+    return out
+
+
+def layout_from_reader(reader: Any, name: str = "") -> StreamLayout:
+    """The timeline layout of an encoded stream (see the module docstring)."""
+    m = reader.manifest
+    mhash = manifest_hash(reader)
+    ids = np.array(m.object_ids, np.int64)
+    order = np.argsort(ids, kind="stable")
+    if (order != np.arange(len(ids))).any():
+        raise UserError("manifest objects must be in ascending id order", where=str(reader.path))
+    pos = {int(o): i for i, o in enumerate(ids)}
+    f, k = m.n_frames, len(ids)
+    stored = np.zeros((f, k), bool)
+    colour_key = np.full(f, -1, np.int64)
+    key_bytes = np.zeros(f, np.int64)
+
+    def key_size(fr: Any) -> int:
+        return int(fr.parts.get("big_hash", 0)) + int(fr.parts.get("mlp", 0))
+
+    gov_start, chunk_bytes, dyn = [], [], np.zeros((len(m.govs), k))
+    for gi, g in enumerate(m.govs):
+        frames = g.frames
+        if list(frames) != list(range(g.key_frame, g.key_frame + len(frames))):
+            raise UserError(f"govs[{gi}]: frames must be contiguous and start at the key frame",
+                            where=str(reader.path))
+        gov_start.append(g.key_frame)
+        chunk_bytes.append(g.nbytes)
+        if g.dynamicity is not None:
+            dyn[gi] = np.asarray(g.dynamicity, np.float64)
+        key_fr = m.frames[g.key_frame]
+        for v in frames:
+            fr = m.frames[v]
+            for o in fr.stored_objects:
+                stored[v, pos[int(o)]] = True
+            if m.colour == "hash":
+                own = key_size(fr)
+                src = fr if own > 0 else key_fr
+                if key_size(src) > 0:
+                    colour_key[v] = src.index
+                    key_bytes[v] = key_size(src)
+        stored[g.key_frame] = True
+    return StreamLayout(
+        name=name or m.codec,
+        content_hash=mhash,
+        fps=m.fps,
+        object_ids=ids,
+        gaussians=np.array([o.n_gaussians for o in m.objects], np.int64),
+        mean_scale=mean_scales(reader, mhash),
+        boxes=np.asarray(m.bboxes, np.float64),
+        gov_start=np.array(gov_start, np.int64),
+        chunk_bytes=np.array(chunk_bytes, np.int64),
+        dyn=np.clip(dyn, 0.0, 1.0),
+        stored=stored,
+        colour_key=colour_key,
+        colour_key_bytes=key_bytes,
+        colour="hash" if m.colour == "hash" else "sh",
+        chunk_names=tuple(g.chunk for g in m.govs),
+    )
+
+
+def check_chunks(reader: Any) -> dict[int, str]:
+    """GOV index -> the one-line error of each chunk that fails its checksum (or is missing)."""
+    bad: dict[int, str] = {}
+    for g in range(reader.n_govs):
+        try:
+            reader.read_chunk_bytes(g)
+        except UserError as e:
+            bad[g] = str(e)
+    return bad

@@ -1,0 +1,78 @@
+"""Ground truth: the uncompressed Gaussians of a video frame rendered from the same viewpoint.
+
+The scene's own Gaussians (explicit SH, every object) are rendered with the reference
+renderer's fast path at the run's resolution, with the object map (the object of the
+Gaussian with the largest blend weight per pixel) that per-object errors need.
+
+Entries are cached on disk under ``cache_dir("groundtruth")/<scene hash>/`` by video frame
+and an exact hash of the camera (pose, intrinsics, size) and background, so that reruns and
+policies that see the same viewpoint at the same frame share them. Images are stored clipped
+to [0, 1] as uint16 (every metric clips to [0, 1] first, so this loses nothing a metric
+can see: 1/65535 is far below 8-bit display precision), object maps as int16.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from ..cache import cache_dir
+from ..camera import Camera
+
+
+def camera_key(camera: Camera) -> str:
+    """An exact hash of everything about a camera that changes its image."""
+    h = hashlib.sha256()
+    h.update(np.ascontiguousarray(camera.rotation, np.float64).tobytes())
+    h.update(np.ascontiguousarray(camera.position, np.float64).tobytes())
+    h.update(np.array([camera.width, camera.height, camera.fx, camera.fy], np.float64).tobytes())
+    return h.hexdigest()[:24]
+
+
+class GroundTruth:
+    """Ground-truth images of ``scene`` (a :class:`vegasim.scene.SceneSource`), cached."""
+
+    def __init__(self, scene: Any, background: Sequence[float], *, use_cache: bool = True) -> None:
+        self.scene = scene
+        self.background = tuple(float(x) for x in background)
+        self.dir: Path | None = None
+        if use_cache:
+            bg = hashlib.sha256(np.array(self.background).tobytes()).hexdigest()[:8]
+            self.dir = cache_dir("groundtruth") / f"{scene.content_hash()}-{bg}"
+            self.dir.mkdir(parents=True, exist_ok=True)
+        self._frame: tuple[int, Any] | None = None
+        self.hits = self.misses = 0
+
+    def _gaussians(self, v: int) -> Any:
+        if self._frame is None or self._frame[0] != v:
+            self._frame = (v, self.scene.frame(v))
+        return self._frame[1]
+
+    def get(self, v: int, camera: Camera) -> tuple[np.ndarray, np.ndarray]:
+        """``(image [H, W, 3] float32 in [0, 1], object_map [H, W] int32)`` of frame ``v``."""
+        path = self.dir / f"{v:05d}-{camera_key(camera)}.npz" if self.dir is not None else None
+        if path is not None and path.exists():
+            try:
+                with np.load(path) as z:
+                    img = z["image"].astype(np.float32) / 65535.0
+                    omap = z["object_map"].astype(np.int32)
+                self.hits += 1
+                return img, omap
+            except (OSError, ValueError, KeyError):
+                pass  # a damaged entry is rebuilt below
+        from ..render import render
+
+        out = render(self._gaussians(v), camera, background=self.background, object_map=True)
+        img = np.clip(out.image, 0.0, 1.0)
+        omap = out.object_map
+        self.misses += 1
+        if path is not None:
+            q = np.round(img * 65535.0).astype(np.uint16)
+            tmp = path.with_name(path.name + ".tmp.npz")
+            np.savez(tmp, image=q, object_map=omap.astype(np.int16))
+            tmp.replace(path)
+            img = q.astype(np.float32) / 65535.0  # what a cache hit would give: reruns agree
+        return img, omap

@@ -1,0 +1,105 @@
+"""The processors' queues and lane servers: the lean DES path the player runs tasks on.
+
+DESIGN.md allows the player a leaner path than one generic process per task. Here each
+processor has one priority queue of ready tasks and one server process per lane: the server
+pops the task with the lowest key (ties: first submitted), holds the lane for the task's
+*actual* time (the latency model × jitter ÷ thermal speed, from
+:meth:`vegasim.soc.Processor.duration_ns`), adds it to the processor's busy time, writes the
+slice to the trace and calls the task's continuation, which submits whatever depended on it
+(an MLP after its hash, the raster after the frame's last task). That is the queue
+discipline of :class:`vegasim.core.PriorityResource` (non-preemptive, lower key first, FIFO
+on ties) with one timeout per task and no process per task. One difference, deliberate:
+tasks submitted at the same instant are all in the queue before an idle lane picks one, so
+a batch the player dispatches at once is served in key order, not submission order.
+"""
+
+from __future__ import annotations
+
+from heapq import heappop, heappush
+from itertools import count
+from typing import Any, Callable, Generator
+
+from ..core import Environment
+
+
+class Task:
+    """One task run: what, where, its features and queue key, and its continuation."""
+
+    __slots__ = ("task", "proc", "model", "feats", "key", "frame", "obj", "gaussians", "est_ns",
+                 "then", "start_ns", "end_ns", "track", "run")
+
+    def __init__(self, task: str, proc: str, model: Any, feats: dict, key: tuple, frame: int, obj: int,
+                 gaussians: int, then: Callable[["Task"], None], run: Any) -> None:
+        self.task, self.proc, self.model, self.feats, self.key = task, proc, model, feats, key
+        self.frame, self.obj, self.gaussians, self.then, self.run = frame, obj, gaussians, then, run
+        self.est_ns = int(round(model.predict_ms(**feats) * 1e6))  # what a policy would expect
+        self.start_ns = self.end_ns = 0
+        self.track = ""
+
+
+class _Queue:
+    __slots__ = ("name", "proc", "heap", "idle", "depth_ts", "depth")
+
+    def __init__(self, name: str, proc: Any) -> None:
+        self.name, self.proc = name, proc
+        self.heap: list[tuple[tuple, int, Task]] = []
+        self.idle: list[Any] = []  # events of idle lanes, lowest lane first
+        self.depth_ts, self.depth = -1, 0  # queue-depth counter sample waiting to be written
+
+
+class Lanes:
+    """Queues and lane servers of every processor of ``device`` on ``env``."""
+
+    def __init__(self, env: Environment, device: Any, trace: Any) -> None:
+        self.env, self.trace = env, trace
+        self._seq = count()
+        self.queues = {n: _Queue(n, p) for n, p in device.processors.items()}
+        for n, p in device.processors.items():
+            for lane in range(p.lanes):
+                track = n if p.lanes == 1 else f"{n}.{lane}"
+                trace.track(track)
+                env.process(self._serve(self.queues[n], track), name=f"lane {track}")
+
+    def submit(self, t: Task) -> Task:
+        """Queue ``t`` on its processor (waking an idle lane)."""
+        q = self.queues[t.proc]
+        heappush(q.heap, (t.key, next(self._seq), t))
+        self._depth(q)
+        if q.idle:
+            q.idle.pop(0).succeed()
+        return t
+
+    def _serve(self, q: _Queue, track: str) -> Generator:
+        env, proc, heap, trace = self.env, q.proc, q.heap, self.trace
+        while True:
+            if not heap:
+                ev = env.event()
+                q.idle.append(ev)
+                yield ev
+                continue
+            t: Task = heappop(heap)[2]
+            self._depth(q)
+            dur = proc.duration_ns(t.model, t.feats)
+            t.start_ns = env.now
+            yield env.timeout(dur)
+            proc.busy_ns += dur
+            t.end_ns = env.now
+            t.track = track
+            t.run.account(q.name, dur, t.est_ns)
+            trace.slice(track, t.task, t.start_ns, t.end_ns, {"frame": t.frame, "object": t.obj, "gaussians": t.gaussians})
+            t.then(t)
+
+    def _depth(self, q: _Queue, flush: bool = False) -> None:
+        """Queue-depth counter: one sample per queue and instant (the last depth at it)."""
+        now = self.env.now
+        if q.depth_ts != now or flush:
+            if q.depth_ts >= 0:
+                self.trace.counter(f"queue {q.name}", q.depth_ts, {"tasks": q.depth})
+            q.depth_ts = -1 if flush else now
+        q.depth = len(q.heap)
+
+    def flush_counters(self) -> None:
+        """Write the queue-depth samples still pending (at the end of the run)."""
+        for q in self.queues.values():
+            if q.depth_ts >= 0:
+                self._depth(q, flush=True)

@@ -1,0 +1,118 @@
+"""The run directory: written under a temporary name, renamed into place when complete.
+
+Layout (docs/player.md lists every column)::
+
+    <run>/summary.json   one JSON object (keys carry their units; ``wall`` keys are host time)
+    <run>/frames.csv     one row per shown frame (:class:`~.records.FrameRecord`)
+    <run>/objects.csv    one row per frame and object (:class:`~.records.ObjectRecord`)
+    <run>/trace.json     Chrome Trace Event JSON for Perfetto (``output.trace``)
+    <run>/frames/        rendered and ground-truth PNGs (``--save-frames``)
+
+Rows are streamed to disk as the run goes, so memory stays flat over long runs. Nothing in an
+existing run directory is ever half-overwritten: the new run is built in a sibling folder
+``.<name>.tmp-<pid>`` and swapped in by renames only after every file is complete; a failed
+run removes its temporary folder and leaves the old directory as it was.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import shutil
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+from .records import FRAME_COLUMNS, OBJECT_COLUMNS, FrameRecord, ObjectRecord
+
+
+def _cell(v: Any) -> Any:
+    if v is None:
+        return ""
+    if isinstance(v, float):
+        return repr(round(v, 6)) if math.isfinite(v) else ""
+    return v
+
+
+class RunDir:
+    """A run directory being written (see the module docstring)."""
+
+    def __init__(self, final: str | Path) -> None:
+        self.final = Path(final)
+        parent = self.final.parent
+        parent.mkdir(parents=True, exist_ok=True)
+        self.tmp = parent / f".{self.final.name}.tmp-{os.getpid()}"
+        if self.tmp.exists():
+            shutil.rmtree(self.tmp)
+        self.tmp.mkdir()
+
+    def path(self, name: str) -> Path:
+        return self.tmp / name
+
+    def commit(self) -> Path:
+        """Swap the finished run into place (the old one, if any, is removed afterwards)."""
+        old = None
+        if self.final.exists():
+            old = self.final.parent / f".{self.final.name}.old-{os.getpid()}"
+            if old.exists():
+                shutil.rmtree(old)
+            os.replace(self.final, old)
+        os.replace(self.tmp, self.final)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+        return self.final
+
+    def abort(self) -> None:
+        """Remove the temporary folder; the existing run directory is untouched."""
+        shutil.rmtree(self.tmp, ignore_errors=True)
+
+
+class CsvSink:
+    """Streams frame and object rows to frames.csv and objects.csv."""
+
+    def __init__(self, frames_path: Path, objects_path: Path) -> None:
+        self._ff = open(frames_path, "w", newline="", encoding="utf-8")
+        self._of = open(objects_path, "w", newline="", encoding="utf-8")
+        self._fw = csv.writer(self._ff, lineterminator="\n")
+        self._ow = csv.writer(self._of, lineterminator="\n")
+        self._fw.writerow(FRAME_COLUMNS)
+        self._ow.writerow(OBJECT_COLUMNS)
+        self.n_frames = 0
+
+    def frame(self, rec: FrameRecord) -> None:
+        self._fw.writerow([_cell(getattr(rec, c)) for c in FRAME_COLUMNS])
+        self.n_frames += 1
+
+    def objects(self, recs: list[ObjectRecord]) -> None:
+        self._ow.writerows([_cell(getattr(r, c)) for c in OBJECT_COLUMNS] for r in recs)
+
+    def close(self) -> None:
+        self._ff.close()
+        self._of.close()
+
+
+def write_json(path: Path, data: Mapping[str, Any]) -> None:
+    """Deterministic JSON: keys in insertion order, floats as Python writes them."""
+    path.write_text(json.dumps(_clean(data), indent=2, allow_nan=False) + "\n")
+
+
+def _clean(v: Any) -> Any:
+    if isinstance(v, Mapping):
+        return {str(k): _clean(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_clean(x) for x in v]
+    if isinstance(v, float):
+        return round(v, 6) if math.isfinite(v) else None
+    if hasattr(v, "item"):  # numpy scalars
+        return _clean(v.item())
+    return v
+
+
+def percentiles(values: Sequence[float], qs: Sequence[float] = (50, 95, 99)) -> list[float | None]:
+    """Percentiles (linear interpolation, numpy's default), None for an empty list."""
+    if not values:
+        return [None for _ in qs]
+    import numpy as np
+
+    return [float(x) for x in np.percentile(np.asarray(values, float), qs)]

@@ -1,0 +1,197 @@
+"""The real computation beside the timeline: decode what the policy computed, rasterize what
+the pipeline would show, and measure it against ground truth.
+
+Per computed object (at the frame and viewpoint of the frame's start, when the policy
+decides): its geometry at the current video frame from the stream's GOV; its colours from
+the hash (at key-frame positions) and the MLP (along view directions to the current means;
+int8 where the MLP runs on the NPU, fp32 elsewhere); its depth sort (order and keys). These
+are the object's *results*, kept until it is computed again.
+
+Per shown frame: every drawn object (visible, with results) is rasterized with its results
+(reused objects: their last colours and depth order on the current geometry, or with
+``player.reuse = "object"`` their last geometry too), in the pipeline's order (each object's
+sorted list merged by the keys it was sorted with; ``player.order = "exact"`` lets the
+renderer re-sort by true depth). The image is compared with ground truth
+(:mod:`.groundtruth`): PSNR, SSIM, ΔE2000 (fast float32), and per object the MSE over the
+pixels it dominates in ground truth. Every ``fresh_every``-th frame the all-computed image
+(every visible object decoded fresh, exact order) is measured too: the encoder's own loss,
+so that the scheduling loss is the gap between the two.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import OrderedDict
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from ..camera import Camera
+from ..gaussians import Gaussians
+from ..render.metrics import delta_e2000_fast, psnr, ssim
+from ..tasks.colour import decode_colours, sh_colours
+from ..tasks.raster import merge_order
+from ..tasks.sort import depth_sort
+from .layout import StreamLayout
+from .records import Quality
+
+
+class _Result:
+    """An object's last computed results."""
+
+    __slots__ = ("colours", "order", "keys", "geom", "video_frame")
+
+    def __init__(self, colours, order, keys, geom, video_frame):
+        self.colours, self.order, self.keys, self.geom, self.video_frame = colours, order, keys, geom, video_frame
+
+
+class FrameQuality:
+    """Implements the engine's quality hooks for one run (see the module docstring)."""
+
+    def __init__(self, reader: Any, layout: StreamLayout, ground_truth: Any, *, mlp: str, reuse: str,
+                 order: str, background: Sequence[float], fresh_every: int, frames_dir: Path | None = None,
+                 threads: int | None = None) -> None:
+        self.reader, self.layout, self.gt = reader, layout, ground_truth
+        self.mlp_kind, self.reuse, self.order = mlp, reuse, order
+        self.background = tuple(background)
+        self.fresh_every = int(fresh_every)
+        self.frames_dir = frames_dir
+        self.threads = threads
+        self._govs: OrderedDict[int, Any] = OrderedDict()
+        self._decoders: OrderedDict[tuple[int, int], Any] = OrderedDict()
+        self.results: dict[int, _Result] = {}
+        self.wall = {"decode_s": 0.0, "render_s": 0.0, "ground_truth_s": 0.0, "metrics_s": 0.0, "fresh_s": 0.0}
+        self.decoded_objects = 0
+
+    # -- stream access -------------------------------------------------------------------
+    def _gov(self, v: int) -> Any:
+        g = self.layout.gov_of(v)
+        gov = self._govs.get(g)
+        if gov is None:
+            gov = self.reader.load_gov(g)
+            self._govs[g] = gov
+            while len(self._govs) > 2:  # the current GOV and the previous one
+                self._govs.popitem(last=False)
+        else:
+            self._govs.move_to_end(g)
+        return gov
+
+    def _decoder(self, gov: Any, v: int) -> Any:
+        from ..codec.decode import ColourDecoder
+
+        key = (gov.index, int(self.layout.colour_key[v]))
+        dec = self._decoders.get(key)
+        if dec is None:
+            dec = ColourDecoder(gov.spec, gov.big_colour(v), mlp=self.mlp_kind, threads=self.threads)
+            self._decoders[key] = dec
+            while len(self._decoders) > 2:
+                self._decoders.popitem(last=False)
+        return dec
+
+    def _geometry(self, v: int, obj: int) -> tuple[np.ndarray, ...]:
+        return tuple(self._gov(v).geometry(v, obj))
+
+    def _decode(self, v: int, obj: int, cam: Camera, means: np.ndarray) -> np.ndarray:
+        gov = self._gov(v)
+        self.decoded_objects += 1
+        if self.layout.colour == "sh":
+            return sh_colours(gov.sh(v, obj), means, cam)
+        return decode_colours(self._decoder(gov, v), gov.key_positions(obj), gov.residual_colour(v), means, cam)
+
+    def _fresh_result(self, v: int, obj: int, cam: Camera) -> _Result:
+        geom = self._geometry(v, obj)
+        colours = self._decode(v, obj, cam, geom[0])
+        order, keys = depth_sort(geom[0], cam)
+        return _Result(colours, order, keys, geom if self.reuse == "object" else None, v)
+
+    # -- hooks ---------------------------------------------------------------------------
+    def compute(self, frame: int, video_frame: int, camera: Camera, objects: Sequence[int]) -> None:
+        t = time.perf_counter()
+        for obj in objects:
+            self.results[obj] = self._fresh_result(video_frame, obj, camera)
+        self.wall["decode_s"] += time.perf_counter() - t
+
+    def show(self, frame: int, video_frame: int, camera: Camera, visible: Sequence[int], drawn: Sequence[int],
+             computed: Sequence[int]) -> Quality:
+        t0 = time.perf_counter()
+        v = video_frame
+        parts = []
+        for obj in drawn:
+            r = self.results[obj]
+            geom = r.geom if (self.reuse == "object" and r.geom is not None) else self._geometry(v, obj)
+            parts.append((obj, geom, r))
+        image, tile_pairs = self._raster(parts, camera, exact=self.order == "exact")
+        t1 = time.perf_counter()
+        gt, omap = self.gt.get(v, camera)
+        t2 = time.perf_counter()
+        p, s, de = psnr(image, gt), ssim(image, gt), delta_e2000_fast(image, gt)
+        obj_mse = _object_mse(image, gt, omap, visible)
+        t3 = time.perf_counter()
+        fresh = (None, None, None)
+        fresh_img = None
+        if self.fresh_every > 0 and frame % self.fresh_every == 0:
+            now = set(computed)
+            fparts = []
+            for obj in visible:
+                r = self.results[obj] if obj in now else self._fresh_result(v, obj, camera)
+                fparts.append((obj, r.geom or self._geometry(v, obj), r))
+            fresh_img, _ = self._raster(fparts, camera, exact=True)
+            fresh = (psnr(fresh_img, gt), ssim(fresh_img, gt), delta_e2000_fast(fresh_img, gt))
+        t4 = time.perf_counter()
+        if self.frames_dir is not None:
+            _save_png(self.frames_dir / f"{frame:05d}-render.png", image)
+            _save_png(self.frames_dir / f"{frame:05d}-truth.png", gt)
+            if fresh_img is not None:
+                _save_png(self.frames_dir / f"{frame:05d}-fresh.png", fresh_img)
+        w = self.wall
+        w["render_s"] += t1 - t0
+        w["ground_truth_s"] += t2 - t1
+        w["metrics_s"] += t3 - t2
+        w["fresh_s"] += t4 - t3
+        return Quality(p, s, de, tile_pairs, obj_mse, fresh[0], fresh[1], fresh[2], (t4 - t0) * 1e3)
+
+    # -- raster --------------------------------------------------------------------------
+    def _raster(self, parts: list, camera: Camera, *, exact: bool) -> tuple[np.ndarray, int]:
+        """Rasterize (object, geometry, result) parts; returns (image, real tile pairs)."""
+        from ..render import render
+
+        if not parts:
+            h, w = camera.height, camera.width
+            return np.broadcast_to(np.asarray(self.background, np.float32), (h, w, 3)).copy(), 0
+        means = np.concatenate([g[0] for _, g, _ in parts])
+        quats = np.concatenate([g[1] for _, g, _ in parts])
+        scales = np.concatenate([g[2] for _, g, _ in parts])
+        opac = np.concatenate([np.asarray(g[3]).reshape(-1) for _, g, _ in parts])
+        ids = np.concatenate([np.full(len(g[0]), o, np.int32) for o, g, _ in parts])
+        colours = np.concatenate([r.colours for _, _, r in parts])
+        n = means.shape[0]
+        g = Gaussians(means, quats, scales, opac, np.zeros((n, 1, 3), np.float32), ids)
+        order = None
+        if not exact:
+            offsets = np.cumsum([0] + [len(gm[0]) for _, gm, _ in parts])[:-1]
+            order = merge_order(offsets, [r.order for _, _, r in parts], [r.keys for _, _, r in parts])
+        out = render(g, camera, colors=colours, order=order, background=self.background)
+        return out.image, int(out.stats.get("tile_pairs", 0))
+
+
+def _object_mse(image: np.ndarray, gt: np.ndarray, omap: np.ndarray, objects: Sequence[int]) -> dict[int, float]:
+    """Per object, the MSE (over pixels and channels, images clipped to [0, 1]) over the
+    pixels whose ground-truth dominant object it is; objects that dominate none are left out."""
+    err = ((np.clip(image, 0, 1) - gt) ** 2).mean(axis=2)  # [H, W]
+    flat = omap.reshape(-1)
+    valid = flat >= 0
+    ids = flat[valid]
+    if ids.size == 0:
+        return {}
+    top = int(ids.max()) + 1
+    sums = np.bincount(ids, weights=err.reshape(-1)[valid], minlength=top)
+    counts = np.bincount(ids, minlength=top)
+    return {int(o): float(sums[o] / counts[o]) for o in objects if 0 <= o < top and counts[o] > 0}
+
+
+def _save_png(path: Path, image: np.ndarray) -> None:
+    from PIL import Image
+
+    a = np.round(np.clip(image, 0.0, 1.0) * 255.0).astype(np.uint8)
+    Image.fromarray(a).save(path, optimize=False)

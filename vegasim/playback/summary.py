@@ -1,0 +1,113 @@
+"""summary.json: one run's figures, keys carrying their units (STYLE.md §10).
+
+Everything outside the ``wall`` table is a function of the scenario and seed alone (the same
+run gives the same bytes); ``wall`` holds host timings and cache hit counts.
+
+Definitions (docs/player.md has the whole list):
+
+* ``fps``: frames shown after start-up over the simulated time from playback start to the
+  last frame's display (stalls included);
+* ``deadline_met_ratio``: share of shown frames whose latency (start to raster end) is within
+  the frame period ``1 / player.target_fps``;
+* ``latency_p50_ms`` … ``p99``: frame latency percentiles; ``motion_to_photon_*_ms``: from
+  the viewpoint sample (the frame's start) to the display (raster end, or the next refresh);
+* ``utilisation`` and ``energy_j`` per processor over the whole simulated run (0 to the end),
+  ``energy_per_frame_mj`` their sum over shown frames;
+* ``psnr_mean`` (dB), ``ssim_mean``, ``delta_e2000_mean`` over shown frames; ``*_fresh_mean``
+  over the frames where the all-computed image was measured (the encoder's own loss) and
+  ``scheduling_loss_psnr_db`` the mean gap between the two on those frames.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..network import NS
+from .outputs import percentiles
+
+
+def _mean(xs: list[float]) -> float | None:
+    xs = [x for x in xs if x is not None and np.isfinite(x)]
+    return float(np.mean(xs)) if xs else None
+
+
+def summarize(sc: Any, eng: Any, layout: Any, device: Any, quality: Any, bandwidth: Any,
+              wall: dict[str, float]) -> dict[str, Any]:
+    """The summary of a finished :class:`~.engine.Engine` run."""
+    end = int(getattr(eng, "end_ns", eng.env.now))
+    n = eng.frames_shown
+    span_ns = eng.last_display_ns - eng.t0 if eng.t0 is not None else 0
+    fps = n / (span_ns / NS) if n and span_ns > 0 else 0.0
+    lat = percentiles(eng.latencies_ms)
+    mtp = percentiles(eng.mtp_ms)
+    procs = device.processors
+    energy = {p: pr.energy_j(end) for p, pr in procs.items()}
+    util = {p: pr.utilisation(end) for p, pr in procs.items()}
+    q = eng.quality_rows
+    fresh_pairs = [(r.psnr_db, r.psnr_fresh_db) for r in q if r.psnr_fresh_db is not None]
+    tile_ratio = None
+    s: dict[str, Any] = {
+        "scenario": sc.name,
+        "scenario_hash": sc.content_hash(),
+        "scene_hash": getattr(layout, "scene_hash", None),
+        "stream": layout.name,
+        "stream_hash": layout.content_hash,
+        "policy": getattr(eng.policy, "name", sc.player.policy),
+        "device": device.profile.name,
+        "config": device.config.name,
+        "seed": sc.seed,
+        "target_fps": sc.player.target_fps,
+        "safety_margin": sc.player.safety_margin,
+        "rendered": quality is not None,
+        "fps": fps,
+        "frames_shown": n,
+        "video_frames": layout.n_frames * eng.s.loops,
+        "video_frames_shown": len(eng.video_frames_shown),
+        "deadline_met_ratio": eng.deadlines_met / n if n else None,
+        "latency_mean_ms": _mean(eng.latencies_ms),
+        "latency_p50_ms": lat[0],
+        "latency_p95_ms": lat[1],
+        "latency_p99_ms": lat[2],
+        "motion_to_photon_mean_ms": _mean(eng.mtp_ms),
+        "motion_to_photon_p50_ms": mtp[0],
+        "motion_to_photon_p95_ms": mtp[1],
+        "motion_to_photon_p99_ms": mtp[2],
+        "objects": layout.n_objects,
+        "gaussians": int(layout.gaussians.sum()),
+        "objects_computed_mean": eng.computed_sum / n if n else None,
+        "startup_ms": eng.t0 / 1e6 if eng.t0 is not None else None,
+        "stall_count": eng.stalls,
+        "stall_ms": eng.stall_ns / 1e6,
+        "gave_up": eng.gave_up,
+        "simulated_ms": end / 1e6,
+        "concealed_govs": sorted(eng.concealed_govs),
+        "frames_concealed": eng.frames_concealed,
+        "network_mean_mbps": bandwidth.mean_mbps(),
+        "stream_bitrate_mbps": layout.bitrate_mbps(),
+        "bytes_downloaded": eng.link.bytes_done,
+        "utilisation": util,
+        "energy_j": energy,
+        "energy_per_frame_mj": sum(energy.values()) / n * 1e3 if n else None,
+        "psnr_mean": _mean([r.psnr_db for r in q]) if q else None,
+        "ssim_mean": _mean([r.ssim for r in q]) if q else None,
+        "delta_e2000_mean": _mean([r.delta_e2000 for r in q]) if q else None,
+        "psnr_fresh_mean": _mean([b for _, b in fresh_pairs]) if fresh_pairs else None,
+        "ssim_fresh_mean": _mean([r.ssim_fresh for r in q if r.ssim_fresh is not None]) if q else None,
+        "delta_e2000_fresh_mean": _mean([r.delta_e2000_fresh for r in q if r.delta_e2000_fresh is not None]) if q else None,
+        "scheduling_loss_psnr_db": _mean([b - a for a, b in fresh_pairs]) if fresh_pairs else None,
+    }
+    if q:
+        est = getattr(eng, "tile_pairs_est_sum", 0.0)
+        real = sum(r.tile_pairs_real for r in q)
+        tile_ratio = est / real if real else None
+    s["tile_pairs_est_over_real"] = tile_ratio
+    w = {k if "wall" in k else f"wall_{k}": v for k, v in wall.items()}
+    if quality is not None:
+        w.update({f"wall_quality_{k}": v for k, v in quality.wall.items()})
+        w["wall_ground_truth_hits"] = quality.gt.hits
+        w["wall_ground_truth_misses"] = quality.gt.misses
+        s["objects_decoded"] = quality.decoded_objects
+    s["wall"] = w
+    return s

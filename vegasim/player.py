@@ -1,0 +1,185 @@
+"""The simulated Vega player (paper §6): one scenario, one policy, one device, one run.
+
+:func:`play` wires the parts together and writes a run directory:
+
+1. validate the names first (policy, device, configuration, bandwidth trace): a bad one is a
+   one-line :class:`~vegasim.errors.UserError` before anything slow happens;
+2. build the scene and get the stream through the encoder's cache (``player.stream``: the
+   Vega stream, the per-frame 3DGS baseline or an ablation rung), check every chunk;
+3. run the DES (:mod:`vegasim.playback.engine`) with the network link, the device's
+   processors and the policy, streaming rows to frames.csv/objects.csv and events to
+   trace.json; beside it (unless timeline-only) decode, rasterize and measure every shown
+   frame (:mod:`vegasim.playback.quality`);
+4. summarise (:mod:`vegasim.playback.summary`) into summary.json.
+
+docs/player.md describes the model: what is simulated, what is really computed, the frame
+clock, the network and the outputs.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+from .errors import UserError
+from .playback.outputs import CsvSink, RunDir, write_json
+from .scenario import Scenario
+
+log = logging.getLogger(__name__)
+
+STREAMS = ("vega", "3dgs", "base", "big", "tiny")
+"""``player.stream`` keys: Vega; per-frame 3DGS; the Fig. 11 ablation rungs (explicit SH,
++big hash, +tiny hash; Vega adds dynamicity filtering)."""
+
+
+class Cameras:
+    """The viewer's camera at a time since playback started (a viewpoint trace's pose at the
+    run's resolution and field of view)."""
+
+    def __init__(self, trace: Any, width: int, height: int, fov_deg: float) -> None:
+        self.trace, self.width, self.height, self.fov_deg = trace, width, height, fov_deg
+
+    def camera_at(self, t_s: float) -> Any:
+        return self.trace.camera_at(t_s, self.width, self.height, self.fov_deg)
+
+
+def viewpoint_of(sc: Scenario, scene: Any) -> Any:
+    """The scenario's viewpoint trace: its file, a generator, or the scene's default orbit."""
+    from . import viewpoint as vp
+
+    if sc.viewpoint.trace:
+        return vp.ViewpointTrace.from_csv(sc.resolve_path(sc.viewpoint.trace, "viewpoint.trace"))
+    duration = scene.n_frames / scene.fps * max(1, sc.player.loops) + 2.0
+    gen = sc.viewpoint.generator
+    if gen in ("", "orbit"):
+        return vp.default_viewpoint(scene, duration, sc.seed)
+    cams = scene.rig(64, 48)
+    target = vp._closest_point(cams) if len(cams) >= 2 else sum(scene.bounds()) / 2
+    eye = cams[len(cams) // 2].position if cams else target + [0, 0, 3]
+    if gen == "seated":
+        return vp.seated(eye, target, duration, sc.seed)
+    pts = [c.position for c in cams[:: max(1, len(cams) // 4)]] or [eye, eye + [1, 0, 0]]
+    return vp.walk(pts, 0.6, look_at=target, seed=sc.seed)
+
+
+def check_names(sc: Scenario) -> tuple[Any, Any, Any, Any]:
+    """Policy, device profile, configuration and bandwidth trace, each validated."""
+    from .network import BandwidthTrace
+    from .policies import get_policy
+    from .soc import get_config, load_profile
+
+    policy = get_policy(sc.player.policy, sc.player.policy_params)
+    name = sc.device.name
+    profile = load_profile(sc.resolve_path(name, "device.name") if name.endswith(".toml") else name)
+    config = get_config(sc.device.config)
+    bandwidth = BandwidthTrace.from_csv(sc.resolve_path(sc.network.trace, "network.trace"))
+    if sc.player.stream not in STREAMS:
+        raise UserError(f"unknown stream {sc.player.stream!r}; valid names: {', '.join(STREAMS)}",
+                        where="player.stream")
+    return policy, profile, config, bandwidth
+
+
+def open_stream(sc: Scenario, scene: Any, progress: bool = False) -> Any:
+    """The scenario's stream (``player.stream``) from the encoder's cache, encoded on demand."""
+    from .codec import encode_scenario
+
+    return encode_scenario(sc, scene=scene, codec=sc.player.stream, progress=progress)
+
+
+def play(sc: Scenario, run_dir: RunDir, *, render: bool = True, progress: bool = False,
+         save_frames: bool = False, stream: Any = None, scene: Any = None, layout: Any = None,
+         cameras: Any = None, on_frame: Callable[[int], None] | None = None) -> dict[str, Any]:
+    """Run scenario ``sc`` into ``run_dir`` (not committed here); returns the summary.
+
+    ``stream``, ``scene``, ``layout`` and ``cameras`` may be given to skip building them (tests
+    and benchmarks pass hand-made layouts and cameras for timeline-only runs)."""
+    from .core import Environment
+    from .playback.engine import Engine
+    from .playback.settings import PlayerSettings
+    from .playback.summary import summarize
+    from .soc import build_device
+    from .trace import NullTrace, TraceWriter
+
+    wall0 = time.perf_counter()
+    policy, profile, config, bandwidth = check_names(sc)
+    if layout is None:
+        from .playback.content import check_chunks, layout_from_reader
+        from .scene import build_scene
+
+        scene = scene if scene is not None else build_scene(sc)
+        stream = stream if stream is not None else open_stream(sc, scene, progress)
+        layout = layout_from_reader(stream, sc.player.stream)
+        corrupt = check_chunks(stream)
+    else:
+        corrupt = {}
+    if cameras is None:
+        if scene is None:
+            raise ValueError("play() needs a scene or cameras")
+        cameras = Cameras(viewpoint_of(sc, scene), sc.render.width, sc.render.height, sc.render.fov_deg)
+    settings = PlayerSettings.from_scenario(sc)
+    if corrupt and sc.network.on_corrupt == "stop":
+        first = min(corrupt)
+        log.warning("chunk %d is corrupt; the run stops when it needs it", first)
+
+    quality = None
+    if render:
+        if stream is None or scene is None:
+            raise ValueError("a rendering run needs the stream and the scene")
+        from .playback.groundtruth import GroundTruth
+        from .playback.quality import FrameQuality
+
+        frames_dir = None
+        if save_frames:
+            frames_dir = run_dir.path("frames")
+            frames_dir.mkdir()
+        quality = FrameQuality(
+            stream, layout, GroundTruth(scene, sc.render.background),
+            mlp="int8" if config.mlp_on_npu else "fp32", reuse=sc.player.reuse, order=sc.player.order,
+            background=sc.render.background, fresh_every=sc.output.fresh_every, frames_dir=frames_dir,
+        )
+    env = Environment()
+    device = build_device(env, profile, config, seed=sc.seed, jitter=sc.device.jitter, thermal=sc.device.thermal)
+    sink = CsvSink(run_dir.path("frames.csv"), run_dir.path("objects.csv"))
+    trace = (TraceWriter(run_dir.path("trace.json"), process_name=f"{profile.name} ({config.name})")
+             if sc.output.trace else NullTrace())
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=layout.n_frames * settings.loops, unit="frame", desc=f"{sc.name} {policy.name}",
+                   leave=False, mininterval=0.5)
+    last = [0]
+
+    def tick(v_abs: int) -> None:
+        if bar is not None and v_abs + 1 > last[0]:
+            bar.update(v_abs + 1 - last[0])
+            last[0] = v_abs + 1
+        if on_frame is not None:
+            on_frame(v_abs)
+
+    engine = Engine(env, device, layout, policy, cameras, settings, bandwidth, seed=sc.seed, sink=sink,
+                    trace=trace, quality=quality, progress=tick, corrupt=corrupt,
+                    on_corrupt=sc.network.on_corrupt)
+    wall1 = time.perf_counter()
+    try:
+        engine.run()
+    finally:
+        sink.close()
+        if bar is not None:
+            bar.close()
+    wall2 = time.perf_counter()
+    summary = summarize(sc, engine, layout, device, quality, bandwidth,
+                        wall={"setup_s": wall1 - wall0, "run_s": wall2 - wall1})
+    trace.close({"scenario": sc.name, "policy": policy.name, "device": profile.name, "config": config.name,
+                 "seed": sc.seed, "stream": layout.name, "stream_hash": layout.content_hash})
+    summary["wall"]["wall_total_s"] = time.perf_counter() - wall0
+    write_json(run_dir.path("summary.json"), summary)
+    return summary
+
+
+def default_run_dir(sc: Scenario) -> Path:
+    """``output.dir`` with its placeholders filled."""
+    return Path(sc.output.dir.format(name=sc.name, policy=sc.player.policy, device=Path(sc.device.name).stem,
+                                     config=sc.device.config, seed=sc.seed))

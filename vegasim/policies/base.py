@@ -1,0 +1,183 @@
+"""What a policy sees and returns: a frozen :class:`View` in, a frozen :class:`Decision` out.
+
+A policy is a small pure decision (STYLE.md §3-4): its knobs are dataclass fields, its running
+state is the dict that :meth:`Policy.initialize_state` returns and that the engine passes
+back on every call. It never touches the simulator: everything it may know is in the view.
+
+The engine validates every decision (:func:`validate_decision`): each visible object must be
+decided, nothing else may be, and each value must be ``"reuse"`` or a processor that the
+configuration lets hash and sort run on. A bad decision is a :class:`PolicyError` naming the
+policy.
+
+Helpers shared by the greedy policies are here too: :func:`fresh_first` (objects with no
+results yet go first in every policy) and :func:`greedy_assign` (the paper's §6.3 rule).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Any, Callable, ClassVar, Iterator, Protocol, Sequence, runtime_checkable
+
+from ..errors import UserError
+
+REUSE = "reuse"
+
+
+class PolicyError(UserError):
+    """A policy returned a decision the engine cannot apply."""
+
+
+@dataclass(frozen=True, slots=True)
+class ObjectView:
+    """One visible object, as a policy sees it.
+
+    ``est_ms[p]`` is the estimated time of computing the object on compute processor ``p``:
+    hash + sort, plus the MLP when the MLP runs on ``p`` too (no NPU). ``est_mlp_npu_ms`` is
+    the NPU's MLP time where the configuration has an NPU (else None). ``reuse_error`` is the
+    object's mean squared error against ground truth the last time it was drawn reused
+    (None: not rendering, or not measured yet).
+    """
+
+    id: int
+    dyn: float
+    prox: float
+    age: int
+    fresh: bool
+    gaussians: int
+    distance: float
+    prio: float
+    est_ms: Mapping[str, float]
+    est_mlp_npu_ms: float | None = None
+    reuse_error: float | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class View:
+    """A read-only snapshot of one frame at decision time.
+
+    ``budgets_ms[p]`` is what the policy may spend on processor ``p``: the frame period minus
+    the estimated serial part of the frame (``fixed_ms``: GOV switch, reconstruction, culling
+    and the raster), times ``1 − safety_margin``. ``observed_ratio[p]`` is the last frame's
+    actual over estimated time of the compute tasks on ``p`` (None before any).
+    """
+
+    frame: int
+    video_frame: int
+    objects: tuple[ObjectView, ...]
+    budgets_ms: Mapping[str, float]
+    processors: tuple[str, ...]
+    mlp_on_npu: bool
+    delta: float
+    period_ms: float
+    fixed_ms: float
+    safety_margin: float
+    observed_ratio: Mapping[str, float | None]
+
+    def by_id(self) -> dict[int, ObjectView]:
+        return {o.id: o for o in self.objects}
+
+
+class Decision(Mapping):
+    """A frozen mapping object id -> ``"cpu"``, ``"gpu"`` (compute there) or ``"reuse"``."""
+
+    __slots__ = ("_m",)
+
+    def __init__(self, assign: Mapping[int, str] | Sequence[tuple[int, str]] = ()) -> None:
+        object.__setattr__(self, "_m", MappingProxyType(dict(assign)))
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError("Decision is frozen")
+
+    def __getitem__(self, key: int) -> str:
+        return self._m[key]
+
+    def __iter__(self) -> Iterator[int]:
+        return iter(self._m)
+
+    def __len__(self) -> int:
+        return len(self._m)
+
+    def __repr__(self) -> str:
+        return f"Decision({dict(self._m)!r})"
+
+    def computed(self) -> dict[int, str]:
+        """Objects to compute and where."""
+        return {k: v for k, v in self._m.items() if v != REUSE}
+
+
+@runtime_checkable
+class Policy(Protocol):
+    """A scheduling policy: ``decide(view, state) -> Decision``."""
+
+    name: ClassVar[str]
+
+    def initialize_state(self, seed: int) -> dict:
+        """Fresh running state for one run, from the run's seed."""
+        ...
+
+    def decide(self, view: View, state: dict) -> Decision:
+        """Which visible objects to compute, and where."""
+        ...
+
+
+def validate_decision(decision: Any, view: View, policy: str) -> Decision:
+    """The decision, checked against the view; a :class:`PolicyError` naming the policy
+    otherwise."""
+    where = f"policy {policy!r}, frame {view.frame}"
+    if not isinstance(decision, Mapping):
+        raise PolicyError(f"decide() returned {type(decision).__name__}, not a Decision", where=where)
+    visible = {o.id for o in view.objects}
+    extra = [k for k in decision if k not in visible]
+    if extra:
+        raise PolicyError(f"decided object(s) {sorted(extra)[:5]} that are not visible", where=where)
+    missing = sorted(visible - set(decision))
+    if missing:
+        raise PolicyError(f"no decision for visible object(s) {missing[:5]}", where=where)
+    allowed = set(view.processors) | {REUSE}
+    for k, v in decision.items():
+        if v not in allowed:
+            raise PolicyError(
+                f"object {k}: {v!r} is not allowed here (allowed: {', '.join(sorted(allowed))})", where=where
+            )
+    return decision if isinstance(decision, Decision) else Decision(decision)
+
+
+def fresh_first(objects: Sequence[ObjectView], key: Callable[[ObjectView], float]) -> list[ObjectView]:
+    """Objects with no results yet first, then by ``key`` descending; ties by id (stable)."""
+    return sorted(objects, key=lambda o: (not o.fresh, -key(o), o.id))
+
+
+def greedy_assign(order: Sequence[ObjectView], budgets_ms: Mapping[str, float],
+                  processors: Sequence[str]) -> dict[int, str]:
+    """The paper's §6.3 greedy: walk ``order``; an object goes to the processor where it fits
+    (``est_ms[p] <= remaining[p]``); when it fits on several, to the one whose
+    remaining-budget / execution-time ratio is smaller (the tighter fit; ties: the first in
+    ``processors``); when it fits nowhere it is reused. Returns object id -> processor or
+    ``"reuse"``."""
+    remaining = {p: float(budgets_ms.get(p, 0.0)) for p in processors}
+    out: dict[int, str] = {}
+    for o in order:
+        best, best_ratio = REUSE, float("inf")
+        for p in processors:
+            t = o.est_ms[p]
+            rem = remaining[p]
+            if t <= rem:
+                ratio = rem / t if t > 0 else float("inf")
+                if best == REUSE or ratio < best_ratio:
+                    best, best_ratio = p, ratio
+        out[o.id] = best
+        if best != REUSE:
+            remaining[best] -= o.est_ms[best]
+    return out
+
+
+def spent_ms(decision: Mapping[int, str], view: View) -> dict[str, float]:
+    """Estimated time the decision puts on each compute processor."""
+    by_id = view.by_id()
+    out = {p: 0.0 for p in view.processors}
+    for k, p in decision.items():
+        if p != REUSE:
+            out[p] += by_id[k].est_ms[p]
+    return out

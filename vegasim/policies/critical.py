@@ -1,0 +1,96 @@
+"""``critical``: our policy. The paper's Eq. 8 order, with two things the DES knows and the
+greedy ignores.
+
+1. **Observed latencies instead of a fixed margin.** The greedy holds back a fixed fraction of
+   each budget (``player.safety_margin``) against jitter. This policy keeps the last
+   ``window`` frames' actual/estimate ratios per processor (the engine reports them in the
+   view) and scales each estimate by their ``quantile``; the budget then holds back only
+   ``floor_margin``. Where latencies are steady it spends budget the fixed margin wastes;
+   where they drift (thermal throttling, a busy phone) it backs off on its own. Until
+   ``warmup`` ratios are known it behaves like ``vega`` with the scenario's margin.
+2. **The MLP on the NPU is on the critical path.** With an NPU, an object's MLP starts when
+   its hash ends, and the raster waits for the last MLP: the frame ends after the last
+   object's MLP, not after its hash and sort. So an object fits on ``p`` only if
+   ``used[p] + t_p + t_mlp <= budget`` (its MLP may be the tail), and the NPU's total MLP time
+   must fit the budget too (both compute processors feed it).
+
+Processor choice when both fit is the paper's ratio rule, so differences against ``vega``
+come from the budget and the critical path alone.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from .base import REUSE, Decision, View, fresh_first
+
+
+@dataclass(frozen=True)
+class CriticalPathPolicy:
+    """Eq. 8 greedy with quantile-scaled estimates and an NPU critical-path check."""
+
+    name: ClassVar[str] = "critical"
+    quantile: float = 0.95
+    """Quantile of the recent actual/estimate ratios that scales each estimate."""
+    window: int = 30
+    """Frames of ratio history kept per processor."""
+    warmup: int = 5
+    """Ratios needed before they replace the scenario's safety margin."""
+    floor_margin: float = 0.02
+    """Fraction of the budget always held back (the raster's own jitter)."""
+
+    def __post_init__(self) -> None:
+        if not 0.5 <= self.quantile <= 1.0:
+            raise ValueError("quantile must lie in [0.5, 1]")
+        if self.window < 1 or self.warmup < 1:
+            raise ValueError("window and warmup must be >= 1")
+        if not 0.0 <= self.floor_margin < 1.0:
+            raise ValueError("floor_margin must lie in [0, 1)")
+
+    def initialize_state(self, seed: int) -> dict:
+        return {"ratios": {}}
+
+    def _scale(self, state: dict, view: View, proc: str) -> float | None:
+        hist = state["ratios"].setdefault(proc, [])
+        r = view.observed_ratio.get(proc)
+        if r is not None and state.get("seen_frame") != view.frame:
+            hist.append(float(r))
+            del hist[: -self.window]
+        if len(hist) < self.warmup:
+            return None
+        return max(1.0, float(np.quantile(hist, self.quantile)))
+
+    def decide(self, view: View, state: dict) -> Decision:
+        procs = list(view.processors) + (["npu"] if view.mlp_on_npu else [])
+        scales = {p: self._scale(state, view, p) for p in procs}
+        state["seen_frame"] = view.frame
+        if any(s is None for s in scales.values()):
+            # Not enough history: the scenario's margin, as vega uses it.
+            budget = {p: view.budgets_ms[p] for p in view.processors}
+            scales = {p: 1.0 for p in procs}
+            budget_npu = max(view.budgets_ms.values(), default=0.0)
+        else:
+            raw = max(0.0, view.period_ms - view.fixed_ms) * (1.0 - self.floor_margin)
+            budget = {p: raw for p in view.processors}
+            budget_npu = raw
+        used = {p: 0.0 for p in view.processors}
+        npu_used = 0.0
+        out: dict[int, str] = {}
+        for o in fresh_first(view.objects, key=lambda o: o.prio):
+            mlp = (o.est_mlp_npu_ms or 0.0) * scales.get("npu", 1.0) if view.mlp_on_npu else 0.0
+            best, best_ratio = REUSE, float("inf")
+            for p in view.processors:
+                t = o.est_ms[p] * scales[p]
+                rem = budget[p] - used[p]
+                if t + mlp <= rem and npu_used + mlp <= budget_npu:
+                    ratio = rem / t if t > 0 else float("inf")
+                    if best == REUSE or ratio < best_ratio:
+                        best, best_ratio = p, ratio
+            out[o.id] = best
+            if best != REUSE:
+                used[best] += o.est_ms[best] * scales[best]
+                npu_used += mlp
+        return Decision(out)
