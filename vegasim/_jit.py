@@ -13,14 +13,23 @@ The cache directory is, in order of preference:
 
 If that directory cannot be created the variable is left unset and numba falls back to its
 own rules (``__pycache__`` beside the source), which still works for an editable install.
+
+Threading layer: unless ``$NUMBA_THREADING_LAYER`` says otherwise, numba's own ``workqueue``
+layer is used rather than OpenMP. On a shared 2-core machine OpenMP's spinning workers made
+every parallel launch wait for a free core (a 6-Gaussian render took ~90 ms instead of
+0.3 ms under a load of 5, and a 250K one 216 ms instead of 147 ms), and they compete with
+torch's own OpenMP pool when both run in one process. The workqueue layer does not support
+parallel kernels launched concurrently from several Python threads; vegasim launches them
+from one thread. :func:`threads_for` runs small jobs on the calling thread alone.
 """
 
 from __future__ import annotations
 
 import os
 import sys
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 
 def cache_dir() -> Path:
@@ -41,14 +50,15 @@ def _configure_cache() -> None:
     except OSError:
         return  # read-only home: numba's own fallback applies
     os.environ["NUMBA_CACHE_DIR"] = str(path)
-    if "numba" in sys.modules:
-        # numba read its configuration at import; make it read the variable again.
-        from numba.core import config
-
-        config.reload_config()
 
 
 _configure_cache()
+os.environ.setdefault("NUMBA_THREADING_LAYER", "workqueue")
+if "numba" in sys.modules:
+    # numba read its configuration at import; make it read the variables again.
+    from numba.core import config as _config
+
+    _config.reload_config()
 
 import numba  # noqa: E402  (must follow the cache configuration above)
 
@@ -67,3 +77,18 @@ def njit(*args: Any, **kwargs: Any) -> Callable:
 def num_threads() -> int:
     """Threads numba's parallel loops use."""
     return int(numba.get_num_threads())
+
+
+@contextmanager
+def threads_for(work: int, *, min_work: int = 50_000) -> Iterator[None]:
+    """Run the numba kernels inside on one thread when ``work`` (a rough count of inner
+    iterations) is below ``min_work``: waking the pool costs more than it saves there."""
+    if work >= min_work:
+        yield
+        return
+    prev = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        yield
+    finally:
+        numba.set_num_threads(prev)

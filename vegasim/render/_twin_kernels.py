@@ -12,8 +12,60 @@ import math
 
 import numpy as np
 
-from .._jit import njit, prange
-from .common import ALPHA_MAX, ALPHA_MIN, T_STOP, TILE
+from .._jit import njit, num_threads, prange, threads_for
+from . import _fast_kernels as fk
+from .common import ALPHA_MAX, ALPHA_MIN, T_STOP, TILE, CameraConsts
+
+
+def drawn_in_order(
+    means: np.ndarray, quats: np.ndarray, scales: np.ndarray,  # [N,3] [N,4] [N,3] float32
+    idx: np.ndarray, cam: CameraConsts, ordered: bool,  # [M] int64
+) -> tuple[np.ndarray, np.ndarray]:
+    """The Gaussians of ``idx`` that the rasterizer draws, in drawing order (``idx``'s own
+    order when ``ordered``, else by float32 view depth, stably), with their tile rectangles:
+    ``(indices [V] int64, rect [V, 4] int32)``. Uses the fast path's preprocess kernel."""
+    m = idx.shape[0]
+    packed = np.empty((m, fk.PACK), np.float64)
+    rect = np.empty((m, 4), np.int32)
+    depth32 = np.empty(m, np.float32)
+    n = means.shape[0]
+    with threads_for(m):
+        fk.preprocess(
+            means, quats, scales, np.zeros(n, np.float32), np.zeros((1, 1, 3), np.float32),
+            np.zeros((n, 3), np.float32), True, idx,
+            cam.world_to_view, cam.translation, cam.campos, cam.fx, cam.fy,
+            cam.width, cam.height, cam.tan_fovx, cam.tan_fovy, packed, rect, depth32,
+        )
+        area = (rect[:, 2] - rect[:, 0]).astype(np.int64) * (rect[:, 3] - rect[:, 1])
+        drawn = np.flatnonzero(area > 0)
+        if not ordered and drawn.size:
+            drawn = drawn[fk.radix_argsort_f32(np.ascontiguousarray(depth32[drawn]))]
+    return idx[drawn], rect[drawn]
+
+
+def blend_pairs(
+    mx, my, ca, cb, cc, op,  # [V] float64 each, drawing order
+    rect: np.ndarray, width: int, height: int,  # [V, 4] int32 tiles
+) -> tuple[np.ndarray, np.ndarray]:
+    """Every (pixel, splat) pair that blends, as ``(pixel [P], splat [P])`` int64, grouped
+    by pixel in increasing order and front to back within a pixel."""
+    gx, gy = (width + TILE - 1) // TILE, (height + TILE - 1) // TILE
+    v = rect.shape[0]
+    npix = width * height
+    with threads_for(v + npix):
+        nthreads = num_threads()
+        n_chunks = max(1, min(4 * nthreads, v // 4096 + 1))
+        tile_start, tile_list = fk.bin_tiles(rect, np.arange(v, dtype=np.int64), gx * gy, gx, n_chunks)
+        n_work = min(gx * gy, 16 * nthreads)
+        pix_count = np.zeros(npix, np.int64)
+        pix_start = np.zeros(npix + 1, np.int64)
+        none = np.zeros(1, np.int64)
+        args = (mx, my, ca, cb, cc, op, tile_start, tile_list, width, height, n_work)
+        list_pairs(*args, False, pix_start, none, pix_count)
+        np.cumsum(pix_count, out=pix_start[1:])
+        sid = np.empty(int(pix_start[-1]), np.int64)
+        list_pairs(*args, True, pix_start, sid, pix_count)
+    return np.repeat(np.arange(npix, dtype=np.int64), pix_count), sid
 
 
 @njit(parallel=True)

@@ -17,8 +17,13 @@ import numpy as np
 from ..camera import Camera
 from ..gaussians import Gaussians
 
+# The numba kernels freeze these constants when they compile, and numba's on-disk cache is
+# keyed on the kernel's own file: after changing one, touch _fast_kernels.py and
+# _twin_kernels.py (or clear the cache, see vegasim._jit).
 TILE = 16  # BLOCK_X = BLOCK_Y in the CUDA rasterizer
-NEAR_Z = 0.2  # in_frustum: view depth <= 0.2 is dropped
+# in_frustum drops view depth <= 0.2f; the float32 constant, so that a Gaussian at exactly
+# z = 0.2f is dropped here too.
+NEAR_Z = float(np.float32(0.2))
 FOV_CLAMP = 1.3  # computeCov2D clamps x/z and y/z to +-1.3 tan(fov/2)
 COV2D_BLUR = 0.3  # added to the 2D covariance's diagonal (low-pass filter)
 LAMBDA_FLOOR = 0.1  # max(0.1, mid^2 - det) in the eigenvalue for the radius

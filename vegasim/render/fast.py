@@ -23,9 +23,11 @@ from typing import Sequence
 
 import numpy as np
 
+from .._jit import num_threads, threads_for
 from ..camera import Camera
 from ..gaussians import Gaussians
-from .common import TILE, RenderOutput, camera_consts, check_inputs
+from . import _fast_kernels as k
+from .common import TILE, CameraConsts, RenderOutput, camera_consts, check_inputs
 
 
 def render_fast(
@@ -40,12 +42,17 @@ def render_fast(
     object_map: bool = False,
 ) -> RenderOutput:
     """Render with the numba path (same arguments as :func:`vegasim.render.render`)."""
-    from . import _fast_kernels as k
-    from .._jit import num_threads
-
     colors, order, bg = check_inputs(gaussians, colors, order, background)
     cam = camera_consts(camera)
     g = gaussians
+    with threads_for(g.n + camera.width * camera.height):
+        return _render(g, cam, colors, order, bg, depth, alpha, object_map)
+
+
+def _render(
+    g: Gaussians, cam: CameraConsts, colors: np.ndarray | None, order: np.ndarray | None,
+    bg: np.ndarray, depth: bool, alpha: bool, object_map: bool,
+) -> RenderOutput:
     t0 = time.perf_counter()
     idx = np.arange(g.n, dtype=np.int64) if order is None else order
     m = idx.shape[0]

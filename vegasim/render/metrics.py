@@ -103,47 +103,63 @@ def delta_e2000(img: np.ndarray, ref: np.ndarray) -> float:
 
 
 # -- fast float32 CIEDE2000 ---------------------------------------------------------------
+def _lab_planes(rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # [..., 3]
+    """sRGB-encoded RGB -> CIE Lab (D65) as three contiguous float32 planes (strided
+    channel views would keep numpy from vectorising every later operation)."""
+    f = np.float32
+    planes = np.ascontiguousarray(np.moveaxis(np.asarray(rgb, f), -1, 0))
+    lin = np.where(planes <= f(0.04045), planes / f(12.92), ((planes + f(0.055)) / f(1.055)) ** f(2.4))
+    m = (_SRGB_TO_XYZ / _D65_XYZ[:, None]).astype(f)  # XYZ / white folded in
+    eps = f((24.0 / 116.0) ** 3)
+    fx, fy, fz = (
+        np.where(t > eps, np.cbrt(t), t * f(841.0 / 108.0) + f(16.0 / 116.0))
+        for t in (m[i, 0] * lin[0] + m[i, 1] * lin[1] + m[i, 2] * lin[2] for i in range(3))
+    )
+    return f(116.0) * fy - f(16.0), f(500.0) * (fx - fy), f(200.0) * (fy - fz)
+
+
 def srgb_to_lab(rgb: np.ndarray) -> np.ndarray:  # [..., 3] in [0, 1]
     """sRGB-encoded RGB -> CIE Lab (D65), float32, the same chain as colour-science."""
-    c = np.asarray(rgb, np.float32)
-    lin = np.where(
-        c <= np.float32(0.04045),
-        c / np.float32(12.92),
-        ((c + np.float32(0.055)) / np.float32(1.055)) ** np.float32(2.4),
-    )
-    m = (_SRGB_TO_XYZ / _D65_XYZ[:, None]).astype(np.float32)  # XYZ / white folded in
-    t = lin @ m.T
-    eps = np.float32((24.0 / 116.0) ** 3)
-    f = np.where(t > eps, np.cbrt(t), t * np.float32(841.0 / 108.0) + np.float32(16.0 / 116.0))
-    lab = np.empty_like(f)
-    lab[..., 0] = 116.0 * f[..., 1] - 16.0
-    lab[..., 1] = 500.0 * (f[..., 0] - f[..., 1])
-    lab[..., 2] = 200.0 * (f[..., 1] - f[..., 2])
-    return lab
+    return np.stack(_lab_planes(rgb), axis=-1)
 
 
-def _ciede2000(lab1: np.ndarray, lab2: np.ndarray) -> np.ndarray:  # [..., 3] float32 each
-    """CIEDE2000 on Lab arrays, written as colour-science's intermediate_attributes_CIE2000
-    (same branch rules for hue differences and achromatic colours), in float32."""
+def _pow7(x: np.ndarray) -> np.ndarray:
+    x2 = x * x
+    return x2 * x2 * x2 * x
+
+
+def _hue_deg(b: np.ndarray, ap: np.ndarray) -> np.ndarray:
+    """Hue angle in [0, 360) degrees, 0 for the achromatic a' = b = 0 (colour-science)."""
+    h = np.arctan2(b, ap) * np.float32(180.0 / math.pi)
+    h = np.where(h < 0, h + np.float32(360.0), h)
+    return np.where((b == 0) & (ap == 0), np.float32(0.0), h)
+
+
+def _ciede2000(lab1, lab2) -> np.ndarray:  # (L, a, b) planes or [..., 3] arrays, float32
+    """CIEDE2000 on Lab, written as colour-science's intermediate_attributes_CIE2000 (same
+    branch rules for hue differences and achromatic colours), in float32."""
     f = np.float32
-    l1, a1, b1 = lab1[..., 0], lab1[..., 1], lab1[..., 2]
-    l2, a2, b2 = lab2[..., 0], lab2[..., 1], lab2[..., 2]
+    if isinstance(lab1, np.ndarray):
+        lab1 = tuple(np.ascontiguousarray(lab1[..., i], f) for i in range(3))
+        lab2 = tuple(np.ascontiguousarray(lab2[..., i], f) for i in range(3))
+    l1, a1, b1 = lab1
+    l2, a2, b2 = lab2
     c_bar = (np.hypot(a1, b1) + np.hypot(a2, b2)) * f(0.5)
-    c7 = c_bar**7
+    c7 = _pow7(c_bar)
     g = f(0.5) * (f(1.0) - np.sqrt(c7 / (c7 + f(25.0**7))))
     ap1 = (f(1.0) + g) * a1
     ap2 = (f(1.0) + g) * a2
     cp1 = np.hypot(ap1, b1)
     cp2 = np.hypot(ap2, b2)
-    deg = f(180.0 / math.pi)
-    hp1 = np.where((b1 == 0) & (ap1 == 0), f(0.0), np.mod(np.arctan2(b1, ap1) * deg, f(360.0)))
-    hp2 = np.where((b2 == 0) & (ap2 == 0), f(0.0), np.mod(np.arctan2(b2, ap2) * deg, f(360.0)))
+    hp1 = _hue_deg(b1, ap1)
+    hp2 = _hue_deg(b2, ap2)
     dl = l2 - l1
     dc = cp2 - cp1
-    dh_raw = hp2 - hp1
+    dh = hp2 - hp1
     cprod = cp1 * cp2
-    dh = np.where(dh_raw > 180, dh_raw - f(360.0), np.where(dh_raw < -180, dh_raw + f(360.0), dh_raw))
-    dh = np.where(cprod == 0, f(0.0), dh)
+    achromatic = cprod == 0
+    dh = np.where(dh > 180, dh - f(360.0), np.where(dh < -180, dh + f(360.0), dh))
+    dh = np.where(achromatic, f(0.0), dh)
     rad = f(math.pi / 180.0)
     d_big_h = f(2.0) * np.sqrt(cprod) * np.sin(dh * (rad * f(0.5)))
     l_bar = (l1 + l2) * f(0.5)
@@ -151,16 +167,18 @@ def _ciede2000(lab1: np.ndarray, lab2: np.ndarray) -> np.ndarray:  # [..., 3] fl
     hsum = hp1 + hp2
     far = np.abs(hp1 - hp2) > 180
     h_bar = np.where(far, np.where(hsum < 360, hsum + f(360.0), hsum - f(360.0)), hsum) * f(0.5)
-    h_bar = np.where(cprod == 0, hsum, h_bar)
+    h_bar = np.where(achromatic, hsum, h_bar)
+    hr = h_bar * rad
     t = (
         f(1.0)
-        - f(0.17) * np.cos((h_bar - f(30.0)) * rad)
-        + f(0.24) * np.cos((f(2.0) * h_bar) * rad)
-        + f(0.32) * np.cos((f(3.0) * h_bar + f(6.0)) * rad)
-        - f(0.20) * np.cos((f(4.0) * h_bar - f(63.0)) * rad)
+        - f(0.17) * np.cos(hr - f(30.0) * rad)
+        + f(0.24) * np.cos(f(2.0) * hr)
+        + f(0.32) * np.cos(f(3.0) * hr + f(6.0) * rad)
+        - f(0.20) * np.cos(f(4.0) * hr - f(63.0) * rad)
     )
-    d_theta = f(30.0) * np.exp(-(((h_bar - f(275.0)) / f(25.0)) ** 2))
-    cb7 = cp_bar**7
+    q = (h_bar - f(275.0)) / f(25.0)
+    d_theta = f(30.0) * np.exp(-(q * q))
+    cb7 = _pow7(cp_bar)
     r_c = f(2.0) * np.sqrt(cb7 / (cb7 + f(25.0**7)))
     l50 = (l_bar - f(50.0)) ** 2
     s_l = f(1.0) + f(0.015) * l50 / np.sqrt(f(20.0) + l50)
@@ -174,7 +192,7 @@ def _ciede2000(lab1: np.ndarray, lab2: np.ndarray) -> np.ndarray:  # [..., 3] fl
 def delta_e2000_fast_map(img: np.ndarray, ref: np.ndarray) -> np.ndarray:
     """Per-pixel CIEDE2000 ΔE [H, W] in float32 numpy."""
     a, b = _pair(img, ref)
-    return _ciede2000(srgb_to_lab(a), srgb_to_lab(b))
+    return _ciede2000(_lab_planes(a), _lab_planes(b))
 
 
 def delta_e2000_fast(img: np.ndarray, ref: np.ndarray) -> float:

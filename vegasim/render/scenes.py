@@ -118,3 +118,37 @@ def surface_scene(
         sh[:, 1:] = rng.normal(0.0, 0.08, (len(view), k - 1, 3))
     perm = rng.permutation(len(view))  # trained PLYs are in no particular order
     return Gaussians(means[perm], quats[perm], scales[perm], opac[perm].clip(0, 1), sh[perm], obj[perm])
+
+
+def edge_case_scene(n: int, camera: Camera, *, seed: int = 0, sh_degree: int = 3) -> Gaussians:
+    """``n`` random Gaussians that exercise every branch of the rasterizer, for tests:
+    behind the camera and inside the 0.2 near band, straddling the image border and beyond
+    it, nearly degenerate (a scale ~0, or all three), long and thin at any angle, tiny and
+    huge on screen, opacities near 1 (alpha clamp, early stop) and below 1/255."""
+    rng = np.random.default_rng(seed)
+    w, h, fx, fy = camera.width, camera.height, camera.fx, camera.fy
+    z = rng.uniform(0.5, 6.0, n)
+    # Screen positions over 1.4x the view so that the border and beyond are well covered.
+    u = rng.uniform(-0.2 * w, 1.2 * w, n)
+    v = rng.uniform(-0.2 * h, 1.2 * h, n)
+    kind = rng.integers(0, 10, n)
+    z = np.where(kind == 0, rng.uniform(-2.0, 0.2, n), z)  # behind / in the near band
+    z = np.where(kind == 1, rng.uniform(0.19, 0.3, n), z)  # just around the 0.2 plane
+    view = np.stack([(u - w / 2) / fx * np.abs(z), (v - h / 2) / fy * np.abs(z), z], 1)
+    base = np.exp(rng.uniform(np.log(0.3), np.log(25.0), n)) * np.abs(z) / fx  # 0.3-25 px
+    scales = base[:, None] * np.exp(rng.normal(0.0, 0.4, (n, 3)))
+    scales[kind == 2, 0] = 1e-9  # one scale ~0
+    scales[kind == 3] = 0.0  # all degenerate: only the 0.3 blur is left
+    thin = kind == 4
+    scales[thin] = np.stack([base[thin] * 12.0, base[thin] * 0.02, base[thin] * 0.02], 1)
+    quats = normalize_quats(rng.normal(size=(n, 4)))
+    opac = rng.uniform(0.0, 1.0, n)
+    opac[kind == 5] = rng.uniform(0.995, 1.0, (kind == 5).sum())
+    opac[kind == 6] = rng.uniform(0.0, 1.0 / 255.0, (kind == 6).sum())
+    k = (sh_degree + 1) ** 2
+    sh = rng.normal(0.0, 0.6, (n, k, 3))
+    if k > 1:
+        sh[:, 1:] *= 0.4
+    means = view @ camera.rotation.T + camera.position
+    obj = rng.integers(0, 5, n).astype(np.int32)
+    return Gaussians(means, quats, scales, opac, sh, obj)

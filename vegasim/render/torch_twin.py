@@ -105,25 +105,10 @@ def _pairs_numba(mx, my, ca, cb, cc, op, rect, w, h):  # [V] x6, [V, 4] tiles
     pixel in increasing order, front to back within a pixel."""
     import torch
 
-    from .._jit import num_threads
-    from . import _fast_kernels as fk
     from . import _twin_kernels as tk
 
-    gx, gy = (w + TILE - 1) // TILE, (h + TILE - 1) // TILE
-    rect_np = np.ascontiguousarray(rect.numpy(), dtype=np.int32)
-    v = rect_np.shape[0]
-    n_chunks = max(1, min(4 * num_threads(), v // 4096 + 1))
-    tile_start, tile_list = fk.bin_tiles(rect_np, np.arange(v, dtype=np.int64), gx * gy, gx, n_chunks)
     cols = [np.ascontiguousarray(x.numpy(), dtype=np.float64) for x in (mx, my, ca, cb, cc, op)]
-    n_work = min(gx * gy, 16 * num_threads())
-    pix_count = np.zeros(h * w, np.int64)
-    pix_start = np.zeros(h * w + 1, np.int64)
-    dummy = np.zeros(1, np.int64)
-    tk.list_pairs(*cols, tile_start, tile_list, w, h, n_work, False, pix_start, dummy, pix_count)
-    np.cumsum(pix_count, out=pix_start[1:])
-    sid = np.empty(int(pix_start[-1]), np.int64)
-    tk.list_pairs(*cols, tile_start, tile_list, w, h, n_work, True, pix_start, sid, pix_count)
-    pix = np.repeat(np.arange(h * w, dtype=np.int64), pix_count)
+    pix, sid = tk.blend_pairs(*cols, np.ascontiguousarray(rect.numpy(), dtype=np.int32), w, h)
     return torch.from_numpy(pix), torch.from_numpy(sid)
 
 
@@ -263,24 +248,10 @@ def _decide_numba(means, quats, scales, idx, cam, ordered):  # numpy [N,..], [M]
     depth keys sorted by a stable radix sort)."""
     import torch
 
-    from . import _fast_kernels as fk
+    from . import _twin_kernels as tk
 
-    m = idx.shape[0]
-    packed = np.empty((m, fk.PACK), np.float64)
-    rect = np.empty((m, 4), np.int32)
-    depth32 = np.empty(m, np.float32)
-    dummy_sh = np.zeros((1, 1, 3), np.float32)
-    fk.preprocess(
-        means, quats, scales, np.zeros(means.shape[0], np.float32), dummy_sh,
-        np.zeros((means.shape[0], 3), np.float32), True, idx,
-        cam.world_to_view, cam.translation, cam.campos, cam.fx, cam.fy,
-        cam.width, cam.height, cam.tan_fovx, cam.tan_fovy, packed, rect, depth32,
-    )
-    area = (rect[:, 2] - rect[:, 0]).astype(np.int64) * (rect[:, 3] - rect[:, 1])
-    drawn = np.flatnonzero(area > 0)
-    if not ordered and drawn.size:
-        drawn = drawn[fk.radix_argsort_f32(np.ascontiguousarray(depth32[drawn]))]
-    return torch.from_numpy(idx[drawn]), torch.from_numpy(rect[drawn].astype(np.int64))
+    drawn, rect = tk.drawn_in_order(means, quats, scales, idx, cam, ordered)
+    return torch.from_numpy(drawn), torch.from_numpy(rect.astype(np.int64))
 
 
 def rasterize_torch(
@@ -354,25 +325,26 @@ def rasterize_torch(
     t2 = time.perf_counter()
 
     # -- differentiable compositing on the surviving pairs ----------------------------------
-    pxf = (pix % w).to(dt)
-    pyf = (pix // w).to(dt)
-    dx = mx_s[sid] - pxf
-    dy = my_s[sid] - pyf
-    power = -0.5 * (ca[sid] * dx * dx + cc[sid] * dy * dy) - cb[sid] * dx * dy
-    alpha = torch.clamp(op[sid] * torch.exp(power), max=ALPHA_MAX)
+    # One gather of every per-splat quantity (rows: mx, my, -A/2, -B, -C/2, opacity, rgb,
+    # depth): index_select's backward is one index_add, far cheaper than one per tensor.
+    per = torch.stack([mx_s, my_s, -0.5 * ca, -cb, -0.5 * cc, op, *rgb.unbind(1), tz_s], 0)
+    gp = per.index_select(1, sid)  # [10, P]
+    dx = gp[0] - (pix % w).to(dt)
+    dy = gp[1] - (pix // w).to(dt)
+    power = gp[2] * (dx * dx) + gp[3] * (dx * dy) + gp[4] * (dy * dy)
+    alpha = torch.clamp(gp[5] * torch.exp(power), max=ALPHA_MAX)
     la = torch.log1p(-alpha).double()
-    cs = torch.cumsum(la, 0)
-    excl = cs - la
-    trans = torch.exp(excl - excl[starts]).to(dt)  # T before each splat, per pixel
+    excl = torch.cumsum(la, 0) - la
+    trans = torch.exp(excl - excl.index_select(0, starts)).to(dt)  # T before each splat
     wgt = alpha * trans
     npx = h * w
-    img = torch.zeros(npx, 3, dtype=dt).index_add(0, pix, wgt[:, None] * rgb[sid])
+    img = torch.zeros(3, npx, dtype=dt).index_add(1, pix, wgt * gp[6:9])
     log_tf = torch.zeros(npx, dtype=torch.float64).index_add(0, pix, la)
     t_final = torch.exp(log_tf).to(dt)
-    image = (img + t_final[:, None] * bg).reshape(h, w, 3)
+    image = (img + t_final * bg[:, None]).T.reshape(h, w, 3)
     out = {"image": image}
     if aux:
-        out["depth"] = torch.zeros(npx, dtype=dt).index_add(0, pix, wgt * tz_s[sid]).reshape(h, w)
+        out["depth"] = torch.zeros(npx, dtype=dt).index_add(0, pix, wgt * gp[9]).reshape(h, w)
         out["alpha"] = (1.0 - t_final).reshape(h, w)
         with torch.no_grad():
             wd = wgt.detach()

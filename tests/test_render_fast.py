@@ -1,0 +1,143 @@
+"""The numba fast path against the float64 oracle (and the real scene)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vegasim.camera import Camera
+from vegasim.gaussians import Gaussians
+from vegasim.render import render
+from vegasim.render.metrics import psnr
+from vegasim.render.oracle import render_oracle
+from vegasim.render.scenes import edge_case_scene, surface_scene
+
+REAL = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "real" / "fruit_drops_minimal.ply"
+
+
+def assert_matches(img: np.ndarray, ref: np.ndarray) -> None:
+    """The agreement the renderer promises: PSNR >= 80 dB and at most 0.1% of pixels off
+    by more than 1e-3 in any channel."""
+    assert np.isfinite(img).all()
+    assert psnr(img, ref) >= 80.0
+    bad = (np.abs(img.astype(np.float64) - ref) > 1e-3).any(axis=-1).mean()
+    assert bad <= 1e-3
+
+
+def _cam(w: int, h: int) -> Camera:
+    return Camera.look_at((0.3, 0.1, -1.0), (0.0, 0.0, 3.0), width=w, height=h, fov_x_deg=70)
+
+
+@pytest.mark.parametrize(
+    "w,h,seed,deg",
+    [(75, 53, 0, 3), (64, 48, 1, 0), (33, 17, 2, 1), (100, 61, 3, 2), (16, 16, 4, 3)],
+)
+def test_fast_matches_oracle_sh(w, h, seed, deg):
+    cam = _cam(w, h)
+    g = edge_case_scene(700, cam, seed=seed, sh_degree=deg)
+    kw = dict(background=(0.2, 0.5, 1.0), depth=True, alpha=True, object_map=True)
+    a = render(g, cam, **kw)
+    b = render_oracle(g, cam, **kw)
+    assert a.image.dtype == np.float32 and a.image.shape == (h, w, 3)
+    assert_matches(a.image, b.image)
+    np.testing.assert_allclose(a.alpha, b.alpha, atol=1e-5)
+    np.testing.assert_allclose(a.depth, b.depth, atol=1e-4 * float(np.abs(b.depth).max() + 1))
+    assert (a.object_map != b.object_map).mean() <= 1e-3
+    assert a.stats["n_drawn"] == b.stats["n_drawn"] > 0
+    assert a.stats["tile_pairs"] == b.stats["tile_pairs"]
+    assert set(a.stats["timings_ms"]) == {"preprocess", "binning", "blend"}
+
+
+def test_fast_matches_oracle_rgb_and_order():
+    cam = _cam(70, 45)
+    g = edge_case_scene(600, cam, seed=7)
+    rng = np.random.default_rng(7)
+    colors = rng.uniform(-0.2, 1.2, (g.n, 3)).astype(np.float32)  # negatives are clamped
+    order = rng.permutation(g.n)[:450]  # a stale pipeline order over a subset
+    for kw in (dict(colors=colors), dict(order=order), dict(colors=colors, order=order)):
+        a = render(g, cam, object_map=True, **kw)
+        b = render_oracle(g, cam, object_map=True, **kw)
+        assert_matches(a.image, b.image)
+        assert (a.object_map != b.object_map).mean() <= 1e-3
+        assert a.stats["n_drawn"] == b.stats["n_drawn"]
+
+
+def test_supplied_order_differs_from_depth_sort():
+    cam = _cam(48, 32)
+    g = surface_scene(3000, cam, seed=3, outside_fraction=0.0)
+    sorted_img = render(g, cam).image
+    depth = cam.to_view(g.means)[:, 2]
+    assert np.array_equal(render(g, cam, order=np.argsort(depth, kind="stable")).image, sorted_img)
+    back_to_front = render(g, cam, order=np.argsort(-depth, kind="stable")).image
+    assert psnr(back_to_front, sorted_img) < 40
+
+
+def test_deterministic_bytes():
+    cam = _cam(96, 64)
+    g = surface_scene(5000, cam, seed=11)
+    a = render(g, cam, depth=True, object_map=True)
+    b = render(g, cam, depth=True, object_map=True)
+    assert a.image.tobytes() == b.image.tobytes()
+    assert a.depth.tobytes() == b.depth.tobytes()
+    assert a.object_map.tobytes() == b.object_map.tobytes()
+
+
+def test_empty_and_fully_culled():
+    cam = _cam(20, 20)
+    bg = (0.25, 0.5, 0.75)
+    for g in (Gaussians.empty(), edge_case_scene(50, cam, seed=0).take(np.zeros(0, np.int64))):
+        out = render(g, cam, background=bg, alpha=True, object_map=True)
+        np.testing.assert_array_equal(out.image, np.broadcast_to(np.float32(bg), (20, 20, 3)))
+        assert out.stats["n_drawn"] == 0 and (out.object_map == -1).all() and (out.alpha == 0).all()
+    g = edge_case_scene(50, cam, seed=0)
+    behind = g.take(np.flatnonzero(cam.to_view(g.means)[:, 2] <= 0.2))
+    assert behind.n > 0 and render(behind, cam).stats["n_drawn"] == 0
+    assert render(g, cam, order=np.array([], np.int64)).stats["n_drawn"] == 0
+
+
+def test_numba_cache_dir_is_configured():
+    from vegasim import _jit
+
+    assert os.environ.get("NUMBA_CACHE_DIR")
+    assert Path(os.environ["NUMBA_CACHE_DIR"]) == _jit.cache_dir()
+
+
+def _real_scene():
+    if not REAL.exists():
+        pytest.skip(f"real scene not found at {REAL} (shared data absent)")
+    from vegasim.scene.ply import read_ply
+
+    return read_ply(REAL)
+
+
+def _real_camera(g: Gaussians, w: int, h: int) -> Camera:
+    # The sign faces +z with y down (a COLMAP-style scene): look back along -z at its centre,
+    # far enough that its x extent fills ~80% of a 45-degree view.
+    lo, hi = g.means.min(0).astype(np.float64), g.means.max(0).astype(np.float64)
+    centre = (lo + hi) / 2
+    dist = 0.5 * (hi[0] - lo[0]) / 0.8 / np.tan(np.radians(22.5))
+    return Camera.look_at(centre + [0, 0, dist + (hi[2] - lo[2]) / 2], centre, width=w, height=h,
+                          fov_x_deg=45, up=(0, -1, 0))
+
+
+def test_real_scene_matches_oracle():
+    g = _real_scene()
+    cam = _real_camera(g, 150, 96)
+    a = render(g, cam, alpha=True)
+    b = render_oracle(g, cam, alpha=True)
+    assert a.stats["n_drawn"] == b.stats["n_drawn"] > 0.9 * g.n  # it is framed
+    assert b.alpha.mean() > 0.5  # and covers most of the view
+    assert_matches(a.image, b.image)
+    t = render(g, cam, backend="torch").image
+    assert_matches(t, b.image)
+
+
+def test_real_scene_full_size_is_finite():
+    g = _real_scene()
+    cam = _real_camera(g, 1352, 1014)
+    out = render(g, cam, depth=True, alpha=True, object_map=True)
+    assert np.isfinite(out.image).all() and np.isfinite(out.depth).all()
+    assert 0.0 <= out.image.min() and out.image.max() < 2.0
