@@ -6,16 +6,20 @@ Models (the anchor's, same sizes and seeds):
 (b) contention: Poisson arrivals (rate 2.4) to one of 3 capacity-1 resources, Exp(1) service,
     100k jobs (rho = 0.8 per resource);
 (c) M/M/1: rate 0.8, Exp(1) service, 200k jobs (analytic Wq = 4.0);
-plus the anchor's floor, a bare heapq loop of callbacks on workload (a).
+plus the anchor's floor, a bare heapq loop of callbacks on workload (a), and the same floor
+on int nanoseconds.
 
 Both kernels draw the same floats from ``random.Random(seed)``; SimPy uses them as time
 directly, vegasim converts them to integer nanoseconds with ``int(x * 1e9)`` at the call (that
-conversion is counted in vegasim's time). Waiting times are reported in seconds for both.
+conversion is counted in vegasim's time). Waiting times are reported in seconds for both; in
+(b) and (c) one source draws every number, so the two kernels see the same jobs and their
+mean waits agree to the ns rounding.
 The two kernels alternate within one process, rep after rep (the first one to run flips each
 rep), and the table gives medians over ``--reps`` and the ratio vegasim / SimPy of the medians.
 
     python benchmarks/des_vs_simpy.py [--reps 3] [--scale 1.0] [--json out.json]
     python benchmarks/des_vs_simpy.py --profile a     # cProfile of vegasim on model (a)
+    python benchmarks/des_vs_simpy.py --analysis      # what limits (a); see docs/benchmarks/des.md
 """
 
 from __future__ import annotations
@@ -229,6 +233,50 @@ def table(out: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+class _FloatDelays(core.Environment):
+    """Experiment only (``--analysis``): vegasim's kernel with the int check of ``timeout``
+    left out, so that model (a) runs on SimPy's float delays: what integer time costs."""
+
+    __slots__ = ()
+
+    def timeout(self, delay, value=None):  # Environment.timeout minus the check
+        ev = core._new(core.Timeout)
+        ev.env, ev._cbs, ev._value, ev._ok, ev._proc = self, None, value, True, None
+        heapq.heappush(self._heap, (self._now + delay, next(self._seq), ev))
+        return ev
+
+
+def throughput_vegasim_floats(seed: int, n_procs: int = 1000,
+                              total: int = 1_000_000) -> dict[str, Any]:
+    rng, env, per = random.Random(seed), _FloatDelays(), total // n_procs
+
+    def proc(env):
+        for _ in range(per):
+            yield env.timeout(rng.random())
+
+    for _ in range(n_procs):
+        env.process(proc(env))
+    t0 = time.perf_counter(); env.run(); dt = time.perf_counter() - t0
+    return {"wall_s": dt, "rate": n_procs * per / dt, "sim_end_s": env.now}
+
+
+def analysis(reps: int, scale: float) -> dict[str, float]:
+    """Model (a) five ways, alternating within each rep; median events/s of each."""
+    total = max(1000, int(1_000_000 * scale))
+    runs: dict[str, Callable[[int], dict]] = {
+        "simpy": lambda s: throughput_simpy(s, total=total),
+        "vegasim (int ns)": lambda s: throughput_vegasim(s, total=total),
+        "vegasim, float delays": lambda s: throughput_vegasim_floats(s, total=total),
+        "floor (heapq)": lambda s: heapq_floor(s, total=total),
+        "floor (heapq, int ns)": lambda s: heapq_floor(s, total=total, int_ns=True),
+    }
+    rates: dict[str, list[float]] = {k: [] for k in runs}
+    for r in range(reps):
+        for k in (list(runs) if r % 2 == 0 else list(runs)[::-1]):
+            rates[k].append(runs[k](12345 + r)["rate"])
+    return {k: statistics.median(v) for k, v in rates.items()}
+
+
 def profile(model: str, scale: float) -> None:
     import cProfile
     import pstats
@@ -245,9 +293,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scale", type=float, default=1.0, help="model size factor (1: anchor's)")
     ap.add_argument("--json", metavar="PATH", help="also write the results as JSON ('-': stdout)")
     ap.add_argument("--profile", choices=["a", "b", "c"], help="cProfile vegasim on one model")
+    ap.add_argument("--analysis", action="store_true",
+                    help="model (a) also with float delays and against both heapq floors")
     args = ap.parse_args(argv)
     if args.profile:
         profile(args.profile, args.scale)
+        return 0
+    if args.analysis:
+        med = analysis(args.reps, args.scale)
+        for k, v in med.items():
+            print(f"{k:<24} {v:>12,.0f} events/s  {v / med['simpy']:.2f}x SimPy")
         return 0
     out = run_all(args.reps, args.scale)
     print(table(out))
