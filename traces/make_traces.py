@@ -23,9 +23,10 @@ HERE = Path(__file__).resolve().parent
 def traces() -> dict[str, ViewpointTrace]:
     """File name -> trace."""
     return {
-        # quickstart (3 s): a slow orbit around the table at standing eye height.
-        "quickstart-orbit.csv": orbit((0.0, 0.85, -0.15), 2.2, 0.65, 10.0, 3.0, start_deg=-30.0,
-                                      target=(0.0, 1.0, -0.3)),
+        # quickstart (3 s): a slow pan over 100 degrees in front of the table at standing eye
+        # height (the room's back wall is too close for a full circle).
+        "quickstart-orbit.csv": orbit((0.0, 0.85, -0.8), 2.2, 0.6, 10.8, 3.0, start_deg=-50.0,
+                                      target=(0.0, 1.0, -0.8)),
         # kitchen (10 s): seated in front of the island, and a stroll across the front.
         "kitchen-seated.csv": seated((0.1, 1.25, 1.6), (0.1, 1.05, -1.0), 10.0, seed=1,
                                      turns_per_min=9.0, turn_deg=(55.0, 100.0)),

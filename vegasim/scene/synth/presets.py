@@ -63,14 +63,17 @@ def quickstart(seed: int, scale: float, frames: int) -> SynthScene:
     win = [Part(p.shape, p.material, tuple(np.array([-w / 2 + P.DECAL_GAP, 1.45, -0.6])
                                             + P.FACING_X @ np.asarray(p.pos)),
                 P.FACING_X @ p.rot, p.scale, weight=p.weight) for p in P.window(1.3, 1.0)]
+    art = [Part(p.shape, p.material, tuple(np.array([0.9, 1.5, -d / 2 + P.DECAL_GAP])
+                                            + np.asarray(p.pos)), p.rot, p.scale, weight=p.weight)
+           for p in P.picture(0.8, 0.55, rng)]
     candle = [Part(cylinder(0.03, 0.14), Material(solid((0.95, 0.93, 0.85), 0.03), gloss=0.1),
                    (0.35, 0.75, -0.15))]
-    walker = A.humanoid("walk", A.ellipse_path((0.0, -0.3), 1.1, 0.75, 8.0, phase=1.2),
+    walker = A.humanoid("walk", A.ellipse_path((0.0, -1.65), 1.5, 0.3, 8.0, phase=1.2),
                         freq_hz=0.9)
-    ball = A.bouncing((-0.35, 0.12), (0.25, 0.05), 0.07, 0.35, 0.75, 3.0, base_y=0.75)
+    ball = A.bouncing((-0.35, -0.68), (0.25, -0.75), 0.07, 0.35, 0.75, 3.0, base_y=0.75)
     specs = [
-        _s("room", "background", room + win, 24_000),
-        _s("table", "static", P.table(1.2, 0.7) + candle, 7_000),
+        _s("room", "background", room + win + art, 24_000),
+        _s("table", "static", P.table(1.2, 0.7) + candle, 7_000, (0, 0, -0.8)),
         _s("plant", "static", P.plant(rng, height=0.9, pot_r=0.16, leaves=16), 5_000,
            (-2.3, 0, -1.8)),
         _s("person", "dynamic", A.humanoid_parts(A.Outfit(shirt=(0.75, 0.25, 0.2),
@@ -79,12 +82,12 @@ def quickstart(seed: int, scale: float, frames: int) -> SynthScene:
         _s("ball", "dynamic", A.ball_parts(0.07, (0.2, 0.45, 0.85), (0.95, 0.95, 0.9)), 2_500,
            motion=ball),
         _s("flame", "dynamic", A.flame_parts(0.09, 0.022), 1_500,
-           motion=A.Flame((0.35, 0.89, -0.15), 0.09, seed)),
+           motion=A.Flame((0.35, 0.89, -0.95), 0.09, seed)),
     ]
 
     def rig(width: int, height: int):
-        return front_arc((0.0, 0.9, 0.0), 2.2, n=12, width=width, height=height,
-                         arc_deg=110, height_offset=0.4)
+        return front_arc((0.0, 1.0, -0.8), 2.4, n=12, width=width, height=height,
+                         arc_deg=110, height_offset=0.3)
 
     n = frames or 90
     return SynthScene("quickstart", _normalise(specs, 50_000), seed=seed, scale=scale, fps=FPS, n_frames=n, rig=rig)
