@@ -77,6 +77,13 @@ def test_mm1_mean_wait_matches_analytic():
     assert abs(mean - wq) <= half, (mean, wq, half)
 
 
+def test_golden_mm1_run_is_repeatable():
+    """Same seed, same run, to the nanosecond (a pinned regression number)."""
+    first = queue_waits(seed=7, n_jobs=60_000, lam=0.7, mu=1.0, servers=1)
+    assert round(sum(first) * MS) == 145_170_683_126  # total wait, ns
+    assert queue_waits(seed=7, n_jobs=60_000, lam=0.7, mu=1.0, servers=1) == first
+
+
 def test_mmc_mean_wait_matches_erlang_c():
     c, lam, mu = 3, 2.1, 1.0
     waits = queue_waits(seed=11, n_jobs=60_000, lam=lam, mu=mu, servers=c)[5_000:]
