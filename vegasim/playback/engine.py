@@ -123,6 +123,7 @@ class Engine:
         self.reuse_mse: list[float | None] = [None] * k
         self.cur_gov = -1
         self.cur_key: tuple[int, int] = (-1, -1)
+        self.cur_v = -1
         self.observed: dict[str, float | None] = {p: None for p in device.processors}
         # Network.
         f, g = layout.n_frames, layout.n_govs
@@ -301,7 +302,7 @@ class Engine:
             if rec.display_ns > env.now:
                 yield env.timeout(rec.display_ns - env.now)
             if s.max_fps > 0:
-                earliest = start + int(round(NS / s.max_fps))
+                earliest = start + math.ceil(NS / s.max_fps)
                 if earliest > env.now:
                     yield env.timeout(earliest - env.now)
             k += 1
@@ -330,7 +331,12 @@ class Engine:
             f = gov_switch_features(int(lay.colour_key_bytes[v]))
             t = self._submit(self._task(run, "gov_switch", "cpu", f, serial, -1, noop))
             fixed_ms += t.est_ns / 1e6
-        changed = np.ones(lay.n_objects, bool) if entering else lay.stored[v]
+        if entering:
+            changed = np.ones(lay.n_objects, bool)
+        elif v != self.cur_v:
+            changed = lay.stored[v]
+        else:  # the same video frame again (a new view of it): nothing to rebuild
+            changed = np.zeros(lay.n_objects, bool)
         for i in np.flatnonzero(changed):
             t = self._submit(self._task(run, "reconstruct", "cpu", self.f_recon[i], serial, int(lay.object_ids[i]), noop))
         fixed_ms += float(self.est_recon_ms[changed].sum())
@@ -340,6 +346,7 @@ class Engine:
         fixed_ms += t.est_ns / 1e6
         self.cur_gov = chunk
         self.cur_key = key
+        self.cur_v = v
         yield culled
         decide_ns = env.now
 

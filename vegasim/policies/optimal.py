@@ -67,7 +67,9 @@ def _knapsack(objs: list[ObjectView], value: np.ndarray, procs: tuple[str, ...],
     w = np.full((len(objs), 2), big, np.int64)  # rounded-up times in steps; big = cannot go there
     for i, o in enumerate(objs):
         for j, p in enumerate(procs):
-            w[i, j] = int(math.ceil(o.est_ms[p] / step - 1e-9))
+            x = o.est_ms[p] / step
+            if x <= cap[j] + 1:  # anything larger cannot go there anyway
+                w[i, j] = int(math.ceil(x - 1e-9))
     dp = np.zeros((cap[0] + 1, cap[1] + 1))
     choice = np.zeros((len(objs), cap[0] + 1, cap[1] + 1), np.int8)
     for i in range(len(objs)):

@@ -1,0 +1,132 @@
+"""Tasks: culling against hand-placed boxes (and never culling a box that holds a visible
+point), proximity and Eq. 8, depth sort, the blending merge, the tile-pair estimate (by hand
+and against the renderer's real count), SH colours and cost features."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from vegasim.camera import Camera
+from vegasim.gaussians import Gaussians, rgb_to_sh_dc
+from vegasim.soc.latency import n_log2_n
+from vegasim.tasks.colour import sh_colours, view_dirs
+from vegasim.tasks.cull import cull_features, visible_boxes
+from vegasim.tasks.priority import DELTA, box_distance, priority, proximity
+from vegasim.tasks.raster import estimate_tile_pairs, merge_order, raster_features, screen_fraction
+from vegasim.tasks.reconstruct import changed_objects, reconstruct_features
+from vegasim.tasks.sort import depth_sort, sort_features
+
+CAM = Camera.look_at((0, 0, 0), (0, 0, 1), width=100, height=100, fov_x_deg=90)  # x/z, y/z in ±1
+
+
+def box(c, h=0.5):
+    c = np.asarray(c, float)
+    return np.stack([c - h, c + h])
+
+
+def test_culling_hand_placed_boxes():
+    boxes = np.stack([
+        box((0, 0, 5)),          # straight ahead
+        box((0, 0, -5)),         # behind
+        box((20, 0, 5)),         # far right: x/z = 4
+        box((-5, 0, 5)),         # straddles the left plane (x/z from -1.1 to -0.9)
+        box((0, 0, 200)),        # past the far plane (100)
+        box((0, 0, 0), 2.0),     # holds the camera
+        box((0, 8, 5)),          # below the bottom plane (y/z = 1.5..1.7)
+        box((0, 0, 0.005), 0.001),  # in front of the near plane (0.01)
+    ])
+    vis = visible_boxes(boxes, CAM.frustum_planes())
+    assert vis.tolist() == [True, False, False, True, False, True, False, False]
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.tuples(*[st.floats(-6, 6)] * 3), st.tuples(*[st.floats(0.05, 2)] * 3),
+       st.floats(-3.1, 3.1), st.floats(-1.0, 1.0))
+def test_culling_never_drops_a_box_with_a_visible_point(centre, half, yaw, pitch):
+    fwd = (math.sin(yaw) * math.cos(pitch), math.sin(pitch), math.cos(yaw) * math.cos(pitch))
+    cam = Camera.look_at((0.3, -0.2, 0.1), np.add((0.3, -0.2, 0.1), fwd), width=64, height=48, fov_x_deg=70)
+    c, h = np.asarray(centre), np.asarray(half)
+    b = np.stack([c - h, c + h])[None]
+    g = np.linspace(0, 1, 7)
+    pts = c - h + np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3) * 2 * h
+    planes = cam.frustum_planes()
+    inside = ((pts @ planes[:, :3].T + planes[:, 3]) >= 0).all(axis=1).any()
+    if inside:
+        assert visible_boxes(b, planes)[0]
+
+
+def test_box_distance_and_proximity():
+    boxes = np.stack([box((0, 0, 0), 1), box((3, 0, 0), 1), box((0, 4, 3), 1)])
+    d = box_distance(boxes, np.zeros(3))
+    assert d.tolist() == pytest.approx([0.0, 2.0, math.hypot(3, 2)])
+    assert proximity(np.array([1.0, 3.0, 5.0])).tolist() == [1.0, 0.5, 0.0]
+    assert proximity(np.array([2.0, 2.0])).tolist() == [1.0, 1.0]
+    assert proximity(np.zeros(0)).shape == (0,)
+    assert priority([0.5, 0.0], [1.0, 0.25], [0, 10]).tolist() == pytest.approx([1.5, 0.25 + 10 * DELTA])
+    assert DELTA == 0.05
+
+
+def test_depth_sort_orders_front_to_back():
+    means = np.array([[0, 0, 3.0], [1, 0, 1.0], [0, 2, 2.0], [0, 0, 1.0]])
+    order, keys = depth_sort(means, CAM)
+    assert order.tolist() == [1, 3, 2, 0]  # stable on the tie at depth 1
+    assert keys.tolist() == [1.0, 1.0, 2.0, 3.0] and keys.dtype == np.float32
+
+
+def test_merge_order_merges_sorted_runs_by_their_keys():
+    # Object A (offset 0): local order [2, 0, 1] with keys 1, 4, 6; object B (offset 3): [1, 0] at 2, 5.
+    order = merge_order([0, 3], [np.array([2, 0, 1]), np.array([1, 0])],
+                        [np.array([1, 4, 6], np.float32), np.array([2, 5], np.float32)])
+    assert order.tolist() == [2, 4, 0, 3, 1]
+    assert merge_order([], [], []).size == 0
+
+
+def test_tile_pair_estimate_by_hand():
+    b = box((0, 0, 5), 0.1)[None]  # small, on screen, 5 m away; fx = 50 px
+    est = estimate_tile_pairs(np.array([1000]), np.array([0.01]), b, CAM)
+    sigma = 50 * 0.01 / 5
+    r = 3 * math.sqrt(sigma ** 2 + 0.3)
+    assert est[0] == pytest.approx(1000 * ((2 * r + 15) / 16) ** 2)
+    # Half the box off the right edge of the image: half the pairs.
+    half = box((5, 0, 5), 0.1)[None]
+    assert screen_fraction(half, CAM)[0] == pytest.approx(0.5, abs=0.02)
+    # The camera inside a box: the frustum's share of the sphere.
+    inside = screen_fraction(box((0, 0, 0), 3)[None], CAM)[0]
+    assert inside == pytest.approx(4 * math.asin(math.sin(math.pi / 4) ** 2) / (4 * math.pi))
+
+
+def test_tile_pair_estimate_is_near_the_renderers_count():
+    from vegasim.render import render
+
+    rng = np.random.default_rng(0)
+    n = 3000
+    means = rng.uniform(-0.5, 0.5, (n, 3)) + [0, 0, 4]
+    scales = np.full((n, 3), 0.02)
+    q = np.tile([1.0, 0, 0, 0], (n, 1))
+    g = Gaussians(means, q, scales, np.full(n, 0.5), np.zeros((n, 1, 3)), np.zeros(n, np.int32))
+    cam = Camera.look_at((0, 0, 0), (0, 0, 1), width=256, height=256, fov_x_deg=60)
+    real = render(g, cam).stats["tile_pairs"]
+    est = estimate_tile_pairs(np.array([n]), np.array([0.02]), np.stack([means.min(0), means.max(0)])[None], cam)[0]
+    assert 0.7 < est / real < 1.4
+
+
+def test_view_dirs_and_sh_colours():
+    means = np.array([[0, 0, 2.0], [3, 0, 4.0]])
+    d = view_dirs(means, CAM)
+    np.testing.assert_allclose(d, [[0, 0, 1], [0.6, 0, 0.8]], atol=1e-7)
+    sh = np.zeros((2, 1, 3), np.float32)
+    sh[:, 0] = rgb_to_sh_dc(np.array([[0.2, 0.4, 0.6], [1.0, 0.0, 0.5]]))
+    np.testing.assert_allclose(sh_colours(sh, means, CAM), [[0.2, 0.4, 0.6], [1.0, 0.0, 0.5]], atol=1e-6)
+
+
+def test_cost_features():
+    assert cull_features(7) == {"objects": 7.0}
+    assert sort_features(1024) == {"gaussians": 1024.0, "gaussians_log2": n_log2_n(1024)}
+    assert reconstruct_features(10) == {"gaussians": 10.0, "objects": 1.0}
+    assert raster_features(5, 6.5, 7, 8) == {"gaussians": 5.0, "tile_pairs": 6.5, "pixels": 7.0, "objects": 8.0}
+    assert changed_objects(True, np.array([False, True])).tolist() == [True, True]
+    assert changed_objects(False, np.array([False, True])).tolist() == [False, True]
