@@ -1,0 +1,190 @@
+"""numba kernels of the colour codec: hash-grid lookup (forward and gradient) and the SH
+direction encoding.
+
+They follow :mod:`vegasim.codec.hashgrid` exactly (same float32 normalisation, same cell
+rule, same dense index and spatial hash); the torch functions there are their reference and
+the tests compare the two. numba has no fp16 arithmetic, so tables come in as float32: the
+decoder converts a GOV's big table once and keeps it (see docs/codec-colour.md).
+
+Level metadata arrays (from :meth:`GridSpec.level_arrays`): ``res`` int64 [L], ``dense`` bool
+[L], ``offset`` int64 [L]; ``mask`` is ``T - 1``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._jit import njit, prange
+
+P1 = np.int64(2654435761)
+P2 = np.int64(805459861)
+
+
+@njit(cache=True, inline="always")
+def _row(cx, cy, cz, r, dense, offset, mask):
+    """Table row of vertex (cx, cy, cz) at a level of resolution r."""
+    if dense:
+        return offset + cx + cy * (r + 1) + cz * (r + 1) * (r + 1)
+    return offset + (((cx) ^ (cy * P1) ^ (cz * P2)) & mask)
+
+
+@njit(cache=True, inline="always")
+def _axis(x, r):
+    """Cell index and fraction of coordinate x in [0, 1] at resolution r (float32 math)."""
+    p = x * np.float32(r)
+    i = np.int64(np.floor(p))
+    if i > r - 1:
+        i = r - 1
+    return i, p - np.float32(i)
+
+
+@njit(cache=True, inline="always")
+def _unit(v, lo, ext):
+    x = (v - lo) / ext
+    if x < 0:
+        x = np.float32(0.0)
+    elif x > 1:
+        x = np.float32(1.0)
+    return x
+
+
+@njit(cache=True, parallel=True)
+def embed(
+    pos,  # [M, 3] float32 world positions
+    lo,  # [3] float32 box min
+    ext,  # [3] float32 box extent (hi - lo)
+    res,  # [L] int64
+    dense_a,  # [L] bool
+    offset_a,  # [L] int64
+    mask_a,  # int64, T_a - 1
+    table_a,  # [P_a, F] float32
+    dense_b,  # [L] bool   (second grid: the tiny table)
+    offset_b,  # [L] int64
+    mask_b,  # int64
+    table_b,  # [P_b, F] float32
+    use_b,  # bool: add the second grid's embedding
+    out,  # [M, L*F] float32, written
+):
+    """Embedding of every point: grid a, plus grid b when ``use_b`` (same resolutions, so the
+    corners and weights are computed once for both)."""
+    n = pos.shape[0]
+    nl = res.shape[0]
+    nf = table_a.shape[1]
+    for i in prange(n):
+        x = _unit(pos[i, 0], lo[0], ext[0])
+        y = _unit(pos[i, 1], lo[1], ext[1])
+        z = _unit(pos[i, 2], lo[2], ext[2])
+        for lvl in range(nl):
+            r = res[lvl]
+            ix, fx = _axis(x, r)
+            iy, fy = _axis(y, r)
+            iz, fz = _axis(z, r)
+            for f in range(nf):
+                out[i, lvl * nf + f] = 0.0
+            for c in range(8):
+                bx, by, bz = c & 1, (c >> 1) & 1, (c >> 2) & 1
+                wx = fx if bx else np.float32(1.0) - fx
+                wy = fy if by else np.float32(1.0) - fy
+                wz = fz if bz else np.float32(1.0) - fz
+                w = wz * wy * wx
+                cx, cy, cz = ix + bx, iy + by, iz + bz
+                ra = _row(cx, cy, cz, r, dense_a[lvl], offset_a[lvl], mask_a)
+                for f in range(nf):
+                    out[i, lvl * nf + f] += w * table_a[ra, f]
+                if use_b:
+                    rb = _row(cx, cy, cz, r, dense_b[lvl], offset_b[lvl], mask_b)
+                    for f in range(nf):
+                        out[i, lvl * nf + f] += w * table_b[rb, f]
+
+
+@njit(cache=True, parallel=True)
+def embed_unit(
+    x01,  # [B, 3] float32 in [0, 1]
+    res,  # [L] int64
+    dense,  # [L] bool
+    offset,  # [L] int64
+    mask,  # int64
+    table,  # [P, F] float32
+    out,  # [B, L*F] float32, written
+):
+    """Embedding of normalised points from one grid (the training forward)."""
+    n = x01.shape[0]
+    nl = res.shape[0]
+    nf = table.shape[1]
+    for i in prange(n):
+        for lvl in range(nl):
+            r = res[lvl]
+            ix, fx = _axis(x01[i, 0], r)
+            iy, fy = _axis(x01[i, 1], r)
+            iz, fz = _axis(x01[i, 2], r)
+            for f in range(nf):
+                out[i, lvl * nf + f] = 0.0
+            for c in range(8):
+                bx, by, bz = c & 1, (c >> 1) & 1, (c >> 2) & 1
+                wx = fx if bx else np.float32(1.0) - fx
+                wy = fy if by else np.float32(1.0) - fy
+                wz = fz if bz else np.float32(1.0) - fz
+                w = wz * wy * wx
+                row = _row(ix + bx, iy + by, iz + bz, r, dense[lvl], offset[lvl], mask)
+                for f in range(nf):
+                    out[i, lvl * nf + f] += w * table[row, f]
+
+
+@njit(cache=True, parallel=True)
+def embed_grad(
+    x01,  # [B, 3] float32 in [0, 1]
+    res,  # [L] int64
+    dense,  # [L] bool
+    offset,  # [L] int64
+    mask,  # int64
+    grad,  # [B, L*F] float32, d loss / d embedding
+    out,  # [P, F] float32, accumulated into
+):
+    """Gradient of the embedding with respect to the table (the training backward).
+    Parallel over levels, whose table rows are disjoint, and serial over points within a
+    level: no atomics, and the same sum order every run (deterministic)."""
+    n = x01.shape[0]
+    nl = res.shape[0]
+    nf = out.shape[1]
+    for lvl in prange(nl):
+        r = res[lvl]
+        for i in range(n):
+            ix, fx = _axis(x01[i, 0], r)
+            iy, fy = _axis(x01[i, 1], r)
+            iz, fz = _axis(x01[i, 2], r)
+            for c in range(8):
+                bx, by, bz = c & 1, (c >> 1) & 1, (c >> 2) & 1
+                wx = fx if bx else np.float32(1.0) - fx
+                wy = fy if by else np.float32(1.0) - fy
+                wz = fz if bz else np.float32(1.0) - fz
+                w = wz * wy * wx
+                row = _row(ix + bx, iy + by, iz + bz, r, dense[lvl], offset[lvl], mask)
+                for f in range(nf):
+                    out[row, f] += w * grad[i, lvl * nf + f]
+
+
+@njit(cache=True, parallel=True)
+def sh_basis(dirs, out):  # dirs [M, 3] float32 unit; out [M, 16] float32, written
+    """Degree-3 SH basis of 3DGS's eval_sh (same constants and order as
+    :func:`vegasim.codec.mlp.sh_basis_numpy`)."""
+    c0 = np.float32(0.28209479177387814)
+    c1 = np.float32(0.4886025119029199)
+    for i in prange(dirs.shape[0]):
+        x, y, z = dirs[i, 0], dirs[i, 1], dirs[i, 2]
+        xx, yy, zz = x * x, y * y, z * z
+        out[i, 0] = c0
+        out[i, 1] = -c1 * y
+        out[i, 2] = c1 * z
+        out[i, 3] = -c1 * x
+        out[i, 4] = np.float32(1.0925484305920792) * x * y
+        out[i, 5] = np.float32(-1.0925484305920792) * y * z
+        out[i, 6] = np.float32(0.31539156525252005) * (2 * zz - xx - yy)
+        out[i, 7] = np.float32(-1.0925484305920792) * x * z
+        out[i, 8] = np.float32(0.5462742152960396) * (xx - yy)
+        out[i, 9] = np.float32(-0.5900435899266435) * y * (3 * xx - yy)
+        out[i, 10] = np.float32(2.890611442640554) * x * y * z
+        out[i, 11] = np.float32(-0.4570457994644658) * y * (4 * zz - xx - yy)
+        out[i, 12] = np.float32(0.3731763325901154) * z * (2 * zz - 3 * xx - 3 * yy)
+        out[i, 13] = np.float32(-0.4570457994644658) * x * (4 * zz - xx - yy)
+        out[i, 14] = np.float32(1.445305721320277) * z * (xx - yy)
+        out[i, 15] = np.float32(-0.5900435899266435) * x * (xx - 3 * yy)
