@@ -161,6 +161,40 @@ class BandwidthTrace:
                     base += n * self.period_s
 
 
+# States of the 5G-like generator: (name, median Mbps, log-normal spread).
+_5G_STATES = (("good", 700.0, 0.20), ("fair", 330.0, 0.25), ("poor", 120.0, 0.35), ("outage", 0.0, 0.0))
+_5G_PROFILES = {
+    # Per-step transition matrices (rows: from good, fair, poor, outage).
+    "walk": ((0.90, 0.09, 0.01, 0.00), (0.15, 0.75, 0.10, 0.00), (0.05, 0.30, 0.64, 0.01), (0.0, 0.5, 0.5, 0.0)),
+    "drive": ((0.80, 0.15, 0.04, 0.01), (0.15, 0.62, 0.18, 0.05), (0.05, 0.25, 0.60, 0.10), (0.0, 0.3, 0.5, 0.2)),
+}
+
+
+def synthetic_5g(kind: str, duration_s: float, *, step_s: float = 0.5, seed: int = 0) -> BandwidthTrace:
+    """A 5G-like bandwidth trace: a Markov chain over good (~700 Mbps), fair (~330), poor
+    (~120) and outage (0) states, one step per ``step_s``, log-normal within a state.
+    ``kind = "walk"`` (a pedestrian: mostly good, dips below Vega's 300 Mbps) or ``"drive"``
+    (a car: more poor stretches and short handover outages). Seeded and deterministic;
+    the shipped ``traces/bw-5g-*.csv`` were made with it."""
+    trans = np.asarray(_5G_PROFILES[kind])
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 0x5C]))
+    n = int(math.ceil(duration_s / step_s))
+    state, rows = 0, []
+    for i in range(n):
+        _, med, spread = _5G_STATES[state]
+        rate = med * math.exp(spread * rng.standard_normal()) if med > 0 else 0.0
+        rows.append((round(i * step_s, 6), round(rate, 1)))
+        state = int(rng.choice(len(_5G_STATES), p=trans[state]))
+    return BandwidthTrace.from_rows(rows, f"5g-{kind}")
+
+
+def write_trace_csv(trace: BandwidthTrace, path: str | Path, comment: str = "") -> None:
+    """Write a trace as ``time_s,mbps`` (``#`` comment lines first)."""
+    lines = [f"# {c}" for c in comment.splitlines() if c] + ["time_s,mbps"]
+    lines += [f"{t:g},{r:g}" for t, r in zip(trace.times_s, trace.mbps)]
+    Path(path).write_text("\n".join(lines) + "\n")
+
+
 @dataclass(frozen=True)
 class Chunk:
     """One GOV as the network sees it: its bytes and the media interval it covers."""

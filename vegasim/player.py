@@ -81,11 +81,20 @@ def check_names(sc: Scenario) -> tuple[Any, Any, Any, Any]:
     return policy, profile, config, bandwidth
 
 
-def open_stream(sc: Scenario, scene: Any, progress: bool = False) -> Any:
-    """The scenario's stream (``player.stream``) from the encoder's cache, encoded on demand."""
-    from .codec import encode_scenario
+def open_stream(sc: Scenario, progress: bool = False) -> Any:
+    """A reader of the scenario's stream (``player.stream``) from the encoder's cache, encoded
+    on demand. The ablation rungs get Vega's GOVs (as the encoder's ablation does), so that
+    only the colour coding differs between them."""
+    from .codec.container import StreamReader
+    from .codec.encoder import encode_scenario
 
-    return encode_scenario(sc, scene=scene, codec=sc.player.stream, progress=progress)
+    kind = sc.player.stream
+    key_frames = None
+    if kind in ("base", "big", "tiny"):
+        vega = encode_scenario(sc, codec="vega", progress=progress)
+        key_frames = [g.key_frame for g in vega.manifest.govs]
+    res = encode_scenario(sc, codec=kind, progress=progress, key_frames=key_frames)
+    return StreamReader(res.path)
 
 
 def play(sc: Scenario, run_dir: RunDir, *, render: bool = True, progress: bool = False,
@@ -109,7 +118,7 @@ def play(sc: Scenario, run_dir: RunDir, *, render: bool = True, progress: bool =
         from .scene import build_scene
 
         scene = scene if scene is not None else build_scene(sc)
-        stream = stream if stream is not None else open_stream(sc, scene, progress)
+        stream = stream if stream is not None else open_stream(sc, progress)
         layout = layout_from_reader(stream, sc.player.stream)
         corrupt = check_chunks(stream)
     else:
@@ -175,8 +184,7 @@ def play(sc: Scenario, run_dir: RunDir, *, render: bool = True, progress: bool =
     trace.close({"scenario": sc.name, "policy": policy.name, "device": profile.name, "config": config.name,
                  "seed": sc.seed, "stream": layout.name, "stream_hash": layout.content_hash})
     summary["wall"]["wall_total_s"] = time.perf_counter() - wall0
-    write_json(run_dir.path("summary.json"), summary)
-    return summary
+    return write_json(run_dir.path("summary.json"), summary)
 
 
 def default_run_dir(sc: Scenario) -> Path:

@@ -92,9 +92,12 @@ class CsvSink:
         self._of.close()
 
 
-def write_json(path: Path, data: Mapping[str, Any]) -> None:
-    """Deterministic JSON: keys in insertion order, floats as Python writes them."""
-    path.write_text(json.dumps(_clean(data), indent=2, allow_nan=False) + "\n")
+def write_json(path: Path, data: Mapping[str, Any]) -> dict[str, Any]:
+    """Deterministic JSON: keys in insertion order, floats rounded to 6 decimals, NaN as
+    null. Returns the data as written."""
+    clean = _clean(data)
+    path.write_text(json.dumps(clean, indent=2, allow_nan=False) + "\n")
+    return clean
 
 
 def _clean(v: Any) -> Any:
