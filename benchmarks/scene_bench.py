@@ -31,8 +31,7 @@ def bench(name: str, frames: int, repeats: int) -> dict:
         t0 = time.perf_counter()
         scene.frame(i)
         times.append(time.perf_counter() - t0)
-    canon = sum(a.nbytes for a in (scene._means, scene._quats, scene._scales, scene._opacities,
-                                   scene._sh, scene._ids))
+    canon = scene.canonical_nbytes
     tracemalloc.start()
     scene.frame(n // 2)
     _, peak = tracemalloc.get_traced_memory()

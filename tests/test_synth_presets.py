@@ -1,6 +1,5 @@
 """Presets: sizes like the paper's videos, ~20% moving in the kitchen, scenarios and traces."""
 
-import math
 
 import numpy as np
 import pytest

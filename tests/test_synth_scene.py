@@ -85,3 +85,11 @@ def test_floor_gaussians_lie_flat():
     axis = rot[np.arange(len(rot)), :, np.argmin(g.scales[sl], axis=1)]
     assert (np.abs(axis[:, 1]) > 0.999).all()  # the smallest axis is the floor's normal
     np.testing.assert_allclose(g.means[sl, 1], 0.0, atol=1e-6)
+
+
+def test_the_last_frame_is_reused_not_rebuilt(quick):
+    a = quick.frame(5)
+    assert quick.frame(5) is a
+    b = quick.frame(6)
+    assert b is not a and quick.frame(5) is not a  # only one frame is kept
+    np.testing.assert_array_equal(quick.frame(5).means, a.means)

@@ -1,7 +1,6 @@
 """Baked lighting and SH: the basis is 3DGS's, lobes point along the reflected ray."""
 
 import numpy as np
-import pytest
 
 from vegasim.gaussians import rgb_to_sh_dc
 from vegasim.render.common import eval_sh_numpy

@@ -141,7 +141,7 @@ def kitchen(seed: int, scale: float, frames: int) -> SynthScene:
         _s("dining_table", "static", P.table(1.4, 0.8), 14_000, (-2.3, 0, -0.6)),
         *[_s(f"chair_{k}", "static", P.chair(), 5_000, (x, 0, z), yaw)
           for k, ((x, z), yaw) in enumerate(chairs)],
-        _s("shelves", "static", P.shelf_unit(1.2, 1.8, 0.35, rng), 14_000, (3.0, 0, 1.0), 270),
+        _s("shelves", "static", P.shelf_unit(1.2, 1.8, 0.35, rng), 20_000, (3.0, 0, 1.0), 270),
         _s("rug", "static", P.rug(2.2, 1.0, (0.55, 0.2, 0.18), (0.8, 0.65, 0.3)), 7_000,
            (0.6, 0, 0.3)),
         _s("dog_bed", "static", P.dog_bed(), 6_000, (2.45, 0, -0.5)),

@@ -169,7 +169,7 @@ def hood(w: float = 0.8, chimney: float = 0.42) -> list[Part]:
     ]
 
 
-def shelf_unit(w: float, h: float, d: float, rng: np.random.Generator, *, books: int = 24,
+def shelf_unit(w: float, h: float, d: float, rng: np.random.Generator, *, books: int = 56,
                material: Material = WOOD) -> list[Part]:
     """An open shelf unit with rows of books of random colours and sizes."""
     parts = [Part(Box((0.03, h, d)), material, (x, h / 2, 0)) for x in (-w / 2, w / 2)]
@@ -181,20 +181,24 @@ def shelf_unit(w: float, h: float, d: float, rng: np.random.Generator, *, books:
     for row in range(4):
         x = -w / 2 + 0.04
         for _ in range(per):
-            bw = rng.uniform(0.025, 0.05)
+            bw = rng.uniform(0.03, 0.06)
             bh = rng.uniform(0.17, min(0.27, levels[1] - levels[0] - 0.03))
             if x + bw > w / 2 - 0.03:
                 break
             col = tuple(rng.uniform(0.15, 0.85, 3) * np.array([1.0, 0.8, 0.7]))
-            parts.append(Part(Box((bw, bh, d * 0.8), skip=("-y", "-z")), matte(col, 0.05),
-                              (x + bw / 2, levels[row] + 0.0125 + bh / 2, 0.0)))
+            # Only a book's spine and top show (its neighbours hide the sides), sampled
+            # denser than the boards: a spine is only a few centimetres wide.
+            parts.append(Part(Box((bw, bh, d * 0.8), skip=("-y", "-z", "+x", "-x")),
+                              matte(col, 0.05),
+                              (x + bw / 2, levels[row] + 0.0125 + bh / 2, 0.0), weight=2.5))
             x += bw + rng.uniform(0.0, 0.008)
     return parts
 
 
 def rug(w: float, d: float, rgb, stripe) -> list[Part]:
-    return [Part(Box((w, 0.012, d), skip=("-y",)), Material(fabric(rgb, stripe, 0.12, 0.02),
-                                                            gloss=0.0), (0, 0.006, 0))]
+    # As thick as a decal's gap, so the floor's Gaussians stay under it.
+    return [Part(Box((w, DECAL_GAP, d), skip=("-y",)), Material(fabric(rgb, stripe, 0.12, 0.02),
+                                                                gloss=0.0), (0, DECAL_GAP / 2, 0))]
 
 
 def dog_bed(r: float = 0.4, rgb=(0.55, 0.25, 0.25)) -> list[Part]:
@@ -208,13 +212,18 @@ def dog_bed(r: float = 0.4, rgb=(0.55, 0.25, 0.25)) -> list[Part]:
 
 
 # -- tableware and kitchenware ------------------------------------------------------------
+# Height of a flat-bottomed item's inside above the surface it stands on: clear of that
+# surface's Gaussians (3 σ of their thickness), so the table never shows through a plate.
+FOOT = 0.008
+
+
 def plate(r: float = 0.12, rgb=(0.93, 0.93, 0.90)) -> list[Part]:
-    prof = np.array([[0.0, 0.0], [r * 0.7, 0.0], [r * 0.95, 0.015], [r, 0.02]])
+    prof = np.array([[0.0, FOOT], [r * 0.7, FOOT], [r * 0.95, FOOT + 0.014], [r, FOOT + 0.019]])
     return [Part(Lathe(prof), ceramic(rgb))]
 
 
 def bowl(r: float = 0.08, rgb=(0.85, 0.55, 0.35)) -> list[Part]:
-    prof = np.array([[0.0, 0.0], [r * 0.5, 0.0], [r * 0.85, r * 0.35], [r, r * 0.75]])
+    prof = np.array([[0.0, FOOT], [r * 0.5, FOOT], [r * 0.85, r * 0.35], [r, r * 0.75]])
     return [Part(Lathe(prof), ceramic(rgb))]
 
 

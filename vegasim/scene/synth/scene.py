@@ -1,6 +1,6 @@
 """The synthetic scene source: canonical Gaussians built once, frames posed on demand.
 
-Memory is the canonical arrays (one frame's worth) plus the frame being made. Per frame,
+Memory is the canonical arrays (one frame's worth) plus the last frame made. Per frame,
 static objects cost a copy of their slice; each moving object gets one rigid transform per
 bone, applied to contiguous slices with a matrix product (means) and a 4x4 quaternion
 product (rotations), plus its deformation and recolouring if it has them. Arrays no object
@@ -91,6 +91,7 @@ class SynthScene(SceneSource):
                                         [c.n for c in canons]))
         self._deforms = any(d.spec.motion.deforms for d in self._dyn)
         self._recolours = any(d.spec.motion.recolours for d in self._dyn)
+        self._last: tuple[int, Gaussians] | None = None
         self.build_s = time.perf_counter() - t0
         log.info("built %s: %d objects, %d Gaussians in %.2f s", name, len(canons),
                  self.n_gaussians, self.build_s)
@@ -107,6 +108,10 @@ class SynthScene(SceneSource):
         return self._rig(width, height)
 
     def frame(self, index: int) -> Gaussians:
+        # The last frame is kept (the record is immutable): the encoder and the player ask
+        # for the same frame several times in a row (ground truth, training, dynamicity).
+        if self._last is not None and self._last[0] == index:
+            return self._last[1]
         t = self.check_index(index) / self.fps
         means = self._means.copy()
         quats = self._quats.copy()
@@ -114,7 +119,9 @@ class SynthScene(SceneSource):
         sh = self._sh.copy() if self._recolours else self._sh
         for d in self._dyn:
             self._pose(d, t, means, quats, scales, sh)
-        return Gaussians(means, quats, scales, self._opacities, sh, self._ids)
+        g = Gaussians(means, quats, scales, self._opacities, sh, self._ids)
+        self._last = (index, g)
+        return g
 
     def _pose(self, d: _Dyn, t: float, means, quats, scales, sh) -> None:
         """Write object ``d`` at time ``t`` into the frame arrays (in place)."""
@@ -136,6 +143,12 @@ class SynthScene(SceneSource):
             np.matmul(lm[a:z], r.T, out=means[g0:g1])
             means[g0:g1] += trans[b].astype(np.float32)
             quat_mul_left(qs[b], c.quats[a:z], out=quats[g0:g1])
+
+    @property
+    def canonical_nbytes(self) -> int:
+        """Bytes held for the whole video: the canonical arrays (one frame's worth)."""
+        return sum(a.nbytes for a in (self._means, self._quats, self._scales,
+                                      self._opacities, self._sh, self._ids))
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Bounds of every frame's means: static Gaussians directly; moving objects by the
