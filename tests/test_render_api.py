@@ -25,7 +25,8 @@ def test_backends_agree_and_fill_the_record():
         assert o.image.dtype == np.float32 and o.image.shape == (30, 40, 3)
         assert o.depth.dtype == np.float32 and o.alpha.shape == (30, 40)
         assert o.object_map.dtype == np.int32
-        assert {"n_drawn", "tile_pairs", "timings_ms"} <= set(o.stats)
+        assert {"n_drawn", "tile_pairs", "blends", "timings_ms"} <= set(o.stats)
+        assert o.stats["blends"] == outs["oracle"].stats["blends"]
         assert_matches(o.image, outs["oracle"].image)
     plain = render(g, cam)
     assert plain.depth is None and plain.alpha is None and plain.object_map is None

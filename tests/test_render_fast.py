@@ -48,6 +48,7 @@ def test_fast_matches_oracle_sh(w, h, seed, deg):
     assert (a.object_map != b.object_map).mean() <= 1e-3
     assert a.stats["n_drawn"] == b.stats["n_drawn"] > 0
     assert a.stats["tile_pairs"] == b.stats["tile_pairs"]
+    assert abs(a.stats["blends"] - b.stats["blends"]) <= 1e-3 * b.stats["blends"]
     assert set(a.stats["timings_ms"]) == {"preprocess", "binning", "blend"}
 
 
@@ -73,6 +74,15 @@ def test_supplied_order_differs_from_depth_sort():
     assert np.array_equal(render(g, cam, order=np.argsort(depth, kind="stable")).image, sorted_img)
     back_to_front = render(g, cam, order=np.argsort(-depth, kind="stable")).image
     assert psnr(back_to_front, sorted_img) < 40
+
+
+def test_tile_rectangle_limits_the_splat():
+    from test_render_oracle import rect_edge_case
+
+    g, cam, row = rect_edge_case()
+    for backend in ("fast", "torch"):
+        img = render(g, cam, backend=backend).image
+        assert img[row, 32].max() == 0.0 and img[row, 31].max() > 0.0
 
 
 def test_deterministic_bytes():

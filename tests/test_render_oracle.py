@@ -68,9 +68,9 @@ def test_near_plane_and_behind_are_dropped():
     assert render_oracle(_one((0, 0, 0.2001), (0.0001,) * 3), cam).stats["n_drawn"] == 1
 
 
-def test_tile_rectangle_limits_the_splat():
-    """A pixel just outside the Gaussian's tile rectangle stays background even where alpha
-    would pass 1/255 (the CUDA rasterizer never gives that tile the splat)."""
+def rect_edge_case() -> tuple[Gaussians, Camera, int]:
+    """One opaque Gaussian whose tile rectangle ends at pixel column 32 although its alpha
+    at column 32 passes 1/255; returns it, the camera and the pixel row of its mean."""
     cam = _camera(64, 32)
     cc = camera_consts(cam)
     z, s = 4.0, 0.17
@@ -78,16 +78,21 @@ def test_tile_rectangle_limits_the_splat():
     for _ in range(3):  # the radius depends weakly on the position: settle it
         x = (mx_target + 0.5 - cam.width / 2) * z / cam.fx
         p = _project_one(np.array([x, 0.0, z]), np.array([1.0, 0, 0, 0]), np.full(3, s), cc)
-        r = math.ceil(3 * math.sqrt(np.linalg.eigvalsh(np.linalg.inv([[p["conic"][0], p["conic"][1]], [p["conic"][1], p["conic"][2]]])).max()))
+        ca, cb, cc_ = p["conic"]
+        r = math.ceil(3 * math.sqrt(np.linalg.eigvalsh(np.linalg.inv([[ca, cb], [cb, cc_]])).max()))
         mx_target = 2 * TILE - r + 0.5
     assert p["rect"][2] == 2  # tiles 0..1 only
-    g = _one((x, 0.0, z), (s, s, s), opacity=1.0)
-    out = render_oracle(g, cam)
-    row = int(round(p["mean2d"][1]))
     dx = p["mean2d"][0] - 32
-    a_at_32 = math.exp(-0.5 * p["conic"][0] * dx * dx)
-    assert a_at_32 > 1 / 255  # the exact test alone would draw it ...
-    assert out.image[row, 32].max() == 0.0  # ... but the tile rectangle does not
+    assert math.exp(-0.5 * p["conic"][0] * dx * dx) > 1 / 255  # the exact test would draw it
+    return _one((x, 0.0, z), (s, s, s), opacity=1.0), cam, int(round(p["mean2d"][1]))
+
+
+def test_tile_rectangle_limits_the_splat():
+    """A pixel just outside the Gaussian's tile rectangle stays background even where alpha
+    would pass 1/255 (the CUDA rasterizer never gives that tile the splat)."""
+    g, cam, row = rect_edge_case()
+    out = render_oracle(g, cam)
+    assert out.image[row, 32].max() == 0.0
     assert out.image[row, 31].max() > 0.0
 
 

@@ -311,8 +311,9 @@ def _blend_row(
 ):
     """Blend one splat into pixels ``pa..pb`` of a tile row (``base + px`` indexes the tile
     arrays), ``ev`` being exp(power) at ``pa`` and ``gxr`` its ratio to the next pixel.
-    Returns how many pixels stopped."""
+    Returns how many pixels stopped and how many blends were made."""
     stopped = 0
+    blended = 0
     for px in range(pa, pb + 1):
         i = base + px
         al = min(ALPHA_MAX, o * ev)
@@ -336,7 +337,8 @@ def _blend_row(
             bw[i] = wgt
             bo[i] = oid
         tr[i] = test_t
-    return stopped
+        blended += 1
+    return stopped, blended
 
 
 @njit(parallel=True)
@@ -344,6 +346,7 @@ def blend(
     packed, obj, tile_start, tile_list,  # [V, PACK] f64 drawing order, [V] i32, [T+1], [pairs]
     width, height, bg, n_work, want_depth, want_alpha, want_obj,  # bg [3]
     image, out_depth, out_alpha, out_obj,  # out: [H,W,3] f32, [H,W] f32, [H,W] f32, [H,W] i32
+    n_blends,  # out: [n_work] int64, blends made by each work item
 ):
     """renderCUDA on the CPU: each work item takes every ``n_work``-th tile (interleaved so
     that the two cores get similar loads) and blends its list front to back."""
@@ -358,6 +361,7 @@ def blend(
         bw = np.empty(npx)
         bo = np.empty(npx, np.int32)
         done = np.empty(npx, np.bool_)
+        blends = 0
         for t in range(wk, n_tiles, n_work):
             x0 = (t % gx) * TILE
             y0 = (t // gx) * TILE
@@ -418,10 +422,12 @@ def blend(
                         gyv *= hy
                         gxrow *= hb
                         base = (py - y0) * TILE - x0
-                        alive -= _blend_row(
+                        ns, nb = _blend_row(
                             xa, xb, base, ev, gxr, hx, o, cr, cg, cbl, z, obj[g],
                             want_depth, want_obj, tr, col, done, dep, bw, bo,
                         )
+                        alive -= ns
+                        blends += nb
                 else:
                     # Long thin splats: per row, only the span of {power >= -lvl}
                     # (0.5 A dx^2 + B dy dx + 0.5 C dy^2 - lvl <= 0, widened).
@@ -441,10 +447,12 @@ def blend(
                         ev = math.exp(_power(ca, cb, cc, dx, dy))
                         gxr = math.exp(ca * dx - 0.5 * ca + bq)
                         base = (py - y0) * TILE - x0
-                        alive -= _blend_row(
+                        ns, nb = _blend_row(
                             pa, pb, base, ev, gxr, hx, o, cr, cg, cbl, z, obj[g],
                             want_depth, want_obj, tr, col, done, dep, bw, bo,
                         )
+                        alive -= ns
+                        blends += nb
                 if alive == 0:
                     break
             for yy in range(th):
@@ -460,3 +468,4 @@ def blend(
                         out_alpha[y0 + yy, x0 + xx] = 1.0 - ti
                     if want_obj:
                         out_obj[y0 + yy, x0 + xx] = bo[i]
+        n_blends[wk] = blends

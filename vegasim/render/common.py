@@ -66,8 +66,9 @@ class RenderOutput:
     each pixel (the front-most one on ties), -1 where nothing was blended.
 
     ``stats``: ``n_drawn`` (Gaussians with a non-empty tile rectangle), ``tile_pairs`` (sum
-    of their rectangles' tile counts, the CUDA rasterizer's number of sort keys) and
-    ``timings_ms`` with ``preprocess``, ``binning`` and ``blend``.
+    of their rectangles' tile counts, the CUDA rasterizer's number of sort keys), ``blends``
+    (pixel-splat blends made, early stop included) and ``timings_ms`` with ``preprocess``,
+    ``binning`` and ``blend``.
     """
 
     image: np.ndarray  # [H, W, 3] float32

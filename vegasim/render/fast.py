@@ -89,9 +89,10 @@ def _render(
     out_alpha = np.empty((h, w) if alpha else (1, 1), np.float32)
     out_obj = np.empty((h, w) if object_map else (1, 1), np.int32)
     n_work = min(gx * gy, 16 * num_threads())
+    n_blends = np.zeros(n_work, np.int64)
     k.blend(
         packed_s, obj_s, tile_start, tile_list, w, h, bg, n_work,
-        depth, alpha, object_map, image, out_depth, out_alpha, out_obj,
+        depth, alpha, object_map, image, out_depth, out_alpha, out_obj, n_blends,
     )
     t3 = time.perf_counter()
     return RenderOutput(
@@ -102,6 +103,7 @@ def _render(
         stats={
             "n_drawn": int(seq.size),
             "tile_pairs": int(tile_list.size),
+            "blends": int(n_blends.sum()),
             "timings_ms": {
                 "preprocess": (t1 - t0) * 1e3,
                 "binning": (t2 - t1) * 1e3,
@@ -113,8 +115,6 @@ def _render(
 
 def warm_up() -> None:
     """Compile (or load from the cache) every kernel on a tiny scene."""
-    from ..camera import Camera as _Camera
-
     rng = np.random.default_rng(0)
     n = 8
     q = rng.normal(size=(n, 4))
@@ -123,5 +123,5 @@ def warm_up() -> None:
         rng.normal(size=(n, 3)) * 0.2 + [0, 0, 3], q, np.full((n, 3), 0.1), np.full(n, 0.5),
         rng.normal(size=(n, 16, 3)) * 0.1, np.zeros(n, np.int32),
     )
-    cam = _Camera.look_at((0, 0, 0), (0, 0, 1), width=2 * TILE, height=TILE)
+    cam = Camera.look_at((0, 0, 0), (0, 0, 1), width=2 * TILE, height=TILE)
     render_fast(g, cam, depth=True, alpha=True, object_map=True)

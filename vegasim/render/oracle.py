@@ -125,6 +125,7 @@ def render_oracle(
     best_w = np.zeros((h, w))
     best_obj = np.full((h, w), -1, dtype=np.int32)
     tile_pairs = 0
+    blends = 0
     for k in seq:
         p = projected[k]
         x0, y0, x1, y1 = p["rect"]
@@ -141,6 +142,7 @@ def render_oracle(
         stop = live & (test_t < T_STOP)
         done[sl] |= stop
         draw = live & ~stop
+        blends += int(draw.sum())
         wgt = np.where(draw, a * trans[sl], 0.0)
         img[sl] += wgt[..., None] * rgb[k]
         acc_depth[sl] += wgt * p["depth"]
@@ -158,6 +160,7 @@ def render_oracle(
         stats={
             "n_drawn": len(projected),
             "tile_pairs": int(tile_pairs),
+            "blends": blends,
             "timings_ms": {"preprocess": (t1 - t0) * 1e3, "binning": 0.0, "blend": (t2 - t1) * 1e3},
         },
     )

@@ -1,22 +1,25 @@
-"""A differentiable pure-torch twin of the rasterizer.
+"""A differentiable torch twin of the rasterizer.
 
-Same semantics as the fast path and the oracle (DESIGN.md "Renderer"), written with torch
-tensor operations so that autograd gives gradients with respect to means, scales,
-rotations, opacities and colours or SH coefficients. The encoder's dynamicity uses it at
-reduced resolution on scenes where most Gaussians are off-screen or small, so it works on
-*pixel-splat pairs* rather than on dense tiles:
+Same semantics as the fast path and the oracle (DESIGN.md "Renderer"), with the values that
+carry gradients computed by torch tensor operations, so that autograd gives gradients with
+respect to means, scales, rotations, opacities and colours or SH coefficients. The
+encoder's dynamicity uses it at reduced resolution on scenes where most Gaussians are
+off-screen or small, so it works on *pixel-splat pairs* rather than on dense tiles:
 
-1. preprocess every Gaussian in front of the near plane (differentiable), then decide under
-   ``no_grad`` which ones the rasterizer draws (non-empty tile rectangle) and in what order;
-2. under ``no_grad``, list the candidate pixels of each drawn splat (its tight
-   ``alpha >= 1/255`` box, inside its tile rectangle and the image), evaluate alpha there and
-   keep the pairs that pass the reference tests; sort them by pixel (stably, so each pixel's
-   pairs stay front to back);
-3. apply the early stop per pixel from the running transmittance (a segmented cumulative sum
-   of ``log(1 - alpha)`` in float64);
-4. recompute alpha on the surviving pairs *with* gradients, form the exclusive transmittance
-   ``T_i = exp(Σ_{j<i} log(1 - α_j))`` per pixel by the same segmented cumulative sum, and
-   accumulate ``Σ α_i T_i c_i + T_final · background`` with ``index_add``.
+1. under ``no_grad``, decide which Gaussians the rasterizer draws (in front of the near
+   plane, non-empty tile rectangle) and in what order;
+2. preprocess the drawn ones with gradients (EWA covariance, conic, 2D mean, SH colour),
+   written element-wise;
+3. under ``no_grad``, list the (pixel, splat) pairs that blend: the candidate pixels of each
+   splat (its tight ``alpha >= 1/255`` box inside its tile rectangle), the reference tests,
+   the per-pixel early stop; grouped by pixel, front to back within a pixel;
+4. recompute alpha on those pairs *with* gradients, form the exclusive transmittance
+   ``T_i = exp(Σ_{j<i} log(1 - α_j))`` per pixel by a segmented cumulative sum in float64,
+   and accumulate ``Σ α_i T_i c_i + T_final · background`` with ``index_add``.
+
+The discrete steps 1 and 3 run in the numba kernels by default (``pairs="numba"``, on
+detached values: fast) or in torch tensor operations (``pairs="torch"``: slower, kept as an
+independent check; the tests compare both with the oracle and with each other).
 
 The discrete choices (culling, tile rectangles, the alpha threshold, the early stop) are
 piecewise constant, so leaving them out of the graph gives the true gradient almost
@@ -363,7 +366,7 @@ def rasterize_torch(
     out["stats"] = {
         "n_drawn": int(gidx.shape[0]),
         "tile_pairs": tile_pairs,
-        "pixel_pairs": int(pix.shape[0]),
+        "blends": int(pix.shape[0]),
         "timings_ms": {
             "preprocess": (t1 - t0) * 1e3,
             "binning": (t2 - t1) * 1e3,
