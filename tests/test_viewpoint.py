@@ -10,7 +10,7 @@ from vegasim.errors import UserError
 from vegasim.scene.synth import build_preset
 from vegasim.scene.synth.xform import rot_y
 from vegasim.viewpoint import (
-    ViewpointTrace, default_viewpoint, look_rotation, orbit, seated, slerp, walk,
+    ViewpointTrace, default_viewpoint, look_rotation, orbit, seated, slerp, viewpoint_for, walk,
 )
 
 
@@ -165,3 +165,24 @@ def test_default_viewpoint_stays_inside_the_kitchen_and_circles_the_court():
     tr = default_viewpoint(court, 12.0)
     az = np.unwrap(np.arctan2(tr.positions[:, 0], tr.positions[:, 2]))
     assert abs(az[-1] - az[0]) == pytest.approx(2 * math.pi, rel=0.01)  # a full orbit
+
+
+def test_viewpoint_for_a_scenario(tmp_path):
+    from vegasim.scenario import load_scenario
+
+    sc = load_scenario("quickstart")
+    scene = build_preset("quickstart", scale=0.02)
+    shipped = viewpoint_for(sc, scene, 3.0)
+    assert shipped.source.endswith("quickstart-orbit.csv")
+    centre = np.array([0.0, 1.0, -0.8])  # where the quickstart rig looks
+    for gen in ("orbit", "seated", "walk"):
+        tr = viewpoint_for(sc.with_overrides({"viewpoint.trace": "", "viewpoint.generator": gen}),
+                           scene, 3.0)
+        assert tr.source == gen
+        assert tr.duration_s == pytest.approx(3.0, abs=0.05)
+        lo, hi = scene.bounds()
+        assert (tr.positions > lo).all() and (tr.positions < hi).all()  # inside the room
+        u, v, z = tr.camera_at(0.0, 64, 48).project(centre[None])[0]
+        assert z > 0 and 0 <= u <= 64 and 0 <= v <= 48, gen
+    default = viewpoint_for(sc.with_overrides({"viewpoint.trace": ""}), scene, 3.0)
+    np.testing.assert_array_equal(default.positions, default_viewpoint(scene, 3.0, 0).positions)

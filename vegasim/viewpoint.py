@@ -11,7 +11,8 @@ headset's pose rate, by default): :func:`orbit` (circling or sweeping around the
 :func:`walk` (a walk-through along a smooth path, looking ahead and at the scene) and
 :func:`seated` (a seated viewer: head sway and breathing, with occasional quick turns of a
 few hundred degrees per second and back). :func:`default_viewpoint` orbits a scene that
-ships no trace. Generators are seeded (``np.random.default_rng``) and deterministic.
+ships no trace, and :func:`viewpoint_for` gives what a scenario's ``[viewpoint]`` table asks
+for. Generators are seeded (``np.random.default_rng``) and deterministic.
 """
 
 from __future__ import annotations
@@ -401,46 +402,102 @@ def seated(
     return _trace(t, pos, rots, "seated", fov_deg)
 
 
-def default_viewpoint(scene, duration_s: float, seed: int = 0, *,
-                      rate_hz: float = DEFAULT_RATE_HZ) -> ViewpointTrace:
-    """An orbit for a scene that ships no trace, derived from its training rig: around the
-    point the rig's cameras look at, at their mean distance and height, sweeping over the
-    rig's azimuth range (a full circle when the rig surrounds the scene). Without a usable
-    rig it orbits ``scene.bounds()`` from outside."""
-    rng = np.random.default_rng(np.random.SeedSequence([seed, 4]))
+@dataclass(frozen=True)
+class _RigView:
+    """Where a scene's training rig stands: the point it looks at, its up axis, the cameras'
+    median distance and height, and the azimuth arc they cover (radians, from ``front``
+    towards ``side``)."""
+
+    center: np.ndarray
+    up: np.ndarray
+    front: np.ndarray
+    side: np.ndarray
+    radius: float
+    height: float
+    az_mid: float
+    az_span: float  # 2π for a rig all round the scene
+
+    def point(self, az: float, radius: float, height: float) -> np.ndarray:
+        return self.center + radius * (math.cos(az) * self.front + math.sin(az) * self.side) \
+            + height * self.up
+
+
+def _rig_view(scene) -> _RigView | None:
+    """The :class:`_RigView` of ``scene.rig``; None when the scene has no usable rig."""
     try:
         cams = scene.rig(64, 48)
     except Exception:  # noqa: BLE001 - a source without a rig still gets a viewpoint
-        cams = []
-    period = 12.0
-    if len(cams) >= 2:
-        up = -np.mean([c.rotation[:, 1] for c in cams], axis=0)
-        up /= np.linalg.norm(up)
-        center = _closest_point(cams)
-        rel = np.array([c.position - center for c in cams])
-        height = float(np.median(rel @ up))
-        flat = rel - (rel @ up)[:, None] * up
-        radius = float(np.median(np.linalg.norm(flat, axis=1)))
-        front = np.array([0.0, 0.0, 1.0]) if abs(up[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-        front = front - (front @ up) * up
-        front /= np.linalg.norm(front)
-        side = np.cross(up, front)
-        az = np.unwrap(np.sort(np.arctan2(flat @ side, flat @ front)))
-        gaps = np.diff(np.concatenate([az, az[:1] + 2 * math.pi]))
-        if gaps.max() < math.radians(90):  # cameras all round: a full orbit
-            return orbit(center, radius, height, period, duration_s, up=up, rate_hz=rate_hz,
-                         start_deg=float(rng.uniform(0, 360)))
-        # A front rig: sweep over its arc, centred on its middle.
+        return None
+    if len(cams) < 2:
+        return None
+    up = -np.mean([c.rotation[:, 1] for c in cams], axis=0)  # camera y is image-down
+    up /= np.linalg.norm(up)
+    center = _closest_point(cams)
+    rel = np.array([c.position - center for c in cams])
+    flat = rel - (rel @ up)[:, None] * up
+    front = np.array([0.0, 0.0, 1.0]) if abs(up[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    front = front - (front @ up) * up
+    front /= np.linalg.norm(front)
+    side = np.cross(up, front)
+    az = np.sort(np.arctan2(flat @ side, flat @ front))
+    gaps = np.diff(np.concatenate([az, az[:1] + 2 * math.pi]))
+    if gaps.max() < math.radians(90):  # cameras all round
+        mid, span = 0.0, 2 * math.pi
+    else:  # a front rig: the arc is everything but the largest gap
         k = int(np.argmax(gaps))
-        start = az[(k + 1) % len(az)]
-        span = (az[k] - start) % (2 * math.pi)
-        mid = math.degrees(start + span / 2)
-        return orbit(center, radius, height, period, duration_s, up=up, rate_hz=rate_hz,
-                     start_deg=mid, sweep_deg=max(math.degrees(span), 20.0))
+        first = az[(k + 1) % len(az)]
+        span = float((az[k] - first) % (2 * math.pi))
+        mid = float(first + span / 2)
+    return _RigView(center, up, front, side, float(np.median(np.linalg.norm(flat, axis=1))),
+                    float(np.median(rel @ up)), mid, span)
+
+
+def default_viewpoint(scene, duration_s: float, seed: int = 0, *,
+                      rate_hz: float = DEFAULT_RATE_HZ) -> ViewpointTrace:
+    """An orbit for a scene that ships no trace, derived from its training rig: around the
+    point the rig's cameras look at, at their median distance and height, sweeping over the
+    rig's azimuth range (a full circle when the rig surrounds the scene). Without a usable
+    rig it orbits ``scene.bounds()`` from outside."""
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 4]))
+    period = 12.0
+    rv = _rig_view(scene)
+    if rv is not None:
+        if rv.az_span >= 2 * math.pi - 1e-9:
+            return orbit(rv.center, rv.radius, rv.height, period, duration_s, up=rv.up,
+                         rate_hz=rate_hz, start_deg=float(rng.uniform(0, 360)))
+        return orbit(rv.center, rv.radius, rv.height, period, duration_s, up=rv.up,
+                     rate_hz=rate_hz, start_deg=math.degrees(rv.az_mid),
+                     sweep_deg=max(math.degrees(rv.az_span), 20.0))
     lo, hi = scene.bounds()
     center = (lo + hi) / 2
     radius = 1.5 * float(np.linalg.norm(hi - lo)) / 2
     return orbit(center, radius, 0.3 * radius, period, duration_s, rate_hz=rate_hz)
+
+
+def viewpoint_for(scenario, scene, duration_s: float) -> ViewpointTrace:
+    """The viewpoint a scenario asks for (``[viewpoint]``): its ``trace`` CSV; else its
+    ``generator`` with placements derived from the scene's rig (``orbit``: as
+    :func:`default_viewpoint`; ``seated``: at the rig's middle camera, watching the rig's
+    centre; ``walk``: a stroll across the rig's arc, a little inside it, taking
+    ``duration_s``); else :func:`default_viewpoint`. Seeded by ``scenario.seed``."""
+    vp = scenario.viewpoint
+    if vp.trace:
+        return ViewpointTrace.from_csv(scenario.resolve_path(vp.trace, "viewpoint.trace"))
+    rv = _rig_view(scene)
+    seed = int(scenario.seed)
+    if vp.generator in ("", "orbit") or rv is None:
+        return default_viewpoint(scene, duration_s, seed)
+    if vp.generator == "seated":
+        eye = rv.point(rv.az_mid, rv.radius, rv.height)
+        return seated(eye, rv.center, duration_s, seed, up=rv.up)
+    if vp.generator == "walk":
+        span = min(rv.az_span, math.radians(120))
+        azs = rv.az_mid + span * np.array([-0.5, -0.15, 0.15, 0.5])
+        radii = rv.radius * np.array([0.95, 0.8, 0.8, 0.95])
+        pts = [rv.point(a, r, rv.height) for a, r in zip(azs, radii)]
+        length = float(np.linalg.norm(np.diff(_catmull_rom(np.asarray(pts)), axis=0), axis=1).sum())
+        return walk(pts, length / max(duration_s, 1e-3), look_at=rv.center, up=rv.up, seed=seed)
+    raise ValueError(f"unknown viewpoint generator {vp.generator!r}")  # the schema forbids it
 
 
 def _closest_point(cams: Sequence[Camera]) -> np.ndarray:
