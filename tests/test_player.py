@@ -267,3 +267,17 @@ def test_loops_replay_the_stream():
     eng, rec = run(lay, settings=PlayerSettings(rtt_ms=0.0, loops=3, max_fps=30.0))
     assert eng.total_frames == 90 and rec.frames[-1].video_frame == 29
     assert sum(1 for f in rec.frames if f.gov_switch) == 2  # re-entering GOV 0 twice
+
+
+def test_without_early_culling_every_object_is_offered():
+    class Away:
+        def camera_at(self, t):  # looking away from every object
+            return Camera.look_at((0, 0, 0), (0, 0, -4), width=64, height=36, fov_x_deg=60)
+
+    lay = small()
+    eng, rec = run(lay, cams=Away())
+    assert all(f.objects_visible == 0 for f in rec.frames)
+    eng, rec = run(lay, cams=Away(), settings=PlayerSettings(rtt_ms=0.0, early_cull=False))
+    assert all(f.objects_visible == 2 and f.objects_computed == 2 for f in rec.frames)
+    assert not any(n == "cull" for _, n, *_ in rec.slices)
+    assert rec.frames[1].latency_ms == 9.0  # the 9.5 ms schedule less the 0.5 ms cull

@@ -245,6 +245,10 @@ class PlayerConfig(_Section):
     (0: none, the loop runs free as Vega's player does)."""
     loops: PosInt = 1
     """Play the video this many times in a row (long runs from a short stream)."""
+    early_cull: bool = True
+    """Object-level early culling (paper §6.2). False: no cull task, every object counts as
+    visible and is offered to the policy (the raster still drops what is off screen), the
+    reading of "Vega (Base) renders every Gaussian" (Table 1)."""
 
 
 class OutputConfig(_Section):

@@ -118,3 +118,40 @@ def check_chunks(reader: Any) -> dict[int, str]:
         except UserError as e:
             bad[g] = str(e)
     return bad
+
+
+def layout_from_scene(scene: Any, *, gov_length: int = 30, key_bytes: int = 24_425_000,
+                      residual_bytes: int = 131_072, frames: int | None = None) -> StreamLayout:
+    """An approximate layout straight from a scene source, without encoding: exact Gaussian
+    counts, boxes (from every frame's means) and mean scales; fixed GOVs of ``gov_length``;
+    Vega-like chunk sizes (a big hash per GOV, a tiny hash per residual frame, the moving
+    objects' attributes); dyn 1 for objects whose role is ``dynamic``, else 0. For timeline
+    estimates (benchmarks) before a stream exists; a run plays the encoded stream's layout."""
+    n = scene.n_frames if frames is None else min(frames, scene.n_frames)
+    objs = scene.objects
+    ids = np.array([o.id for o in objs], np.int64)
+    boxes = np.zeros((n, len(objs), 2, 3))
+    scales = np.zeros(len(objs))
+    for v in range(n):
+        g = scene.frame(v)
+        idx = g.object_index
+        for k, o in enumerate(ids):
+            m = g.means[idx[int(o)]]
+            boxes[v, k, 0], boxes[v, k, 1] = m.min(0), m.max(0)
+            if v == 0:
+                scales[k] = float(g.scales[idx[int(o)]].max(axis=1).mean())
+    moving = np.array([o.role == "dynamic" for o in objs])
+    counts = np.array([o.n_gaussians for o in objs], np.int64)
+    starts = np.arange(0, n, gov_length)
+    lens = np.diff(np.append(starts, n))
+    attr_bytes = int(counts[moving].sum()) * 11 * 4
+    chunk = key_bytes + counts.sum() * 11 * 4 + (lens - 1) * (residual_bytes + attr_bytes)
+    gov = np.repeat(np.arange(len(starts)), lens)
+    stored = np.repeat(moving[None], n, 0)
+    stored[starts] = True
+    return StreamLayout(
+        name=f"{scene.name}-approx", content_hash=f"{scene.content_hash()}-approx{gov_length}", fps=scene.fps,
+        object_ids=ids, gaussians=counts, mean_scale=scales, boxes=boxes, gov_start=starts,
+        chunk_bytes=chunk.astype(np.int64), dyn=np.repeat(moving[None].astype(float), len(starts), 0),
+        stored=stored, colour_key=starts[gov], colour_key_bytes=np.full(n, key_bytes), colour="hash",
+    )

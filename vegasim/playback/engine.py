@@ -178,7 +178,14 @@ class Engine:
             if self.mlp_on_npu and self.hash_colour:
                 self.est_npu[i] = self.m[("mlp", "npu")].predict_ms(**self.f_gauss[i])
         self.est = est
-        self.est_recon_ms = np.array([self.m[("reconstruct", "cpu")].predict_ms(**f) for f in self.f_recon])
+        # Estimates of every per-object task on every processor it may run on, in ns.
+        self.est_ns_tab: dict[tuple[str, str, int], int] = {}
+        for i in range(len(n)):
+            for task, feats in (("hash", self.f_gauss[i]), ("mlp", self.f_gauss[i]), ("sort", self.f_sort[i]),
+                                ("reconstruct", self.f_recon[i])):
+                for p in dev.processors:
+                    if (task, p) in self.m:
+                        self.est_ns_tab[(task, p, i)] = int(round(self.m[(task, p)].predict_ms(**feats) * 1e6))
 
     # ---------------------------------------------------------------- clock helpers
     def _media_ns(self, v: int) -> int:
@@ -203,9 +210,12 @@ class Engine:
         return self.lanes.submit(t)
 
     def _task(self, run: "_FrameRun", task: str, proc: str, feats: dict, key: tuple, obj: int,
-              then: Callable[[Task], None]) -> Task:
+              then: Callable[[Task], None], i: int = -1) -> Task:
+        """A task of ``run``; per-object tasks (object index ``i``) take their estimate from the
+        table built once in :meth:`_prepare_estimates`."""
+        est = self.est_ns_tab.get((task, proc, i)) if i >= 0 else None
         return Task(task, proc, self.m[(task, proc)], feats, key, run.k, obj,
-                    int(feats.get("gaussians", 0)), then, run)
+                    int(feats.get("gaussians", 0)), then, run, est)
 
     # ---------------------------------------------------------------- network callbacks
     def _on_level(self, now: int, buffered_ns: int) -> None:
@@ -326,24 +336,27 @@ class Engine:
         switch = bool(lay.colour_key[v] >= 0 and key != self.cur_key and lay.colour_key_bytes[v] > 0)
         fixed_ms = 0.0
         serial = (-1,)
-        noop = _noop
+        culled = env.event()
+        tasks: list[tuple[str, dict, int, int]] = []  # the serial CPU part: (task, features, object, index)
         if switch:
-            f = gov_switch_features(int(lay.colour_key_bytes[v]))
-            t = self._submit(self._task(run, "gov_switch", "cpu", f, serial, -1, noop))
-            fixed_ms += t.est_ns / 1e6
+            tasks.append(("gov_switch", gov_switch_features(int(lay.colour_key_bytes[v])), -1, -1))
         if entering:
             changed = np.ones(lay.n_objects, bool)
         elif v != self.cur_v:
             changed = lay.stored[v]
         else:  # the same video frame again (a new view of it): nothing to rebuild
             changed = np.zeros(lay.n_objects, bool)
-        for i in np.flatnonzero(changed):
-            t = self._submit(self._task(run, "reconstruct", "cpu", self.f_recon[i], serial, int(lay.object_ids[i]), noop))
-        fixed_ms += float(self.est_recon_ms[changed].sum())
-        culled = env.event()
-        t = self._submit(self._task(run, "cull", "cpu", cull_features(lay.n_objects), serial, -1,
-                                    lambda _t: culled.succeed()))
-        fixed_ms += t.est_ns / 1e6
+        tasks += [("reconstruct", self.f_recon[i], int(lay.object_ids[i]), int(i)) for i in np.flatnonzero(changed)]
+        if self.s.early_cull:
+            tasks.append(("cull", cull_features(lay.n_objects), -1, -1))
+        # The policy decides when the serial part ends (with early culling off and nothing to
+        # rebuild, at once).
+        for j, (name, feats, obj, i) in enumerate(tasks):
+            then = (lambda _t: culled.succeed()) if j == len(tasks) - 1 else _noop
+            t = self._submit(self._task(run, name, "cpu", feats, serial, obj, then, i))
+            fixed_ms += t.est_ns / 1e6
+        if not tasks:
+            culled.succeed()
         self.cur_gov = chunk
         self.cur_key = key
         self.cur_v = v
@@ -352,7 +365,7 @@ class Engine:
 
         # Real culling and ranking.
         boxes = lay.boxes[v]
-        vis = visible_boxes(boxes, cam.frustum_planes())
+        vis = visible_boxes(boxes, cam.frustum_planes()) if self.s.early_cull else np.ones(lay.n_objects, bool)
         vidx = np.flatnonzero(vis)
         dist_all = box_distance(boxes, cam.position)
         dist = dist_all[vidx]
@@ -390,12 +403,12 @@ class Engine:
         for rank, o in enumerate(computed):
             i, p = index_of[o.id], decision[o.id]
             run.outstanding += 1
-            self._submit(self._task(run, "sort", p, self.f_sort[i], (rank, 2), o.id, self._finished))
+            self._submit(self._task(run, "sort", p, self.f_sort[i], (rank, 2), o.id, self._finished, i))
             if self.hash_colour:
                 run.outstanding += 2
                 mp = self.device.config.mlp_processor(p)
                 self._submit(self._task(run, "hash", p, self.f_gauss[i], (rank, 0), o.id,
-                                        _then_mlp(self, run, mp, i, rank, o.id)))
+                                        _then_mlp(self, run, mp, i, rank, o.id), i))
         for o in computed:
             i = index_of[o.id]
             self.has_result[i] = True
@@ -422,7 +435,7 @@ class Engine:
             self.observed[p] = a / e if e > 0 else None
         if preroll:
             return None
-        for o, t in run.last_end.items():
+        for o, t in (run.last_end.items() if self.lanes.tracing else ()):
             self.trace.flow(next(self._flow), t.track, t.end_ns - 1 if t.end_ns > t.start_ns else t.end_ns,
                             run.raster.track, run.raster.start_ns, "into raster")
         return self._record(run, view, decision, vidx, dist_all, drawn, computed, cam, start, decide_ns,
@@ -499,9 +512,10 @@ class Engine:
             recs.append(ObjectRecord(k, v, oid, state, True, o.prio, o.dyn, o.prox, o.age, o.gaussians, o.distance,
                                      o.est_ms[d] if d != REUSE else None, mse.get(oid)))
         self.sink.objects(recs)
-        self.trace.slice("frames", f"frame {k}", start, display,
-                         {"video_frame": v, "latency_ms": round(latency_ms, 6), "deadline_met": met,
-                          "computed": len(computed), "visible": n_vis}, cat="frame")
+        if self.lanes.tracing:
+            self.trace.slice("frames", f"frame {k}", start, display,
+                             {"video_frame": v, "latency_ms": round(latency_ms, 6), "deadline_met": met,
+                              "computed": len(computed), "visible": n_vis}, cat="frame")
         self.frames_shown += 1
         self.last_display_ns = display
         self.latencies_ms.append(latency_ms)
@@ -524,7 +538,7 @@ def _then_mlp(eng: Engine, run: _FrameRun, mlp_proc: str, i: int, rank: int, oid
             eng.trace.flow(next(eng._flow), h.track, h.start_ns, m.track, m.start_ns, "hash->mlp")
             eng._finished(m)
 
-        eng._submit(eng._task(run, "mlp", mlp_proc, eng.f_gauss[i], (rank, 1), oid, mlp_done))
+        eng._submit(eng._task(run, "mlp", mlp_proc, eng.f_gauss[i], (rank, 1), oid, mlp_done, i))
         eng._finished(h)
 
     return then

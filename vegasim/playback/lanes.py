@@ -29,10 +29,11 @@ class Task:
                  "then", "start_ns", "end_ns", "track", "run")
 
     def __init__(self, task: str, proc: str, model: Any, feats: dict, key: tuple, frame: int, obj: int,
-                 gaussians: int, then: Callable[["Task"], None], run: Any) -> None:
+                 gaussians: int, then: Callable[["Task"], None], run: Any, est_ns: int | None = None) -> None:
         self.task, self.proc, self.model, self.feats, self.key = task, proc, model, feats, key
         self.frame, self.obj, self.gaussians, self.then, self.run = frame, obj, gaussians, then, run
-        self.est_ns = int(round(model.predict_ms(**feats) * 1e6))  # what a policy would expect
+        # What a policy would expect (the model without jitter); callers that know it pass it.
+        self.est_ns = int(round(model.predict_ms(**feats) * 1e6)) if est_ns is None else est_ns
         self.start_ns = self.end_ns = 0
         self.track = ""
 
@@ -52,6 +53,7 @@ class Lanes:
 
     def __init__(self, env: Environment, device: Any, trace: Any) -> None:
         self.env, self.trace = env, trace
+        self.tracing = type(trace).__name__ != "NullTrace"  # skip formatting what nobody writes
         self._seq = count()
         self.queues = {n: _Queue(n, p) for n, p in device.processors.items()}
         for n, p in device.processors.items():
@@ -64,13 +66,14 @@ class Lanes:
         """Queue ``t`` on its processor (waking an idle lane)."""
         q = self.queues[t.proc]
         heappush(q.heap, (t.key, next(self._seq), t))
-        self._depth(q)
+        if self.tracing:
+            self._depth(q)
         if q.idle:
             q.idle.pop(0).succeed()
         return t
 
     def _serve(self, q: _Queue, track: str) -> Generator:
-        env, proc, heap, trace = self.env, q.proc, q.heap, self.trace
+        env, proc, heap, trace, tracing = self.env, q.proc, q.heap, self.trace, self.tracing
         while True:
             if not heap:
                 ev = env.event()
@@ -78,7 +81,8 @@ class Lanes:
                 yield ev
                 continue
             t: Task = heappop(heap)[2]
-            self._depth(q)
+            if tracing:
+                self._depth(q)
             dur = proc.duration_ns(t.model, t.feats)
             t.start_ns = env.now
             yield env.timeout(dur)
@@ -86,7 +90,9 @@ class Lanes:
             t.end_ns = env.now
             t.track = track
             t.run.account(q.name, dur, t.est_ns)
-            trace.slice(track, t.task, t.start_ns, t.end_ns, {"frame": t.frame, "object": t.obj, "gaussians": t.gaussians})
+            if tracing:
+                trace.slice(track, t.task, t.start_ns, t.end_ns,
+                            {"frame": t.frame, "object": t.obj, "gaussians": t.gaussians})
             t.then(t)
 
     def _depth(self, q: _Queue, flush: bool = False) -> None:

@@ -51,12 +51,15 @@ class FrameQuality:
 
     def __init__(self, reader: Any, layout: StreamLayout, ground_truth: Any, *, mlp: str, reuse: str,
                  order: str, background: Sequence[float], fresh_every: int, frames_dir: Path | None = None,
-                 threads: int | None = None) -> None:
+                 threads: int | None = None, save_at: Sequence[int] | None = None) -> None:
         self.reader, self.layout, self.gt = reader, layout, ground_truth
         self.mlp_kind, self.reuse, self.order = mlp, reuse, order
         self.background = tuple(background)
         self.fresh_every = int(fresh_every)
         self.frames_dir = frames_dir
+        # Video frames whose images to save (the first shown frame at or after each: a slow
+        # policy skips video frames); None saves every shown frame.
+        self._save_at = None if save_at is None else sorted(int(x) for x in save_at)
         self.threads = threads
         self._govs: OrderedDict[int, Any] = OrderedDict()
         self._decoders: OrderedDict[tuple[int, int], Any] = OrderedDict()
@@ -139,7 +142,7 @@ class FrameQuality:
             fresh_img, _ = self._raster(fparts, camera, exact=True)
             fresh = (psnr(fresh_img, gt), ssim(fresh_img, gt), delta_e2000_fast(fresh_img, gt))
         t4 = time.perf_counter()
-        if self.frames_dir is not None:
+        if self.frames_dir is not None and self._wanted(v):
             _save_png(self.frames_dir / f"{frame:05d}-render.png", image)
             _save_png(self.frames_dir / f"{frame:05d}-truth.png", gt)
             if fresh_img is not None:
@@ -150,6 +153,15 @@ class FrameQuality:
         w["metrics_s"] += t3 - t2
         w["fresh_s"] += t4 - t3
         return Quality(p, s, de, tile_pairs, obj_mse, fresh[0], fresh[1], fresh[2], (t4 - t0) * 1e3)
+
+    def _wanted(self, v: int) -> bool:
+        if self._save_at is None:
+            return True
+        hit = False
+        while self._save_at and self._save_at[0] <= v:
+            self._save_at.pop(0)
+            hit = True
+        return hit
 
     # -- raster --------------------------------------------------------------------------
     def _raster(self, parts: list, camera: Camera, *, exact: bool) -> tuple[np.ndarray, int]:
