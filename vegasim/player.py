@@ -21,7 +21,7 @@ from __future__ import annotations
 import logging
 import time
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 from .errors import UserError
 from .playback.outputs import CsvSink, RunDir, write_json
@@ -98,10 +98,12 @@ def open_stream(sc: Scenario, progress: bool = False) -> Any:
 
 
 def play(sc: Scenario, run_dir: RunDir, *, render: bool = True, progress: bool = False,
-         save_frames: bool = False, stream: Any = None, scene: Any = None, layout: Any = None,
+         save_frames: bool | Sequence[int] = False, stream: Any = None, scene: Any = None, layout: Any = None,
          cameras: Any = None, on_frame: Callable[[int], None] | None = None) -> dict[str, Any]:
     """Run scenario ``sc`` into ``run_dir`` (not committed here); returns the summary.
 
+    ``save_frames``: True saves every shown frame's images; a list of video frames saves the
+    first shown frame at or after each (what ``vegasim compare`` shows).
     ``stream``, ``scene``, ``layout`` and ``cameras`` may be given to skip building them (tests
     and benchmarks pass hand-made layouts and cameras for timeline-only runs)."""
     from .core import Environment
@@ -147,6 +149,7 @@ def play(sc: Scenario, run_dir: RunDir, *, render: bool = True, progress: bool =
             stream, layout, GroundTruth(scene, sc.render.background),
             mlp="int8" if config.mlp_on_npu else "fp32", reuse=sc.player.reuse, order=sc.player.order,
             background=sc.render.background, fresh_every=sc.output.fresh_every, frames_dir=frames_dir,
+            save_at=None if save_frames is True else list(save_frames or ()),
         )
     env = Environment()
     device = build_device(env, profile, config, seed=sc.seed, jitter=sc.device.jitter, thermal=sc.device.thermal)
@@ -184,6 +187,8 @@ def play(sc: Scenario, run_dir: RunDir, *, render: bool = True, progress: bool =
     trace.close({"scenario": sc.name, "policy": policy.name, "device": profile.name, "config": config.name,
                  "seed": sc.seed, "stream": layout.name, "stream_hash": layout.content_hash})
     summary["wall"]["wall_total_s"] = time.perf_counter() - wall0
+    # The resolved scenario, so that the run can be looked at again (vegasim viz rebuilds its scene).
+    write_json(run_dir.path("scenario.json"), {**sc.to_dict(), "source_file": sc.source_file})
     return write_json(run_dir.path("summary.json"), summary)
 
 

@@ -17,7 +17,7 @@ import json
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 from .scenario import Scenario, load_scenario
 
@@ -59,13 +59,14 @@ def resolve(scenario_or_path: Scenario | str | Path, overrides: Mapping[str, Any
 
 def run_scenario(scenario_or_path: Scenario | str | Path, *, overrides: Mapping[str, Any] | None = None,
                  out: str | Path | None = None, render: bool = True, progress: bool = False,
-                 save_frames: bool | None = None, **play_kwargs: Any) -> RunResult:
+                 save_frames: bool | Sequence[int] | None = None, **play_kwargs: Any) -> RunResult:
     """Run one scenario; returns its :class:`RunResult`.
 
     :param overrides: dotted keys, e.g. ``{"player.policy": "random", "seed": 3}``.
     :param out: run directory (default: the scenario's ``output.dir`` with its placeholders).
     :param render: decode, rasterize and measure quality (``False``: timeline only).
-    :param save_frames: write PNGs (default: the scenario's ``output.save_frames``).
+    :param save_frames: write PNGs (default: the scenario's ``output.save_frames``); a list of
+        video frames writes only the first shown frame at or after each.
     """
     from .player import default_run_dir, play
     from .playback.outputs import RunDir
@@ -76,7 +77,7 @@ def run_scenario(scenario_or_path: Scenario | str | Path, *, overrides: Mapping[
     target = Path(out) if out is not None else default_run_dir(sc)
     rd = RunDir(target)
     try:
-        summary = play(sc, rd, render=render, progress=progress, save_frames=save and render, **play_kwargs)
+        summary = play(sc, rd, render=render, progress=progress, save_frames=save if render else False, **play_kwargs)
         final = rd.commit()
     except BaseException:
         rd.abort()
