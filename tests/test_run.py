@@ -41,7 +41,7 @@ def timeline(tmp_path: Path, name: str, **over) -> dict:
 def test_run_directory_schema(tmp_path):
     s = timeline(tmp_path, "a")
     d = tmp_path / "a"
-    assert sorted(p.name for p in d.iterdir()) == ["frames.csv", "objects.csv", "summary.json", "trace.json"]
+    assert sorted(p.name for p in d.iterdir()) == ["frames.csv", "objects.csv", "scenario.json", "summary.json", "trace.json"]
     summary = json.loads((d / "summary.json").read_text())
     assert summary == json.loads(json.dumps(s))  # what play() returned is what it wrote
     for k in REQUIRED:
@@ -102,3 +102,92 @@ def test_cli_bad_names_are_one_line_errors(cli, tmp_path):
         assert code == 2, (args, err)
         assert msg in err and err.count("\n") == 1 and "Traceback" not in err, err
         assert not out.exists()
+
+
+# -- real streams: a tiny encode of the quickstart scene, once per session ------------------
+TINY = {"scene.scale": 0.05, "scene.frames": 6, "render.width": 96, "render.height": 54,
+        "encoder.key_iters": 20, "encoder.residual_iters": 4, "encoder.gov": "fixed", "encoder.gov_length": 3,
+        "encoder.dyn_iters": 2, "encoder.rig_width": 64, "encoder.dyn_width": 64, "encoder.rd_views": 2,
+        "encoder.quality_views": 1, "encoder.batch": 8192, "encoder.levels": 8, "encoder.finest_resolution": 256,
+        "encoder.big_log2_table": 14, "encoder.tiny_log2_table": 8, "encoder.mlp_hidden": 32,
+        "player.max_fps": 30.0, "output.fresh_every": 2}
+
+
+def _sets(over: dict) -> list[str]:
+    out = []
+    for k, v in over.items():
+        out += ["--set", f"{k}={json.dumps(v) if isinstance(v, str) else str(v).lower() if isinstance(v, bool) else v}"]
+    return out
+
+
+@pytest.fixture(scope="module")
+def tiny_stream():
+    from vegasim.player import open_stream
+
+    return open_stream(load_scenario("quickstart", TINY))
+
+
+def test_full_run_with_quality(tiny_stream, tmp_path):
+    r = run_scenario("quickstart", overrides={**TINY, "player.policy": "vega"}, out=tmp_path / "r", save_frames=True)
+    s = r.summary
+    assert s["rendered"] and s["frames_shown"] == 6 and s["stream_hash"]
+    assert 5 < s["psnr_mean"] < 60 and 0 < s["ssim_mean"] <= 1 and s["delta_e2000_mean"] > 0
+    assert s["psnr_fresh_mean"] is not None and s["scheduling_loss_psnr_db"] is not None
+    fr, ob = r.frames, r.objects
+    assert fr.psnr_db.notna().all() and fr.tile_pairs_real.gt(0).all()
+    assert fr.psnr_fresh_db.notna().sum() == 3  # every 2nd shown frame
+    assert ob.loc[ob.state.isin(["cpu", "gpu", "reuse"]), "mse"].notna().any()
+    pngs = sorted(p.name for p in (r.run_dir / "frames").iterdir())
+    assert "00000-render.png" in pngs and "00000-truth.png" in pngs and "00000-fresh.png" in pngs
+
+
+def test_no_render_gives_the_same_timeline(tiny_stream, tmp_path):
+    over = {**TINY, "player.policy": "vega", "seed": 2}
+    a = run_scenario("quickstart", overrides=over, out=tmp_path / "a")
+    b = run_scenario("quickstart", overrides=over, out=tmp_path / "b", render=False)
+    c = run_scenario("quickstart", overrides=over, out=tmp_path / "c")
+    timeline_cols = [col for col in a.frames.columns if "psnr" not in col and "ssim" not in col
+                     and "delta_e" not in col and col != "tile_pairs_real"]
+    assert a.frames[timeline_cols].equals(b.frames[timeline_cols])
+    assert (tmp_path / "a" / "trace.json").read_bytes() == (tmp_path / "b" / "trace.json").read_bytes()
+    strip = lambda s: {k: v for k, v in s.items() if "wall" not in k}  # noqa: E731
+    assert strip(a.summary) == strip(c.summary)
+    for f in ("trace.json", "frames.csv", "objects.csv", "summary.json"):
+        if f != "summary.json":
+            assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "c" / f).read_bytes()
+
+
+def test_zero_bandwidth_ends_within_its_bound(tiny_stream, cli, tmp_path):
+    over = {**TINY, "network.trace": "traces/bw-zero.csv", "network.stall_allowance_s": 1.0}
+    code, out, err = cli("run", "quickstart", "--out", tmp_path / "z", "--no-render", *_sets(over))
+    assert code == 2 and "gave up" in err and err.count("\n") == 1
+    s = json.loads((tmp_path / "z" / "summary.json").read_text())
+    assert s["gave_up"] and s["frames_shown"] == 0 and s["simulated_ms"] == pytest.approx(1200.0)
+
+
+def test_corrupt_chunk_stops_or_is_concealed(tiny_stream, cli, tmp_path):
+    chunk = tiny_stream.chunk_path(1)
+    good = chunk.read_bytes()
+    try:
+        chunk.write_bytes(good[:-10] + b"0123456789")
+        existing = tmp_path / "keep"
+        existing.mkdir()
+        (existing / "summary.json").write_text("{}")
+        code, out, err = cli("run", "quickstart", "--out", existing, "--no-render", *_sets(TINY))
+        assert code == 2 and "gov_0001.safetensors" in err and "checksum" in err and err.count("\n") == 1
+        assert [p.name for p in existing.iterdir()] == ["summary.json"]
+        assert (existing / "summary.json").read_text() == "{}"
+        code, out, err = cli("run", "quickstart", "--out", tmp_path / "c", "--no-render",
+                             *_sets({**TINY, "network.on_corrupt": "conceal"}))
+        assert code == 0, err
+        s = json.loads((tmp_path / "c" / "summary.json").read_text())
+        assert s["concealed_govs"] == [1] and s["frames_concealed"] == 3
+    finally:
+        chunk.write_bytes(good)
+
+
+def test_cli_run_prints_a_summary(tiny_stream, cli, tmp_path):
+    code, out, err = cli("run", "quickstart", "--policy", "random", "--seed", "4", "--out", tmp_path / "r",
+                         *_sets(TINY))
+    assert code == 0, err
+    assert "random on galaxy-s24 (cpu+gpu+npu), seed 4" in out and "PSNR" in out and "wrote" in out

@@ -5,6 +5,8 @@ the device's processors (the policy decides which objects to compute where, unde
 budget) and, unless --no-render, really decoded, rasterized and compared with ground truth.
 The run directory gets summary.json, frames.csv, objects.csv and trace.json (open it in
 https://ui.perfetto.dev); it is written under a temporary name and renamed when complete.
+Exit code 2 on bad input, and when playback gave up (a dead or far too slow link: the run
+directory is still written, with its stalls).
 """
 
 from __future__ import annotations
@@ -58,6 +60,12 @@ def run(args: argparse.Namespace) -> int:
           + (f"   (all fresh: {s['psnr_fresh_mean']:.2f} dB)" if s.get("psnr_fresh_mean") is not None else "") + "\n")
     w(f"  energy {_num(s['energy_per_frame_mj'])} mJ/frame   wall {s['wall']['wall_total_s']:.1f} s\n")
     w(f"wrote {res.run_dir}\n")
+    if s["gave_up"]:
+        # The run is written (its stalls are in summary.json), but playback did not finish:
+        # a script should not take it for a good run.
+        sys.stderr.write(f"vegasim run: error: playback gave up after {s['stall_ms']:.0f} ms of stalls "
+                         f"({s['frames_shown']} frames shown; network.stall_allowance_s)\n")
+        return 2
     return 0
 
 

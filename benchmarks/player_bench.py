@@ -1,0 +1,239 @@
+"""Player benchmarks: timeline speed, memory over long runs, a full run's time and memory, and
+the paper's checks (docs/benchmarks/player.md has the figures and how they were taken).
+
+    python benchmarks/player_bench.py timeline [--scenario court] [--repeats 7]
+    python benchmarks/player_bench.py memory [--frames 300 3000]
+    python benchmarks/player_bench.py full [--scenario court] [--policy vega]
+    python benchmarks/player_bench.py paper [--seeds 3] [--render]
+
+``--approx`` uses :func:`vegasim.playback.content.layout_from_scene` (the scene's own counts,
+boxes and scales, approximate GOVs and chunk sizes) instead of the encoded stream, for a
+timeline before the stream exists. Timings are medians of repeats (the machine is shared).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _rss_mb() -> float:
+    """Current resident set size of this process (MB)."""
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
+def _peak_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def _content(name: str, approx: bool, overrides: dict | None = None):
+    """(scenario, layout, cameras, stream, scene) for a scenario."""
+    from vegasim.player import Cameras, open_stream, viewpoint_of
+    from vegasim.playback.content import layout_from_reader, layout_from_scene
+    from vegasim.scenario import load_scenario
+    from vegasim.scene import build_scene
+
+    sc = load_scenario(name, overrides or {})
+    scene = build_scene(sc)
+    stream = None
+    if approx:
+        layout = layout_from_scene(scene)
+    else:
+        stream = open_stream(sc, progress=True)
+        layout = layout_from_reader(stream, sc.player.stream)
+    cams = Cameras(viewpoint_of(sc, scene), sc.render.width, sc.render.height, sc.render.fov_deg)
+    return sc, layout, cams, stream, scene
+
+
+def _engine_once(sc, layout, cams, *, trace_path=None, csv_dir=None):
+    """One timeline run; returns (wall seconds of the DES run alone, engine)."""
+    from vegasim.core import Environment
+    from vegasim.network import BandwidthTrace
+    from vegasim.playback.engine import Engine
+    from vegasim.playback.outputs import CsvSink
+    from vegasim.playback.settings import PlayerSettings
+    from vegasim.player import check_names
+    from vegasim.soc import build_device
+    from vegasim.trace import NullTrace, TraceWriter
+
+    class NullSink:
+        def frame(self, r):
+            pass
+
+        def objects(self, rs):
+            pass
+
+    policy, profile, config, bw = check_names(sc)
+    bw = BandwidthTrace.from_csv(sc.resolve_path(sc.network.trace, "network.trace"))
+    env = Environment()
+    dev = build_device(env, profile, config, seed=sc.seed, jitter=sc.device.jitter)
+    sink = CsvSink(Path(csv_dir) / "frames.csv", Path(csv_dir) / "objects.csv") if csv_dir else NullSink()
+    trace = TraceWriter(trace_path, process_name="bench") if trace_path else NullTrace()
+    eng = Engine(env, dev, layout, policy, cams, PlayerSettings.from_scenario(sc), bw, seed=sc.seed,
+                 sink=sink, trace=trace)
+    t = time.perf_counter()
+    eng.run()
+    dt = time.perf_counter() - t
+    trace.close()
+    if csv_dir:
+        sink.close()
+    return dt, eng
+
+
+def cmd_timeline(a: argparse.Namespace) -> None:
+    import tempfile
+
+    sc, layout, cams, _, _ = _content(a.scenario, a.approx, {"player.policy": a.policy})
+    video_s = layout.n_frames / layout.fps
+    _engine_once(sc, layout, cams)  # warm-up
+    rows = {}
+    for label, kw in (("des only", {}), ("with csv", "csv"), ("with csv + trace", "trace")):
+        ts = []
+        for _ in range(a.repeats):
+            with tempfile.TemporaryDirectory() as d:
+                extra = {} if kw == {} else {"csv_dir": d}
+                if kw == "trace":
+                    extra["trace_path"] = Path(d) / "trace.json"
+                dt, eng = _engine_once(sc, layout, cams, **extra)
+                ts.append(dt)
+        med = statistics.median(ts)
+        rows[label] = med
+        print(f"{a.scenario} {a.policy} timeline ({label}): median {med * 1e3:.1f} ms over {a.repeats} "
+              f"(min {min(ts) * 1e3:.1f}) for {eng.frames_shown} shown frames of {video_s:.1f} s video: "
+              f"{video_s / med:.0f}x real time")
+
+
+def cmd_memory(a: argparse.Namespace) -> None:
+    for n in a.frames:
+        out = subprocess.run([sys.executable, __file__, "_mem", "--scenario", a.scenario, "--frames", str(n)]
+                             + (["--approx"] if a.approx else []), capture_output=True, text=True, check=True)
+        print(out.stdout.strip())
+
+
+def cmd_mem_child(a: argparse.Namespace) -> None:
+    import tempfile
+
+    from vegasim.playback.outputs import RunDir
+    from vegasim.player import play
+
+    sc, layout, cams, stream, scene = _content(a.scenario, a.approx)
+    loops = -(-a.frames // layout.n_frames)
+    sc = sc.with_overrides({"player.loops": loops, "player.max_fps": layout.fps, "player.policy": "vega"})
+    samples = {}
+    shown = [0]
+
+    def on_frame(v_abs):
+        shown[0] += 1
+        if shown[0] in (100, 300, 1000, 3000, a.frames):
+            samples[shown[0]] = _rss_mb()
+
+    with tempfile.TemporaryDirectory() as d:
+        rd = RunDir(Path(d) / "run")
+        t = time.perf_counter()
+        before = _rss_mb()
+        s = play(sc, rd, render=False, layout=layout, cameras=cams, on_frame=on_frame)
+        dt = time.perf_counter() - t
+        size = sum(p.stat().st_size for p in rd.tmp.iterdir()) / 2**20
+    print(f"{a.scenario}: {s['frames_shown']} shown frames ({loops} loops) in {dt:.1f} s; RSS before {before:.0f} MB, "
+          + ", ".join(f"at frame {k}: {v:.0f} MB" for k, v in sorted(samples.items()))
+          + f"; peak {_peak_mb():.0f} MB; run directory {size:.0f} MB")
+
+
+def cmd_full(a: argparse.Namespace) -> None:
+    import tempfile
+
+    from vegasim.run import run_scenario
+
+    over = {"player.policy": a.policy}
+    sc, layout, cams, stream, scene = _content(a.scenario, False, over)
+    with tempfile.TemporaryDirectory() as d:
+        for label in ("cold ground truth" if a.cold else None, "cached"):
+            if label is None:
+                continue
+            t = time.perf_counter()
+            r = run_scenario(sc, out=Path(d) / "run", render=True, stream=stream, scene=scene, layout=layout,
+                             cameras=cams)
+            dt = time.perf_counter() - t
+            s = r.summary
+            w = s["wall"]
+            print(f"{a.scenario} {a.policy} full run ({label}): {dt:.1f} s wall, {s['frames_shown']} frames, "
+                  f"PSNR {s['psnr_mean']:.2f} dB; peak RSS {_peak_mb():.0f} MB")
+            print("  where the time goes: " + ", ".join(f"{k[5:]} {v:.1f}" for k, v in w.items() if k.endswith("_s")))
+
+
+def cmd_paper(a: argparse.Namespace) -> None:
+    """The checks of docs/benchmarks/player.md: Base FPS, vega at 30 FPS, vega vs random over
+    seeds and viewpoint traces, PSNR by configuration."""
+    import tempfile
+
+    from vegasim.run import run_scenario
+
+    results = []
+    with tempfile.TemporaryDirectory() as d:
+        def go(name, content, **over):
+            sc, layout, cams, stream, scene = content
+            s2 = sc.with_overrides({**over, "output.trace": False})
+            r = run_scenario(s2, out=Path(d) / "r", render=a.render, stream=stream, scene=scene, layout=layout,
+                             cameras=None if "viewpoint.trace" in over else cams)
+            s = r.summary
+            row = {"scenario": name, **over, **{k: s[k] for k in (
+                "fps", "deadline_met_ratio", "latency_p50_ms", "latency_p95_ms", "objects_computed_mean",
+                "psnr_mean", "ssim_mean", "psnr_fresh_mean", "stall_count")}}
+            results.append(row)
+            print(json.dumps(row))
+
+        for name in a.scenarios:
+            content = _content(name, a.approx)
+            for dev in ("galaxy-s24", "galaxy-s25"):
+                for cull in (True, False):
+                    go(name, content, **{"player.policy": "all", "device.name": dev, "player.early_cull": cull})
+                for pol in ("vega", "random", "critical", "optimal", "dyn-only", "prox-only"):
+                    for seed in range(a.seeds):
+                        go(name, content, **{"player.policy": pol, "device.name": dev, "seed": seed})
+                for cfg in ("cpu", "cpu+gpu"):
+                    go(name, content, **{"player.policy": "vega", "device.name": dev, "device.config": cfg})
+    if a.out:
+        Path(a.out).write_text(json.dumps(results, indent=1))
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="cmd", required=True)
+    t = sub.add_parser("timeline")
+    t.add_argument("--scenario", default="court")
+    t.add_argument("--policy", default="vega")
+    t.add_argument("--repeats", type=int, default=7)
+    m = sub.add_parser("memory")
+    m.add_argument("--scenario", default="court")
+    m.add_argument("--frames", type=int, nargs="+", default=[300, 3000])
+    c = sub.add_parser("_mem")
+    c.add_argument("--scenario", default="court")
+    c.add_argument("--frames", type=int, default=300)
+    f = sub.add_parser("full")
+    f.add_argument("--scenario", default="court")
+    f.add_argument("--policy", default="vega")
+    f.add_argument("--cold", action="store_true", help="also time a run with an empty ground-truth cache first")
+    q = sub.add_parser("paper")
+    q.add_argument("--scenarios", nargs="+", default=["kitchen", "court"])
+    q.add_argument("--seeds", type=int, default=3)
+    q.add_argument("--render", action="store_true")
+    q.add_argument("--out", help="write the rows as JSON")
+    for s in (t, m, c, f, q):
+        s.add_argument("--approx", action="store_true", help="the scene's approximate layout, no encoded stream")
+    a = p.parse_args()
+    {"timeline": cmd_timeline, "memory": cmd_memory, "_mem": cmd_mem_child, "full": cmd_full,
+     "paper": cmd_paper}[a.cmd](a)
+
+
+if __name__ == "__main__":
+    main()
