@@ -59,9 +59,9 @@ def _knapsack(objs: list[ObjectView], value: np.ndarray, procs: tuple[str, ...],
     """The DP of the module docstring; returns object id -> processor or reuse."""
     b = [max(0.0, float(budgets.get(p, 0.0))) for p in procs] + [0.0] * (2 - len(procs))
     top = max(b)
-    if top <= 0:
-        return {o.id: REUSE for o in objs}
     step = top / resolution
+    if not step > 0:  # no budget, or one too small to grid (the greedy incumbent covers it)
+        return {o.id: REUSE for o in objs}
     cap = [int(math.floor(x / step + 1e-9)) for x in b]
     big = 1 << 30
     w = np.full((len(objs), 2), big, np.int64)  # rounded-up times in steps; big = cannot go there
