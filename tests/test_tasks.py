@@ -130,3 +130,25 @@ def test_cost_features():
     assert raster_features(5, 6.5, 7, 8) == {"gaussians": 5.0, "tile_pairs": 6.5, "pixels": 7.0, "objects": 8.0}
     assert changed_objects(True, np.array([False, True])).tolist() == [True, True]
     assert changed_objects(False, np.array([False, True])).tolist() == [False, True]
+
+
+def test_host_measurements_fit_into_a_loadable_profile(tmp_path, monkeypatch):
+    import tomllib
+
+    from vegasim.errors import UserError
+    from vegasim.soc.calibrate import fit_models, profile_toml
+    from vegasim.soc.profile import host_profile_path, load_profile, parse_profile
+    from vegasim.tasks.host import measure_host
+
+    monkeypatch.setenv("VEGASIM_CACHE", str(tmp_path))
+    with pytest.raises(UserError, match="run `vegasim calibrate --host`"):
+        load_profile("host")
+    rows = measure_host(sizes=(500, 1000, 2000), repeats=1, raster_sizes=(300, 1000, 3000))
+    fits = fit_models(rows, where="host")
+    assert {t for t, _ in fits} == {"hash", "mlp", "sort", "raster", "reconstruct", "cull", "gov_switch"}
+    assert {p for t, p in fits if t == "mlp"} == {"cpu", "gpu", "npu"}
+    text = profile_toml("host", load_profile("galaxy-s24"), fits, "host kernels")
+    parse_profile(tomllib.loads(text), "host")
+    host_profile_path().write_text(text)
+    prof = load_profile("host")
+    assert prof.name == "host" and prof.model("hash", "gpu").predict_ms(gaussians=1000) > 0

@@ -5,6 +5,11 @@ MEASUREMENTS.csv has one row per measured run: ``task,processor,<feature columns
 (task, processor) group is fitted by non-negative least squares; R² and residuals are
 printed; too few rows or a singular fit is an error. The written profile takes its
 processors, power figures and unfitted models from ``--base``.
+
+With ``--host`` nothing is read: this machine's own hash, MLP, sort, raster, reconstruction,
+culling and GOV-switch kernels are timed (:mod:`vegasim.tasks.host`), fitted the same way and
+written as the ``host`` profile (default: the cache's ``profiles/host.toml``, where
+``--device host`` finds it), so that a run can simulate "this laptop as the phone".
 """
 
 from __future__ import annotations
@@ -18,21 +23,40 @@ HELP = "fit latency models from measurements into a device profile"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("measurements", help="CSV of measured task runs")
-    p.add_argument("--device", required=True, help="name of the new device profile")
-    p.add_argument("--out", required=True, help="profile TOML to write")
+    p.add_argument("measurements", nargs="?", help="CSV of measured task runs (not with --host)")
+    p.add_argument("--device", help="name of the new device profile (--host: host)")
+    p.add_argument("--out", help="profile TOML to write (--host: the cache's profiles/host.toml)")
     p.add_argument("--base", default="galaxy-s24", help="profile giving processors, power and unfitted models")
+    p.add_argument("--host", action="store_true", help="measure this machine's kernels instead of reading a CSV")
+    p.add_argument("--repeats", type=int, default=5, help="--host: timed runs per size (the median is kept)")
 
 
 def run(args: argparse.Namespace) -> int:
     from ..errors import UserError
     from ..soc.calibrate import fit_models, profile_toml, read_measurements
-    from ..soc.profile import load_profile, parse_profile
+    from ..soc.profile import host_profile_path, load_profile, parse_profile
 
-    rows = read_measurements(args.measurements)
-    fits = fit_models(rows, where=args.measurements)
+    if args.host:
+        if args.measurements:
+            raise UserError("--host measures this machine; give no measurements file", where="calibrate")
+        from ..tasks.host import measure_host
+
+        rows = measure_host(repeats=max(1, args.repeats),
+                            progress=lambda msg: sys.stderr.write(f"measuring {msg}\n"))
+        source = "host kernels"
+        args.device = args.device or "host"
+        args.out = args.out or str(host_profile_path())
+        fits = fit_models(rows, where=source)
+        if args.out and Path(args.out).suffix == ".csv":
+            raise UserError("the profile is TOML", where=str(args.out))
+    else:
+        if not args.measurements or not args.device or not args.out:
+            raise UserError("give MEASUREMENTS.csv, --device and --out (or --host)", where="calibrate")
+        rows = read_measurements(args.measurements)
+        source = args.measurements
+        fits = fit_models(rows, where=args.measurements)
     base = load_profile(args.base)
-    text = profile_toml(args.device, base, fits, args.measurements)
+    text = profile_toml(args.device, base, fits, source)
     import tomllib
 
     parse_profile(tomllib.loads(text), args.out)  # the written profile must load

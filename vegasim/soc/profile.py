@@ -111,9 +111,23 @@ class DeviceProfile:
         return f"{self.name}: {procs}. {self.description}"
 
 
+HOST = "host"
+"""The profile ``vegasim calibrate --host`` measures on this machine (kept in the cache)."""
+
+
+def host_profile_path() -> Path:
+    """Where the measured ``host`` profile lives: ``cache_dir("profiles")/host.toml``."""
+    from ..cache import cache_dir
+
+    return cache_dir("profiles") / f"{HOST}.toml"
+
+
 def list_profiles() -> list[str]:
-    """Names of the shipped device profiles."""
-    return sorted(p.stem for p in PROFILE_DIR.glob("*.toml"))
+    """Names of the shipped device profiles (and ``host`` once it has been measured)."""
+    names = sorted(p.stem for p in PROFILE_DIR.glob("*.toml"))
+    if HOST not in names and host_profile_path().exists():
+        names.append(HOST)
+    return names
 
 
 def load_profile(name_or_path: str | Path) -> DeviceProfile:
@@ -121,6 +135,11 @@ def load_profile(name_or_path: str | Path) -> DeviceProfile:
     p = Path(name_or_path)
     if p.suffix != ".toml":
         p = PROFILE_DIR / f"{name_or_path}.toml"
+        if not p.exists() and str(name_or_path) == HOST:
+            p = host_profile_path()
+            if not p.exists():
+                raise UserError("no host profile yet: run `vegasim calibrate --host` to measure this machine",
+                                where="device")
         if not p.exists():
             raise UserError(
                 f"unknown device {name_or_path!r}; valid names: {', '.join(list_profiles())}",

@@ -53,7 +53,8 @@ def _random_key_colour(spec, rng: np.random.Generator):
 
 
 def measure_host(sizes: tuple[int, ...] = (2000, 5000, 10000, 20000, 40000), repeats: int = 5,
-                 progress: Callable[[str], None] | None = None) -> list[dict[str, float | str]]:
+                 progress: Callable[[str], None] | None = None,
+                 raster_sizes: tuple[int, ...] = (5000, 20000, 60000)) -> list[dict[str, float | str]]:
     """Measurement rows (``task``, ``processor``, features, ``latency_ms``) for
     :func:`vegasim.soc.calibrate.fit_models` (see the module docstring)."""
     from ..camera import Camera
@@ -96,7 +97,7 @@ def measure_host(sizes: tuple[int, ...] = (2000, 5000, 10000, 20000, 40000), rep
                  np.full(n, 0.5, np.float32)]
         add("reconstruct", ("cpu",), _median_ms(lambda: [a.copy() for a in attrs], repeats), gaussians=n)
     say("raster")
-    for n in (5000, 20000, 60000):
+    for n in raster_sizes:
         for s in (0.004, 0.02):
             q = rng.standard_normal((n, 4))
             q /= np.linalg.norm(q, axis=1, keepdims=True)
