@@ -1,0 +1,390 @@
+"""Encoding frames into GOVs: the cost oracle that the GOV planner drives (paper §5.1-5.4).
+
+:class:`GovCoder` encodes a frame when the planner asks (:meth:`GovCoder.key` starts a GOV,
+:meth:`GovCoder.residual` adds to it), writes each GOV's chunk as soon as the next one starts,
+and returns each frame's cost: R, the bytes of the frame's tensors, and D, the 8-bit SSE of
+the frame as a player would reconstruct it (geometry from the key and residual frames, colours
+from the decoder) against the ground-truth render, summed over the distortion views.
+
+What each codec stores (:data:`MODES`):
+
+======  ==================================  ==================================================
+codec   key frame                           residual frame
+======  ==================================  ==================================================
+vega    geometry, big hash + MLP            tiny hash; changed attributes of dynamic objects
+tiny    geometry, big hash + MLP            tiny hash; changed attributes of every object
+big     geometry, big hash + MLP            own big hash + MLP; changed attributes, every object
+base    geometry, explicit SH               explicit SH and changed attributes, every object
+3dgs    geometry, explicit SH               every attribute and SH of every object (fp32)
+======  ==================================  ==================================================
+
+"Changed" is exact: an attribute array equal to the key frame's is not stored (the reader
+takes the key's). Residual geometry is quantised as ``encoder.quantize`` says (not 3dgs).
+
+A residual frame's tiny hash is trained on the Gaussians whose SH differ from the key frame's
+plus as many unchanged ones as anchors (so the shared table keeps their residual at zero);
+where no SH changed, the tiny table is left at zero, which is what training would converge to,
+and no time is spent. The ``big`` rung's per-frame big hash is the key's fine-tuned for
+``residual_iters`` steps on the frame's SH (training one from scratch per frame would cost
+``key_iters`` per frame and change nothing in what the rung shows).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from ..camera import Camera
+from ..gaussians import Gaussians
+from . import container as C
+from .dynamicity import Dynamicity, displacement_dynamicity, gradient_dynamicity, spearman
+from .gov import FrameCost
+from .stream import sse_8bit, unit_dirs
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Mode:
+    """What a codec stores (see the module docstring's table)."""
+
+    codec: str
+    colour: str  # "hash" | "sh"
+    residual_colour: str  # "tiny" | "big" | "sh"
+    filter: bool  # only dynamic objects' attributes in residual frames
+    store_all: bool  # every attribute of every object in every frame, unquantised
+
+
+MODES = {
+    "vega": Mode("vega", "hash", "tiny", True, False),
+    "tiny": Mode("tiny", "hash", "tiny", False, False),
+    "big": Mode("big", "hash", "big", False, False),
+    "base": Mode("base", "sh", "sh", False, False),
+    "3dgs": Mode("3dgs", "sh", "sh", False, True),
+}
+
+
+@dataclass
+class Rig:
+    """The cameras the encoder uses."""
+
+    rd: list[Camera]  # distortion views at the training resolution
+    dyn: list[Camera]  # dynamicity views (K of them, cycled) at dyn_width
+    quality: list[Camera]  # encoder-only quality at the display resolution
+    origins: np.ndarray  # [V, 3] every rig camera centre (colour training directions)
+
+
+@dataclass
+class Job:
+    """Everything fixed for one encode."""
+
+    scene: Any  # SceneSource
+    cfg: Any  # EncoderConfig
+    mode: Mode
+    rig: Rig
+    background: tuple[float, float, float]
+    seed: int
+    aabb: np.ndarray  # [2, 3] the hash grids' box (whole video, so warm starts line up)
+    extent: float  # scene half-diagonal, scaling the dynamicity position step
+    spec: Any = None  # ColourSpec for hash codecs
+    bar: Any = None  # tqdm over frames (or None)
+    sub_bar: Callable[[str, int], Any] | None = None  # makes a nested bar for long steps
+
+
+@dataclass
+class _Gov:
+    index: int
+    key_frame: int
+    key: Gaussians  # canonical order (objects ascending, identity)
+    key_colour: Any = None
+    decoder: Any = None
+    emb_key: np.ndarray | None = None
+    residuals: list[int] = field(default_factory=list)
+    tensors: dict[str, np.ndarray] = field(default_factory=dict)
+    stored: dict[int, list[int]] = field(default_factory=dict)
+    dyn: Dynamicity | None = None
+    dynamic: tuple[int, ...] = ()
+    prev_res: Any = None
+
+
+SMALL_PROBLEM = 100_000
+"""Below this many Gaussians torch runs on one thread: the per-step work is too small to pay
+for a second one, and on a busy machine two spinning threads can be 100 times slower."""
+
+
+def torch_threads_for(n_gaussians: int) -> int:
+    """Intra-op torch threads for training and dynamicity on ``n_gaussians``."""
+    from .colour_train import default_threads
+
+    return 1 if n_gaussians < SMALL_PROBLEM else default_threads()
+
+
+def _seed(seed: int, frame: int, salt: int) -> int:
+    return int(np.random.SeedSequence([seed, frame, salt]).generate_state(1)[0])
+
+
+class GovCoder:
+    """The encoder's :class:`~vegasim.codec.gov.CostOracle` (see the module docstring)."""
+
+    def __init__(self, job: Job, writer: C.StreamWriter) -> None:
+        self.job = job
+        self.w = writer
+        scene = job.scene
+        self.ids = [o.id for o in scene.objects]
+        self.counts = [o.n_gaussians for o in scene.objects]
+        starts = np.concatenate([[0], np.cumsum(self.counts)]).astype(np.int64)
+        self.slices = {o: slice(int(a), int(b)) for o, a, b in zip(self.ids, starts[:-1], starts[1:])}
+        self.boxes = np.zeros((scene.n_frames, len(self.ids), 2, 3), np.float32)
+        self.gov: _Gov | None = None
+        self.timings: list[dict[str, Any]] = []
+        self.dyn_report: list[dict[str, Any]] = []
+        self._prev_key_colour: Any = None
+        self.threads = torch_threads_for(sum(self.counts))
+
+    # -- frames ------------------------------------------------------------------------------
+    def frame(self, i: int) -> Gaussians:
+        """Frame ``i`` in canonical order: objects ascending, each in identity order."""
+        g = self.job.scene.frame(i)
+        order = np.concatenate([g.object_index[o] for o in self.ids])
+        if g.n != sum(self.counts) or not np.array_equal(order, np.arange(g.n)):
+            g = g.take(order)
+        if g.n != sum(self.counts):
+            raise ValueError(f"frame {i} has {g.n} Gaussians, the scene's objects {sum(self.counts)}")
+        return g
+
+    def _ground_truth(self, g: Gaussians, cams: Sequence[Camera]) -> list[np.ndarray]:
+        from ..render import render
+
+        return [render(g, c, background=self.job.background).image for c in cams]
+
+    # -- the oracle ----------------------------------------------------------------------------
+    def key(self, i: int) -> FrameCost:
+        """Encode frame ``i`` as the key frame of a new GOV (writing the previous GOV)."""
+        t0 = time.perf_counter()
+        self.close()
+        job, cfg = self.job, self.job.cfg
+        g = self.frame(i)
+        gov = _Gov(index=len(self.w.govs), key_frame=i, key=g)
+        self.gov = gov
+        for o in self.ids:
+            s = self.slices[o]
+            for attr, v in zip(C.ATTRS, (g.means, g.quats, g.scales, g.opacities)):
+                gov.tensors[C.geom_key(i, o, attr)] = np.ascontiguousarray(v[s])
+        gov.stored[i] = list(self.ids)
+        t1 = time.perf_counter()
+        if job.mode.colour == "hash":
+            from .colour import train_key
+            from .decode import ColourDecoder
+
+            bar = job.sub_bar(f"key {i}: big hash + MLP", cfg.key_iters) if job.sub_bar else None
+            key = train_key(
+                job.spec, g.means, g.sh, aabb=job.aabb, iters=cfg.key_iters, lr=cfg.lr,
+                batch=cfg.batch, seed=_seed(job.seed, i, 1), view_origins=job.rig.origins,
+                init=self._prev_key_colour, progress=_tick(bar), threads=self.threads,
+            )  # fmt: skip
+            _close(bar)
+            self._prev_key_colour = key
+            gov.key_colour = key
+            for k, v in key.tensors().items():
+                gov.tensors[C.colour_prefix(i, "key") + k] = v
+            gov.decoder = ColourDecoder(job.spec, key, threads=self.threads)
+            gov.emb_key = gov.decoder.embed(g.means)
+        else:
+            for o in self.ids:
+                gov.tensors[C.sh_key(i, o)] = np.ascontiguousarray(g.sh[self.slices[o]])
+        t2 = time.perf_counter()
+        self._boxes(i, g)
+        d = self._distortion(i, g, g, gov.emb_key, gov.decoder)
+        r = self._rate(i)
+        self._log(i, "key", t0, train_s=t2 - t1, distortion_s=time.perf_counter() - t2, r=r, d=d)
+        return FrameCost(r, d)
+
+    def residual(self, i: int, key_frame: int) -> FrameCost:
+        """Encode frame ``i`` as a residual frame of the current GOV."""
+        t0 = time.perf_counter()
+        gov = self.gov
+        assert gov is not None and gov.key_frame == key_frame, "residual() before its key()"
+        job, cfg, mode = self.job, self.job.cfg, self.job.mode
+        g = self.frame(i)
+        dyn_s = 0.0
+        if not gov.residuals:
+            td = time.perf_counter()
+            self._dynamicity(gov, g)
+            dyn_s = time.perf_counter() - td
+        gov.residuals.append(i)
+        stored = list(gov.dynamic) if mode.filter else list(self.ids)
+        quant = "none" if mode.store_all else cfg.quantize
+        rec = {a: np.array(v) for a, v in zip(C.ATTRS, (gov.key.means, gov.key.quats, gov.key.scales, gov.key.opacities))}
+        cur = dict(zip(C.ATTRS, (g.means, g.quats, g.scales, g.opacities)))
+        for o in stored:
+            s = self.slices[o]
+            for attr in C.ATTRS:
+                val, ref = cur[attr][s], rec[attr][s]
+                if not mode.store_all and np.array_equal(val, ref):
+                    continue
+                enc = C.encode_attr(attr, val, quant)
+                name = C.geom_key(i, o, attr)
+                for suffix, arr in enc.items():
+                    gov.tensors[name + suffix] = arr
+                dec = C.decode_attr(attr, enc[""], enc.get(".range"))
+                rec[attr][s] = dec.reshape(rec[attr][s].shape)
+        gov.stored[i] = stored
+        recon = Gaussians(rec["means"], rec["quats"], rec["scales"], rec["opacities"],
+                          g.sh if mode.colour == "sh" else gov.key.sh[:, :1], gov.key.object_ids)
+        t1 = time.perf_counter()
+        emb, decoder = self._residual_colour(gov, i, g)
+        t2 = time.perf_counter()
+        self._boxes(i, recon)
+        d = self._distortion(i, g, recon, emb, decoder)
+        r = self._rate(i)
+        self._log(i, "residual", t0, train_s=t2 - t1, dyn_s=dyn_s, distortion_s=time.perf_counter() - t2, r=r, d=d)
+        return FrameCost(r, d)
+
+    def close(self) -> None:
+        """Write the current GOV's chunk (if any)."""
+        gov = self.gov
+        if gov is None:
+            return
+        dyn = gov.dyn if gov.dyn is not None else Dynamicity.static(self.ids, self.job.cfg.dynamicity)
+        self.w.write_gov(
+            gov.index, key_frame=gov.key_frame, residual_frames=gov.residuals,
+            tensors=gov.tensors, stored_objects=gov.stored,
+            dynamicity=[float(x) for x in dyn.dyn], dynamic_objects=gov.dynamic,
+        )  # fmt: skip
+        self.gov = None
+
+    # -- parts -------------------------------------------------------------------------------
+    def _dynamicity(self, gov: _Gov, g: Gaussians) -> None:
+        """dyn(O) of the GOV from its first residual frame; both methods are logged."""
+        job, cfg = self.job, self.job.cfg
+        disp = displacement_dynamicity(gov.key, g, self.ids)
+        method = "displacement" if job.mode.codec == "3dgs" else cfg.dynamicity
+        if method == "gradient":
+            targets = self._ground_truth(g, job.rig.dyn)
+            bar = job.sub_bar(f"GOV {gov.index}: dynamicity", cfg.dyn_iters) if job.sub_bar else None
+            dyn = gradient_dynamicity(
+                gov.key, targets, job.rig.dyn, self.ids, iters=cfg.dyn_iters,
+                background=job.background, extent=job.extent, threads=self.threads,
+                progress=(lambda n: bar.update(n)) if bar is not None else None,
+            )  # fmt: skip
+            _close(bar)
+        else:
+            dyn = disp
+        gov.dyn = dyn
+        gov.dynamic = dyn.dynamic(cfg.dyn_threshold)
+        other = disp if method == "gradient" else None
+        self.dyn_report.append({
+            "gov": gov.index,
+            "frame": gov.key_frame + len(gov.residuals) + 1,
+            "method": method,
+            "dyn": [round(float(x), 4) for x in dyn.dyn],
+            "dynamic": list(gov.dynamic),
+            "displacement_dyn": [round(float(x), 4) for x in disp.dyn],
+            "displacement_dynamic": list(disp.dynamic(cfg.dyn_threshold)),
+            "spearman": None if other is None else _finite(spearman(dyn.dyn, disp.dyn)),
+        })
+
+    def _residual_colour(self, gov: _Gov, i: int, g: Gaussians) -> tuple[np.ndarray | None, Any]:
+        """Encode the frame's colour; returns (embedding, decoder) for the distortion."""
+        job, cfg, mode = self.job, self.job.cfg, self.job.mode
+        if mode.residual_colour == "sh":
+            for o in self.ids:
+                gov.tensors[C.sh_key(i, o)] = np.ascontiguousarray(g.sh[self.slices[o]])
+            return None, None
+        from .colour import ResidualColour, train_key, train_residual
+
+        pos = gov.key.means
+        if mode.residual_colour == "big":
+            from .decode import ColourDecoder
+
+            bar = job.sub_bar(f"frame {i}: big hash", cfg.residual_iters) if job.sub_bar else None
+            kc = train_key(
+                job.spec, pos, g.sh, aabb=gov.key_colour.aabb, iters=cfg.residual_iters, lr=cfg.lr,
+                batch=cfg.batch, seed=_seed(job.seed, i, 2), view_origins=job.rig.origins,
+                init=gov.key_colour, progress=_tick(bar), threads=self.threads,
+            )  # fmt: skip
+            _close(bar)
+            for k, v in kc.tensors().items():
+                gov.tensors[C.colour_prefix(i, "key") + k] = v
+            dec = ColourDecoder(job.spec, kc, threads=self.threads)
+            return dec.embed(pos), dec
+        changed = np.flatnonzero((g.sh != gov.key.sh).reshape(g.n, -1).any(axis=1))
+        if changed.size == 0:
+            res = ResidualColour(np.zeros((job.spec.tiny.n_entries, job.spec.tiny.features), np.float16))
+            emb = gov.emb_key
+        else:
+            rng = np.random.default_rng(_seed(job.seed, i, 3))
+            rest = np.setdiff1d(np.arange(g.n), changed, assume_unique=True)
+            anchors = rng.choice(rest, size=min(rest.size, changed.size), replace=False) if rest.size else rest
+            sub = np.sort(np.concatenate([changed, anchors]))
+            bar = job.sub_bar(f"frame {i}: tiny hash ({changed.size} changed)", cfg.residual_iters) if job.sub_bar else None
+            res = train_residual(
+                job.spec, gov.key_colour, pos[sub], g.sh[sub], iters=cfg.residual_iters, lr=cfg.lr,
+                batch=min(cfg.batch, 4 * sub.size), seed=_seed(job.seed, i, 4),
+                view_origins=job.rig.origins, init=gov.prev_res, progress=_tick(bar),
+                threads=self.threads,
+            )  # fmt: skip
+            _close(bar)
+            emb = gov.decoder.embed(pos, res)
+        gov.prev_res = res
+        for k, v in res.tensors().items():
+            gov.tensors[C.colour_prefix(i, "residual") + k] = v
+        return emb, gov.decoder
+
+    def _distortion(self, i: int, truth: Gaussians, recon: Gaussians, emb: np.ndarray | None, decoder: Any) -> float:
+        """D: 8-bit SSE of the reconstruction against the ground truth over the rd views."""
+        from ..render import render
+
+        total = 0.0
+        for cam in self.job.rig.rd:
+            ref = render(truth, cam, background=self.job.background).image
+            if decoder is None:
+                img = render(recon, cam, background=self.job.background).image
+            else:
+                rgb = decoder.mlp(emb, unit_dirs(recon.means, cam.position))
+                img = render(recon, cam, colors=rgb, background=self.job.background).image
+            total += sse_8bit(img, ref)
+        return total
+
+    def _rate(self, i: int) -> float:
+        gov = self.gov
+        assert gov is not None
+        return float(sum(v.nbytes for k, v in gov.tensors.items() if C.part_of(k)[0] == i))
+
+    def _boxes(self, i: int, g: Gaussians) -> None:
+        """Per-object boxes of means ± 3 × the largest scale (what culling must enclose)."""
+        r = 3.0 * g.scales.max(axis=1, keepdims=True)
+        lo, hi = g.means - r, g.means + r
+        for k, o in enumerate(self.ids):
+            s = self.slices[o]
+            if s.stop > s.start:
+                self.boxes[i, k, 0] = lo[s].min(axis=0)
+                self.boxes[i, k, 1] = hi[s].max(axis=0)
+
+    def _log(self, i: int, kind: str, t0: float, *, r: float, d: float, **parts: float) -> None:
+        self.timings.append({"frame": i, "kind": kind, "seconds": round(time.perf_counter() - t0, 4),
+                             **{k: round(v, 4) for k, v in parts.items()},
+                             "rate_bytes": r, "distortion_sse": d})
+        bar = self.job.bar
+        if bar is not None:
+            bar.set_postfix_str(f"{kind} {i}", refresh=False)
+            bar.update(1)
+
+
+def _tick(bar: Any) -> Callable[[int, int], None] | None:
+    if bar is None:
+        return None
+    return lambda done, total: bar.update(done - bar.n)
+
+
+def _close(bar: Any) -> None:
+    if bar is not None:
+        bar.close()
+
+
+def _finite(x: float) -> float | None:
+    return None if not np.isfinite(x) else round(float(x), 4)
