@@ -10,7 +10,12 @@ frame, normalised and thresholded the same way:
   respect to Gaussian g's parameters of one attribute (Eq. 3), ``M(O)`` the mean of ``m`` over
   the object's Gaussians. Parameters are those 3DGS optimises: means, raw quaternions,
   log-scales, logit opacities; colour (SH) is held at the key frame's and never differentiated
-  (§10: lighting changes go to colour, not to motion).
+  (§10: lighting changes go to colour, not to motion). The steps are gradient descent
+  normalised per attribute so that the most wrong Gaussian moves by the 3DGS learning rate;
+  Adam (3DGS's optimiser) is not used because its per-parameter normalisation gives
+  rounding-level gradients full-size steps, after which untouched background Gaussians carry
+  large gradients of the optimiser's own making (on ``court`` it ranked the floor above every
+  player).
 - ``displacement`` (fast, no rendering): ``M(O)`` is the mean over the object's Gaussians of
   the L2 norm of the attribute's change from the key frame (quaternions sign-invariant).
 
@@ -37,14 +42,13 @@ log = logging.getLogger(__name__)
 
 ATTRS = ("means", "quats", "scales", "opacities")
 LOSS_MSE, LOSS_SSIM = 0.8, 0.2  # α, β of Eq. 2
-# Adam learning rates of the 3DGS reference (position scaled by the scene's extent), used for
-# the K residual-frame steps.
+# Learning rates of the 3DGS reference (position scaled by the scene's extent): the largest
+# per-Gaussian step of each attribute in the K residual-frame steps.
 LR = {"means": 1.6e-4, "quats": 1e-3, "scales": 5e-3, "opacities": 5e-2}
 NOISE_MSE = 1e-9
 """Where the key frame, rendered with the fast renderer, matches every target view to this MSE
 (on [0, 1] images), the frame is taken as identical to the key frame and every object as
-static. The check must come before optimising: Adam turns even rounding-level gradients into
-full-size steps, which would then read as motion."""
+static. (Checked before optimising, so that rounding-level gradients are never stepped on.)"""
 SCALE_FLOOR = 1e-8
 
 
@@ -193,8 +197,8 @@ def gradient_dynamicity(
     progress: Callable[[int], None] | None = None,
     threads: int | None = None,
 ) -> Dynamicity:
-    """Eq. 2-4 dynamicity (module docstring): K = ``iters`` Adam steps of the residual frame's
-    non-colour parameters, starting at the key frame's, view ``k mod V`` at step k.
+    """Eq. 2-4 dynamicity (module docstring): K = ``iters`` gradient steps on the residual
+    frame's non-colour parameters, starting at the key frame's, view ``k mod V`` at step k.
 
     :param extent: the scene's spatial extent, scaling the position learning rate as 3DGS does.
     :param render: a differentiable renderer (default: :func:`vegasim.render.torch_twin.render_torch`).
@@ -215,15 +219,8 @@ def gradient_dynamicity(
         logit_o = torch.tensor(np.log(op / (1 - op)), dtype=torch.float32, requires_grad=True)
         params = {"means": means, "quats": quats, "scales": log_s, "opacities": logit_o}
         sh = torch.tensor(key.sh, dtype=torch.float32)
-        opt = torch.optim.Adam(
-            [
-                {"params": [means], "lr": LR["means"] * extent},
-                {"params": [quats], "lr": LR["quats"]},
-                {"params": [log_s], "lr": LR["scales"]},
-                {"params": [logit_o], "lr": LR["opacities"]},
-            ],
-            eps=1e-15,
-        )
+        lrs = {"means": LR["means"] * extent, "quats": LR["quats"], "scales": LR["scales"],
+               "opacities": LR["opacities"]}
         tgt = [torch.from_numpy(np.clip(np.ascontiguousarray(t, np.float32), 0, 1)) for t in targets]
         used = sorted({k % len(cameras) for k in range(iters)})
         if _max_mse_fast(key, [cameras[v] for v in used], [targets[v] for v in used], background) < NOISE_MSE:
@@ -232,19 +229,26 @@ def gradient_dynamicity(
         acc = {a: np.zeros(key.n) for a in ATTRS}
         for k in range(iters):
             v = k % len(cameras)
-            opt.zero_grad(set_to_none=True)
+            for p in params.values():
+                p.grad = None
             q = quats / quats.norm(dim=1, keepdim=True).clamp_min(1e-12)
             img = render(means, q, log_s.exp(), torch.sigmoid(logit_o), sh, cameras[v], background)
             img = img.clamp(0.0, 1.0)
             loss = photometric_loss(img, tgt[v])
             loss.backward()
-            for a, p in params.items():
-                g = p.grad
-                if g is None:
-                    continue
-                g2 = g.detach().double().reshape(key.n, -1)
-                acc[a] += g2.norm(dim=1).numpy()
-            opt.step()
+            with torch.no_grad():
+                for a, p in params.items():
+                    if p.grad is None:
+                        continue
+                    gn = p.grad.double().reshape(key.n, -1).norm(dim=1)
+                    acc[a] += gn.numpy()
+                    # Globally normalised gradient step: the most wrong Gaussian moves by the
+                    # 3DGS learning rate, the others in proportion to their gradient. (Adam's
+                    # per-parameter normalisation would give rounding-level gradients
+                    # full-size steps, and what those steps break would read as motion.)
+                    top = float(gn.max())
+                    if top > 0:
+                        p -= (lrs[a] / top) * p.grad
             if progress is not None:
                 progress(1)
         raw = {a: _object_means(acc[a] / iters, key.object_ids, object_ids) for a in ATTRS}
