@@ -1,0 +1,81 @@
+"""The comparison report (vegasim.report.compare.build_report): structure, embedded images,
+intervals with replicates, non-blank figures, the time it takes; and compare end to end."""
+
+from __future__ import annotations
+
+import base64
+import re
+import time
+
+import pytest
+from _report_runs import make_grid, non_blank
+
+from vegasim.errors import UserError
+from vegasim.report.compare import GROUND_TRUTH_NOTE, build_report
+
+
+@pytest.fixture(scope="module")
+def grid(tmp_path_factory):
+    root = tmp_path_factory.mktemp("grid")
+    return root, make_grid(root / "runs", seeds=(0, 1))
+
+
+@pytest.fixture(scope="module")
+def report(grid):
+    root, dirs = grid
+    t = time.perf_counter()
+    res = build_report(dirs, root / "report", show_frames=[6, 18])
+    return res, time.perf_counter() - t
+
+
+def test_report_files_and_sections(report):
+    res, _ = report
+    html = res.html.read_text()
+    md = res.markdown.read_text()
+    for section in ("Headline", "Frame rate and deadlines", "Image quality over time", "Frame latency",
+                    "Processor utilisation", "Timeline", "Objects × frames", "Images", "Details", "Run directories"):
+        assert f"<h2>{section}</h2>" in html and f"## {section}" in md
+    assert GROUND_TRUTH_NOTE in html and GROUND_TRUTH_NOTE in md  # the paper-vs-vegasim caveat
+    # The headline has one row per policy and a column group per device.
+    head = md.split("## Headline")[1].split("##")[0]
+    rows = [line for line in head.splitlines() if line.startswith("| ") and "---" not in line]
+    assert [r.split("|")[1].strip() for r in rows[1:]] == ["vega", "random", "all"]
+    assert "galaxy-s24 PSNR (dB)" in rows[0] and "galaxy-s25 FPS" in rows[0]
+
+
+def test_html_is_self_contained(report):
+    res, _ = report
+    html = res.html.read_text()
+    assert not re.search(r"""(src|href)\s*=\s*["']?(https?:)?//""", html)  # nothing fetched
+    imgs = re.findall(r'src="data:image/png;base64,([A-Za-z0-9+/=]+)"', html)
+    assert len(imgs) == len(res.figures) >= 9
+    assert all(base64.b64decode(i)[:8] == b"\x89PNG\r\n\x1a\n" for i in imgs)
+
+
+def test_markdown_links_existing_pngs_that_are_not_blank(report):
+    res, _ = report
+    md = res.markdown.read_text()
+    links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", md)
+    assert len(links) == len(res.figures)
+    for link in links:
+        p = res.markdown.parent / link
+        assert p.is_file() and non_blank(p), link
+
+
+def test_intervals_with_replicates(report):
+    res, _ = report
+    md = res.markdown.read_text()
+    assert "± " in md.split("## Headline")[1].split("##")[0]
+    assert "95% interval (Student t) over 2 replicates" in md
+    assert "vega − random on galaxy-s24" in md
+
+
+def test_report_time(report):
+    _, seconds = report
+    assert seconds < 60  # 12 runs; benchmarks/report_bench.py measures the 3 × 2 target
+
+
+def test_bad_run_dir_is_a_user_error(tmp_path, grid):
+    _, dirs = grid
+    with pytest.raises(UserError, match="missing"):
+        build_report([dirs[0], tmp_path], tmp_path / "out")

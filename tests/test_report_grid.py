@@ -1,0 +1,72 @@
+"""The comparison grid (vegasim.report.grid): names checked first, cells, run keys, reuse."""
+
+from __future__ import annotations
+
+import pytest
+
+from vegasim.errors import UserError
+from vegasim.report import grid as G
+
+SMALL = {"scene.scale": 0.05, "scene.frames": 12}
+
+
+def test_bad_names_fail_before_anything_runs():
+    with pytest.raises(UserError, match="unknown policy 'nope'"):
+        G.plan_grid("quickstart", policies=["vega,nope"], overrides=SMALL)
+    with pytest.raises(UserError):
+        G.plan_grid("quickstart", policies=["vega"], devices=["no-such-phone"], overrides=SMALL)
+    with pytest.raises(UserError):
+        G.plan_grid("quickstart", policies=["vega"], configs=["cpu+tpu"], overrides=SMALL)
+    with pytest.raises(UserError, match="--traces"):
+        G.plan_grid("quickstart", policies=["vega"], traces=["missing.csv"], overrides=SMALL)
+    with pytest.raises(UserError, match="--show-frames"):
+        G.plan_grid("quickstart", policies=["vega"], show_frames=[99], overrides=SMALL)
+
+
+def test_grid_cells_and_scenarios():
+    p = G.plan_grid("quickstart", policies=["vega,random", "all"], devices=["galaxy-s24,galaxy-s25"], seeds=2,
+                    traces=["orbit"], overrides=SMALL)
+    assert len(p.cells) == 3 * 2 * 2
+    assert len({c.name for c in p.cells}) == len(p.cells)
+    c, sc = p.cells[-1], p.scenarios[-1]
+    assert (sc.player.policy, sc.device.name, sc.seed, sc.viewpoint.generator) == (c.policy, c.device, c.seed, "orbit")
+    assert p.cells[0].seed == 0 and p.cells[-1].seed == 1  # replicates outermost
+    assert p.save_at == (4, 9)  # 40% and 80% of frames 0..11
+    assert p.first_replicate(p.cells[0]) and not p.first_replicate(p.cells[-1])
+
+
+def test_run_key_follows_inputs():
+    p = G.plan_grid("quickstart", policies=["vega", "random"], seeds=2, overrides=SMALL)
+    keys = {G.run_key(sc, p.save_at) for sc in p.scenarios}
+    assert len(keys) == 4
+    sc = p.scenarios[0]
+    assert G.run_key(sc, p.save_at) == G.run_key(sc, p.save_at)
+    assert G.run_key(sc, (1,)) != G.run_key(sc, p.save_at)
+
+
+def test_complete_runs_are_reused(tmp_path, monkeypatch):
+    calls = []
+
+    def fake_run(sc, *, out, render, progress, save_frames, on_frame):
+        out.mkdir(parents=True, exist_ok=True)
+        for n in ("summary.json", "frames.csv", "objects.csv", "trace.json"):
+            (out / n).write_text("{}")
+        if save_frames:
+            (out / "frames").mkdir(exist_ok=True)
+            (out / "frames" / "00005-render.png").write_bytes(b"")
+        on_frame(11)
+        calls.append(sc.player.policy)
+
+    import vegasim.run
+
+    monkeypatch.setattr(vegasim.run, "run_scenario", fake_run)
+    p = G.plan_grid("quickstart", policies=["vega", "random"], overrides=SMALL)
+    r1 = G.run_grid(p, tmp_path, progress=False)
+    assert (r1.ran, r1.reused) == (2, 0) and calls == ["vega", "random"]
+    r2 = G.run_grid(p, tmp_path, progress=False)
+    assert (r2.ran, r2.reused) == (0, 2) and len(calls) == 2
+    (r2.run_dirs[1] / "objects.csv").unlink()  # an incomplete run is run again
+    r3 = G.run_grid(p, tmp_path, progress=False)
+    assert (r3.ran, r3.reused) == (1, 1) and calls[-1] == "random"
+    p2 = G.plan_grid("quickstart", policies=["vega"], overrides={**SMALL, "player.safety_margin": 0.2})
+    assert G.run_grid(p2, tmp_path, progress=False).ran == 1  # a changed key is a new run

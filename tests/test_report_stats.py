@@ -1,0 +1,42 @@
+"""Means and Student-t intervals over replicates (vegasim.report.stats)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from vegasim.report.stats import band, estimate, t_quantile
+
+
+def test_t_quantile_matches_tables():
+    assert t_quantile(2) == pytest.approx(12.706, abs=1e-3)
+    assert t_quantile(5) == pytest.approx(2.776, abs=1e-3)
+    assert t_quantile(31) == pytest.approx(2.042, abs=1e-3)
+
+
+def test_estimate_by_hand():
+    e = estimate([30.0, 31.0, 32.0])
+    assert e.mean == pytest.approx(31.0)
+    assert e.half == pytest.approx(4.303 * 1.0 / math.sqrt(3), rel=1e-3)
+    assert e.n == 3
+    assert e.fmt(2) == f"31.00 ± {e.half:.2f}"
+
+
+def test_one_replicate_has_no_interval_and_none_is_skipped():
+    e = estimate([29.5, None, float("nan")])
+    assert (e.mean, e.half, e.n) == (29.5, None, 1)
+    assert e.fmt(1) == "29.5"
+    assert estimate([]).fmt() == "n/a"
+
+
+def test_band_pointwise_with_gaps():
+    a = np.array([[1.0, 2.0, np.nan], [3.0, 4.0, np.nan], [5.0, 6.0, 7.0]])
+    mean, half = band(a)
+    assert mean[:2] == pytest.approx([3.0, 4.0])
+    assert mean[2] == pytest.approx(7.0)
+    assert half[0] == pytest.approx(t_quantile(3) * 2.0 / math.sqrt(3))
+    assert np.isnan(half[2])  # one replicate there: no interval
+    m1, h1 = band(a[:1])
+    assert h1 is None and m1[0] == 1.0

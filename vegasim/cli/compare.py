@@ -1,0 +1,72 @@
+"""Compare scheduling policies on simulated phones: run the grid, then write a report.
+
+Runs every combination of --policies, --devices, --configs, --seeds and --traces (reusing
+encoded streams, ground truth and any run in DIR whose inputs have not changed), then writes
+DIR/report.html (self-contained: open it in a browser, mail it), DIR/report.md with its
+figures in DIR/figures/, and the runs themselves under DIR/runs/. With several seeds or
+viewpoint traces every number and figure carries a 95% confidence interval.
+
+Example: vegasim compare quickstart --policies vega,random,all --devices galaxy-s24,galaxy-s25 --out runs/cmp
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+HELP = "run policies × devices on a scenario and write a comparison report"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", help="scenario file, or a shipped scenario's name (quickstart, kitchen, court)")
+    p.add_argument("--policies", required=True, help="comma-separated policy names, e.g. vega,random,all")
+    p.add_argument("--devices", default="", help="comma-separated device profiles (default: the scenario's)")
+    p.add_argument("--configs", default="", help="comma-separated processor configurations, e.g. cpu,cpu+gpu,cpu+gpu+npu "
+                   "(default: the scenario's)")
+    p.add_argument("--seeds", type=int, default=1, help="replicates with seeds s, s+1, … (s: the scenario's seed)")
+    p.add_argument("--traces", default="", help="comma-separated viewpoint traces (CSV files, or orbit/walk/seated) "
+                   "as further replicates (default: the scenario's)")
+    p.add_argument("--frames", type=int, help="use the first N video frames")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario key for every run (repeatable)")
+    p.add_argument("--show-frames", default="", help="comma-separated video frames for the image grid "
+                   "(default: two, at 40%% and 80%% of the video)")
+    p.add_argument("--gantt-frames", type=int, default=4, help="frames per policy in the timeline chart")
+    p.add_argument("--no-render", action="store_true", help="timeline only: no images or quality")
+    p.add_argument("--force", action="store_true", help="rerun every cell even when its run exists")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--out", required=True, help="output folder (report.html, report.md, figures/, runs/)")
+
+
+def parse_frames(text: str, where: str) -> list[int] | None:
+    from ..errors import UserError
+
+    if not text.strip():
+        return None
+    try:
+        return [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise UserError(f"expected comma-separated frame numbers, got {text!r}", where=where) from None
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..errors import UserError
+    from ..report.compare import compare
+    from ..scenario import parse_override
+
+    overrides = dict(parse_override(s) for s in args.overrides)
+    if args.frames is not None:
+        if args.frames <= 0:
+            raise UserError("must be a positive number of frames", where="--frames")
+        overrides["scene.frames"] = args.frames
+    if args.gantt_frames < 1:
+        raise UserError("must be at least 1", where="--gantt-frames")
+    res = compare(args.scenario, args.out, policies=[args.policies], devices=[args.devices], configs=[args.configs],
+                  seeds=args.seeds, traces=[args.traces], overrides=overrides,
+                  show_frames=parse_frames(args.show_frames, "--show-frames"), gantt_frames=args.gantt_frames,
+                  progress=not args.no_progress and sys.stderr.isatty(), force=args.force,
+                  render=not args.no_render)
+    w = sys.stdout.write
+    w(f"{res.ran} run(s) simulated, {res.reused} reused, {len(res.figures)} figures in {res.seconds:.1f} s\n")
+    w(f"report: {res.html}\n        {res.markdown}\n")
+    return 0

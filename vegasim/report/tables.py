@@ -1,0 +1,170 @@
+"""The report's tables: the headline (shaped like the paper's Table 1) and the details.
+
+A :class:`Table` is plain data (a header of column groups, a header row, body rows of
+strings) that renders to Markdown and to HTML, so report.md and report.html show the same
+numbers. Every number is a mean over replicates with its 95% interval where there are two
+or more (``31.20 ± 0.41``).
+
+Compression is against per-frame 3DGS (59 float32 per Gaussian per frame, the paper's count):
+``1 − stream bytes per frame / (Gaussians × 236 B)``.
+"""
+
+from __future__ import annotations
+
+import html
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+from .runs import Group, cell_label, cells_of, policies_of
+from .stats import estimate
+
+BYTES_3DGS_PER_GAUSSIAN = 59 * 4
+
+
+@dataclass(frozen=True)
+class Table:
+    """``groups``: (label, span) column groups over ``header`` (may be empty)."""
+
+    header: list[str]
+    rows: list[list[str]]
+    groups: list[tuple[str, int]] | None = None
+    caption: str = ""
+
+    def markdown(self) -> str:
+        head = self.header
+        if self.groups:  # Markdown has no column groups: prefix the group to each column name
+            names = []
+            for label, span in self.groups:
+                names += [f"{label} {h}".strip() if label else h for h in head[len(names):len(names) + span]]
+            head = names
+        lines = ["| " + " | ".join(head) + " |", "|" + "|".join(["---"] + ["---:"] * (len(head) - 1)) + "|"]
+        lines += ["| " + " | ".join(r) + " |" for r in self.rows]
+        return ("\n".join(lines) + "\n") + (f"\n{self.caption}\n" if self.caption else "")
+
+    def html(self) -> str:
+        e = html.escape
+        out = ["<table>"]
+        if self.caption:
+            out.append(f"<caption>{e(self.caption)}</caption>")
+        out.append("<thead>")
+        if self.groups:
+            out.append("<tr>" + "".join(f'<th colspan="{span}" class="grp">{e(label)}</th>'
+                                        for label, span in self.groups) + "</tr>")
+        out.append("<tr>" + "".join(f"<th>{e(h)}</th>" for h in self.header) + "</tr></thead><tbody>")
+        for r in self.rows:
+            out.append("<tr>" + "".join(f"<td>{e(c)}</td>" if i else f"<th>{e(c)}</th>" for i, c in enumerate(r))
+                       + "</tr>")
+        out.append("</tbody></table>")
+        return "\n".join(out)
+
+
+def compression(g: Group) -> list[float | None]:
+    """Compression rate against per-frame 3DGS of each distinct stream the replicates played
+    (see the module docstring); one value per stream, so that replaying a stream on another
+    device or seed does not fake a tight interval."""
+    out: list[float | None] = []
+    seen: set[Any] = set()
+    for r in g.runs:
+        h = r.summary.get("stream_hash")
+        if h is not None and h in seen:
+            continue
+        seen.add(h)
+        s = r.summary
+        rate, n = s.get("stream_bitrate_mbps"), s.get("gaussians")
+        if not rate or not n:
+            out.append(None)
+            continue
+        per_frame = rate * 1e6 / 8 / r.fps_video
+        out.append(1.0 - per_frame / (n * BYTES_3DGS_PER_GAUSSIAN))
+    return out
+
+
+def _row_label(g: Group, configs: set[str]) -> str:
+    return g.policy if len(configs) == 1 else f"{g.policy} ({g.config})"
+
+
+def headline(groups: Sequence[Group]) -> Table:
+    """Rows: policies (and configurations); columns: compression, then PSNR, SSIM, ΔE2000
+    and FPS for each device."""
+    cells = cells_of(groups)
+    devices = list(dict.fromkeys(d for d, _ in cells))
+    configs = {c for _, c in cells}
+    by = {(g.policy, g.config, g.device): g for g in groups}
+    header = ["policy", "compression (%)"]
+    col_groups: list[tuple[str, int]] = [("", 2)]
+    for d in devices:
+        header += ["PSNR (dB)", "SSIM", "ΔE2000", "FPS"]
+        col_groups.append((d, 4))
+    rows = []
+    seen: set[tuple[str, str]] = set()
+    for g in groups:
+        if (g.policy, g.config) in seen:
+            continue
+        seen.add((g.policy, g.config))
+        same = [by[(g.policy, g.config, d)] for d in devices if (g.policy, g.config, d) in by]
+        comp = estimate(compression(Group(g.policy, "", g.config, [r for x in same for r in x.runs])))
+        row = [_row_label(g, configs), comp.fmt(1, 100.0)]
+        for d in devices:
+            x = by.get((g.policy, g.config, d))
+            if x is None:
+                row += ["–"] * 4
+                continue
+            row += [estimate(x.values("psnr_mean")).fmt(2), estimate(x.values("ssim_mean")).fmt(4),
+                    estimate(x.values("delta_e2000_mean")).fmt(2), estimate(x.values("fps")).fmt(1)]
+        rows.append(row)
+    reps = max((len(g.runs) for g in groups), default=1)
+    cap = ("Quality is measured against the uncompressed Gaussians rendered from the same viewpoint "
+           "(the paper's Table 1 measured against captured photographs). Compression is against per-frame 3DGS.")
+    if reps > 1:
+        cap += f" Mean ± 95% interval (Student t) over {reps} replicates (seeds × viewpoint traces)."
+    return Table(header, rows, col_groups, cap)
+
+
+def details(groups: Sequence[Group]) -> Table:
+    """One row per (policy, device, configuration): timing, work, energy and the split of
+    quality loss between the encoder and the schedule."""
+    cells = cells_of(groups)
+    header = ["policy", "device", "runs", "FPS", "deadlines met (%)", "latency p50 (ms)", "latency p95 (ms)",
+              "motion-to-photon p95 (ms)", "objects computed / frame", "energy (mJ/frame)", "PSNR (dB)",
+              "all-computed PSNR (dB)", "scheduling loss (dB)", "stalls"]
+    rows = []
+    for g in groups:
+        e = lambda k, d=1, s=1.0: estimate(g.values(k)).fmt(d, s)  # noqa: E731
+        rows.append([g.policy, cell_label(g.cell, cells), str(len(g.runs)), e("fps"), e("deadline_met_ratio", 1, 100.0),
+                     e("latency_p50_ms"), e("latency_p95_ms"), e("motion_to_photon_p95_ms"),
+                     e("objects_computed_mean") + f" of {g.runs[0].summary.get('objects', '?')}",
+                     e("energy_per_frame_mj"), e("psnr_mean", 2), e("psnr_fresh_mean", 2),
+                     e("scheduling_loss_psnr_db", 2), e("stall_count", 1)])
+    cap = ("All-computed PSNR: every visible object decoded fresh (the encoder's own loss), measured every "
+           "output.fresh_every frames; scheduling loss: its mean gap to the shown image on those frames.")
+    return Table(header, rows, None, cap)
+
+
+def policy_gaps(groups: Sequence[Group], reference: str = "vega") -> list[str]:
+    """Sentences like "vega − random on galaxy-s24: +0.62 ± 0.30 dB PSNR (95% interval over
+    paired replicates)": the difference the report's reader usually asks about."""
+    out = []
+    if reference not in policies_of(groups):
+        return out
+    by = {(g.policy, g.cell): g for g in groups}
+    for cell in cells_of(groups):
+        ref = by.get((reference, cell))
+        if ref is None:
+            continue
+        for pol in policies_of(groups):
+            other = by.get((pol, cell))
+            if pol == reference or other is None:
+                continue
+            # Pair replicates by their position (same seed and trace in the grid's order).
+            a, b = ref.values("psnr_mean"), other.values("psnr_mean")
+            d = estimate([x - y for x, y in zip(a, b) if x is not None and y is not None])
+            if d.mean is None:
+                continue
+            sign = "+" if d.mean >= 0 else "−"
+            ci = f" ± {d.half:.2f}" if d.half is not None else ""
+            verdict = ""
+            if d.half is not None:
+                verdict = " (significant)" if abs(d.mean) > d.half else " (within noise)"
+            out.append(f"{reference} − {pol} on {cell_label(cell, cells_of(groups))}: {sign}{abs(d.mean):.2f}{ci} dB "
+                       f"PSNR{verdict}")
+    return out
