@@ -47,7 +47,14 @@ def _content(name: str, approx: bool, overrides: dict | None = None):
     scene = build_scene(sc)
     stream = None
     if approx:
-        layout = layout_from_scene(scene)
+        import pickle
+
+        cache = Path(os.environ.get("TMPDIR", "/tmp")) / f"vegasim-approx-{name}-{scene.content_hash()}.pkl"
+        if cache.exists():
+            layout = pickle.loads(cache.read_bytes())
+        else:
+            layout = layout_from_scene(scene)
+            cache.write_bytes(pickle.dumps(layout))
     else:
         stream = open_stream(sc, progress=True)
         layout = layout_from_reader(stream, sc.player.stream)
@@ -128,13 +135,16 @@ def cmd_mem_child(a: argparse.Namespace) -> None:
 
     sc, layout, cams, stream, scene = _content(a.scenario, a.approx)
     loops = -(-a.frames // layout.n_frames)
-    sc = sc.with_overrides({"player.loops": loops, "player.max_fps": layout.fps, "player.policy": "vega"})
+    fast = Path(os.environ.get("TMPDIR", "/tmp")) / "vegasim-bw-fast.csv"
+    fast.write_text("time_s,mbps\n0,100000\n")  # the link is not what this measures
+    sc = sc.with_overrides({"player.loops": loops, "player.max_fps": layout.fps, "player.policy": "vega",
+                            "network.trace": str(fast)})
     samples = {}
     shown = [0]
 
     def on_frame(v_abs):
         shown[0] += 1
-        if shown[0] in (100, 300, 1000, 3000, a.frames):
+        if shown[0] in (100, 300, 1000, 2000, 3000, a.frames):
             samples[shown[0]] = _rss_mb()
 
     with tempfile.TemporaryDirectory() as d:

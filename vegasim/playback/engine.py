@@ -69,7 +69,8 @@ class Sink(Protocol):
 
 
 class _FrameRun:
-    """Book-keeping of one frame's tasks (the lanes call :meth:`account` as each ends)."""
+    """Book-keeping of one frame's tasks (the lanes add each task's actual and estimated ns to
+    ``act_ns`` and ``est_ns`` by processor as it ends)."""
 
     __slots__ = ("k", "v", "outstanding", "done", "act_ns", "est_ns", "last_end", "raster", "preroll",
                  "raster_cb")
@@ -83,10 +84,6 @@ class _FrameRun:
         self.last_end: dict[int, Task] = {}
         self.raster: Task | None = None
         self.raster_cb: Callable[[], None] | None = None
-
-    def account(self, proc: str, actual_ns: int, est_ns: int) -> None:
-        self.act_ns[proc] = self.act_ns.get(proc, 0) + actual_ns
-        self.est_ns[proc] = self.est_ns.get(proc, 0) + est_ns
 
 
 class Engine:
@@ -178,14 +175,14 @@ class Engine:
             if self.mlp_on_npu and self.hash_colour:
                 self.est_npu[i] = self.m[("mlp", "npu")].predict_ms(**self.f_gauss[i])
         self.est = est
-        # Estimates of every per-object task on every processor it may run on, in ns.
-        self.est_ns_tab: dict[tuple[str, str, int], int] = {}
+        # Estimates of every per-object task on every processor it may run on, in ms.
+        self.est_ms_tab: dict[tuple[str, str, int], float] = {}
         for i in range(len(n)):
             for task, feats in (("hash", self.f_gauss[i]), ("mlp", self.f_gauss[i]), ("sort", self.f_sort[i]),
                                 ("reconstruct", self.f_recon[i])):
                 for p in dev.processors:
                     if (task, p) in self.m:
-                        self.est_ns_tab[(task, p, i)] = int(round(self.m[(task, p)].predict_ms(**feats) * 1e6))
+                        self.est_ms_tab[(task, p, i)] = self.m[(task, p)].predict_ms(**feats)
 
     # ---------------------------------------------------------------- clock helpers
     def _media_ns(self, v: int) -> int:
@@ -213,7 +210,7 @@ class Engine:
               then: Callable[[Task], None], i: int = -1) -> Task:
         """A task of ``run``; per-object tasks (object index ``i``) take their estimate from the
         table built once in :meth:`_prepare_estimates`."""
-        est = self.est_ns_tab.get((task, proc, i)) if i >= 0 else None
+        est = self.est_ms_tab.get((task, proc, i)) if i >= 0 else None
         return Task(task, proc, self.m[(task, proc)], feats, key, run.k, obj,
                     int(feats.get("gaussians", 0)), then, run, est)
 

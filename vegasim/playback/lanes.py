@@ -25,15 +25,16 @@ from ..core import Environment
 class Task:
     """One task run: what, where, its features and queue key, and its continuation."""
 
-    __slots__ = ("task", "proc", "model", "feats", "key", "frame", "obj", "gaussians", "est_ns",
-                 "then", "start_ns", "end_ns", "track", "run")
+    __slots__ = ("task", "proc", "model", "feats", "key", "frame", "obj", "gaussians", "est_ms",
+                 "est_ns", "then", "start_ns", "end_ns", "track", "run")
 
     def __init__(self, task: str, proc: str, model: Any, feats: dict, key: tuple, frame: int, obj: int,
-                 gaussians: int, then: Callable[["Task"], None], run: Any, est_ns: int | None = None) -> None:
+                 gaussians: int, then: Callable[["Task"], None], run: Any, est_ms: float | None = None) -> None:
         self.task, self.proc, self.model, self.feats, self.key = task, proc, model, feats, key
         self.frame, self.obj, self.gaussians, self.then, self.run = frame, obj, gaussians, then, run
         # What a policy would expect (the model without jitter); callers that know it pass it.
-        self.est_ns = int(round(model.predict_ms(**feats) * 1e6)) if est_ns is None else est_ns
+        self.est_ms = model.predict_ms(**feats) if est_ms is None else est_ms
+        self.est_ns = int(round(self.est_ms * 1e6))
         self.start_ns = self.end_ns = 0
         self.track = ""
 
@@ -83,13 +84,15 @@ class Lanes:
             t: Task = heappop(heap)[2]
             if tracing:
                 self._depth(q)
-            dur = proc.duration_ns(t.model, t.feats)
+            dur = proc.duration_ns(t.model, t.feats, t.est_ms)
             t.start_ns = env.now
             yield env.timeout(dur)
             proc.busy_ns += dur
             t.end_ns = env.now
             t.track = track
-            t.run.account(q.name, dur, t.est_ns)
+            run = t.run
+            run.act_ns[q.name] = run.act_ns.get(q.name, 0) + dur
+            run.est_ns[q.name] = run.est_ns.get(q.name, 0) + t.est_ns
             if tracing:
                 trace.slice(track, t.task, t.start_ns, t.end_ns,
                             {"frame": t.frame, "object": t.obj, "gaussians": t.gaussians})

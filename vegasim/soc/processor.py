@@ -102,9 +102,11 @@ class Processor(PriorityResource):
         """The thermal heat state h in [0, 1] (0 when the thermal model is off)."""
         return self._heat
 
-    def duration_ns(self, model: LatencyModel, features: dict[str, float]) -> int:
-        """Actual time of a task here: the model's time × jitter ÷ thermal speed, in ns."""
-        t_ms = model.predict_ms(**features)
+    def duration_ns(self, model: LatencyModel, features: dict[str, float], base_ms: float | None = None) -> int:
+        """Actual time of a task here: the model's time × jitter ÷ thermal speed, in ns.
+        ``base_ms`` is the model's prediction when the caller already has it (the player
+        precomputes its per-object estimates once)."""
+        t_ms = model.predict_ms(**features) if base_ms is None else base_ms
         if self._jitter is not None:
             t_ms *= self._jitter.factor(self.name)
         return max(0, int(round(t_ms * 1e6 / self.speed())))
