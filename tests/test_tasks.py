@@ -152,3 +152,25 @@ def test_host_measurements_fit_into_a_loadable_profile(tmp_path, monkeypatch):
     host_profile_path().write_text(text)
     prof = load_profile("host")
     assert prof.name == "host" and prof.model("hash", "gpu").predict_ms(gaussians=1000) > 0
+
+
+def test_embedding_cache_matches_the_codec_decoder():
+    from vegasim.codec.colour import ColourSpec, ResidualColour
+    from vegasim.codec.decode import ColourDecoder
+    from vegasim.scenario import EncoderConfig
+    from vegasim.tasks.colour import EmbeddingCache, decode_colours
+    from vegasim.tasks.host import _random_key_colour
+
+    rng = np.random.default_rng(1)
+    spec = ColourSpec.from_config(EncoderConfig(levels=8, finest_resolution=256, big_log2_table=12,
+                                                tiny_log2_table=8, mlp_hidden=16))
+    dec = ColourDecoder(spec, _random_key_colour(spec, rng))
+    tiny = ResidualColour((rng.standard_normal((spec.tiny.n_entries, spec.tiny.features)) * 0.05).astype(np.float16))
+    pos = rng.uniform(-1, 1, (500, 3)).astype(np.float32)
+    cache = EmbeddingCache(dec)
+    np.testing.assert_allclose(cache.embed(3, pos, tiny), dec.embed(pos, tiny), atol=1e-6)
+    np.testing.assert_array_equal(cache.embed(3, pos, None), dec.embed(pos, None))
+    assert 3 in cache.big
+    means = pos + 0.1
+    np.testing.assert_allclose(dec.mlp(cache.embed(3, pos, tiny), view_dirs(means, CAM)),
+                               decode_colours(dec, pos, tiny, means, CAM), atol=1e-5)

@@ -5,7 +5,9 @@ Per computed object (at the frame and viewpoint of the frame's start, when the p
 decides): its geometry at the current video frame from the stream's GOV; its colours from
 the hash (at key-frame positions) and the MLP (along view directions to the current means;
 int8 where the MLP runs on the NPU, fp32 elsewhere); its depth sort (order and keys). These
-are the object's *results*, kept until it is computed again.
+are the object's *results*, kept until it is computed again. (Host shortcut: each object's
+big-table embedding is kept per key colour and only the tiny table is looked up per frame,
+:class:`vegasim.tasks.colour.EmbeddingCache`.)
 
 Per shown frame: every drawn object (visible, with results) is rasterized with its results
 (reused objects: their last colours and depth order on the current geometry, or with
@@ -30,7 +32,7 @@ import numpy as np
 from ..camera import Camera
 from ..gaussians import Gaussians
 from ..render.metrics import delta_e2000_fast, psnr, ssim
-from ..tasks.colour import decode_colours, sh_colours
+from ..tasks.colour import EmbeddingCache, sh_colours, view_dirs
 from ..tasks.raster import merge_order
 from ..tasks.sort import depth_sort
 from .layout import StreamLayout
@@ -64,6 +66,8 @@ class FrameQuality:
         self._govs: OrderedDict[int, Any] = OrderedDict()
         self._decoders: OrderedDict[tuple[int, int], Any] = OrderedDict()
         self.results: dict[int, _Result] = {}
+        self._res_frame: tuple[int, int] | None = None
+        self._res: Any = None
         self.wall = {"decode_s": 0.0, "render_s": 0.0, "ground_truth_s": 0.0, "metrics_s": 0.0, "fresh_s": 0.0}
         self.decoded_objects = 0
 
@@ -80,13 +84,14 @@ class FrameQuality:
             self._govs.move_to_end(g)
         return gov
 
-    def _decoder(self, gov: Any, v: int) -> Any:
+    def _decoder(self, gov: Any, v: int) -> EmbeddingCache:
+        """The key colour's decoder (with its embedding cache) that frame ``v`` decodes with."""
         from ..codec.decode import ColourDecoder
 
         key = (gov.index, int(self.layout.colour_key[v]))
         dec = self._decoders.get(key)
         if dec is None:
-            dec = ColourDecoder(gov.spec, gov.big_colour(v), mlp=self.mlp_kind, threads=self.threads)
+            dec = EmbeddingCache(ColourDecoder(gov.spec, gov.big_colour(v), mlp=self.mlp_kind, threads=self.threads))
             self._decoders[key] = dec
             while len(self._decoders) > 2:
                 self._decoders.popitem(last=False)
@@ -100,7 +105,15 @@ class FrameQuality:
         self.decoded_objects += 1
         if self.layout.colour == "sh":
             return sh_colours(gov.sh(v, obj), means, cam)
-        return decode_colours(self._decoder(gov, v), gov.key_positions(obj), gov.residual_colour(v), means, cam)
+        cache = self._decoder(gov, v)
+        emb = cache.embed(obj, gov.key_positions(obj), self._residual(gov, v))
+        return cache.decoder.mlp(emb, view_dirs(means, cam))
+
+    def _residual(self, gov: Any, v: int) -> Any:
+        """Frame ``v``'s tiny hash (None at a key frame), parsed once per frame."""
+        if self._res_frame != (gov.index, v):
+            self._res_frame, self._res = (gov.index, v), gov.residual_colour(v)
+        return self._res
 
     def _fresh_result(self, v: int, obj: int, cam: Camera) -> _Result:
         geom = self._geometry(v, obj)

@@ -45,6 +45,50 @@ def decode_colours(decoder: Any, key_positions: np.ndarray, residual: Any, means
     return decoder.mlp(emb, view_dirs(means, camera))
 
 
+class EmbeddingCache:
+    """Hash embeddings of one key colour, computed the cheap way on the host.
+
+    An embedding is the big table's (fixed for the whole key colour: a GOV) plus the frame's
+    tiny table's, both looked up at the same key-frame positions. So each object's big part is
+    computed once per key colour and kept, and each frame looks up only the tiny table
+    (128 KiB, cache-resident: about 8x faster than the big one's 49 MB). The sum equals the
+    codec's one-pass ``ColourDecoder.embed`` to float rounding (the two tables' terms are added
+    in another order: differences of about 1e-8). This is host arithmetic only: the simulated
+    hash task costs what the device's latency model says.
+    """
+
+    def __init__(self, decoder: Any) -> None:
+        self.decoder = decoder
+        self.big: dict[int, np.ndarray] = {}  # object id -> [n, L·F] float32
+        self._tiny_src: Any = None
+        self._tiny_f32: np.ndarray | None = None
+
+    def embed(self, obj: int, key_positions: np.ndarray, residual: Any) -> np.ndarray:
+        """Embeddings [n, L·F] float32 of object ``obj`` (positions [n, 3] at the key frame)."""
+        big = self.big.get(obj)
+        if big is None:
+            big = self.big[obj] = self.decoder.embed(key_positions, None)
+        if residual is None:
+            return big
+        return big + self._tiny(key_positions, residual)
+
+    def _tiny(self, positions: np.ndarray, residual: Any) -> np.ndarray:
+        from ..codec import colour_kernels as ck
+
+        dec = self.decoder
+        if self._tiny_src is not residual.tiny_table:
+            self._tiny_src = residual.tiny_table
+            self._tiny_f32 = np.ascontiguousarray(residual.tiny_table, np.float32)
+        pos = np.ascontiguousarray(positions, np.float32).reshape(-1, 3)
+        out = np.empty((pos.shape[0], dec.spec.tiny.embedding_dim), np.float32)
+        mask = np.int64(dec.spec.tiny.table_size - 1)
+        t = dec.tiny
+        # The tiny grid as the kernel's only grid (the second one unused).
+        ck.embed(pos, dec.lo, dec.ext, t["res"], t["dense"], t["offset"], mask, self._tiny_f32,
+                 t["dense"], t["offset"], mask, self._tiny_f32, False, out)
+        return out
+
+
 def sh_colours(sh: np.ndarray, means: np.ndarray, camera: Camera) -> np.ndarray:
     """RGB [N, 3] float32 from explicit SH [N, K, 3] along the current view directions, as
     the 3DGS rasterizer colours a Gaussian: ``max(SH·basis + 0.5, 0)``."""
