@@ -36,11 +36,13 @@ def test_report_files_and_sections(report):
                     "Processor utilisation", "Timeline", "Objects × frames", "Images", "Details", "Run directories"):
         assert f"<h2>{section}</h2>" in html and f"## {section}" in md
     assert GROUND_TRUTH_NOTE in html and GROUND_TRUTH_NOTE in md  # the paper-vs-vegasim caveat
-    # The headline has one row per policy and a column group per device.
+    # The headline has Table 1's shape: a row per policy and device, an FPS column per device.
     head = md.split("## Headline")[1].split("##")[0]
     rows = [line for line in head.splitlines() if line.startswith("| ") and "---" not in line]
-    assert [r.split("|")[1].strip() for r in rows[1:]] == ["vega", "random", "all"]
-    assert "galaxy-s24 PSNR (dB)" in rows[0] and "galaxy-s25 FPS" in rows[0]
+    assert [r.split("|")[1].strip() for r in rows[1:]] == [
+        f"{p} ({d})" for d in ("galaxy-s24", "galaxy-s25") for p in ("vega", "random", "all")]
+    assert "PSNR (dB)" in rows[0] and "FPS galaxy-s24" in rows[0] and "FPS galaxy-s25" in rows[0]
+    assert rows[1].rstrip(" |").endswith("–")  # an S24 row has no S25 frame rate
 
 
 def test_html_is_self_contained(report):

@@ -79,45 +79,27 @@ def compression(g: Group) -> list[float | None]:
     return out
 
 
-def _row_label(g: Group, configs: set[str]) -> str:
-    return g.policy if len(configs) == 1 else f"{g.policy} ({g.config})"
-
-
 def headline(groups: Sequence[Group]) -> Table:
-    """Rows: policies (and configurations); columns: compression, then PSNR, SSIM, ΔE2000
-    and FPS for each device."""
+    """The paper's Table 1 shape: one row per policy and device (like "Vega (S24)", "Vega
+    (S25)"), columns compression, PSNR, SSIM, ΔE2000 (in place of LPIPS, which needs network
+    weights) and one FPS column per device, filled in the row's own device."""
     cells = cells_of(groups)
     devices = list(dict.fromkeys(d for d, _ in cells))
     configs = {c for _, c in cells}
-    by = {(g.policy, g.config, g.device): g for g in groups}
-    header = ["policy", "compression (%)"]
-    col_groups: list[tuple[str, int]] = [("", 2)]
-    for d in devices:
-        header += ["PSNR (dB)", "SSIM", "ΔE2000", "FPS"]
-        col_groups.append((d, 4))
+    header = ["policy (device)", "compression (%)", "PSNR (dB)", "SSIM", "ΔE2000"] + [f"FPS {d}" for d in devices]
     rows = []
-    seen: set[tuple[str, str]] = set()
     for g in groups:
-        if (g.policy, g.config) in seen:
-            continue
-        seen.add((g.policy, g.config))
-        same = [by[(g.policy, g.config, d)] for d in devices if (g.policy, g.config, d) in by]
-        comp = estimate(compression(Group(g.policy, "", g.config, [r for x in same for r in x.runs])))
-        row = [_row_label(g, configs), comp.fmt(1, 100.0)]
-        for d in devices:
-            x = by.get((g.policy, g.config, d))
-            if x is None:
-                row += ["–"] * 4
-                continue
-            row += [estimate(x.values("psnr_mean")).fmt(2), estimate(x.values("ssim_mean")).fmt(4),
-                    estimate(x.values("delta_e2000_mean")).fmt(2), estimate(x.values("fps")).fmt(1)]
+        label = f"{g.policy} ({g.device})" if len(configs) == 1 else f"{g.policy} ({g.device}, {g.config})"
+        row = [label, estimate(compression(g)).fmt(1, 100.0), estimate(g.values("psnr_mean")).fmt(2),
+               estimate(g.values("ssim_mean")).fmt(4), estimate(g.values("delta_e2000_mean")).fmt(2)]
+        row += [estimate(g.values("fps")).fmt(1) if d == g.device else "–" for d in devices]
         rows.append(row)
     reps = max((len(g.runs) for g in groups), default=1)
     cap = ("Quality is measured against the uncompressed Gaussians rendered from the same viewpoint "
            "(the paper's Table 1 measured against captured photographs). Compression is against per-frame 3DGS.")
     if reps > 1:
         cap += f" Mean ± 95% interval (Student t) over {reps} replicates (seeds × viewpoint traces)."
-    return Table(header, rows, col_groups, cap)
+    return Table(header, rows, None, cap)
 
 
 def details(groups: Sequence[Group]) -> Table:

@@ -39,8 +39,6 @@ def draw_lanes(ax: Any, run: Run, first: int, last: int, *, highlight: int | Non
     x is ms since frame ``first`` started; one row per processor lane (top to bottom: CPU
     lanes, GPU, NPU). Tasks are bars coloured by task; the raster is the bar after which the
     frame ends."""
-    from matplotlib.patches import Rectangle
-
     sl = run.slices
     fr = run.frames.set_index("frame")
     lanes = lane_tracks(sl)
@@ -50,13 +48,16 @@ def draw_lanes(ax: Any, run: Run, first: int, last: int, *, highlight: int | Non
     t1 = max(t1, float(fr.loc[last, "start_ns"]) / 1e6 + period)
     win = sl[(sl["end_ms"] > t0) & (sl["start_ms"] < t1) & sl["track"].isin(lanes)]
     row = {t: i for i, t in enumerate(lanes)}
-    for r in win.itertuples(index=False):
-        y = row[r.track]
-        x0, x1 = r.start_ms - t0, r.end_ms - t0
-        ax.add_patch(Rectangle((x0, y - 0.38), max(x1 - x0, 1e-3), 0.76, facecolor=task_colour(r.name),
-                               edgecolor="black", linewidth=0.25))
-        if show_labels and r.object >= 0 and (x1 - x0) > 0.04 * (t1 - t0):
-            ax.text((x0 + x1) / 2, y, str(r.object), ha="center", va="center", fontsize=6.5, color="white")
+    # One collection per (lane, task): thousands of tasks draw as fast as a few.
+    for (track, name), part in win.groupby(["track", "name"], sort=False):
+        y = row[track]
+        xs = list(zip(part["start_ms"] - t0, np.maximum(part["end_ms"] - part["start_ms"], 1e-3)))
+        ax.broken_barh(xs, (y - 0.38, 0.76), facecolors=task_colour(name), edgecolors="black", linewidth=0.25)
+    if show_labels:
+        big = win[(win["object"] >= 0) & ((win["end_ms"] - win["start_ms"]) > 0.04 * (t1 - t0))]
+        for r in big.itertuples(index=False):
+            ax.text((r.start_ms + r.end_ms) / 2 - t0, row[r.track], str(r.object), ha="center", va="center",
+                    fontsize=6.5, color="white")
     for k in range(first, last + 1):
         if k not in fr.index:
             continue

@@ -55,7 +55,8 @@ def save_figure(fig: Any, path: Path) -> Path:
     import matplotlib.pyplot as plt
 
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, format="png")
+    # A lighter zlib level: the report's PNGs save several times faster for a few % more bytes.
+    fig.savefig(path, format="png", pil_kwargs={"compress_level": 3})
     plt.close(fig)
     return path
 

@@ -1,0 +1,38 @@
+"""vegasim demo: the quickstart comparison of vega, random and all on galaxy-s24."""
+
+from __future__ import annotations
+
+import pytest
+
+
+def test_demo_runs_the_quickstart_grid(cli, tmp_path, monkeypatch):
+    seen = {}
+
+    def fake(scenario, out, **kw):
+        from vegasim.report.compare import ReportResult
+
+        seen.update(kw, scenario=scenario, out=out)
+        return ReportResult(tmp_path / "report.html", tmp_path / "report.md", (), (), 3, 0, 1.0)
+
+    import vegasim.report.compare
+
+    monkeypatch.setattr(vegasim.report.compare, "compare", fake)
+    code, out, err = cli("demo", "--out", tmp_path, "--no-progress")
+    assert code == 0, err
+    assert seen["scenario"] == "quickstart" and seen["policies"] == ["vega", "random", "all"]
+    assert seen["devices"] == ["galaxy-s24"]
+    assert f"open the report: {tmp_path / 'report.html'}" in out
+
+
+def test_demo_bad_frames(cli, tmp_path):
+    code, _, err = cli("demo", "--frames", "-1", "--out", tmp_path)
+    assert code == 2 and "--frames" in err
+
+
+@pytest.mark.slow
+def test_demo_tiny_for_real(cli, tmp_path):
+    code, out, err = cli("demo", "--out", tmp_path, "--frames", "6", "--set", "scene.scale=0.05", "--set",
+                         "render.width=96", "--set", "render.height=54", "--no-progress")
+    assert code == 0, err
+    html = (tmp_path / "report.html").read_text()
+    assert "vega" in html and "random" in html and "data:image/png;base64," in html
