@@ -81,3 +81,5 @@ def test_bad_run_dir_is_a_user_error(tmp_path, grid):
     _, dirs = grid
     with pytest.raises(UserError, match="missing"):
         build_report([dirs[0], tmp_path], tmp_path / "out")
+    with pytest.raises(UserError, match="not in the grid"):
+        build_report(dirs[:1], tmp_path / "out", reference="optimal")

@@ -12,6 +12,12 @@ def test_unknown_policy_is_one_line(cli, tmp_path):
     assert len(err.strip().splitlines()) == 1
 
 
+def test_reference_not_in_the_grid_is_one_line(cli, tmp_path):
+    code, _, err = cli("compare", "quickstart", "--policies", "vega,random", "--reference", "all", "--out", tmp_path)
+    assert code == 2 and "policy 'all' is not in the grid (policies: vega, random)" in err
+    assert len(err.strip().splitlines()) == 1
+
+
 def test_bad_show_frames_and_frames(cli, tmp_path):
     code, _, err = cli("compare", "quickstart", "--policies", "vega", "--show-frames", "a,b", "--out", tmp_path)
     assert code == 2 and "--show-frames" in err

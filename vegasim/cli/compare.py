@@ -31,6 +31,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="override a scenario key for every run (repeatable)")
     p.add_argument("--show-frames", default="", help="comma-separated video frames for the image grid "
                    "(default: two, at 40%% and 80%% of the video)")
+    p.add_argument("--reference", help="policy the report's PSNR gaps are taken from (default: vega, else the "
+                   "first policy)")
     p.add_argument("--gantt-frames", type=int, default=4, help="frames per policy in the timeline chart")
     p.add_argument("--no-render", action="store_true", help="timeline only: no images or quality")
     p.add_argument("--force", action="store_true", help="rerun every cell even when its run exists")
@@ -65,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
                   seeds=args.seeds, traces=[args.traces], overrides=overrides,
                   show_frames=parse_frames(args.show_frames, "--show-frames"), gantt_frames=args.gantt_frames,
                   progress=not args.no_progress and sys.stderr.isatty(), force=args.force,
-                  render=not args.no_render)
+                  render=not args.no_render, reference=args.reference)
     w = sys.stdout.write
     w(f"{res.ran} run(s) simulated, {res.reused} reused, {len(res.figures)} figures in {res.seconds:.1f} s\n")
     w(f"report: {res.html}\n        {res.markdown}\n")

@@ -39,7 +39,7 @@ class ReportResult:
 
 def build_report(run_dirs: Sequence[str | Path], out: str | Path, *, labels: Sequence[dict] | None = None,
                  title: str | None = None, about: str = "", gantt_frames: int = 4,
-                 show_frames: Sequence[int] | None = None) -> ReportResult:
+                 show_frames: Sequence[int] | None = None, reference: str | None = None) -> ReportResult:
     """Read ``run_dirs`` and write the report into ``out`` (see the module docstring)."""
     from .images import fig_image_grid, wanted_video_frames
     from .plots import (fig_fps_deadlines, fig_latency, fig_object_states, fig_quality_over_time,
@@ -61,6 +61,12 @@ def build_report(run_dirs: Sequence[str | Path], out: str | Path, *, labels: Seq
         raise UserError("no runs to report on")
     groups = group_runs(runs)
     cells = cells_of(groups)
+    pols = policies_of(groups)
+    if reference is not None and reference not in pols:
+        from ..errors import UserError
+
+        raise UserError(f"policy {reference!r} is not in the grid (policies: {', '.join(pols)})", where="--reference")
+    ref = reference or ("vega" if "vega" in pols else pols[0])
     figures: list[Path] = []
 
     def fig(name: str, title_: str, caption: str, make: Callable[[], Any]) -> list[Figure]:
@@ -82,8 +88,9 @@ def build_report(run_dirs: Sequence[str | Path], out: str | Path, *, labels: Seq
              f"{runs[0].fps_video:g} FPS, target {runs[0].summary.get('target_fps')} FPS. {about}").strip()
     ci = " Error bars and bands: 95% Student-t intervals over replicates." if reps > 1 else ""
     secs: list[Section] = []
-    secs.append(Section("Headline", "Shaped like the paper's Table 1: one row per policy, quality and frame rate "
-                        "per device.", tables=[headline(groups)], bullets=policy_gaps(groups)))
+    secs.append(Section("Headline", "Shaped like the paper's Table 1: one row per policy and device (as its Vega "
+                        "(S24) and Vega (S25) rows), with its quality and its frame rate on that device.",
+                        tables=[headline(groups)], bullets=policy_gaps(groups, ref)))
     secs.append(Section("Frame rate and deadlines", figures=fig(
         "fps_deadlines", "Frame rate and deadlines met",
         "Left: frames shown per simulated second after start-up (the dashed line is the target). Right: share of "
@@ -154,18 +161,24 @@ def _rel(p: Path, base: Path) -> str:
 def compare(scenario: str | Path, out: str | Path, *, policies: Sequence[str], devices: Sequence[str] = (),
             configs: Sequence[str] = (), seeds: int = 1, traces: Sequence[str] = (),
             overrides: dict[str, Any] | None = None, show_frames: Sequence[int] | None = None,
-            gantt_frames: int = 4, progress: bool = True, force: bool = False, render: bool = True) -> ReportResult:
-    """Run the grid (reusing what exists) and write the report into ``out``."""
-    from .grid import plan_grid, run_grid
+            gantt_frames: int = 4, progress: bool = True, force: bool = False, render: bool = True,
+            reference: str | None = None) -> ReportResult:
+    """Run the grid (reusing what exists) and write the report into ``out``. ``reference``:
+    the policy the report's PSNR gaps are taken from (default ``vega``, else the first)."""
+    from ..errors import UserError
+    from .grid import _split, plan_grid, run_grid
 
     t0 = time.perf_counter()
     out = Path(out)
+    if reference is not None and reference not in _split(policies):
+        raise UserError(f"policy {reference!r} is not in the grid (policies: {', '.join(_split(policies))})",
+                        where="--reference")
     plan = plan_grid(scenario, policies=policies, devices=devices, configs=configs, seeds=seeds, traces=traces,
                      overrides=overrides, show_frames=show_frames)
     res = run_grid(plan, out, progress=progress, force=force, render=render)
     about = (f"{res.ran} run(s) simulated now, {res.reused} reused from {out / 'runs'}.")
     rep = build_report(res.run_dirs, out, labels=[c.labels() for c in plan.cells], about=about,
-                       gantt_frames=gantt_frames, show_frames=plan.save_at)
+                       gantt_frames=gantt_frames, show_frames=plan.save_at, reference=reference)
     return ReportResult(rep.html, rep.markdown, rep.figures, rep.run_dirs, res.ran, res.reused,
                         time.perf_counter() - t0)
 

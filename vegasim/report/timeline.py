@@ -43,9 +43,11 @@ def draw_lanes(ax: Any, run: Run, first: int, last: int, *, highlight: int | Non
     fr = run.frames.set_index("frame")
     lanes = lane_tracks(sl)
     t0 = float(fr.loc[first, "start_ns"]) / 1e6
-    t1 = float(fr.loc[last, "end_ns"]) / 1e6
     period = run.period_ms
-    t1 = max(t1, float(fr.loc[last, "start_ns"]) / 1e6 + period)
+    # Up to the last frame's end (or display), a little past it: frames much shorter than the
+    # period would otherwise leave a window full of the next, unlabelled frames.
+    end = max(float(fr.loc[last, "end_ns"]), float(fr.loc[last, "display_ns"])) / 1e6
+    t1 = t0 + (end - t0) * 1.04
     win = sl[(sl["end_ms"] > t0) & (sl["start_ms"] < t1) & sl["track"].isin(lanes)]
     row = {t: i for i, t in enumerate(lanes)}
     # One collection per (lane, task): thousands of tasks draw as fast as a few.
@@ -65,7 +67,8 @@ def draw_lanes(ax: Any, run: Run, first: int, last: int, *, highlight: int | Non
         met = bool(fr.loc[k, "deadline_met"])
         lw = 1.6 if k == highlight else 0.9
         ax.axvline(s, color="black", linewidth=lw)
-        ax.axvline(s + period, color="black" if met else "#C00000", linestyle="--", linewidth=lw)
+        if s + period <= t1 - t0:
+            ax.axvline(s + period, color="black" if met else "#C00000", linestyle="--", linewidth=lw)
         if not met:  # the overrun: from the deadline to the frame's end
             ax.axvspan(s + period, s + float(fr.loc[k, "latency_ms"]), color="#C00000", alpha=0.10, linewidth=0)
         ax.annotate(f"frame {k}" + ("" if met else " (missed)"), (s, 1.0), xycoords=("data", "axes fraction"),
