@@ -181,39 +181,64 @@ def cmd_full(a: argparse.Namespace) -> None:
             print("  where the time goes: " + ", ".join(f"{k[5:]} {v:.1f}" for k, v in w.items() if k.endswith("_s")))
 
 
+PAPER_KEYS = ("fps", "deadline_met_ratio", "latency_p50_ms", "latency_p95_ms", "objects_computed_mean", "psnr_mean",
+              "ssim_mean", "delta_e2000_mean", "psnr_fresh_mean", "scheduling_loss_psnr_db", "stall_count",
+              "energy_per_frame_mj")
+
+
 def cmd_paper(a: argparse.Namespace) -> None:
-    """The checks of docs/benchmarks/player.md: Base FPS, vega at 30 FPS, vega vs random over
-    seeds and viewpoint traces, PSNR by configuration."""
+    """The checks of docs/benchmarks/player.md, one JSON line per run (appended to --out).
+
+    timeline (``--no-render``): Base (``all``, with and without early culling) and every
+    budgeted policy per device and configuration. quality: ``vega`` vs ``random`` over seeds and
+    viewpoint traces, the other policies, PSNR by configuration; with ``player.vsync_hz = 60``
+    so that frames start on the display's grid and policies with the same seed share ground
+    truth."""
     import tempfile
 
     from vegasim.run import run_scenario
 
-    results = []
+    out = open(a.out, "a") if a.out else None
+    over0 = dict(json.loads(a.set)) if a.set else {}
     with tempfile.TemporaryDirectory() as d:
         def go(name, content, **over):
             sc, layout, cams, stream, scene = content
+            over = {**over0, **over}
             s2 = sc.with_overrides({**over, "output.trace": False})
-            r = run_scenario(s2, out=Path(d) / "r", render=a.render, stream=stream, scene=scene, layout=layout,
+            t = time.perf_counter()
+            r = run_scenario(s2, out=Path(d) / "r", render=a.quality, stream=stream, scene=scene, layout=layout,
                              cameras=None if "viewpoint.trace" in over else cams)
-            s = r.summary
-            row = {"scenario": name, **over, **{k: s[k] for k in (
-                "fps", "deadline_met_ratio", "latency_p50_ms", "latency_p95_ms", "objects_computed_mean",
-                "psnr_mean", "ssim_mean", "psnr_fresh_mean", "stall_count")}}
-            results.append(row)
-            print(json.dumps(row))
+            row = {"scenario": name, **over, **{k: r.summary.get(k) for k in PAPER_KEYS},
+                   "wall_s": round(time.perf_counter() - t, 1)}
+            print(json.dumps(row), flush=True)
+            if out:
+                out.write(json.dumps(row) + "\n")
+                out.flush()
 
         for name in a.scenarios:
-            content = _content(name, a.approx)
-            for dev in ("galaxy-s24", "galaxy-s25"):
-                for cull in (True, False):
-                    go(name, content, **{"player.policy": "all", "device.name": dev, "player.early_cull": cull})
-                for pol in ("vega", "random", "critical", "optimal", "dyn-only", "prox-only"):
+            content = _content(name, a.approx, over0)
+            devices = ("galaxy-s24", "galaxy-s25")
+            if not a.quality:
+                for dev in devices:
+                    for cull in (True, False):
+                        go(name, content, **{"player.policy": "all", "device.name": dev, "player.early_cull": cull})
+                    for cfg in ("cpu", "cpu+gpu", "cpu+gpu+npu"):
+                        for pol in ("vega", "random", "critical", "optimal", "dyn-only", "prox-only"):
+                            go(name, content, **{"player.policy": pol, "device.name": dev, "device.config": cfg})
+                continue
+            q = {"player.vsync_hz": 60.0}
+            for dev in devices:
+                for trace in a.traces or [None]:
+                    vt = {"viewpoint.trace": trace} if trace else {}
                     for seed in range(a.seeds):
-                        go(name, content, **{"player.policy": pol, "device.name": dev, "seed": seed})
+                        for pol in ("vega", "random"):
+                            go(name, content, **{**q, **vt, "player.policy": pol, "device.name": dev, "seed": seed})
+                for pol in ("critical", "optimal", "dyn-only", "prox-only"):
+                    go(name, content, **{**q, "player.policy": pol, "device.name": dev, "seed": 0})
                 for cfg in ("cpu", "cpu+gpu"):
-                    go(name, content, **{"player.policy": "vega", "device.name": dev, "device.config": cfg})
-    if a.out:
-        Path(a.out).write_text(json.dumps(results, indent=1))
+                    go(name, content, **{**q, "player.policy": "vega", "device.name": dev, "device.config": cfg, "seed": 0})
+    if out:
+        out.close()
 
 
 def main() -> None:
@@ -236,8 +261,10 @@ def main() -> None:
     q = sub.add_parser("paper")
     q.add_argument("--scenarios", nargs="+", default=["kitchen", "court"])
     q.add_argument("--seeds", type=int, default=3)
-    q.add_argument("--render", action="store_true")
-    q.add_argument("--out", help="write the rows as JSON")
+    q.add_argument("--quality", action="store_true", help="the rendering grid (else the timeline grid)")
+    q.add_argument("--traces", nargs="*", help="viewpoint traces for the vega/random comparison")
+    q.add_argument("--set", help="scenario overrides as a JSON object, e.g. the fast-encode settings")
+    q.add_argument("--out", help="append the rows (JSON lines) to this file")
     for s in (t, m, c, f, q):
         s.add_argument("--approx", action="store_true", help="the scene's approximate layout, no encoded stream")
     a = p.parse_args()

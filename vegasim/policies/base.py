@@ -60,7 +60,8 @@ class View:
     ``budgets_ms[p]`` is what the policy may spend on processor ``p``: the frame period minus
     the estimated serial part of the frame (``fixed_ms``: GOV switch, reconstruction, culling
     and the raster), times ``1 − safety_margin``. ``observed_ratio[p]`` is the last frame's
-    actual over estimated time of the compute tasks on ``p`` (None before any).
+    actual over estimated time of every task that ran on ``p`` (the serial part and the
+    raster included; None before any).
     """
 
     frame: int
