@@ -27,8 +27,8 @@ GRID = dict(levels=8, base_resolution=4, finest_resolution=128)
 SPEC = ColourSpec(
     GridSpec(log2_table=14, **GRID), GridSpec(log2_table=8, **GRID), MLPSpec(n_embedding=16, hidden=32)
 )
-KEY_PSNR_DB = 23.0  # measured 25.6 dB (200 steps of 4096 Gaussians, 5K-Gaussian sphere)
-RESIDUAL_GAIN_DB = 3.0  # measured +5.4 dB (19.5 -> 24.8) on the half-recoloured sphere
+KEY_PSNR_DB = 23.0  # measured 25.7 dB (200 steps of 4096 Gaussians, 5K-Gaussian sphere)
+RESIDUAL_GAIN_DB = 3.0  # measured +5.6 dB (19.5 -> 25.1) on the half-recoloured sphere
 TRAIN = dict(lr=1e-2, batch=4096, seed=0, threads=1)
 
 

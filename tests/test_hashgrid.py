@@ -174,10 +174,11 @@ def test_odd_feature_count_uses_the_plain_scatter() -> None:
 
 def test_normalise_and_padded_box() -> None:
     pos = np.array([[0, 0, 0], [2, 1, 0.5]], np.float32)
-    box = hashgrid.padded_aabb(pos, pad=0.0)
+    box = hashgrid.padded_aabb(pos, pad=0.0, cube=True)
     np.testing.assert_allclose(box, [[0, -0.5, -0.75], [2, 1.5, 1.25]])  # a cube
-    flat = hashgrid.padded_aabb(pos, pad=0.1, cube=False)
+    flat = hashgrid.padded_aabb(pos, pad=0.1)
     np.testing.assert_allclose(flat[1] - flat[0], np.array([2, 1, 0.5]) * 1.2, rtol=1e-6)
+    np.testing.assert_allclose(flat.mean(0), [1, 0.5, 0.25], atol=1e-6)
     x = hashgrid.normalise(torch.tensor([[1, 0.5, 0.25], [-5, 9, 1]]), torch.from_numpy(box))
     np.testing.assert_allclose(x.numpy(), [[0.5, 0.5, 0.5], [0, 1, 0.875]])
     with pytest.raises(ValueError):

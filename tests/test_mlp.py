@@ -21,6 +21,7 @@ def unit_dirs(n: int, seed: int) -> np.ndarray:
 def test_default_mlp_is_the_papers() -> None:
     spec = MLPSpec()
     assert spec.shapes == [(48, 64), (64, 64), (64, 3)]
+    assert spec.activation == "relu"
     assert spec.n_params == 48 * 64 + 64 + 64 * 64 + 64 + 64 * 3 + 3 == 7491
     assert spec.nbytes == 29_964  # 0.03 MB
     params = mlp.init_mlp(spec, torch.Generator().manual_seed(0))
@@ -53,7 +54,7 @@ def test_sh_colour_of_lower_degree_uses_the_leading_terms() -> None:
 
 
 def test_grouped_first_layer_equals_repeated_embeddings() -> None:
-    spec = MLPSpec()
+    spec = MLPSpec(activation="sigmoid")
     gen = torch.Generator().manual_seed(1)
     params = mlp.init_mlp(spec, gen)
     emb = torch.randn(10, 32, generator=gen)

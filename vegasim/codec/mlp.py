@@ -9,10 +9,11 @@ names ``w0, b0, w1, b1, ...``; the first layer's weight is split by rows into it
 part and its direction part at use, so that a batch of G Gaussians seen along D directions
 each pays the embedding product once per Gaussian, not once per pair.
 
-Output activation (:attr:`MLPSpec.activation`): ``"sigmoid"`` (colours in (0, 1), as
-Instant-NGP) or ``"relu"`` (3DGS-style: ``max(z + 0.5, 0)``, unbounded above; the 0.5 is folded
-into the last bias so the stored network is plain ``relu(x @ W + b)``). See docs/codec-colour.md
-for why the default is sigmoid.
+Output activation (:attr:`MLPSpec.activation`): ``"relu"``, the default (3DGS-style:
+``max(z + 0.5, 0)``, unbounded above; the 0.5 is folded into the last bias so the stored
+network is plain ``relu(x @ W + b)``), or ``"sigmoid"`` (colours in (0, 1), as Instant-NGP).
+ReLU trained to a higher colour PSNR in the same steps, by far so on residual frames, where a
+sigmoid's saturation asks the tiny table for large embedding changes (docs/codec-colour.md).
 
 The direction encoding is the real SH basis of degree 3 with the constants, order and signs
 of 3DGS's ``eval_sh`` (:mod:`vegasim.render.common`), evaluated on the unit direction from
@@ -43,7 +44,7 @@ class MLPSpec:
     hidden: int = 64
     layers: int = 2
     n_out: int = 3
-    activation: Activation = "sigmoid"
+    activation: Activation = "relu"
 
     def __post_init__(self) -> None:
         if min(self.n_embedding, self.hidden, self.layers, self.n_out) < 1:

@@ -11,11 +11,11 @@ Two graphs are built directly with ``onnx.helper`` (no exporter, no files):
   symmetric, per tensor; biases of single-input layers are int32 at scale
   ``s_in · s_w`` (the standard integer-GEMM convention); the first layer's two inputs keep
   separate scales (the SH values span about ±1, the embedding far more, and one shared scale
-  would flatten the view dependence) and so its bias stays float; the output is quantised to
-  uint8 at 1/255 after the sigmoid. Every tensor between layers therefore passes through
-  QuantizeLinear/DequantizeLinear exactly where an int8 accelerator would hold int8 data,
-  so onnxruntime computes the int8 model's numbers (and fuses what it can into integer
-  kernels).
+  would flatten the view dependence) and so its bias stays float; the output is uint8 over
+  the calibrated [0, max] after a ReLU output (in steps of 1/255 after a sigmoid). Every
+  tensor between layers passes through QuantizeLinear/DequantizeLinear where an int8
+  accelerator would hold int8 data, so onnxruntime computes the int8 model's numbers (and
+  fuses what it can into integer kernels: QGemm for the hidden layers).
 """
 
 from __future__ import annotations
