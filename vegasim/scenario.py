@@ -177,8 +177,9 @@ class EncoderConfig(_Section):
     """Adam learning rate for hash tables and MLP."""
     batch: PosInt = 65536
     """Gaussians × view directions per training step."""
-    dynamicity: Literal["gradient", "displacement"] = "gradient"
-    """How dynamicity is measured: Eq. 2-4 gradients, or attribute displacement."""
+    dynamicity: Literal["gradient", "gradient-pixel", "displacement"] = "gradient"
+    """How dynamicity is measured: Eq. 2-4 gradients, the same per pixel of each Gaussian's
+    footprint (robust to background splats bordering a mover), or attribute displacement."""
     dyn_threshold: Annotated[float, Field(ge=0, le=1)] = 0.5
     """Objects with dyn > threshold store their non-colour attributes in residual frames."""
     dyn_iters: PosInt = 8
