@@ -75,3 +75,76 @@ def test_user_errors_are_one_line(cli, scen, tmp_path):
     assert code == 2 and len(err.strip().splitlines()) == 1 and "quantize" in err
     code, _, err = cli("stream", "info", tmp_path)
     assert code == 2 and "manifest.json" in err and len(err.strip().splitlines()) == 1
+
+
+def real_scenario(folder, real_dir, encoder: dict | None = None, frames: int = 6):
+    """The real scene animated: object 3 spins, object 5 rises, the rest stay."""
+    enc = {**__import__("test_encoder").SMALL_CODEC, **(encoder or {})}
+    enc_toml = "\n".join(f"{k} = {json.dumps(v)}" for k, v in enc.items())
+    p = folder / "real.toml"
+    p.write_text(f"""
+[scene]
+source = "ply-motion"
+path = "{real_dir / 'fruit_drops_minimal.ply'}"
+labels = "{real_dir / 'fruit_drops_minimal.labels.json'}"
+frames = {frames}
+
+[[scene.motions]]
+object = 3
+kind = "spin"
+params = {{ period_s = 1.0 }}
+
+[[scene.motions]]
+object = 5
+kind = "path"
+params = {{ waypoints = [[0.0, 0.0, 0.0], [0.0, -0.1, 0.0]], times_s = [0.0, 0.3] }}
+
+[render]
+width = 96
+height = 64
+
+[encoder]
+{enc_toml}
+""")
+    return p
+
+
+@pytest.mark.parametrize("method", ["displacement", "gradient-pixel", "gradient"])
+def test_real_ply_motion_scene(cli, real_scene, tmp_path, method):
+    """Encodes the real scene; displacement and gradient-pixel find the two movers. Eq. 3's
+    plain gradient ranks the unlabelled background splats first here (docs/benchmarks/encode.md),
+    so for it only the encode is checked."""
+    p = real_scenario(tmp_path, real_scene)
+    out = tmp_path / "real.vega"
+    code, stdout, err = cli("encode", p, "--out", out, "--no-progress", "--set", f"encoder.dynamicity={method}",
+                            "--set", "encoder.dyn_width=160", "--set", "encoder.dyn_iters=4",
+                            "--set", "encoder.dyn_threshold=0.2")
+    assert code == 0, err
+    from vegasim.codec.container import StreamReader
+
+    m = StreamReader(out).manifest
+    assert len(m.objects) == 9 and m.n_gaussians == 4721
+    if method == "gradient":
+        return
+    assert set(m.govs[0].dynamic_objects) >= {3, 5}
+    # only the moved objects ever store geometry in residual frames
+    assert all(set(f.stored_objects) - {3, 5} == set() or f.kind == "key" for f in m.frames
+               if f.nbytes and f.parts.keys() - {"tiny_hash"})
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("preset", ["quickstart", "kitchen", "court"])
+def test_presets_encode_with_default_codec(cli, preset, tmp_path):
+    """Every preset encodes with the default codec settings (3 frames, to keep it in minutes)."""
+    code, stdout, err = cli("encode", preset, "--out", tmp_path / "s", "--no-progress", "--set", "scene.frames=3")
+    assert code == 0, err
+    assert "compression" in stdout
+
+
+@pytest.mark.slow
+def test_real_scene_default_codec(cli, real_scene, tmp_path):
+    p = real_scenario(tmp_path, real_scene, encoder={k: v for k, v in {}.items()}, frames=4)
+    text = p.read_text().split("[encoder]")[0]  # default codec settings
+    p.write_text(text)
+    code, stdout, err = cli("encode", p, "--out", tmp_path / "s", "--no-progress")
+    assert code == 0, err

@@ -62,6 +62,19 @@ def test_displacement_finds_movers():
     assert d.dyn[4] == 1.0 and d.per_attr["quats"].max() == 0.0
 
 
+def test_displacement_translation_beside_rotation():
+    """A translating object stays dynamic when another object rotates (max over attributes)."""
+    key = five_objects()
+    frame = moved(key, {4: (0.2, 0.0, 0.0)})
+    q = np.array(frame.quats)
+    m3 = frame.object_ids == 3
+    q[m3] = -q[m3][:, [1, 0, 3, 2]] * np.array([1, -1, 1, -1])  # some other rotation
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    d = D.displacement_dynamicity(key, frame.with_(quats=q), IDS)
+    assert d.dynamic(0.5) == (3, 4)
+    assert d.dyn[4] == 1.0 and d.dyn[3] == 1.0
+
+
 def test_displacement_quaternion_sign_and_all_static():
     key = five_objects()
     flipped = key.with_(quats=-np.array(key.quats))  # the same rotations
@@ -131,6 +144,7 @@ def test_normalise_rules():
     # means -> [0, .25, 1]; quats -> [1, 0, 1]; scales and opacities unused (max 0)
     np.testing.assert_allclose(d.dyn, [0.5, 0.125, 1.0])
     assert d.dynamic(0.5) == (9,)
+    np.testing.assert_allclose(D.normalise("x", (7, 8, 9), raw, combine="max").dyn, [1.0, 0.25, 1.0])
     z = D.normalise("x", (1, 2), {a: np.zeros(2) for a in D.ATTRS})
     assert np.all(z.dyn == 0) and z.dynamic(0.0) == ()
 

@@ -16,14 +16,24 @@ frame, normalised and thresholded the same way:
   rounding-level gradients full-size steps, after which untouched background Gaussians carry
   large gradients of the optimiser's own making (on ``court`` it ranked the floor above every
   player).
+- ``gradient-pixel``: as ``gradient``, but each Gaussian's gradient norms are divided by its
+  blend weight ``W(g) = Σ_pixels α·T`` (its on-screen footprint, from the same renders) before
+  the mean over the object: a gradient per pixel of influence. Large background splats that
+  border a mover collect large gradients from the few pixels the mover covered or uncovered;
+  per pixel, those are small beside the mover's own. On ``court`` Eq. 3 ranks the floor above
+  two players and on the real scene the unlabelled splats above both movers; this variant
+  puts them at 0.06 and 0.04 (docs/benchmarks/encode.md). Not the paper's Eq. 3.
 - ``displacement`` (fast, no rendering): ``M(O)`` is the mean over the object's Gaussians of
   the L2 norm of the attribute's change from the key frame (quaternions sign-invariant).
 
-Normalisation (Eq. 4, per attribute, then averaged): ``dyn_a(O) = M_a(O) / max_O M_a(O)``;
-``dyn(O)`` is the mean of ``dyn_a(O)`` over the attributes whose maximum is not zero (an
-attribute that no object changes says nothing about motion; with gradients all four are
-non-zero as soon as anything moves). Where nothing moves (every maximum zero) every object
-is static: ``dyn = 0``.
+Normalisation (Eq. 4, per attribute, then combined): ``dyn_a(O) = M_a(O) / max_O M_a(O)``;
+for ``gradient``, ``dyn(O)`` is the mean of ``dyn_a(O)`` over the attributes whose maximum is
+not zero, as the paper says (an attribute that no object changes says nothing about motion;
+with gradients all four are non-zero as soon as anything moves, since any motion changes the
+image every attribute is differentiated through). For ``displacement`` it is the *maximum*
+over the attributes: a rigid translation changes the means only, so under the mean a
+translating object could never pass 0.5 while another object rotates. Where nothing moves
+(every maximum zero) every object is static: ``dyn = 0``.
 """
 
 from __future__ import annotations
@@ -50,6 +60,9 @@ NOISE_MSE = 1e-9
 (on [0, 1] images), the frame is taken as identical to the key frame and every object as
 static. (Checked before optimising, so that rounding-level gradients are never stepped on.)"""
 SCALE_FLOOR = 1e-8
+W_FLOOR = 1e-4
+"""Blend weights (pixels' worth of α·T) below this count as unseen in ``gradient-pixel``: a
+Gaussian that covers a ten-thousandth of a pixel has no gradient worth dividing."""
 
 
 @dataclass(frozen=True)
@@ -76,8 +89,11 @@ class Dynamicity:
         return Dynamicity(method, tuple(object_ids), {a: z for a in ATTRS}, {a: z for a in ATTRS}, z)
 
 
-def normalise(method: str, object_ids: Sequence[int], raw: dict[str, np.ndarray]) -> Dynamicity:
-    """Eq. 4 per attribute, then the mean over attributes that something changes."""
+def normalise(
+    method: str, object_ids: Sequence[int], raw: dict[str, np.ndarray], combine: str = "mean"
+) -> Dynamicity:
+    """Eq. 4 per attribute, then the mean (or ``combine="max"``, the maximum) over the
+    attributes that something changes."""
     per: dict[str, np.ndarray] = {}
     used = []
     for a in ATTRS:
@@ -86,7 +102,12 @@ def normalise(method: str, object_ids: Sequence[int], raw: dict[str, np.ndarray]
         per[a] = r / mx if mx > 0 else np.zeros_like(r)
         if mx > 0:
             used.append(a)
-    dyn = np.mean([per[a] for a in used], axis=0) if used else np.zeros(len(object_ids))
+    if not used:
+        dyn = np.zeros(len(object_ids))
+    elif combine == "max":
+        dyn = np.max([per[a] for a in used], axis=0)
+    else:
+        dyn = np.mean([per[a] for a in used], axis=0)
     return Dynamicity(method, tuple(int(o) for o in object_ids), {a: np.asarray(raw[a], np.float64) for a in ATTRS}, per, dyn)
 
 
@@ -118,7 +139,7 @@ def displacement_dynamicity(key: Gaussians, frame: Gaussians, object_ids: Sequen
         "opacities": np.abs(frame.opacities - key.opacities),
     }
     raw = {a: _object_means(v, key.object_ids, object_ids) for a, v in per_g.items()}
-    return normalise("displacement", object_ids, raw)
+    return normalise("displacement", object_ids, raw, combine="max")
 
 
 # -- differentiable SSIM -----------------------------------------------------------------
@@ -196,12 +217,14 @@ def gradient_dynamicity(
     render: DiffRender | None = None,
     progress: Callable[[int], None] | None = None,
     threads: int | None = None,
+    per_pixel: bool = False,
 ) -> Dynamicity:
     """Eq. 2-4 dynamicity (module docstring): K = ``iters`` gradient steps on the residual
     frame's non-colour parameters, starting at the key frame's, view ``k mod V`` at step k.
 
     :param extent: the scene's spatial extent, scaling the position learning rate as 3DGS does.
     :param render: a differentiable renderer (default: :func:`vegasim.render.torch_twin.render_torch`).
+    :param per_pixel: the ``gradient-pixel`` variant (module docstring).
     """
     import torch
 
@@ -227,21 +250,37 @@ def gradient_dynamicity(
             log.info("dynamicity: the frame matches its key frame in every view: all static")
             return Dynamicity.static(object_ids, "gradient")
         acc = {a: np.zeros(key.n) for a in ATTRS}
+        weight = np.zeros(key.n)
         for k in range(iters):
             v = k % len(cameras)
             for p in params.values():
                 p.grad = None
             q = quats / quats.norm(dim=1, keepdim=True).clamp_min(1e-12)
-            img = render(means, q, log_s.exp(), torch.sigmoid(logit_o), sh, cameras[v], background)
-            img = img.clamp(0.0, 1.0)
-            loss = photometric_loss(img, tgt[v])
+            if per_pixel:
+                from ..render.torch_twin import eval_sh_torch
+
+                # Colours as a leaf: d(sum of the image)/d(colour) is each Gaussian's blend weight.
+                cam_pos = torch.as_tensor(np.asarray(cameras[v].position), dtype=torch.float32)
+                d = means - cam_pos
+                d = d / d.norm(dim=1, keepdim=True).clamp_min(1e-12)
+                colours = (eval_sh_torch(sh, d) + 0.5).clamp_min(0.0)
+                offset = torch.zeros_like(colours, requires_grad=True)
+                raw = render(means, q, log_s.exp(), torch.sigmoid(logit_o), colours + offset, cameras[v], background)
+                (w,) = torch.autograd.grad(raw.sum(), [offset], retain_graph=True)
+                weight_v = w.detach().double().mean(dim=1).numpy()
+            else:
+                raw = render(means, q, log_s.exp(), torch.sigmoid(logit_o), sh, cameras[v], background)
+            loss = photometric_loss(raw.clamp(0.0, 1.0), tgt[v])
             loss.backward()
             with torch.no_grad():
                 for a, p in params.items():
                     if p.grad is None:
                         continue
                     gn = p.grad.double().reshape(key.n, -1).norm(dim=1)
-                    acc[a] += gn.numpy()
+                    if per_pixel:
+                        acc[a] += np.where(weight_v > W_FLOOR, gn.numpy() / np.maximum(weight_v, W_FLOOR), 0.0)
+                    else:
+                        acc[a] += gn.numpy()
                     # Globally normalised gradient step: the most wrong Gaussian moves by the
                     # 3DGS learning rate, the others in proportion to their gradient. (Adam's
                     # per-parameter normalisation would give rounding-level gradients
@@ -252,7 +291,7 @@ def gradient_dynamicity(
             if progress is not None:
                 progress(1)
         raw = {a: _object_means(acc[a] / iters, key.object_ids, object_ids) for a in ATTRS}
-        return normalise("gradient", object_ids, raw)
+        return normalise("gradient-pixel" if per_pixel else "gradient", object_ids, raw)
     finally:
         torch.set_num_threads(old_threads)
 

@@ -13,8 +13,8 @@
 4. Write the manifest with the summary and rename the stream into place.
 
 Streams are cached under ``vegasim.cache.cache_dir("streams")`` by a hash of the scene's
-content, the encoder settings, the display settings the quality depends on, the seed, the
-codec and this module's :data:`ENCODER_VERSION`; a second run with the same inputs encodes
+content, the encoder settings, the display size and background (the rig's aspect and the
+quality cameras depend on them), the seed, the codec and :data:`ENCODER_VERSION`; a second run with the same inputs encodes
 nothing. ``--out`` gets a copy of the cached stream.
 """
 
@@ -42,7 +42,7 @@ from .stream import evaluate_quality, summarise
 
 log = logging.getLogger(__name__)
 
-ENCODER_VERSION = 1
+ENCODER_VERSION = 2
 """Bump when the same inputs would encode to different bytes (invalidates cached streams)."""
 
 
@@ -98,7 +98,8 @@ def stream_key(scenario: Any, scene: Any, codec: str, key_frames: Sequence[int] 
             "codec": codec,
             "scene": scene.content_hash(),
             "encoder": scenario.encoder.model_dump(mode="json"),
-            "render": scenario.render.model_dump(mode="json"),
+            # the display settings the encode depends on (rig aspect, quality views, background)
+            "render": [scenario.render.width, scenario.render.height, list(scenario.render.background)],
             "seed": scenario.seed,
             "key_frames": list(key_frames) if key_frames is not None else None,
         },
@@ -222,7 +223,8 @@ def _encode(scenario, scene, codec, key, path, progress, key_frames) -> tuple[C.
         t_enc = time.perf_counter() - t_start
         settings = {"encoder": cfg.model_dump(mode="json"), "codec": codec,
                     "colour_spec": spec.to_dict() if spec is not None else None,
-                    "render": scenario.render.model_dump(mode="json"), "seed": scenario.seed}
+                    # the display settings the encode depends on (rig aspect, quality views, background)
+            "render": [scenario.render.width, scenario.render.height, list(scenario.render.background)], "seed": scenario.seed}
         scene_info = {"name": scene.name, "content_hash": scene.content_hash(), "fps": scene.fps,
                       "n_frames": n, "sh_degree": int(coder.frame(0).sh_degree)}
         objects = [C.ObjectEntry(o.id, o.name, o.n_gaussians) for o in scene.objects]

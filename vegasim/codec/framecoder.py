@@ -263,12 +263,13 @@ class GovCoder:
         job, cfg = self.job, self.job.cfg
         disp = displacement_dynamicity(gov.key, g, self.ids)
         method = "displacement" if job.mode.codec == "3dgs" else cfg.dynamicity
-        if method == "gradient":
+        if method in ("gradient", "gradient-pixel"):
             targets = self._ground_truth(g, job.rig.dyn)
             bar = job.sub_bar(f"GOV {gov.index}: dynamicity", cfg.dyn_iters) if job.sub_bar else None
             dyn = gradient_dynamicity(
                 gov.key, targets, job.rig.dyn, self.ids, iters=cfg.dyn_iters,
                 background=job.background, extent=job.extent, threads=self.threads,
+                per_pixel=method == "gradient-pixel",
                 progress=(lambda n: bar.update(n)) if bar is not None else None,
             )  # fmt: skip
             _close(bar)
@@ -276,7 +277,7 @@ class GovCoder:
             dyn = disp
         gov.dyn = dyn
         gov.dynamic = dyn.dynamic(cfg.dyn_threshold)
-        other = disp if method == "gradient" else None
+        other = disp if method != "displacement" else None
         self.dyn_report.append({
             "gov": gov.index,
             "frame": gov.key_frame + len(gov.residuals) + 1,

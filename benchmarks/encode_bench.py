@@ -1,0 +1,119 @@
+"""Encoder benchmark: time, peak memory, size and quality of ``vegasim encode`` on presets.
+
+Each configuration runs ``vegasim encode`` in a fresh subprocess (``--force``, no progress
+bars), so that its peak resident memory can be read with ``wait4`` and nothing is shared
+with an earlier run; the figures come from the stream's manifest and ``timings.json``.
+Prints one JSON line per run and a table; ``--repeats`` takes the median of the timings.
+
+    python benchmarks/encode_bench.py court kitchen
+    python benchmarks/encode_bench.py court --set encoder.dyn_threshold=0.1 --set scene.frames=60
+    python benchmarks/encode_bench.py --replan STREAM --lambdas 0.01,0.1,1   # GOV lengths per λ
+
+``--replan`` re-runs the GOV planner on the per-frame costs a stream recorded (rate and
+distortion of each frame as encoded) for other values of λ: residual costs are taken as a
+function of the distance to the key frame, as measured in the stream's first GOV, so the
+figures are an estimate of the GOV lengths each λ gives, without encoding again.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+
+def run_once(preset: str, sets: list[str], codec: str) -> dict:
+    out = Path(tempfile.mkdtemp(prefix="encbench-")) / "s.vega"
+    cmd = [sys.executable, "-m", "vegasim", "encode", "quickstart", "--set", f"scene.preset={preset}",
+           "--out", str(out), "--force", "--no-progress", "--json", "--codec", codec]
+    for s in sets:
+        cmd += ["--set", s]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _, status, ru = os.wait4(proc.pid, 0)
+    stdout, stderr = proc.stdout.read(), proc.stderr.read()
+    if os.waitstatus_to_exitcode(status) != 0:
+        raise SystemExit(f"encode failed: {' '.join(cmd)}\n{stderr[-2000:]}")
+    s = json.loads(stdout)
+    t = json.loads((out / "timings.json").read_text())
+    frames = t["frames"]
+    key = [f["seconds"] for f in frames if f["kind"] == "key"]
+    res = [f["seconds"] for f in frames if f["kind"] == "residual"]
+    enc = sum(f["seconds"] for f in frames)
+    return {
+        "preset": preset, "codec": codec, "set": sets, "frames": s["frames"], "gaussians": s["gaussians"],
+        "total_s": t["total_s"], "encode_s": round(enc, 1),
+        "s_per_frame": round(t["total_s"] / s["frames"], 2),
+        "s_per_frame_encode": round(enc / s["frames"], 2),
+        "key_s_mean": round(statistics.mean(key), 1) if key else None,
+        "residual_s_mean": round(statistics.mean(res), 2) if res else None,
+        "dyn_s_total": round(sum(f.get("dyn_s", 0) for f in frames), 1),
+        "peak_rss_mb": round(ru.ru_maxrss / 1024, 0),
+        "mb_per_frame": round(s["bytes_per_frame_mean"] / 1e6, 3),
+        "mb_key": round(s["bytes_per_key_frame"] / 1e6, 3),
+        "mb_residual": round(s["bytes_per_residual_frame"] / 1e6, 3),
+        "compression_rate": round(s["compression_rate"], 4),
+        "psnr_mean": round(s["encoder_psnr_mean"], 2), "psnr_min": round(s["encoder_psnr_min"], 2),
+        "ssim_mean": round(s["encoder_ssim_mean"], 4),
+        "key_frames": s["key_frames"], "gov_lengths": s["gov_lengths"],
+        "dynamic_share": s["dynamic_share"],
+        "dynamicity_report": s["dynamicity_report"],
+        "bytes_by_part": s["bytes_by_part"],
+        "stream": str(out),
+    }
+
+
+def replan(stream: Path, lambdas: list[float], window: int, max_len: int) -> None:
+    from vegasim.codec.container import StreamReader
+    from vegasim.codec.gov import FrameCost, plan_rd
+
+    m = StreamReader(stream).manifest
+    t = json.loads((stream / "timings.json").read_text())["frames"]
+    cost = {f["frame"]: (f["rate_bytes"], f["distortion_sse"]) for f in t}
+    g0 = m.govs[0]
+    key = cost[g0.key_frame]
+    by_dist = {f - g0.key_frame: cost[f] for f in g0.residual_frames}
+    far = max(by_dist) if by_dist else 1
+
+    class Replay:
+        def key(self, i):
+            return FrameCost(*key)
+
+        def residual(self, i, k):
+            return FrameCost(*by_dist.get(i - k, by_dist.get(far, key)))
+
+    for lam in lambdas:
+        p = plan_rd(m.n_frames, Replay(), lam=lam, window=window, max_len=max_len)
+        print(json.dumps({"lambda": lam, "gov_lengths": list(p.lengths), "key_frames": list(p.key_frames)}))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("presets", nargs="*", default=["court"])
+    ap.add_argument("--set", action="append", default=[])
+    ap.add_argument("--codec", default="vega")
+    ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument("--replan", type=Path)
+    ap.add_argument("--lambdas", default="0.003,0.03,0.1,0.3,1,3")
+    ap.add_argument("--window", type=int, default=5)
+    ap.add_argument("--max-len", type=int, default=30)
+    a = ap.parse_args()
+    if a.replan:
+        replan(a.replan, [float(x) for x in a.lambdas.split(",")], a.window, a.max_len)
+        return
+    for preset in a.presets:
+        runs = [run_once(preset, a.set, a.codec) for _ in range(a.repeats)]
+        r = runs[-1]
+        for k in ("total_s", "s_per_frame", "s_per_frame_encode", "key_s_mean", "residual_s_mean", "peak_rss_mb"):
+            vals = [x[k] for x in runs if x[k] is not None]
+            r[k] = statistics.median(vals) if vals else None
+        r["repeats"] = a.repeats
+        print(json.dumps(r), flush=True)
+
+
+if __name__ == "__main__":
+    main()
