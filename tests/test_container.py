@@ -200,6 +200,16 @@ def test_atomic_write_leaves_nothing(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+def test_stale_temp_of_a_dead_writer_is_removed(tmp_path):
+    target = tmp_path / "x.vega"
+    stale = tmp_path / ".x.vega.tmp-999999999-deadbeef"  # no such process
+    stale.mkdir()
+    (stale / "gov_0000.safetensors").write_bytes(b"partial")
+    w = C.StreamWriter(target)
+    assert not stale.exists() and w.tmp.exists()
+    w.abort()
+
+
 def test_existing_stream_needs_force(tmp_path):
     path, _ = _write(tmp_path)
     with pytest.raises(UserError, match="already exists"):

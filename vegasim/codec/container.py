@@ -408,6 +408,7 @@ class StreamWriter:
         if self.path.exists() and not force:
             raise UserError("already exists (use --force to overwrite)", where=str(self.path))
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        _remove_stale_temps(self.path)
         # Hidden and unique, so neither a reader nor a concurrent writer mistakes it.
         self.tmp = self.path.parent / f".{self.path.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}"
         self.tmp.mkdir()
@@ -507,6 +508,28 @@ class StreamWriter:
     def abort(self) -> None:
         """Delete the temporary folder."""
         shutil.rmtree(self.tmp, ignore_errors=True)
+
+
+def _remove_stale_temps(path: Path) -> None:
+    """Delete temporary folders a killed writer of ``path`` left behind (its process gone)."""
+    for tmp in path.parent.glob(f".{path.name}.tmp-*"):
+        try:
+            pid = int(tmp.name.rsplit(".tmp-", 1)[1].split("-")[0])
+        except (IndexError, ValueError):
+            continue
+        if pid == os.getpid() or _alive(pid):
+            continue
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 # -- reading -------------------------------------------------------------------------------
