@@ -780,3 +780,20 @@ def test_benchmark_models_give_simpys_mean_waits():
     a = out["models"]["a_throughput"]["runs"]
     assert a["vegasim"][0]["sim_end_s"] == pytest.approx(a["simpy"][0]["sim_end_s"], rel=0.02)
     assert "ratio" in bench.table(out)
+
+
+def test_time_stays_exact_integer_ns_and_refuses_past_2_53():
+    """The clock is float64 inside (docs in vegasim.core); users only ever see exact ints."""
+    env = Environment()
+    big = (1 << 53) - 3
+
+    def p(env):
+        yield env.timeout(big)
+        assert env.now == big and type(env.now) is int
+        yield env.timeout(1)
+
+    env.process(p(env))
+    env.run()
+    assert env.now == big + 1
+    with pytest.raises(OverflowError, match="2\\*\\*53"):
+        Environment().timeout((1 << 53) + 1)

@@ -3,7 +3,12 @@
 Everything in vegasim that takes simulated time goes through this module, and this module
 knows nothing of the rest of vegasim (standard library only).
 
-Time is an integer number of **nanoseconds**, so runs are exact and repeatable. The event
+Time is an integer number of **nanoseconds**, so runs are exact and repeatable. Delays and
+``until`` must be ints; ``now`` is an int. Inside, the heap keys and the clock are float64
+holding those integers *exactly* (every integer up to 2**53 ns, 104 days, is a float64, and
+sums of such integers below that bound are exact): CPython compares and adds floats faster
+than ints past 2**30 (a 1 s simulation already needs two-digit ints), which is worth ~10%
+on the timeout benchmark. A run that would pass 2**53 ns raises OverflowError. The event
 queue is a heap of ``(time, seq, event)`` entries; ``seq`` grows with every insertion, so
 events due at the same time fire in the order they were scheduled, never by chance.
 "Urgent" entries (process starts, interrupts, the stop marker of ``run(until=t)``) draw their
@@ -38,10 +43,9 @@ Tracing hook: a resource may carry an ``observer`` (:class:`ResourceObserver`) w
 from __future__ import annotations
 
 import operator
-from collections import deque
-from heapq import heapify, heappop, heappush
+from heapq import heappop, heappush
 from itertools import count
-from typing import Any, Callable, ClassVar, Generator, Iterable, Iterator, Protocol
+from typing import Any, Callable, Generator, Iterable
 
 __all__ = [
     "PENDING", "Infinity", "Interrupt", "SimulationError", "EmptySchedule", "Event", "Timeout",
@@ -56,6 +60,7 @@ PENDING: Any = object()
 Infinity: float = float("inf")
 """What :meth:`Environment.peek` returns when nothing is scheduled."""
 
+_MAX_NS = 1 << 53  # the largest time float64 holds exactly with all integers below it
 _URGENT_BASE = -(1 << 62)  # urgent seqs sort before all ordinary ones (which start at 0)
 _PROCESSED: tuple[()] = ()  # Event._cbs once processed: falsy and iterable, like no callbacks
 _new = object.__new__  # builds an event without running __init__ (hot paths set the slots)
@@ -93,6 +98,8 @@ def _as_ns(value: Any, what: str) -> int:
         value = operator.index(value)  # numpy integers: keep time arithmetic in Python ints
     if value < 0:
         raise ValueError(f"{what} must be >= 0 ns, got {value}")
+    if value > _MAX_NS:
+        raise OverflowError(f"{what} of {value} ns is past 2**53 ns, where time stops being exact")
     return value
 
 
@@ -197,7 +204,7 @@ class Timeout(Event):
     __slots__ = ()
 
     def __init__(self, env: Environment, delay: int, value: Any = None) -> None:
-        if type(delay) is not int or delay < 0:
+        if type(delay) is not int or delay < 0 or delay > _MAX_NS:
             delay = _as_ns(delay, "timeout delay")
         self.env = env
         self._cbs = None
@@ -320,7 +327,7 @@ class Process(Event):
             self._ok = True
             self._value = exc.value
         else:
-            exc.add_note(f"(in vegasim process {self.name!r} at t={env._now} ns)")
+            exc.add_note(f"(in vegasim process {self.name!r} at t={int(env._now)} ns)")
             self._ok = False
             self._defused = False
             self._value = exc
@@ -444,7 +451,7 @@ def _stop(ev: Event) -> None:
 def _failure(ev: Event) -> SimulationError:
     exc = ev._value
     who = f"process {ev.name!r}" if isinstance(ev, Process) else repr(ev)
-    err = SimulationError(f"{who} failed at t={ev.env._now} ns: {type(exc).__name__}: {exc}")
+    err = SimulationError(f"{who} failed at t={int(ev.env._now)} ns: {type(exc).__name__}: {exc}")
     err.__cause__ = exc
     return err
 
@@ -467,7 +474,7 @@ class Environment:
     __slots__ = ("_now", "_heap", "_seq", "_useq", "_active", "_done")
 
     def __init__(self, initial_time: int = 0) -> None:
-        self._now = _as_ns(initial_time, "initial_time")
+        self._now = float(_as_ns(initial_time, "initial_time"))  # exact: see "Time" above
         self._heap: list[tuple[int, int, Event]] = []
         self._seq = count()
         self._useq = count(_URGENT_BASE)
@@ -479,7 +486,7 @@ class Environment:
     @property
     def now(self) -> int:
         """Current simulated time in nanoseconds."""
-        return self._now
+        return int(self._now)
 
     @property
     def active_process(self) -> Process | None:
@@ -493,7 +500,7 @@ class Environment:
     def timeout(self, delay: int, value: Any = None) -> Timeout:
         """An event that succeeds with *value* after *delay* ns."""
         # Timeout.__init__, inlined: this is the hottest call of most models.
-        if type(delay) is not int or delay < 0:
+        if type(delay) is not int or delay < 0 or delay > _MAX_NS:
             delay = _as_ns(delay, "timeout delay")
         ev = _new(Timeout)
         ev.env = self
@@ -522,7 +529,7 @@ class Environment:
 
     def peek(self) -> int | float:
         """Time of the next event, or :data:`Infinity` when nothing is scheduled."""
-        return self._heap[0][0] if self._heap else Infinity
+        return int(self._heap[0][0]) if self._heap else Infinity
 
     def step(self) -> None:
         """Process the next event; :class:`EmptySchedule` if there is none.
@@ -555,7 +562,7 @@ class Environment:
             if not isinstance(until, Event):
                 at = _as_ns(until, "until")
                 if at <= self._now:
-                    raise ValueError(f"until ({at} ns) must be later than now ({self._now} ns)")
+                    raise ValueError(f"until ({at} ns) must be later than now ({int(self._now)} ns)")
                 until = Event(self)
                 until._ok, until._value = True, None
                 heappush(self._heap, (at, next(self._useq), until))
@@ -599,197 +606,12 @@ class Environment:
                     raise _failure(ev)
         except _StopSimulation as stop:
             return stop.args[0]
+        if self._now > _MAX_NS:
+            raise OverflowError(f"simulated time passed 2**53 ns ({int(self._now)} ns): no longer exact")
         if until is not None:
             raise RuntimeError(f"no events left, but the until event {until!r} never happened "
-                               f"(now={self._now} ns): a deadlock?")
+                               f"(now={int(self._now)} ns): a deadlock?")
         return None
-
-
-# --------------------------------------------------------------------------- resources
-
-
-class ResourceObserver(Protocol):
-    """What ``Resource(..., observer=...)`` calls, for tracing (never to change state).
-
-    ``on_release`` is also called when a request that was never granted is withdrawn (its
-    ``usage_since`` is then ``None``).
-    """
-
-    def on_request(self, resource: Resource, request: Request, now: int) -> None: ...
-
-    def on_grant(self, resource: Resource, request: Request, now: int) -> None: ...
-
-    def on_release(self, resource: Resource, request: Request, now: int) -> None: ...
-
-
-class Request(Event):
-    """A request for one slot of *resource*; succeeds when the slot is granted.
-
-    As a context manager, leaving the ``with`` block releases the slot, or withdraws the
-    request if it was not granted (for instance when an interrupt came while waiting).
-    ``tag`` is the caller's opaque label for observers; ``usage_since`` the grant time.
-    """
-
-    __slots__ = ("resource", "proc", "tag", "usage_since")
-
-    def __init__(self, resource: Resource, tag: Any = None) -> None:
-        env = resource.env
-        self.env = env
-        self._cbs = None
-        self._value = PENDING
-        self._proc = None
-        self.resource = resource
-        self.proc = env._active
-        self.tag = tag
-        self.usage_since: int | None = None
-
-    def __enter__(self) -> Request:
-        return self
-
-    def __exit__(self, exc_type: type[BaseException] | None, *_: Any) -> None:
-        # A generator being closed (GeneratorExit) must not hand the slot to anybody.
-        if exc_type is not GeneratorExit:
-            self.resource.release(self)
-
-
-class PriorityRequest(Request):
-    """A request with a *priority*: lower values are served first, ties in arrival order."""
-
-    __slots__ = ("priority",)
-
-    def __init__(self, resource: Resource, priority: Any = 0, tag: Any = None) -> None:
-        self.priority = priority
-        super().__init__(resource, tag)
-
-
-class FifoQueue(deque):
-    """Waiting requests, served first come, first served."""
-
-    push = deque.append
-    pop = deque.popleft  # type: ignore[assignment]
-
-
-class PriorityQueue:
-    """Waiting requests, served lowest ``priority`` first, then first come, first served."""
-
-    __slots__ = ("_heap", "_seq")
-
-    def __init__(self) -> None:
-        self._heap: list[tuple[Any, int, PriorityRequest]] = []
-        self._seq = count()
-
-    def push(self, request: PriorityRequest) -> None:
-        heappush(self._heap, (request.priority, next(self._seq), request))
-
-    def pop(self) -> PriorityRequest:
-        return heappop(self._heap)[2]
-
-    def remove(self, request: PriorityRequest) -> None:
-        heap = self._heap
-        for i, entry in enumerate(heap):
-            if entry[2] is request:
-                heap[i] = heap[-1]
-                heap.pop()
-                heapify(heap)
-                return
-        raise ValueError(f"{request!r} is not waiting")
-
-    def __len__(self) -> int:
-        return len(self._heap)
-
-    def __iter__(self) -> Iterator[PriorityRequest]:
-        """The waiting requests in the order they will be served."""
-        return (entry[2] for entry in sorted(self._heap))
-
-
-class Resource:
-    """*capacity* slots; a request is granted when a slot is free, else waits in ``queue``.
-
-    The queue discipline is the class attribute ``Queue`` (a type with ``push``, ``pop``,
-    ``remove``, ``__len__`` and ``__iter__``), as SimPy's ``PutQueue``: a subclass changes
-    it (and :meth:`request`, to build its own request type) instead of branching in here.
-    """
-
-    Queue: ClassVar[type] = FifoQueue
-
-    __slots__ = ("env", "capacity", "users", "queue", "observer")
-
-    def __init__(self, env: Environment, capacity: int = 1,
-                 observer: ResourceObserver | None = None) -> None:
-        if type(capacity) is not int or capacity < 1:
-            raise ValueError(f"capacity must be an int >= 1, got {capacity!r}")
-        self.env = env
-        self.capacity = capacity
-        self.users: list[Request] = []  # granted and not yet released, in grant order
-        self.queue = self.Queue()
-        self.observer = observer
-
-    @property
-    def count(self) -> int:
-        """Number of slots in use."""
-        return len(self.users)
-
-    def request(self, tag: Any = None) -> Request:
-        """Ask for a slot; yield the returned event to wait until it is granted."""
-        return self._put(Request(self, tag))
-
-    def _put(self, req: Request) -> Request:
-        if self.observer is not None:
-            self.observer.on_request(self, req, self.env._now)
-        if len(self.users) < self.capacity:
-            self._grant(req)
-        else:
-            self.queue.push(req)
-        return req
-
-    def _grant(self, req: Request) -> None:
-        env = self.env
-        self.users.append(req)
-        req.usage_since = env._now
-        req._ok = True
-        req._value = None
-        heappush(env._heap, (env._now, next(env._seq), req))
-        if self.observer is not None:
-            self.observer.on_grant(self, req, env._now)
-
-    def release(self, request: Request) -> Event:
-        """Give *request*'s slot back, or withdraw it if still waiting; takes effect now.
-
-        Returns an already processed event, so ``yield res.release(req)`` goes straight on.
-        Releasing a request twice, or one of another resource, does nothing.
-        """
-        users = self.users
-        if request.usage_since is not None:
-            try:
-                users.remove(request)
-            except ValueError:
-                return self.env._done  # released before
-            if self.observer is not None:
-                self.observer.on_release(self, request, self.env._now)
-            queue = self.queue
-            while queue and len(users) < self.capacity:
-                self._grant(queue.pop())
-        elif request._value is PENDING and request.resource is self:
-            try:
-                self.queue.remove(request)
-            except ValueError:
-                return self.env._done  # withdrawn before
-            if self.observer is not None:
-                self.observer.on_release(self, request, self.env._now)
-        return self.env._done
-
-
-class PriorityResource(Resource):
-    """A resource whose waiting requests are served by ``priority`` (lower first), then FIFO."""
-
-    Queue = PriorityQueue
-
-    __slots__ = ()
-
-    def request(  # type: ignore[override]
-            self, priority: Any = 0, tag: Any = None) -> PriorityRequest:
-        """Ask for a slot with *priority* (lower is served first)."""
-        return self._put(PriorityRequest(self, priority, tag))  # type: ignore[return-value]
 
 
 def _prime() -> None:
@@ -802,3 +624,9 @@ def _prime() -> None:
 
 
 _prime()
+
+# Resources live in their own module; re-exported so that `from vegasim.core import Resource`
+# works as `from simpy import Resource` does.
+from .resources import (  # noqa: E402  (needs Event and Environment defined above)
+    FifoQueue, PriorityQueue, PriorityRequest, PriorityResource, Request, Resource, ResourceObserver,
+)
