@@ -193,9 +193,15 @@ class ResidualColour:
 
 
 # -- inputs ------------------------------------------------------------------------------
+def _writable(a: np.ndarray) -> np.ndarray:
+    """A C-contiguous float32 array torch can wrap: torch refuses read-only memory (a
+    Gaussians record's arrays are read-only), so those are copied."""
+    a = np.ascontiguousarray(a, np.float32)
+    return a if a.flags.writeable else a.copy()
+
+
 def _inputs(positions: np.ndarray, sh: np.ndarray, weights) -> tuple[torch.Tensor, ...]:
-    pos = np.ascontiguousarray(positions, np.float32)
-    coef = np.ascontiguousarray(sh, np.float32)
+    pos, coef = _writable(positions), _writable(sh)
     if pos.ndim != 2 or pos.shape[1] != 3:
         raise ValueError(f"positions must be [N, 3], got {pos.shape}")
     if coef.ndim != 3 or coef.shape[0] != pos.shape[0] or coef.shape[2] != 3:
@@ -204,7 +210,7 @@ def _inputs(positions: np.ndarray, sh: np.ndarray, weights) -> tuple[torch.Tenso
         raise ValueError(f"sh must have K in 1, 4, 9, 16 coefficients, got {coef.shape[1]}")
     w = None
     if weights is not None:
-        w = torch.from_numpy(np.ascontiguousarray(weights, np.float32).reshape(-1))
+        w = torch.from_numpy(_writable(weights).reshape(-1))
         if w.shape[0] != pos.shape[0] or not bool(torch.isfinite(w).all()) or w.min() < 0:
             raise ValueError("weights must be [N], finite and non-negative")
     return torch.from_numpy(pos), torch.from_numpy(coef), w
@@ -286,7 +292,7 @@ def train_key(
     pos, coef, w = _inputs(positions, sh, weights)
     gen = torch.Generator().manual_seed(int(seed))
     with torch_threads(threads or default_threads()):
-        x01 = hashgrid.normalise(pos, torch.from_numpy(box))
+        x01 = hashgrid.normalise(pos, torch.from_numpy(_writable(box)))
         if init is not None:
             table = init.torch_table.clone()
             params = {k: v.clone() for k, v in init.torch_mlp.items()}
@@ -347,7 +353,7 @@ def train_residual(
     pos, coef, w = _inputs(positions, sh, weights)
     gen = torch.Generator().manual_seed(int(seed))
     with torch_threads(threads or default_threads()):
-        x01 = hashgrid.normalise(pos, torch.from_numpy(key.aabb))
+        x01 = hashgrid.normalise(pos, torch.from_numpy(_writable(key.aabb)))
         emb_big = _embed_all(spec.big, key.torch_table, x01)
         if init is not None:
             tiny = init.torch_table.clone()
@@ -391,9 +397,9 @@ def predict(
 ) -> np.ndarray:
     """Colours [M, 3] through the training code path on the stored fp16 tables (with
     ``backend="torch"``, the pure-torch reference for the numba + onnxruntime decoder)."""
-    pos = torch.from_numpy(np.ascontiguousarray(positions, np.float32))
-    d = torch.from_numpy(np.ascontiguousarray(dirs, np.float32))
-    x01 = hashgrid.normalise(pos, torch.from_numpy(key.aabb))
+    pos = torch.from_numpy(_writable(positions))
+    d = torch.from_numpy(_writable(dirs))
+    x01 = hashgrid.normalise(pos, torch.from_numpy(_writable(key.aabb)))
     emb = _embed_all(spec.big, key.torch_table, x01, backend)
     if residual is not None:
         emb = emb + _embed_all(spec.tiny, residual.torch_table, x01, backend)
@@ -426,7 +432,7 @@ def colour_psnr(
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     rep = np.repeat(idx, n_dirs)
     pred = predict(spec, key, positions[rep], d, residual)
-    sh_t = torch.from_numpy(np.ascontiguousarray(sh[rep], np.float32))
+    sh_t = torch.from_numpy(_writable(sh[rep]))
     target = mlpmod.sh_colour_torch(sh_t, mlpmod.sh_basis_torch(torch.from_numpy(d))).numpy()
     mse = float(np.mean((np.clip(pred, 0, 1) - np.clip(target, 0, 1)) ** 2))
     return float("inf") if mse == 0 else float(-10.0 * np.log10(mse))

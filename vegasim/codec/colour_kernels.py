@@ -21,11 +21,44 @@ P2 = np.int64(805459861)
 
 
 @njit(cache=True, inline="always")
-def _row(cx, cy, cz, r, dense, offset, mask):
-    """Table row of vertex (cx, cy, cz) at a level of resolution r."""
+def _rows8(ix, iy, iz, r, dense, offset, mask):
+    """Table rows of the 8 corners of cell (ix, iy, iz) at a level of resolution r, in corner
+    order c = bx + 2·by + 4·bz. Per-axis terms are formed once and combined per corner."""
     if dense:
-        return offset + cx + cy * (r + 1) + cz * (r + 1) * (r + 1)
-    return offset + (((cx) ^ (cy * P1) ^ (cz * P2)) & mask)
+        s1 = r + 1
+        s2 = s1 * s1
+        x0 = offset + ix
+        x1 = x0 + 1
+        y0 = iy * s1
+        y1 = y0 + s1
+        z0 = iz * s2
+        z1 = z0 + s2
+        return (
+            x0 + y0 + z0, x1 + y0 + z0, x0 + y1 + z0, x1 + y1 + z0,
+            x0 + y0 + z1, x1 + y0 + z1, x0 + y1 + z1, x1 + y1 + z1,
+        )  # fmt: skip
+    x0 = ix
+    x1 = ix + 1
+    y0 = iy * P1
+    y1 = y0 + P1
+    z0 = iz * P2
+    z1 = z0 + P2
+    return (
+        offset + ((x0 ^ y0 ^ z0) & mask), offset + ((x1 ^ y0 ^ z0) & mask),
+        offset + ((x0 ^ y1 ^ z0) & mask), offset + ((x1 ^ y1 ^ z0) & mask),
+        offset + ((x0 ^ y0 ^ z1) & mask), offset + ((x1 ^ y0 ^ z1) & mask),
+        offset + ((x0 ^ y1 ^ z1) & mask), offset + ((x1 ^ y1 ^ z1) & mask),
+    )  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _weights8(fx, fy, fz):
+    """Trilinear weights of the 8 corners (same order as :func:`_rows8`), each
+    ``(wz · wy) · wx`` as the torch reference multiplies them."""
+    one = np.float32(1.0)
+    gx0, gy0, gz0 = one - fx, one - fy, one - fz
+    a, b, c, d = gz0 * gy0, gz0 * fy, fz * gy0, fz * fy
+    return (a * gx0, a * fx, b * gx0, b * fx, c * gx0, c * fx, d * gx0, d * fx)
 
 
 @njit(cache=True, inline="always")
@@ -46,6 +79,15 @@ def _unit(v, lo, ext):
     elif x > 1:
         x = np.float32(1.0)
     return x
+
+
+@njit(cache=True, inline="always")
+def _gather(t, rr, w, f):
+    """Sum over the 8 corners of weight x table[row, f]."""
+    return (
+        w[0] * t[rr[0], f] + w[1] * t[rr[1], f] + w[2] * t[rr[2], f] + w[3] * t[rr[3], f]
+        + w[4] * t[rr[4], f] + w[5] * t[rr[5], f] + w[6] * t[rr[6], f] + w[7] * t[rr[7], f]
+    )
 
 
 @njit(cache=True, parallel=True)
@@ -79,22 +121,15 @@ def embed(
             ix, fx = _axis(x, r)
             iy, fy = _axis(y, r)
             iz, fz = _axis(z, r)
-            for f in range(nf):
-                out[i, lvl * nf + f] = 0.0
-            for c in range(8):
-                bx, by, bz = c & 1, (c >> 1) & 1, (c >> 2) & 1
-                wx = fx if bx else np.float32(1.0) - fx
-                wy = fy if by else np.float32(1.0) - fy
-                wz = fz if bz else np.float32(1.0) - fz
-                w = wz * wy * wx
-                cx, cy, cz = ix + bx, iy + by, iz + bz
-                ra = _row(cx, cy, cz, r, dense_a[lvl], offset_a[lvl], mask_a)
+            w = _weights8(fx, fy, fz)
+            ra = _rows8(ix, iy, iz, r, dense_a[lvl], offset_a[lvl], mask_a)
+            if use_b:
+                rb = _rows8(ix, iy, iz, r, dense_b[lvl], offset_b[lvl], mask_b)
                 for f in range(nf):
-                    out[i, lvl * nf + f] += w * table_a[ra, f]
-                if use_b:
-                    rb = _row(cx, cy, cz, r, dense_b[lvl], offset_b[lvl], mask_b)
-                    for f in range(nf):
-                        out[i, lvl * nf + f] += w * table_b[rb, f]
+                    out[i, lvl * nf + f] = _gather(table_a, ra, w, f) + _gather(table_b, rb, w, f)
+            else:
+                for f in range(nf):
+                    out[i, lvl * nf + f] = _gather(table_a, ra, w, f)
 
 
 @njit(cache=True, parallel=True)
@@ -117,17 +152,10 @@ def embed_unit(
             ix, fx = _axis(x01[i, 0], r)
             iy, fy = _axis(x01[i, 1], r)
             iz, fz = _axis(x01[i, 2], r)
+            w = _weights8(fx, fy, fz)
+            rr = _rows8(ix, iy, iz, r, dense[lvl], offset[lvl], mask)
             for f in range(nf):
-                out[i, lvl * nf + f] = 0.0
-            for c in range(8):
-                bx, by, bz = c & 1, (c >> 1) & 1, (c >> 2) & 1
-                wx = fx if bx else np.float32(1.0) - fx
-                wy = fy if by else np.float32(1.0) - fy
-                wz = fz if bz else np.float32(1.0) - fz
-                w = wz * wy * wx
-                row = _row(ix + bx, iy + by, iz + bz, r, dense[lvl], offset[lvl], mask)
-                for f in range(nf):
-                    out[i, lvl * nf + f] += w * table[row, f]
+                out[i, lvl * nf + f] = _gather(table, rr, w, f)
 
 
 @njit(cache=True, parallel=True)
@@ -152,15 +180,18 @@ def embed_grad(
             ix, fx = _axis(x01[i, 0], r)
             iy, fy = _axis(x01[i, 1], r)
             iz, fz = _axis(x01[i, 2], r)
-            for c in range(8):
-                bx, by, bz = c & 1, (c >> 1) & 1, (c >> 2) & 1
-                wx = fx if bx else np.float32(1.0) - fx
-                wy = fy if by else np.float32(1.0) - fy
-                wz = fz if bz else np.float32(1.0) - fz
-                w = wz * wy * wx
-                row = _row(ix + bx, iy + by, iz + bz, r, dense[lvl], offset[lvl], mask)
-                for f in range(nf):
-                    out[row, f] += w * grad[i, lvl * nf + f]
+            w = _weights8(fx, fy, fz)
+            rr = _rows8(ix, iy, iz, r, dense[lvl], offset[lvl], mask)
+            for f in range(nf):
+                g = grad[i, lvl * nf + f]
+                out[rr[0], f] += w[0] * g
+                out[rr[1], f] += w[1] * g
+                out[rr[2], f] += w[2] * g
+                out[rr[3], f] += w[3] * g
+                out[rr[4], f] += w[4] * g
+                out[rr[5], f] += w[5] * g
+                out[rr[6], f] += w[6] * g
+                out[rr[7], f] += w[7] * g
 
 
 @njit(cache=True, parallel=True)

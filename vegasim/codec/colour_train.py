@@ -41,13 +41,18 @@ def default_threads() -> int:
 
 @contextlib.contextmanager
 def torch_threads(n: int) -> Iterator[None]:
-    """Run a block with ``n`` intra-op torch threads, restoring the caller's setting."""
-    old = torch.get_num_threads()
+    """Run a block with ``n`` torch intra-op threads and ``n`` numba threads (capped at
+    numba's pool), restoring the caller's settings."""
+    from .._jit import numba  # the shared numba set-up (on-disk cache)
+
+    old_t, old_n = torch.get_num_threads(), numba.get_num_threads()
     torch.set_num_threads(n)
+    numba.set_num_threads(max(1, min(n, numba.config.NUMBA_NUM_THREADS)))
     try:
         yield
     finally:
-        torch.set_num_threads(old)
+        torch.set_num_threads(old_t)
+        numba.set_num_threads(old_n)
 
 
 class GaussianSampler:
@@ -130,10 +135,13 @@ def targets(
 @dataclass(frozen=True)
 class TrainStats:
     """What one training run did. ``loss_*`` are the weighted MSE of colours in [0, 1];
-    ``psnr_db`` is filled by the caller (evaluated on the fp16 tables as stored)."""
+    ``psnr_db`` is filled by the caller (evaluated on the fp16 tables as stored).
+    ``cpu_seconds`` is the process's CPU time over the loop (all threads): on a shared,
+    oversubscribed machine it is a steadier measure of the work than wall time."""
 
     iters: int
     seconds: float
+    cpu_seconds: float
     loss_first: float
     loss_last: float
     gaussians_per_step: int
@@ -158,7 +166,7 @@ def fit(
 ) -> TrainStats:
     """Adam on ``groups`` (torch param groups) for ``iters`` steps; ``embed(gidx)`` gives the
     embeddings [G, E] of a batch of Gaussian indices, differentiable in what is trained."""
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     n = sh.shape[0]
     d = max(1, dirs_per_gaussian)
     sampler = GaussianSampler(n, max(1, batch // d), generator)
@@ -190,6 +198,7 @@ def fit(
     return TrainStats(
         iters=iters,
         seconds=time.perf_counter() - t0,
+        cpu_seconds=time.process_time() - c0,
         loss_first=first,
         loss_last=last,
         gaussians_per_step=sampler.g,

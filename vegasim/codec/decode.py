@@ -17,6 +17,7 @@ from typing import Literal
 
 import numpy as np
 
+from .._jit import numba
 from . import colour_kernels as ck
 from .colour import ColourSpec, KeyColour, ResidualColour
 from .onnx_mlp import OnnxMLP, build_fp32, build_int8
@@ -35,6 +36,8 @@ class ColourDecoder:
         mlp: MlpKind = "fp32",
         threads: int | None = None,
     ) -> None:
+        """``threads``: onnxruntime intra-op threads and numba threads for the lookup (None:
+        onnxruntime's and numba's defaults, all cores)."""
         if mlp not in ("fp32", "int8"):
             raise ValueError(f"mlp must be 'fp32' or 'int8', got {mlp!r}")
         self.spec = spec
@@ -48,6 +51,7 @@ class ColourDecoder:
             spec.mlp, key.mlp, key.act_range
         )
         self.net = OnnxMLP(model, threads)
+        self.threads = threads
         self._tiny_src: np.ndarray | None = None
         self._tiny_f32 = _DUMMY
 
@@ -61,13 +65,19 @@ class ColourDecoder:
         pos = np.ascontiguousarray(positions, np.float32).reshape(-1, 3)
         out = np.empty((pos.shape[0], self.spec.big.embedding_dim), np.float32)
         tiny = self._tiny_table(residual)
-        ck.embed(
-            pos, self.lo, self.ext, self.big["res"],
-            self.big["dense"], self.big["offset"], np.int64(self.spec.big.table_size - 1),
-            self.table,
-            self.tiny["dense"], self.tiny["offset"], np.int64(self.spec.tiny.table_size - 1),
-            tiny, residual is not None, out,
-        )  # fmt: skip
+        old = numba.get_num_threads()
+        if self.threads:  # this call only: the caller's setting is restored below
+            numba.set_num_threads(max(1, min(self.threads, numba.config.NUMBA_NUM_THREADS)))
+        try:
+            ck.embed(
+                pos, self.lo, self.ext, self.big["res"],
+                self.big["dense"], self.big["offset"], np.int64(self.spec.big.table_size - 1),
+                self.table,
+                self.tiny["dense"], self.tiny["offset"], np.int64(self.spec.tiny.table_size - 1),
+                tiny, residual is not None, out,
+            )  # fmt: skip
+        finally:
+            numba.set_num_threads(old)
         return out
 
     def _tiny_table(self, residual: ResidualColour | None) -> np.ndarray:
