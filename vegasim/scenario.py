@@ -173,10 +173,12 @@ class EncoderConfig(_Section):
     """Training iterations for a key frame's big hash and MLP (paper: 15,000 photometric)."""
     residual_iters: PosInt = 60
     """Training iterations for a residual frame's tiny hash (paper: 2,000)."""
-    lr: Annotated[float, Field(gt=0)] = 1e-2
-    """Adam learning rate for hash tables and MLP."""
-    batch: PosInt = 65536
-    """Gaussians × view directions per training step."""
+    lr: Annotated[float, Field(gt=0)] = 2e-2
+    """Adam learning rate for hash tables and MLP (2e-2 trained 2.5 dB better than 1e-2 in
+    400 steps on the court preset; docs/benchmarks/colour.md)."""
+    batch: PosInt = 32768
+    """Gaussians × view directions per training step (32768: a 250K-Gaussian key frame takes
+    about 40 CPU-seconds; docs/benchmarks/colour.md)."""
     dynamicity: Literal["gradient", "gradient-pixel", "displacement"] = "gradient"
     """How dynamicity is measured: Eq. 2-4 gradients, the same per pixel of each Gaussian's
     footprint (robust to background splats bordering a mover), or attribute displacement."""
