@@ -250,7 +250,6 @@ def gradient_dynamicity(
             log.info("dynamicity: the frame matches its key frame in every view: all static")
             return Dynamicity.static(object_ids, "gradient")
         acc = {a: np.zeros(key.n) for a in ATTRS}
-        weight = np.zeros(key.n)
         for k in range(iters):
             v = k % len(cameras)
             for p in params.values():

@@ -141,6 +141,7 @@ class GovCoder:
         self.boxes = np.zeros((scene.n_frames, len(self.ids), 2, 3), np.float32)
         self.gov: _Gov | None = None
         self.timings: list[dict[str, Any]] = []
+        self._cpu = time.process_time()  # CPU seconds (all threads) at the end of the last frame
         self.dyn_report: list[dict[str, Any]] = []
         self._prev_key_colour: Any = None
         self.threads = torch_threads_for(sum(self.counts))
@@ -208,7 +209,7 @@ class GovCoder:
         t0 = time.perf_counter()
         gov = self.gov
         assert gov is not None and gov.key_frame == key_frame, "residual() before its key()"
-        job, cfg, mode = self.job, self.job.cfg, self.job.mode
+        cfg, mode = self.job.cfg, self.job.mode
         g = self.frame(i)
         dyn_s = 0.0
         if not gov.residuals:
@@ -367,9 +368,12 @@ class GovCoder:
                 self.boxes[i, k, 1] = hi[s].max(axis=0)
 
     def _log(self, i: int, kind: str, t0: float, *, r: float, d: float, **parts: float) -> None:
+        cpu = time.process_time()
         self.timings.append({"frame": i, "kind": kind, "seconds": round(time.perf_counter() - t0, 4),
+                             "cpu_s": round(cpu - self._cpu, 4),
                              **{k: round(v, 4) for k, v in parts.items()},
                              "rate_bytes": r, "distortion_sse": d})
+        self._cpu = cpu
         bar = self.job.bar
         if bar is not None:
             bar.set_postfix_str(f"{kind} {i}", refresh=False)
