@@ -65,18 +65,20 @@ def case_fast(name: str, repeats: int) -> dict:
     cam = _camera(w, h)
     rss_scene = _rss_mb()
     render(g, cam)  # JIT load / warm-up
-    totals, stages = [], {"preprocess": [], "binning": [], "blend": []}
+    totals, cpu, stages = [], [], {"preprocess": [], "binning": [], "blend": []}
     for _ in range(repeats):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         out = render(g, cam)
         totals.append((time.perf_counter() - t) * 1e3)
+        cpu.append((time.process_time() - c) * 1e3)
         for k, v in out.stats["timings_ms"].items():
             stages[k].append(v)
     res = {
         "case": name, "gaussians": n, "size": f"{w}x{h}", "sigma_px": sigma,
         "n_drawn": out.stats["n_drawn"], "tile_pairs": out.stats["tile_pairs"],
         "blends": out.stats["blends"], "blends_per_pixel": out.stats["blends"] / (w * h),
-        "total_ms": float(np.median(totals)),
+        "total_ms": float(np.median(totals)), "total_min_ms": float(np.min(totals)),
+        "cpu_ms": float(np.median(cpu)),
         **{f"{k}_ms": float(np.median(v)) for k, v in stages.items()},
         "rss_scene_mb": rss_scene, "peak_rss_fast_mb": _peak_mb(),
     }
@@ -204,7 +206,9 @@ def main() -> None:
             continue
         cmd = [sys.executable, __file__, "--child", name] + (["--quick"] if args.quick else [])
         out = subprocess.run(cmd, capture_output=True, text=True, check=True)
-        print(out.stdout.strip().splitlines()[-1], flush=True)
+        res = json.loads(out.stdout.strip().splitlines()[-1])
+        res["load_after"] = round(os.getloadavg()[0], 2)
+        print(json.dumps(res), flush=True)
     print(f"load average {os.getloadavg()}")
 
 

@@ -103,16 +103,23 @@ def delta_e2000(img: np.ndarray, ref: np.ndarray) -> float:
 
 
 # -- fast float32 CIEDE2000 ---------------------------------------------------------------
+def _pick(mask: np.ndarray, yes: np.ndarray, no: np.ndarray) -> np.ndarray:
+    """``np.where(mask, yes, no)`` for finite float32 arrays, exactly, by multiplying with
+    0/1: several times faster than ``np.where``, which numpy does not vectorise."""
+    m = mask.astype(np.float32)
+    return yes * m + no * (np.float32(1.0) - m)
+
+
 def _lab_planes(rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # [..., 3]
     """sRGB-encoded RGB -> CIE Lab (D65) as three contiguous float32 planes (strided
     channel views would keep numpy from vectorising every later operation)."""
     f = np.float32
     planes = np.ascontiguousarray(np.moveaxis(np.asarray(rgb, f), -1, 0))
-    lin = np.where(planes <= f(0.04045), planes / f(12.92), ((planes + f(0.055)) / f(1.055)) ** f(2.4))
+    lin = _pick(planes <= f(0.04045), planes / f(12.92), ((planes + f(0.055)) / f(1.055)) ** f(2.4))
     m = (_SRGB_TO_XYZ / _D65_XYZ[:, None]).astype(f)  # XYZ / white folded in
     eps = f((24.0 / 116.0) ** 3)
     fx, fy, fz = (
-        np.where(t > eps, np.cbrt(t), t * f(841.0 / 108.0) + f(16.0 / 116.0))
+        _pick(t > eps, np.cbrt(t), t * f(841.0 / 108.0) + f(16.0 / 116.0))
         for t in (m[i, 0] * lin[0] + m[i, 1] * lin[1] + m[i, 2] * lin[2] for i in range(3))
     )
     return f(116.0) * fy - f(16.0), f(500.0) * (fx - fy), f(200.0) * (fy - fz)
@@ -131,8 +138,8 @@ def _pow7(x: np.ndarray) -> np.ndarray:
 def _hue_deg(b: np.ndarray, ap: np.ndarray) -> np.ndarray:
     """Hue angle in [0, 360) degrees, 0 for the achromatic a' = b = 0 (colour-science)."""
     h = np.arctan2(b, ap) * np.float32(180.0 / math.pi)
-    h = np.where(h < 0, h + np.float32(360.0), h)
-    return np.where((b == 0) & (ap == 0), np.float32(0.0), h)
+    h = h + np.float32(360.0) * (h < 0)
+    return h * ~((b == 0) & (ap == 0))
 
 
 def _ciede2000(lab1, lab2) -> np.ndarray:  # (L, a, b) planes or [..., 3] arrays, float32
@@ -144,30 +151,29 @@ def _ciede2000(lab1, lab2) -> np.ndarray:  # (L, a, b) planes or [..., 3] arrays
         lab2 = tuple(np.ascontiguousarray(lab2[..., i], f) for i in range(3))
     l1, a1, b1 = lab1
     l2, a2, b2 = lab2
-    c_bar = (np.hypot(a1, b1) + np.hypot(a2, b2)) * f(0.5)
+    c_bar = (np.sqrt(a1 * a1 + b1 * b1) + np.sqrt(a2 * a2 + b2 * b2)) * f(0.5)
     c7 = _pow7(c_bar)
     g = f(0.5) * (f(1.0) - np.sqrt(c7 / (c7 + f(25.0**7))))
     ap1 = (f(1.0) + g) * a1
     ap2 = (f(1.0) + g) * a2
-    cp1 = np.hypot(ap1, b1)
-    cp2 = np.hypot(ap2, b2)
+    cp1 = np.sqrt(ap1 * ap1 + b1 * b1)
+    cp2 = np.sqrt(ap2 * ap2 + b2 * b2)
     hp1 = _hue_deg(b1, ap1)
     hp2 = _hue_deg(b2, ap2)
     dl = l2 - l1
     dc = cp2 - cp1
     dh = hp2 - hp1
     cprod = cp1 * cp2
-    achromatic = cprod == 0
-    dh = np.where(dh > 180, dh - f(360.0), np.where(dh < -180, dh + f(360.0), dh))
-    dh = np.where(achromatic, f(0.0), dh)
+    chromatic = cprod != 0
+    dh = (dh - f(360.0) * (dh > 180) + f(360.0) * (dh < -180)) * chromatic
     rad = f(math.pi / 180.0)
     d_big_h = f(2.0) * np.sqrt(cprod) * np.sin(dh * (rad * f(0.5)))
     l_bar = (l1 + l2) * f(0.5)
     cp_bar = (cp1 + cp2) * f(0.5)
     hsum = hp1 + hp2
     far = np.abs(hp1 - hp2) > 180
-    h_bar = np.where(far, np.where(hsum < 360, hsum + f(360.0), hsum - f(360.0)), hsum) * f(0.5)
-    h_bar = np.where(achromatic, hsum, h_bar)
+    shift = f(360.0) * (far & (hsum < 360)) - f(360.0) * (far & (hsum >= 360))
+    h_bar = _pick(chromatic, (hsum + shift) * f(0.5), hsum)
     hr = h_bar * rad
     t = (
         f(1.0)
