@@ -32,7 +32,7 @@ def test_report_files_and_sections(report):
     res, _ = report
     html = res.html.read_text()
     md = res.markdown.read_text()
-    for section in ("Headline", "Frame rate and deadlines", "Image quality over time", "Frame latency",
+    for section in ("Policies", "Headline", "Frame rate and deadlines", "Image quality over time", "Frame latency",
                     "Processor utilisation", "Timeline", "Objects × frames", "Images", "Details", "Run directories"):
         assert f"<h2>{section}</h2>" in html and f"## {section}" in md
     assert GROUND_TRUTH_NOTE in html and GROUND_TRUTH_NOTE in md  # the paper-vs-vegasim caveat

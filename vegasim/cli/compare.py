@@ -20,18 +20,18 @@ HELP = "run policies × devices on a scenario and write a comparison report"
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", help="scenario file, or a shipped scenario's name (quickstart, kitchen, court)")
     p.add_argument("--policies", required=True, help="comma-separated policy names, e.g. vega,random,all")
-    p.add_argument("--devices", default="", help="comma-separated device profiles (default: the scenario's)")
-    p.add_argument("--configs", default="", help="comma-separated processor configurations, e.g. cpu,cpu+gpu,cpu+gpu+npu "
-                   "(default: the scenario's)")
+    p.add_argument("--devices", help="comma-separated device profiles; none given: the scenario's")
+    p.add_argument("--configs", help="comma-separated processor configurations, e.g. cpu,cpu+gpu,cpu+gpu+npu "
+                   "; none given: the scenario's")
     p.add_argument("--seeds", type=int, default=1, help="replicates with seeds s, s+1, … (s: the scenario's seed)")
-    p.add_argument("--traces", default="", help="comma-separated viewpoint traces (CSV files, or orbit/walk/seated) "
-                   "as further replicates (default: the scenario's)")
+    p.add_argument("--traces", help="comma-separated viewpoint traces (CSV files, or orbit/walk/seated) "
+                   "as further replicates; none given: the scenario's")
     p.add_argument("--frames", type=int, help="use the first N video frames")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario key for every run (repeatable)")
-    p.add_argument("--show-frames", default="", help="comma-separated video frames for the image grid "
-                   "(default: two, at 40%% and 80%% of the video)")
-    p.add_argument("--reference", help="policy the report's PSNR gaps are taken from (default: vega, else the "
+    p.add_argument("--show-frames", help="comma-separated video frames for the image grid "
+                   "; none given: two, at 40%% and 80%% of the video")
+    p.add_argument("--reference", help="policy the report's PSNR gaps are taken from (none given: vega, else the "
                    "first policy)")
     p.add_argument("--gantt-frames", type=int, default=4, help="frames per policy in the timeline chart")
     p.add_argument("--no-render", action="store_true", help="timeline only: no images or quality")
@@ -40,10 +40,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="output folder (report.html, report.md, figures/, runs/)")
 
 
-def parse_frames(text: str, where: str) -> list[int] | None:
+def _list(text: str | None) -> list[str]:
+    return [text] if text else []
+
+
+def parse_frames(text: str | None, where: str) -> list[int] | None:
     from ..errors import UserError
 
-    if not text.strip():
+    if not text or not text.strip():
         return None
     try:
         return [int(x) for x in text.split(",") if x.strip()]
@@ -63,8 +67,8 @@ def run(args: argparse.Namespace) -> int:
         overrides["scene.frames"] = args.frames
     if args.gantt_frames < 1:
         raise UserError("must be at least 1", where="--gantt-frames")
-    res = compare(args.scenario, args.out, policies=[args.policies], devices=[args.devices], configs=[args.configs],
-                  seeds=args.seeds, traces=[args.traces], overrides=overrides,
+    res = compare(args.scenario, args.out, policies=[args.policies], devices=_list(args.devices),
+                  configs=_list(args.configs), seeds=args.seeds, traces=_list(args.traces), overrides=overrides,
                   show_frames=parse_frames(args.show_frames, "--show-frames"), gantt_frames=args.gantt_frames,
                   progress=not args.no_progress and sys.stderr.isatty(), force=args.force,
                   render=not args.no_render, reference=args.reference)

@@ -20,7 +20,7 @@ DEVICE = "galaxy-s24"
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default="runs/demo", help="output folder")
-    p.add_argument("--frames", type=int, help="use the first N video frames (default: all 90)")
+    p.add_argument("--frames", type=int, help="use the first N video frames (none given: all 90)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario key, e.g. --set scene.scale=0.25 (repeatable)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

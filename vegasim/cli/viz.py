@@ -22,19 +22,19 @@ HELP = "draw a run's frame in 3D (boxes by state, frustum, trajectory), animate 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("run_dir", help="a run directory (vegasim run / compare output)")
-    p.add_argument("--frame", type=int, help="shown frame (default: the slowest missed frame, else the middle one)")
-    p.add_argument("--out", help="PNG to write (default: RUN_DIR/viz-frameNNNNN.png or RUN_DIR/timeline-frameNNNNN.png)")
+    p.add_argument("--frame", type=int, help="shown frame (none given: the slowest missed frame, else the middle one)")
+    p.add_argument("--out", help="PNG to write (none given: RUN_DIR/viz-frameNNNNN.png or RUN_DIR/timeline-frameNNNNN.png)")
     p.add_argument("--timeline", action="store_true", help="processor lanes × time around the frame, and why it "
                    "missed its deadline, instead of the 3D view")
     p.add_argument("--context", type=int, default=1, help="frames either side in the timeline")
     p.add_argument("--animate", metavar="OUT.mp4|OUT.gif", help="write an animation of the 3D view instead")
     p.add_argument("--range", dest="frame_range", metavar="A:B", help="shown frames A..B (inclusive) to animate "
-                   "(default: all)")
+                   "(none given: all)")
     p.add_argument("--fps", type=float, default=10.0, help="animation frame rate")
-    p.add_argument("--size", default="", help="image size WxH (default 1280x720; 960x540 for animations)")
+    p.add_argument("--size", help="image size WxH (none given: 1280x720, 960x540 for animations)")
 
 
-def _size(text: str, default: tuple[int, int]) -> tuple[int, int]:
+def _size(text: str | None, default: tuple[int, int]) -> tuple[int, int]:
     from ..errors import UserError
 
     if not text:

@@ -76,10 +76,8 @@ def fig_fps_deadlines(groups: Sequence[Group]) -> Any:
     fig, (a, b) = plt.subplots(1, 2, figsize=(max(8.0, 2.6 * len(cells) + 5), 3.6))
     handles = _bars(a, groups, cells, "fps")
     target = groups[0].runs[0].summary.get("target_fps") if groups else None
-    if target:
-        a.axhline(target, color="black", linestyle="--", linewidth=1)
-        a.annotate(f"target {target:g} FPS", (1.0, target), xycoords=("axes fraction", "data"), xytext=(-2, 3),
-                   textcoords="offset points", ha="right", va="bottom", fontsize=8)
+    if target:  # named in the legend: a label on the plot would sit on some bar
+        handles.append(a.axhline(target, color="black", linestyle="--", linewidth=1, label=f"target {target:g} FPS"))
     a.set_ylabel("frame rate (frames/s)")
     a.set_title("Frames shown per second")
     _bars(b, groups, cells, "deadline_met_ratio", scale=100.0, fmt="{:.0f}")
@@ -139,13 +137,20 @@ def _n_video(groups: Sequence[Group]) -> int:
     return int(max((r.frames["video_frame"].max() for g in groups for r in g.runs if len(r.frames)), default=0)) + 1
 
 
-def _line(ax: Any, g: Group, column: str, n_video: int, scale: float = 1.0, label: str | None = None) -> Any:
+# Policies that make the same decisions draw the same curve: a line style per policy keeps the
+# lower ones visible under the upper ones.
+LINESTYLES = ("-", (0, (5, 2)), (0, (1.5, 1.5)), (0, (6, 2, 1.5, 2)), (0, (3, 1)), (0, (1, 3)))
+
+
+def _line(ax: Any, g: Group, column: str, n_video: int, scale: float = 1.0, label: str | None = None,
+          index: int = 0) -> Any:
     series = [_series(r, column, n_video) * scale for r in g.runs]
     mean, half = band(series)
     fps = g.runs[0].fps_video
     t = np.arange(n_video) / fps
     c = policy_colour(g.policy)
-    (line,) = ax.plot(t, mean, color=c, linewidth=1.3, label=label or g.policy)
+    (line,) = ax.plot(t, mean, color=c, linewidth=1.6 if index == 0 else 1.4,
+                      linestyle=LINESTYLES[index % len(LINESTYLES)], label=label or g.policy)
     if half is not None:
         ax.fill_between(t, mean - half, mean + half, color=c, alpha=0.2, linewidth=0)
     return line
@@ -166,8 +171,9 @@ def fig_quality_over_time(groups: Sequence[Group]) -> Any | None:
     handles: dict[str, Any] = {}
     for j, cell in enumerate(cells):
         for g in (g for g in groups if g.cell == cell):
-            handles[g.policy] = _line(axes[0][j], g, "psnr_db", n)
-            _line(axes[1][j], g, "ssim", n)
+            i = policies_of(groups).index(g.policy)
+            handles[g.policy] = _line(axes[0][j], g, "psnr_db", n, index=i)
+            _line(axes[1][j], g, "ssim", n, index=i)
         axes[0][j].set_title(cell_label(cell, cells))
         axes[1][j].set_xlabel("video time (s)")
     axes[0][0].set_ylabel("PSNR (dB)")
@@ -191,11 +197,12 @@ def fig_latency(groups: Sequence[Group]) -> Any:
         top, bottom = axes[0][j], axes[1][j]
         deadline = gs[0].runs[0].period_ms
         for g in gs:
-            handles[g.policy] = _line(top, g, "latency_ms", n)
+            i = policies_of(groups).index(g.policy)
+            handles[g.policy] = _line(top, g, "latency_ms", n, index=i)
             lat = np.sort(np.concatenate([r.frames["latency_ms"].to_numpy(float) for r in g.runs]))
             if lat.size:
                 bottom.step(lat, np.arange(1, lat.size + 1) / lat.size * 100, where="post",
-                            color=policy_colour(g.policy), linewidth=1.3)
+                            color=policy_colour(g.policy), linewidth=1.4, linestyle=LINESTYLES[i % len(LINESTYLES)])
         for ax in (top,):
             ax.axhline(deadline, color="black", linestyle="--", linewidth=1)
             ax.annotate(f"deadline {deadline:.1f} ms", (0.0, deadline), xycoords=("axes fraction", "data"),
@@ -225,7 +232,7 @@ def fig_object_states(groups: Sequence[Group]) -> Any:
     plt = setup_matplotlib()
     n_obj = max(int(g.runs[0].objects["object"].nunique()) for g in groups)
     h = max(1.6, min(4.0, 0.9 + 0.08 * n_obj))
-    fig, axes = plt.subplots(len(policies), len(cells), figsize=(max(6.0, 5.4 * len(cells)), h * len(policies)),
+    fig, axes = plt.subplots(len(policies), len(cells), figsize=(max(7.5, 5.4 * len(cells)), h * len(policies)),
                              squeeze=False, sharey=True)
     cmap = ListedColormap([STATE_COLOURS[s] for s in STATE_ORDER])
     norm = BoundaryNorm(np.arange(len(STATE_ORDER) + 1) - 0.5, len(STATE_ORDER))
@@ -243,18 +250,20 @@ def fig_object_states(groups: Sequence[Group]) -> Any:
             m = o.pivot(index="object", columns="frame", values="state").map(lambda s: code.get(s, 4))
             ax.imshow(m.to_numpy(float), aspect="auto", interpolation="nearest", cmap=cmap, norm=norm,
                       extent=(m.columns.min() - 0.5, m.columns.max() + 0.5, len(m.index) - 0.5, -0.5))
+            names = g.runs[0].object_names()
             step = max(1, len(m.index) // 12)
-            ax.set_yticks(range(0, len(m.index), step), [str(x) for x in m.index[::step]])
+            ax.set_yticks(range(0, len(m.index), step),
+                          [f"{x} {names.get(int(x), '')}".strip() for x in m.index[::step]], fontsize=8)
             # Thin lines between objects so that neighbouring rows with the same state read apart.
             for y in np.arange(len(m.index) - 1) + 0.5:
                 ax.axhline(y, color="white", linewidth=0.3)
             ax.set_title(f"{pol} on {cell_label(cell, cells)}")
             if i == len(policies) - 1:
                 ax.set_xlabel("shown frame")
-        axes[i][0].set_ylabel("object id")
+        axes[i][0].set_ylabel("object")
     patches = [Patch(facecolor=STATE_COLOURS[s], edgecolor="black", linewidth=0.4, label=STATE_LABELS[s])
                for s in STATE_ORDER]
-    _legend_below(fig, patches, [p.get_label() for p in patches], ncol=5)
+    _legend_below(fig, patches, [p.get_label() for p in patches], ncol=5 if len(cells) > 1 else 3)
     return fig
 
 

@@ -68,7 +68,11 @@ def draw_lanes(ax: Any, run: Run, first: int, last: int, *, highlight: int | Non
         lw = 1.6 if k == highlight else 0.9
         ax.axvline(s, color="black", linewidth=lw)
         if s + period <= t1 - t0:
-            ax.axvline(s + period, color="black" if met else "#C00000", linestyle="--", linewidth=lw)
+            col = "black" if met else "#C00000"
+            ax.axvline(s + period, color=col, linestyle="--", linewidth=lw)
+            # Say whose deadline it is: it falls inside a later frame when frames are short.
+            ax.annotate(f"{k} due", (s + period, 0.0), xycoords=("data", "axes fraction"), xytext=(-2, 2),
+                        textcoords="offset points", rotation=90, ha="right", va="bottom", fontsize=6.5, color=col)
         if not met:  # the overrun: from the deadline to the frame's end
             ax.axvspan(s + period, s + float(fr.loc[k, "latency_ms"]), color="#C00000", alpha=0.10, linewidth=0)
         ax.annotate(f"frame {k}" + ("" if met else " (missed)"), (s, 1.0), xycoords=("data", "axes fraction"),

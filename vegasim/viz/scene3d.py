@@ -68,6 +68,7 @@ class FrameRenderer:
         self.pv = pyvista()
         self.names = view.object_names()
         self._camera: tuple | None = None
+        self._labels: list[tuple[Any, str]] = []
         self._plotter: Any = None
 
     def _extent(self, st: FrameState) -> tuple[np.ndarray, np.ndarray]:
@@ -99,9 +100,9 @@ class FrameRenderer:
             name = self.names.get(oid, "")
             labels.append(f"{oid} {name}".strip() + (f"  prio {pr:.2f}" if pr is not None else "  culled"))
             label_pts.append([(lo[0] + hi[0]) / 2, hi[1], (lo[2] + hi[2]) / 2])  # top centre of the box
-        if labels:
-            p.add_point_labels(np.asarray(label_pts, float), labels, font_size=13, point_size=1, shape_opacity=0.75,
-                               always_visible=True, text_color="black", shape_color="white")
+        # Labels are drawn in 2D after the render (:func:`draw_labels`): VTK's label mapper drops
+        # labels that overlap, which hid exactly the small moving objects (ball, flame).
+        self._labels = list(zip(label_pts, labels))
         extent = self._extent(st)
         size = float(np.linalg.norm(extent[1] - extent[0]))
         seg = frustum_lines(st.camera, depth=0.18 * size)
@@ -131,7 +132,16 @@ class FrameRenderer:
     def image(self, frame: int) -> np.ndarray:
         """Frame ``frame`` as an RGB array [H, W, 3] uint8, with the legend."""
         p = self.draw(self.view.state(frame, self.max_points))
-        return draw_legend(np.asarray(p.screenshot(return_img=True)))
+        img = np.asarray(p.screenshot(return_img=True))
+        anchors = []
+        ren = p.renderer
+        for pt, text in self._labels:
+            ren.SetWorldPoint(float(pt[0]), float(pt[1]), float(pt[2]), 1.0)
+            ren.WorldToDisplay()
+            x, y, z = ren.GetDisplayPoint()
+            if 0.0 <= z <= 1.0:  # in front of the overview camera
+                anchors.append((x * img.shape[1] / self.size[0], img.shape[0] - y * img.shape[0] / self.size[1], text))
+        return draw_legend(draw_labels(img, anchors))
 
     def close(self) -> None:
         if self._plotter is not None:
@@ -139,19 +149,53 @@ class FrameRenderer:
             self._plotter = None
 
 
+def _font(size: int) -> Any:
+    from PIL import ImageFont
+
+    try:
+        return ImageFont.load_default(size=size)
+    except TypeError:  # Pillow < 10.1 has one fixed size
+        return ImageFont.load_default()
+
+
+def draw_labels(img: np.ndarray, anchors: Sequence[tuple[float, float, str]]) -> np.ndarray:
+    """Object labels at their anchors (pixel x, y), moved up until none overlaps another, with
+    a leader line where a label had to move."""
+    from PIL import Image, ImageDraw
+
+    h, w = img.shape[:2]
+    font = _font(max(11, h // 50))
+    im = Image.fromarray(np.ascontiguousarray(img[..., :3]))
+    d = ImageDraw.Draw(im)
+    placed: list[tuple[float, float, float, float]] = []
+    pad = 3
+    for ax, ay, text in sorted(anchors, key=lambda a: -a[1]):  # lowest on screen first
+        tw = d.textlength(text, font=font)
+        th = font.size if hasattr(font, "size") else 11
+        x0 = min(max(2.0, ax - tw / 2 - pad), w - tw - 2 * pad - 2)
+        y0 = ay - th - 2 * pad - 4
+        box = [x0, y0, x0 + tw + 2 * pad, y0 + th + 2 * pad]
+        while any(not (box[2] < b[0] or box[0] > b[2] or box[3] < b[1] or box[1] > b[3]) for b in placed) and box[1] > 0:
+            box[1] -= th / 2
+            box[3] -= th / 2
+        if box[3] < ay - th - 2 * pad - 3:
+            d.line([(ax, ay), ((box[0] + box[2]) / 2, box[3])], fill="#333333", width=1)
+        d.rectangle(box, fill="#FFFFFFD0", outline="#999999")
+        d.text((box[0] + pad, box[1] + pad), text, fill="black", font=font)
+        placed.append(tuple(box))
+    return np.asarray(im)
+
+
 def draw_legend(img: np.ndarray) -> np.ndarray:
     """The legend in the lower right corner: coloured swatches, black text (VTK's legend
     colours the text like the swatch, which makes the light greys unreadable)."""
-    from PIL import Image, ImageDraw, ImageFont
+    from PIL import Image, ImageDraw
 
     entries = [(STATE_LABELS[s], BOX_COLOURS[s]) for s in STATE_ORDER] + [("viewer trajectory", "#0072B2"),
                                                                           ("viewer camera (frustum)", "#000000")]
     h, w = img.shape[:2]
     size = max(11, h // 42)
-    try:
-        font = ImageFont.load_default(size=size)
-    except TypeError:  # Pillow < 10.1 has one fixed size
-        font = ImageFont.load_default()
+    font = _font(size)
     im = Image.fromarray(np.ascontiguousarray(img[..., :3]))
     d = ImageDraw.Draw(im)
     line = int(size * 1.45)
