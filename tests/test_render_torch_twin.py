@@ -111,3 +111,15 @@ def test_gradients_of_colours_and_both_listers_agree():
         grads.append([x.grad for x in p])
     for ga, gb in zip(*grads):
         torch.testing.assert_close(ga, gb, rtol=1e-9, atol=1e-12)
+
+
+def test_bad_arguments():
+    cam, (means, quats, scales, opac, sh), _ = _tiny_scene()
+    with pytest.raises(ValueError, match="order"):
+        render_torch(means, quats, scales, opac, sh, cam, order=[0, 99])
+    with pytest.raises(ValueError, match="colors_or_sh"):
+        render_torch(means, quats, scales, opac, sh[:, :3], cam)
+    with pytest.raises(ValueError, match="quats"):
+        render_torch(means, quats[:, :3], scales, opac, sh, cam)
+    with pytest.raises(ValueError, match="pairs"):
+        rasterize_torch(means, quats, scales, opac, sh, cam, pairs="cuda")

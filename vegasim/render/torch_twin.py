@@ -54,6 +54,7 @@ from .common import (
     RenderOutput,
     camera_consts,
     check_inputs,
+    check_order,
 )
 
 _CHUNK = 1 << 21  # candidate pixel-splat pairs evaluated at once (bounds peak memory)
@@ -257,6 +258,24 @@ def _decide_numba(means, quats, scales, idx, cam, ordered):  # numpy [N,..], [M]
     return torch.from_numpy(drawn), torch.from_numpy(rect.astype(np.int64))
 
 
+def _np32(x):  # tensor -> contiguous float32 numpy (detached)
+    return np.ascontiguousarray(x.detach().numpy(), dtype=np.float32)
+
+
+def _check_shapes(means, quats, scales, opacities, feats) -> None:
+    n = means.shape[0]
+    want = {"means": (means, (n, 3)), "quats": (quats, (n, 4)), "scales": (scales, (n, 3)),
+            "opacities": (opacities, (n,))}
+    for name, (t, shape) in want.items():
+        if tuple(t.shape) != shape:
+            raise ValueError(f"{name} has shape {tuple(t.shape)}, expected {shape}")
+    ok = (feats.dim() == 2 and tuple(feats.shape) == (n, 3)) or (
+        feats.dim() == 3 and feats.shape[0] == n and feats.shape[2] == 3 and feats.shape[1] in (1, 4, 9, 16)
+    )
+    if not ok:
+        raise ValueError(f"colors_or_sh has shape {tuple(feats.shape)}, expected ({n}, 3) or ({n}, K, 3)")
+
+
 def rasterize_torch(
     means, quats, scales, opacities, colors_or_sh,  # [N,3] [N,4] [N,3] [N] [N,3]|[N,K,3]
     camera: Camera,
@@ -281,6 +300,8 @@ def rasterize_torch(
     t0 = time.perf_counter()
     dt = means.dtype
     n = means.shape[0]
+    _check_shapes(means, quats, scales, opacities, colors_or_sh)
+    order = check_order(None if order is None else np.asarray(order), n)
     cam = camera_consts(camera)
     h, w = cam.height, cam.width
     wv = torch.as_tensor(cam.world_to_view, dtype=dt)  # rows = camera axes in world
@@ -293,10 +314,7 @@ def rasterize_torch(
     # -- which Gaussians are drawn, in what order (no gradients) ----------------------------
     with torch.no_grad():
         if pairs == "numba":
-            def np32(x):
-                return np.ascontiguousarray(x.detach().numpy(), dtype=np.float32)
-
-            gidx, rect = _decide_numba(np32(means), np32(quats), np32(scales), idx, cam, ordered)
+            gidx, rect = _decide_numba(_np32(means), _np32(quats), _np32(scales), idx, cam, ordered)
         else:
             gidx, rect = _decide_torch(
                 means.detach(), quats.detach(), scales.detach(), torch.from_numpy(idx),
