@@ -6,8 +6,8 @@
     python benchmarks/decode_bench.py --threads 1     # single-threaded
 
 Timings are medians over ``--repeats`` runs (the machine is shared and noisy). The decode
-part trains a short key first (``--key-iters``, default 100) so that the int8 calibration and
-the int8-vs-fp32 PSNR come from a real network. Figures go to docs/benchmarks/colour.md.
+part trains a key first (``--key-iters``, default the config's 400) so that the int8
+calibration and the int8-vs-fp32 PSNR come from a real network. Figures go to docs/benchmarks/colour.md.
 """
 
 from __future__ import annotations
@@ -59,10 +59,10 @@ def bench_decode(args, spec, g) -> None:
     pos, sh = g.means, g.sh
     t0 = time.perf_counter()
     key = train_key(
-        spec, pos, sh, aabb=padded_aabb(pos), iters=args.key_iters, lr=1e-2,
-        batch=65536, seed=0, threads=args.threads,
+        spec, pos, sh, aabb=padded_aabb(pos), iters=args.key_iters, lr=args.lr,
+        batch=args.batch, seed=0, threads=args.threads,
     )  # fmt: skip
-    res = train_residual(spec, key, pos, sh, iters=5, lr=1e-2, batch=65536, seed=0, threads=args.threads)
+    res = train_residual(spec, key, pos, sh, iters=5, lr=args.lr, batch=args.batch, seed=0, threads=args.threads)
     print(f"trained key ({args.key_iters} iters) in {time.perf_counter() - t0:.1f} s, "
           f"colour PSNR {key.stats.psnr_db:.2f} dB")
     numba.set_num_threads(args.threads)
@@ -163,7 +163,7 @@ def main() -> None:
     from vegasim.scenario import EncoderConfig
 
     cfg = EncoderConfig()
-    args.key_iters = args.key_iters or (cfg.key_iters if args.train else 100)
+    args.key_iters = args.key_iters or cfg.key_iters
     args.res_iters = args.res_iters or cfg.residual_iters
     args.batch = args.batch or cfg.batch
     args.lr = args.lr or cfg.lr

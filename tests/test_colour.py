@@ -156,3 +156,16 @@ def test_lower_sh_degree_and_weights_train() -> None:
     assert key.stats.loss_last < key.stats.loss_first
     empty = train_key(SPEC, pos[:0], sh[:0], aabb=padded_aabb(pos), iters=5, lr=1e-2, batch=8, seed=0)
     assert empty.stats is None and empty.big_table.shape[0] == SPEC.big.n_entries
+
+
+def test_tables_do_not_depend_on_the_thread_count() -> None:
+    """The default thread count adapts to the machine's load; that must not change results."""
+    pos, sh = textured_sphere(10000, seed=4)
+    kw = dict(aabb=padded_aabb(pos), iters=4, lr=1e-2, batch=8192, seed=3)
+    a = train_key(SPEC, pos, sh, threads=1, **kw)
+    b = train_key(SPEC, pos, sh, threads=2, **kw)
+    assert a.big_table.tobytes() == b.big_table.tobytes()
+    assert all(a.mlp[k].tobytes() == b.mlp[k].tobytes() for k in a.mlp)
+    ra = train_residual(SPEC, a, pos, sh, iters=3, lr=1e-2, batch=8192, seed=1, threads=1)
+    rb = train_residual(SPEC, a, pos, sh, iters=3, lr=1e-2, batch=8192, seed=1, threads=2)
+    assert ra.tiny_table.tobytes() == rb.tiny_table.tobytes()

@@ -32,11 +32,21 @@ LR_FINAL = 0.1  # the learning rate decays exponentially to this fraction of its
 
 
 def default_threads() -> int:
-    """Threads for training: the cores this process may run on."""
+    """Threads for training: the cores this process may run on, or 1 when the machine is
+    already oversubscribed (1-minute load average above cores + 0.5). Every torch op and
+    numba kernel is a parallel region that waits for its slowest thread; with other
+    processes competing for the cores a descheduled thread stalls each region, and on a busy
+    2-core machine 2 threads measured 3.5x slower than 1. Results do not depend on the
+    thread count (tested), so this choice changes speed only."""
     try:
-        return max(1, len(os.sched_getaffinity(0)))
+        cores = max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # pragma: no cover  (not Linux)
-        return max(1, os.cpu_count() or 1)
+        cores = max(1, os.cpu_count() or 1)
+    try:
+        busy = os.getloadavg()[0] > cores + 0.5
+    except OSError:  # pragma: no cover
+        busy = False
+    return 1 if busy else cores
 
 
 @contextlib.contextmanager
