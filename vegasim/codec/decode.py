@@ -20,6 +20,7 @@ import numpy as np
 from .._jit import numba
 from . import colour_kernels as ck
 from .colour import ColourSpec, KeyColour, ResidualColour
+from .colour_train import default_threads
 from .onnx_mlp import OnnxMLP, build_fp32, build_int8
 
 MlpKind = Literal["fp32", "int8"]
@@ -37,7 +38,8 @@ class ColourDecoder:
         threads: int | None = None,
     ) -> None:
         """``threads``: onnxruntime intra-op threads and numba threads for the lookup (None:
-        onnxruntime's and numba's defaults, all cores)."""
+        :func:`~vegasim.codec.colour_train.default_threads` at construction, i.e. all cores
+        unless the machine is oversubscribed)."""
         if mlp not in ("fp32", "int8"):
             raise ValueError(f"mlp must be 'fp32' or 'int8', got {mlp!r}")
         self.spec = spec
@@ -50,8 +52,8 @@ class ColourDecoder:
         model = build_fp32(spec.mlp, key.mlp) if mlp == "fp32" else build_int8(
             spec.mlp, key.mlp, key.act_range
         )
-        self.net = OnnxMLP(model, threads)
-        self.threads = threads
+        self.threads = threads or default_threads()
+        self.net = OnnxMLP(model, self.threads)
         self._tiny_src: np.ndarray | None = None
         self._tiny_f32 = _DUMMY
 
@@ -66,8 +68,8 @@ class ColourDecoder:
         out = np.empty((pos.shape[0], self.spec.big.embedding_dim), np.float32)
         tiny = self._tiny_table(residual)
         old = numba.get_num_threads()
-        if self.threads:  # this call only: the caller's setting is restored below
-            numba.set_num_threads(max(1, min(self.threads, numba.config.NUMBA_NUM_THREADS)))
+        # this call only: the caller's setting is restored below
+        numba.set_num_threads(max(1, min(self.threads, numba.config.NUMBA_NUM_THREADS)))
         try:
             ck.embed(
                 pos, self.lo, self.ext, self.big["res"],
