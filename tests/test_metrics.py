@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from vegasim.render import metrics as M
 
@@ -107,3 +109,18 @@ def test_flip():
     x, y = _images(5, shape=(64, 64, 3))
     assert M.flip(x, x) == pytest.approx(0.0, abs=1e-6)
     assert 0.0 < M.flip(y, x) < 1.0
+
+_unit = st.floats(0.0, 1.0, allow_nan=False, width=32)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(_unit, _unit, _unit, _unit, _unit, _unit), min_size=1, max_size=16))
+def test_delta_e_fast_property(pairs):
+    """Any colour pairs: the float32 path is within 1e-3 of colour-science, symmetric, and
+    zero on identical colours."""
+    p = np.array(pairs, np.float64)
+    a, b = p[None, :, :3], p[None, :, 3:]
+    fast = M.delta_e2000_fast_map(a, b)
+    assert np.abs(fast - M.delta_e2000_map(a, b)).max() < 1e-3
+    assert np.abs(fast - M.delta_e2000_fast_map(b, a)).max() < 1e-3
+    assert M.delta_e2000_fast_map(a, a).max() == 0.0
