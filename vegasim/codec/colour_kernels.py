@@ -21,34 +21,54 @@ P2 = np.int64(805459861)
 
 
 @njit(cache=True, inline="always")
-def _rows8(ix, iy, iz, r, dense, offset, mask):
-    """Table rows of the 8 corners of cell (ix, iy, iz) at a level of resolution r, in corner
-    order c = bx + 2·by + 4·bz. Per-axis terms are formed once and combined per corner."""
-    if dense:
-        s1 = r + 1
-        s2 = s1 * s1
-        x0 = offset + ix
-        x1 = x0 + 1
-        y0 = iy * s1
-        y1 = y0 + s1
-        z0 = iz * s2
-        z1 = z0 + s2
-        return (
-            x0 + y0 + z0, x1 + y0 + z0, x0 + y1 + z0, x1 + y1 + z0,
-            x0 + y0 + z1, x1 + y0 + z1, x0 + y1 + z1, x1 + y1 + z1,
-        )  # fmt: skip
-    x0 = ix
-    x1 = ix + 1
+def _hash8(ix, iy, iz):
+    """The spatial hash before ``mod T`` of the 8 corners of cell (ix, iy, iz), in corner order
+    c = bx + 2·by + 4·bz. Tables of different (power-of-two) sizes share it: only the mask
+    differs, so a big and a tiny grid at the same resolution hash each corner once."""
     y0 = iy * P1
     y1 = y0 + P1
     z0 = iz * P2
     z1 = z0 + P2
+    x1 = ix + 1
     return (
-        offset + ((x0 ^ y0 ^ z0) & mask), offset + ((x1 ^ y0 ^ z0) & mask),
-        offset + ((x0 ^ y1 ^ z0) & mask), offset + ((x1 ^ y1 ^ z0) & mask),
-        offset + ((x0 ^ y0 ^ z1) & mask), offset + ((x1 ^ y0 ^ z1) & mask),
-        offset + ((x0 ^ y1 ^ z1) & mask), offset + ((x1 ^ y1 ^ z1) & mask),
+        ix ^ y0 ^ z0, x1 ^ y0 ^ z0, ix ^ y1 ^ z0, x1 ^ y1 ^ z0,
+        ix ^ y0 ^ z1, x1 ^ y0 ^ z1, ix ^ y1 ^ z1, x1 ^ y1 ^ z1,
     )  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _masked8(h, offset, mask):
+    """Rows of hashed corners: ``offset + (h mod T)``."""
+    return (
+        offset + (h[0] & mask), offset + (h[1] & mask), offset + (h[2] & mask),
+        offset + (h[3] & mask), offset + (h[4] & mask), offset + (h[5] & mask),
+        offset + (h[6] & mask), offset + (h[7] & mask),
+    )  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _dense8(ix, iy, iz, r, offset):
+    """Rows of the 8 corners at a dense level: ``offset + x + y(r+1) + z(r+1)^2``."""
+    s1 = r + 1
+    s2 = s1 * s1
+    x0 = offset + ix
+    x1 = x0 + 1
+    y0 = iy * s1
+    y1 = y0 + s1
+    z0 = iz * s2
+    z1 = z0 + s2
+    return (
+        x0 + y0 + z0, x1 + y0 + z0, x0 + y1 + z0, x1 + y1 + z0,
+        x0 + y0 + z1, x1 + y0 + z1, x0 + y1 + z1, x1 + y1 + z1,
+    )  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _rows8(ix, iy, iz, r, dense, offset, mask):
+    """Table rows of the 8 corners of cell (ix, iy, iz) at a level of resolution r."""
+    if dense:
+        return _dense8(ix, iy, iz, r, offset)
+    return _masked8(_hash8(ix, iy, iz), offset, mask)
 
 
 @njit(cache=True, inline="always")
@@ -122,12 +142,25 @@ def embed(
             iy, fy = _axis(y, r)
             iz, fz = _axis(z, r)
             w = _weights8(fx, fy, fz)
-            ra = _rows8(ix, iy, iz, r, dense_a[lvl], offset_a[lvl], mask_a)
-            if use_b:
-                rb = _rows8(ix, iy, iz, r, dense_b[lvl], offset_b[lvl], mask_b)
+            if use_b and not (dense_a[lvl] and dense_b[lvl]):
+                h = _hash8(ix, iy, iz)
+                if dense_a[lvl]:
+                    ra = _dense8(ix, iy, iz, r, offset_a[lvl])
+                else:
+                    ra = _masked8(h, offset_a[lvl], mask_a)
+                if dense_b[lvl]:
+                    rb = _dense8(ix, iy, iz, r, offset_b[lvl])
+                else:
+                    rb = _masked8(h, offset_b[lvl], mask_b)
+                for f in range(nf):
+                    out[i, lvl * nf + f] = _gather(table_a, ra, w, f) + _gather(table_b, rb, w, f)
+            elif use_b:
+                ra = _dense8(ix, iy, iz, r, offset_a[lvl])
+                rb = _dense8(ix, iy, iz, r, offset_b[lvl])
                 for f in range(nf):
                     out[i, lvl * nf + f] = _gather(table_a, ra, w, f) + _gather(table_b, rb, w, f)
             else:
+                ra = _rows8(ix, iy, iz, r, dense_a[lvl], offset_a[lvl], mask_a)
                 for f in range(nf):
                     out[i, lvl * nf + f] = _gather(table_a, ra, w, f)
 
