@@ -109,7 +109,8 @@ def build_report(run_dirs: Sequence[str | Path], out: str | Path, *, labels: Seq
         "shown frames whose latency stayed within the frame period." + ci, lambda: fig_fps_deadlines(groups))))
     q = fig("quality_over_time", "PSNR and SSIM per frame",
             "Each shown frame against the uncompressed Gaussians from the same viewpoint, over video time; "
-            "higher is better. Dips follow frames where many objects were reused." + ci,
+            "higher is better. Peaks usually mark key frames (the first frame of each group of frames, GOV), which "
+            "the encoder stores best; dips follow frames where many objects were reused." + ci,
             lambda: fig_quality_over_time(groups))
     if q:
         secs.append(Section("Image quality over time", figures=q))

@@ -61,7 +61,8 @@ def _bars(ax: Any, groups: Sequence[Group], cells: Sequence[tuple[str, str]], ke
                    edgecolor="black", linewidth=0.4, label=pol, error_kw={"elinewidth": 0.9})
         for x, m, h in zip(xs, ms, hs):
             ax.annotate(fmt.format(m), (x, m + h), xytext=(0, 2), textcoords="offset points",
-                        ha="center", va="bottom", fontsize=7.5)
+                        ha="center", va="bottom", fontsize=7.5,
+                        bbox={"boxstyle": "square,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.85})
         handles.append(b)
     ax.set_xticks(range(len(cells)), [cell_label(c, cells) for c in cells])
     ax.grid(axis="x", visible=False)
