@@ -118,11 +118,14 @@ def _lab_planes(rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  
     lin = _pick(planes <= f(0.04045), planes / f(12.92), ((planes + f(0.055)) / f(1.055)) ** f(2.4))
     m = (_SRGB_TO_XYZ / _D65_XYZ[:, None]).astype(f)  # XYZ / white folded in
     eps = f((24.0 / 116.0) ** 3)
-    fx, fy, fz = (
-        _pick(t > eps, np.cbrt(t), t * f(841.0 / 108.0) + f(16.0 / 116.0))
+    # g = f(t) - 16/116, so that a and b are differences of g: near black (the linear
+    # branch) they then keep full float32 precision instead of cancelling against 16/116,
+    # and the hue of a nearly black pixel stays what colour-science computes.
+    gx, gy, gz = (
+        _pick(t > eps, np.cbrt(t) - f(16.0 / 116.0), t * f(841.0 / 108.0))
         for t in (m[i, 0] * lin[0] + m[i, 1] * lin[1] + m[i, 2] * lin[2] for i in range(3))
     )
-    return f(116.0) * fy - f(16.0), f(500.0) * (fx - fy), f(200.0) * (fy - fz)
+    return f(116.0) * gy, f(500.0) * (gx - gy), f(200.0) * (gy - gz)
 
 
 def srgb_to_lab(rgb: np.ndarray) -> np.ndarray:  # [..., 3] in [0, 1]
