@@ -36,6 +36,9 @@ def _peak_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
+STREAM: str | None = None  # --stream: play this encoded stream folder instead of the cache's
+
+
 def _content(name: str, approx: bool, overrides: dict | None = None):
     """(scenario, layout, cameras, stream, scene) for a scenario."""
     from vegasim.player import Cameras, open_stream, viewpoint_of
@@ -56,7 +59,12 @@ def _content(name: str, approx: bool, overrides: dict | None = None):
             layout = layout_from_scene(scene)
             cache.write_bytes(pickle.dumps(layout))
     else:
-        stream = open_stream(sc, progress=True)
+        if STREAM:
+            from vegasim.codec.container import StreamReader
+
+            stream = StreamReader(STREAM)
+        else:
+            stream = open_stream(sc, progress=True)
         layout = layout_from_reader(stream, sc.player.stream)
     cams = Cameras(viewpoint_of(sc, scene), sc.render.width, sc.render.height, sc.render.fov_deg)
     return sc, layout, cams, stream, scene
@@ -217,7 +225,7 @@ def cmd_paper(a: argparse.Namespace) -> None:
 
         for name in a.scenarios:
             content = _content(name, a.approx, over0)
-            devices = ("galaxy-s24", "galaxy-s25")
+            devices = tuple(a.devices)
             if not a.quality:
                 for dev in devices:
                     for cull in (True, False):
@@ -233,12 +241,42 @@ def cmd_paper(a: argparse.Namespace) -> None:
                     for seed in range(a.seeds):
                         for pol in ("vega", "random"):
                             go(name, content, **{**q, **vt, "player.policy": pol, "device.name": dev, "seed": seed})
-                for pol in ("critical", "optimal", "dyn-only", "prox-only"):
+                for pol in a.policies:
                     go(name, content, **{**q, "player.policy": pol, "device.name": dev, "seed": 0})
                 for cfg in ("cpu", "cpu+gpu"):
                     go(name, content, **{**q, "player.policy": "vega", "device.name": dev, "device.config": cfg, "seed": 0})
     if out:
         out.close()
+
+
+def cmd_table(a: argparse.Namespace) -> None:
+    """Markdown tables of a ``paper --out`` file: every row, then vega vs random paired by
+    device, viewpoint trace and seed."""
+    rows = [json.loads(line) for line in Path(a.file).read_text().splitlines() if line.strip()]
+    keys = [k for k in rows[0] if k not in ("scenario",) and not k.startswith("wall")] if rows else []
+    setting = sorted({k for r in rows for k in r if "." in k or k == "seed"})
+    cols = setting + [k for k in PAPER_KEYS if any(r.get(k) is not None for r in rows)]
+    print("| scenario | " + " | ".join(cols) + " |")
+    print("|---" * (len(cols) + 1) + "|")
+    for r in rows:
+        cells = []
+        for c in cols:
+            v = r.get(c, "")
+            cells.append(f"{v:.3f}" if isinstance(v, float) else ("" if v is None else str(v)))
+        print(f"| {r['scenario']} | " + " | ".join(cells) + " |")
+    pairs: dict = {}
+    for r in rows:
+        if r.get("player.policy") in ("vega", "random") and r.get("psnr_mean") is not None and "device.config" not in r:
+            k = (r["scenario"], r.get("device.name"), r.get("viewpoint.trace", "default"), r.get("seed", 0))
+            pairs.setdefault(k, {})[r["player.policy"]] = r["psnr_mean"]
+    gaps = [(k, v["vega"] - v["random"]) for k, v in sorted(pairs.items()) if {"vega", "random"} <= set(v)]
+    if gaps:
+        print("\n| scenario | device | viewpoint | seed | vega − random PSNR (dB) |\n|---|---|---|---|---:|")
+        for (sc_, dev, tr, seed), g in gaps:
+            print(f"| {sc_} | {dev} | {Path(str(tr)).stem} | {seed} | {g:+.3f} |")
+        vals = [g for _, g in gaps]
+        print(f"\nmean {statistics.mean(vals):+.3f} dB, min {min(vals):+.3f}, max {max(vals):+.3f}, "
+              f"vega ahead in {sum(g > 0 for g in vals)} of {len(vals)}")
 
 
 def main() -> None:
@@ -265,11 +303,19 @@ def main() -> None:
     q.add_argument("--traces", nargs="*", help="viewpoint traces for the vega/random comparison")
     q.add_argument("--set", help="scenario overrides as a JSON object, e.g. the fast-encode settings")
     q.add_argument("--out", help="append the rows (JSON lines) to this file")
+    q.add_argument("--devices", nargs="+", default=["galaxy-s24", "galaxy-s25"])
+    q.add_argument("--policies", nargs="+", default=["critical", "optimal", "dyn-only", "prox-only"],
+                   help="quality grid: the policies run once (seed 0) beside vega and random")
+    tb = sub.add_parser("table")
+    tb.add_argument("file")
     for s in (t, m, c, f, q):
         s.add_argument("--approx", action="store_true", help="the scene's approximate layout, no encoded stream")
+        s.add_argument("--stream", help="an encoded stream folder to play (instead of the encoder's cache)")
     a = p.parse_args()
+    global STREAM
+    STREAM = getattr(a, "stream", None)
     {"timeline": cmd_timeline, "memory": cmd_memory, "_mem": cmd_mem_child, "full": cmd_full,
-     "paper": cmd_paper}[a.cmd](a)
+     "paper": cmd_paper, "table": cmd_table}[a.cmd](a)
 
 
 if __name__ == "__main__":
