@@ -7,7 +7,8 @@
 
 Timings are medians over ``--repeats`` runs (the machine is shared and noisy). The decode
 part trains a key first (``--key-iters``, default the config's 400) so that the int8
-calibration and the int8-vs-fp32 PSNR come from a real network. Figures go to docs/benchmarks/colour.md.
+calibration and the int8-vs-fp32 PSNR come from a real network. Figures go to
+docs/benchmarks/colour.md.
 """
 
 from __future__ import annotations
@@ -62,7 +63,9 @@ def bench_decode(args, spec, g) -> None:
         spec, pos, sh, aabb=padded_aabb(pos), iters=args.key_iters, lr=args.lr,
         batch=args.batch, seed=0, threads=args.threads,
     )  # fmt: skip
-    res = train_residual(spec, key, pos, sh, iters=5, lr=args.lr, batch=args.batch, seed=0, threads=args.threads)
+    res = train_residual(
+        spec, key, pos, sh, iters=5, lr=args.lr, batch=args.batch, seed=0, threads=args.threads
+    )
     print(f"trained key ({args.key_iters} iters) in {time.perf_counter() - t0:.1f} s, "
           f"colour PSNR {key.stats.psnr_db:.2f} dB")
     numba.set_num_threads(args.threads)
@@ -80,8 +83,8 @@ def bench_decode(args, spec, g) -> None:
         t_hash_res = Timing(lambda: dec.embed(pos, res), args.repeats)
         t_mlp = Timing(lambda: dec.mlp(emb, dirs), args.repeats)
         print(f"[{kind}] N={n}: decoder build {build_ms:.0f} ms; hash {t_hash}; "
-              f"hash big+tiny {t_hash_res}; mlp {t_mlp}; hash+mlp {t_hash.wall + t_mlp.wall:.1f} ms "
-              f"(cpu {t_hash.cpu + t_mlp.cpu:.1f})")
+              f"hash big+tiny {t_hash_res}; mlp {t_mlp}; "
+              f"hash+mlp {t_hash.wall + t_mlp.wall:.1f} ms (cpu {t_hash.cpu + t_mlp.cpu:.1f})")
     f32 = ColourDecoder(spec, key, "fp32").colours(pos, dirs)
     i8 = ColourDecoder(spec, key, "int8").colours(pos, dirs)
     sel = rng.choice(n, min(n, 50000), replace=False)
@@ -121,7 +124,8 @@ def bench_train(args, spec, scene, g) -> None:
     for sec, key in keys:
         st = key.stats
         print(f"key: {st.iters} iters x {st.gaussians_per_step} Gaussians in {st.seconds:.1f} s "
-              f"(cpu {st.cpu_seconds:.1f} s; call {sec:.1f} s), loss {st.loss_first:.4f} -> {st.loss_last:.5f}, "
+              f"(cpu {st.cpu_seconds:.1f} s; call {sec:.1f} s), "
+              f"loss {st.loss_first:.4f} -> {st.loss_last:.5f}, "
               f"colour PSNR {st.psnr_db:.2f} dB")
     key = keys[0][1]
     before = colour_psnr(spec, key, pos, changed)
@@ -144,7 +148,9 @@ def bench_train(args, spec, scene, g) -> None:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--train", action="store_true", help="benchmark training instead of decode")
     ap.add_argument("--threads", type=int, default=len(os.sched_getaffinity(0)))
     ap.add_argument("--repeats", type=int, default=7)

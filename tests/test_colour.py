@@ -25,7 +25,9 @@ from vegasim.scenario import EncoderConfig
 
 GRID = dict(levels=8, base_resolution=4, finest_resolution=128)
 SPEC = ColourSpec(
-    GridSpec(log2_table=14, **GRID), GridSpec(log2_table=8, **GRID), MLPSpec(n_embedding=16, hidden=32)
+    GridSpec(log2_table=14, **GRID),
+    GridSpec(log2_table=8, **GRID),
+    MLPSpec(n_embedding=16, hidden=32),
 )
 KEY_PSNR_DB = 23.0  # measured 25.7 dB (200 steps of 4096 Gaussians, 5K-Gaussian sphere)
 RESIDUAL_GAIN_DB = 3.0  # measured +5.6 dB (19.5 -> 25.1) on the half-recoloured sphere
@@ -53,7 +55,9 @@ def test_default_spec_sizes_are_the_papers() -> None:
 
 
 def test_config_knobs_reach_the_spec() -> None:
-    cfg = EncoderConfig(levels=8, features=4, big_log2_table=12, tiny_log2_table=6, mlp_hidden=16, mlp_layers=1)
+    cfg = EncoderConfig(
+        levels=8, features=4, big_log2_table=12, tiny_log2_table=6, mlp_hidden=16, mlp_layers=1
+    )
     spec = ColourSpec.from_config(cfg)
     assert spec.big.table_size == 4096 and spec.tiny.table_size == 64
     assert spec.mlp.shapes == [(32 + 16, 16), (16, 3)]
@@ -84,7 +88,8 @@ def test_zero_iteration_residual_is_the_key(sphere) -> None:
     pos, sh, _, key = sphere
     res = train_residual(SPEC, key, pos, sh, iters=1, lr=1e-12, batch=64, seed=0)
     d = np.tile(np.array([[0.0, 0.0, 1.0]], np.float32), (50, 1))
-    np.testing.assert_allclose(predict(SPEC, key, pos[:50], d, res), predict(SPEC, key, pos[:50], d), atol=1e-6)
+    with_res = predict(SPEC, key, pos[:50], d, res)
+    np.testing.assert_allclose(with_res, predict(SPEC, key, pos[:50], d), atol=1e-6)
 
 
 def test_training_is_deterministic() -> None:
@@ -106,12 +111,14 @@ def test_training_is_deterministic() -> None:
 def test_tensors_round_trip_and_checks(sphere) -> None:
     pos, sh, _, key = sphere
     d = key.tensors()
-    assert set(d) == {"big_table", "aabb", "mlp_act_range", "mlp.w0", "mlp.b0", "mlp.w1", "mlp.b1", "mlp.w2", "mlp.b2"}
+    mlp_names = {f"mlp.{k}{i}" for i in range(3) for k in "wb"}
+    assert set(d) == {"big_table", "aabb", "mlp_act_range"} | mlp_names
     assert d["big_table"].dtype == np.float16 and d["mlp.w0"].dtype == np.float32
     assert d["aabb"].shape == (2, 3)
     back = KeyColour.from_tensors(SPEC, d)
     dirs = np.tile(np.array([[0.6, 0.0, 0.8]], np.float32), (100, 1))
-    np.testing.assert_array_equal(predict(SPEC, back, pos[:100], dirs), predict(SPEC, key, pos[:100], dirs))
+    got, want = predict(SPEC, back, pos[:100], dirs), predict(SPEC, key, pos[:100], dirs)
+    np.testing.assert_array_equal(got, want)
     with pytest.raises(UserError, match="big_table"):
         KeyColour.from_tensors(SPEC, {**d, "big_table": d["big_table"][:-1]})
     with pytest.raises(UserError, match="mlp.b2"):
@@ -141,20 +148,22 @@ def test_rig_biased_directions() -> None:
 
 def test_bad_inputs() -> None:
     pos, sh = textured_sphere(10)
+    kw = dict(iters=1, lr=1e-2, batch=8, seed=0)
     with pytest.raises(ValueError, match="aabb"):
-        train_key(SPEC, pos, sh, aabb=[[0, 0, 0], [0, 1, 1]], iters=1, lr=1e-2, batch=8, seed=0)
+        train_key(SPEC, pos, sh, aabb=[[0, 0, 0], [0, 1, 1]], **kw)
     with pytest.raises(ValueError, match="sh"):
-        train_key(SPEC, pos, sh[:5], aabb=padded_aabb(pos), iters=1, lr=1e-2, batch=8, seed=0)
+        train_key(SPEC, pos, sh[:5], aabb=padded_aabb(pos), **kw)
     with pytest.raises(ValueError, match="K in"):
-        train_key(SPEC, pos, sh[:, :5], aabb=padded_aabb(pos), iters=1, lr=1e-2, batch=8, seed=0)
+        train_key(SPEC, pos, sh[:, :5], aabb=padded_aabb(pos), **kw)
 
 
 def test_lower_sh_degree_and_weights_train() -> None:
     pos, sh = textured_sphere(1000, seed=2)
     w = np.linspace(0.1, 1.0, 1000).astype(np.float32)
-    key = train_key(SPEC, pos, sh[:, :4], aabb=padded_aabb(pos), iters=20, lr=1e-2, batch=512, seed=0, weights=w)
+    kw = dict(aabb=padded_aabb(pos), lr=1e-2, seed=0)
+    key = train_key(SPEC, pos, sh[:, :4], iters=20, batch=512, weights=w, **kw)
     assert key.stats.loss_last < key.stats.loss_first
-    empty = train_key(SPEC, pos[:0], sh[:0], aabb=padded_aabb(pos), iters=5, lr=1e-2, batch=8, seed=0)
+    empty = train_key(SPEC, pos[:0], sh[:0], iters=5, batch=8, **kw)
     assert empty.stats is None and empty.big_table.shape[0] == SPEC.big.n_entries
 
 

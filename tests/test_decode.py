@@ -15,7 +15,9 @@ from vegasim.codec.mlp import MLPSpec
 
 GRID = dict(levels=6, base_resolution=4, finest_resolution=96)
 SPEC = ColourSpec(
-    GridSpec(log2_table=13, **GRID), GridSpec(log2_table=7, **GRID), MLPSpec(n_embedding=12, hidden=32)
+    GridSpec(log2_table=13, **GRID),
+    GridSpec(log2_table=7, **GRID),
+    MLPSpec(n_embedding=12, hidden=32),
 )
 INT8_MAX_ABS = 0.06  # stated tolerance of int8 against fp32 colours
 INT8_MIN_PSNR_DB = 35.0

@@ -70,7 +70,9 @@ def points(n: int, seed: int) -> np.ndarray:
 # -- tests ----------------------------------------------------------------------------------
 def test_default_resolutions_and_sizes_are_the_papers() -> None:
     big = GridSpec()
-    assert big.resolutions == (16, 22, 30, 42, 58, 80, 111, 153, 212, 294, 406, 561, 776, 1072, 1482, 2048)
+    assert big.resolutions == (
+        16, 22, 30, 42, 58, 80, 111, 153, 212, 294, 406, 561, 776, 1072, 1482, 2048
+    )  # fmt: skip
     assert big.resolutions == tuple(ref_resolutions(16, 16, 2048))
     assert big.growth == pytest.approx(128 ** (1 / 15))
     assert big.dense == (True,) * 5 + (False,) * 11  # 59^3 fits 2^19, 81^3 does not

@@ -67,7 +67,8 @@ def test_grouped_first_layer_equals_repeated_embeddings() -> None:
     x = torch.cat([emb.repeat_interleave(3, 0), dsh], 1)
     h = torch.relu(x @ params["w0"] + params["b0"])
     h = torch.relu(h @ params["w1"] + params["b1"])
-    torch.testing.assert_close(grouped, torch.sigmoid(h @ params["w2"] + params["b2"]), atol=1e-6, rtol=0)
+    plain = torch.sigmoid(h @ params["w2"] + params["b2"])
+    torch.testing.assert_close(grouped, plain, atol=1e-6, rtol=0)
 
 
 def test_layer_outputs_and_relu_output_activation() -> None:

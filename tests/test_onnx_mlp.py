@@ -79,5 +79,6 @@ def test_quantisation_parameters() -> None:
 
 def test_empty_batch() -> None:
     spec, params, *_ = setup()
-    out = OnnxMLP(onnx_mlp.build_fp32(spec, params))(np.zeros((0, 32), np.float32), np.zeros((0, 16), np.float32))
+    net = OnnxMLP(onnx_mlp.build_fp32(spec, params))
+    out = net(np.zeros((0, 32), np.float32), np.zeros((0, 16), np.float32))
     assert out.shape == (0, 3)

@@ -203,7 +203,8 @@ def corners(spec: GridSpec, x01: torch.Tensor) -> tuple[torch.Tensor, torch.Tens
     parts = []
     if k:  # dense: x + y (N+1) + z (N+1)^2
         cd = c[:, :k] * t["stride"][None, :, :, None]  # [B, k, 3, 2]
-        parts.append(cd[:, :, 2, :, None, None] + cd[:, :, 1, None, :, None] + cd[:, :, 0, None, None, :])
+        d = cd[:, :, 2, :, None, None] + cd[:, :, 1, None, :, None] + cd[:, :, 0, None, None, :]
+        parts.append(d)
     if k < spec.levels:  # hashed: XOR of coordinate x prime, mod T (low bits)
         ch = c[:, k:] * t["primes"][None, None, :, None]  # [B, L-k, 3, 2]
         h = ch[:, :, 2, :, None, None] ^ ch[:, :, 1, None, :, None] ^ ch[:, :, 0, None, None, :]
@@ -308,7 +309,9 @@ class _FastEncode(torch.autograd.Function):
         meta = _level_meta(spec)
         g = np.ascontiguousarray(grad.detach().numpy(), dtype=np.float32)
         out = torch.zeros(spec.n_entries, spec.features)
-        ck.embed_grad(ctx.x, meta["res"], meta["dense"], meta["offset"], meta["mask"], g, out.numpy())
+        ck.embed_grad(
+            ctx.x, meta["res"], meta["dense"], meta["offset"], meta["mask"], g, out.numpy()
+        )
         return out, None, None
 
 
