@@ -286,7 +286,8 @@ def train_key(
     ``batch`` counts (Gaussian, direction) pairs per step: ``batch // dirs_per_gaussian``
     Gaussians, each along ``dirs_per_gaussian`` directions. ``init`` warm-starts from another
     key's tables (e.g. the previous GOV's). The returned stats carry the per-Gaussian colour
-    PSNR over random directions of (up to) ``eval_points`` Gaussians, on the fp16 table.
+    PSNR over random directions of (up to) ``eval_points`` Gaussians, on the fp16 table
+    (``eval_points=0``: not measured, ``psnr_db`` None).
     """
     box = check_aabb(aabb)
     pos, coef, w = _inputs(positions, sh, weights)
@@ -321,7 +322,9 @@ def train_key(
         act = _act_ranges(spec, {k: torch.from_numpy(v) for k, v in mlp_np.items()}, emb, dirs, gen)
         key = KeyColour(big, mlp_np, box, act)
         if stats is not None:
-            psnr = colour_psnr(spec, key, positions, sh, max_points=eval_points, seed=seed)
+            psnr = None
+            if eval_points > 0:
+                psnr = colour_psnr(spec, key, positions, sh, max_points=eval_points, seed=seed)
             object.__setattr__(key, "stats", _with_psnr(stats, psnr))
     return key
 
@@ -375,14 +378,16 @@ def train_residual(
             )  # fmt: skip
         res = ResidualColour(tiny.detach().numpy().astype(np.float16))
         if stats is not None:
-            psnr = colour_psnr(
-                spec, key, positions, sh, residual=res, max_points=eval_points, seed=seed
-            )
+            psnr = None
+            if eval_points > 0:
+                psnr = colour_psnr(
+                    spec, key, positions, sh, residual=res, max_points=eval_points, seed=seed
+                )
             object.__setattr__(res, "stats", _with_psnr(stats, psnr))
     return res
 
 
-def _with_psnr(stats: TrainStats, psnr: float) -> TrainStats:
+def _with_psnr(stats: TrainStats, psnr: float | None) -> TrainStats:
     return TrainStats(**{**asdict(stats), "psnr_db": psnr})
 
 
