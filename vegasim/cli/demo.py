@@ -37,7 +37,8 @@ def run(args: argparse.Namespace) -> int:
             raise UserError("must be a positive number of frames", where="--frames")
         overrides["scene.frames"] = args.frames
     w = sys.stdout.write
-    w(f"vegasim demo: quickstart, policies {', '.join(POLICIES)} on {DEVICE}\n")
+    w(f"vegasim demo: quickstart, policies {', '.join(POLICIES)} on {DEVICE}\n"
+      "  (the first time, encoding the stream and compiling kernels takes several minutes)\n")
     sys.stdout.flush()
     t0 = time.perf_counter()
     res = compare("quickstart", args.out, policies=list(POLICIES), devices=[DEVICE], overrides=overrides,

@@ -151,6 +151,8 @@ def build_report(run_dirs: Sequence[str | Path], out: str | Path, *, labels: Seq
                          lambda cell=cell, v=v: fig_image_grid(groups, cell, v, cells))
     if grids:
         secs.append(Section("Images", figures=grids))
+    elif not any(r.summary.get("rendered", True) for r in runs):
+        secs.append(Section("Images", text="The runs were timeline-only (--no-render): no images and no quality."))
     else:
         secs.append(Section("Images", text="No run saved images (run with --save-frames, or use vegasim compare, "
                             "which asks its runs for the frames it shows)."))

@@ -232,6 +232,8 @@ def run_grid(plan: Plan, out: Path, *, progress: bool = True, force: bool = Fals
         for i, (cell, sc, d, key, save) in enumerate(todo):
             if bar is not None:
                 bar.set_description(f"run {i + 1}/{len(todo)} {cell.policy} {Path(cell.device).stem}")
+                # The bar stands still while a stream is encoded (the first run of a new stream).
+                bar.set_postfix_str("encoding the stream unless cached" if i == 0 else "")
             done = [0]
             expected = _video_frames(sc) * max(1, sc.player.loops)
 
