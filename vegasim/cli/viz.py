@@ -87,7 +87,6 @@ def run(args: argparse.Namespace) -> int:
         w(f"wrote {out}\n")
         return 0
     if args.animate:
-        from .. import viz  # noqa: F401  (package docstring documents the views)
         from ..viz.runview import RunView
         from ..viz.scene3d import animate
 
