@@ -171,6 +171,10 @@ class EncoderConfig(_Section):
     """Number of hidden layers."""
     key_iters: PosInt = 400
     """Training iterations for a key frame's big hash and MLP (paper: 15,000 photometric)."""
+    key_warm_iters: Annotated[int, Field(ge=0)] = 100
+    """Training iterations of every key frame after the first, warm-started from the previous
+    key frame's big hash and MLP (most of a scene does not change between GOVs); 0 trains each
+    key frame from scratch for ``key_iters``."""
     residual_iters: PosInt = 60
     """Training iterations for a residual frame's tiny hash (paper: 2,000)."""
     lr: Annotated[float, Field(gt=0)] = 2e-2

@@ -181,11 +181,13 @@ class GovCoder:
             from .colour import train_key
             from .decode import ColourDecoder
 
-            bar = job.sub_bar(f"key {i}: big hash + MLP", cfg.key_iters) if job.sub_bar else None
+            warm = self._prev_key_colour if cfg.key_warm_iters > 0 else None
+            iters = cfg.key_warm_iters if warm is not None else cfg.key_iters
+            bar = job.sub_bar(f"key {i}: big hash + MLP", iters) if job.sub_bar else None
             key = train_key(
-                job.spec, g.means, g.sh, aabb=job.aabb, iters=cfg.key_iters, lr=cfg.lr,
+                job.spec, g.means, g.sh, aabb=job.aabb, iters=iters, lr=cfg.lr,
                 batch=cfg.batch, seed=_seed(job.seed, i, 1), view_origins=job.rig.origins,
-                init=self._prev_key_colour, progress=_tick(bar), threads=self.threads,
+                init=warm, progress=_tick(bar), threads=self.threads,
             )  # fmt: skip
             _close(bar)
             self._prev_key_colour = key
