@@ -8,6 +8,7 @@ Prints one JSON line per run and a table; ``--repeats`` takes the median of the 
     python benchmarks/encode_bench.py court kitchen
     python benchmarks/encode_bench.py court --set encoder.dyn_threshold=0.1 --set scene.frames=60
     python benchmarks/encode_bench.py --replan STREAM --lambdas 0.01,0.1,1   # GOV lengths per λ
+    python benchmarks/encode_bench.py --quant-sizes STREAM                   # none/fp16/int16 sizes
 
 ``--replan`` re-runs the GOV planner on the per-frame costs a stream recorded (rate and
 distortion of each frame as encoded) for other values of λ: residual costs are taken as a
@@ -29,7 +30,7 @@ from pathlib import Path
 
 def run_once(preset: str, sets: list[str], codec: str) -> dict:
     out = Path(tempfile.mkdtemp(prefix="encbench-")) / "s.vega"
-    cmd = [sys.executable, "-m", "vegasim", "encode", "quickstart", "--set", f"scene.preset={preset}",
+    cmd = [sys.executable, "-m", "vegasim", "encode", preset,  # the preset's shipped scenario
            "--out", str(out), "--force", "--no-progress", "--json", "--codec", codec]
     for s in sets:
         cmd += ["--set", s]
@@ -95,6 +96,46 @@ def replan(stream: Path, lambdas: list[float], window: int, max_len: int) -> Non
         print(json.dumps({"lambda": lam, "gov_lengths": list(p.lengths), "key_frames": list(p.key_frames)}))
 
 
+def quant_sizes(stream: Path) -> None:
+    """Mean bytes per frame of ``stream`` had its residual geometry been stored as float32,
+    float16 or int16 (the same tensors: sizes recomputed from their shapes; chunk headers as
+    in the stream), and the compression rate each gives."""
+    from safetensors import safe_open
+
+    from vegasim.codec.container import StreamReader
+
+    r = StreamReader(stream)
+    m = r.manifest
+    header = sum(g.nbytes for g in m.govs) - sum(f.nbytes for f in m.frames)
+    other = 0  # everything but residual geometry
+    geom_elems = 0  # residual geometry values
+    ranges = 0  # int16 .range companions (2 x D float32 each)
+    for g in m.govs:
+        with safe_open(str(r.chunk_path(g.index)), "numpy") as f:
+            for name in f.keys():
+                sl = f.get_slice(name)
+                shape = sl.get_shape()
+                n = 1
+                for d in shape:
+                    n *= d
+                bits = name.split("/")
+                if bits[0] == "geom" and int(bits[1]) != g.key_frame:
+                    if name.endswith(".range"):
+                        continue
+                    geom_elems += n
+                    ranges += 2 * (shape[1] if len(shape) > 1 else 1) * 4
+                else:
+                    itemsize = {"F32": 4, "F16": 2, "I16": 2, "U8": 1}[sl.get_dtype()]
+                    other += n * itemsize
+    ref = m.n_gaussians * 59 * 4
+    for mode, per, extra in (("none", 4, 0), ("fp16", 2, 0), ("int16", 2, ranges)):
+        total = header + other + geom_elems * per + extra
+        mean = total / m.n_frames
+        print(json.dumps({"quantize": mode, "mb_per_frame": round(mean / 1e6, 3),
+                          "residual_geometry_mb_per_frame": round((geom_elems * per + extra) / 1e6 / m.n_frames, 3),
+                          "compression_rate": round(1 - mean / ref, 4)}))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("presets", nargs="*", default=["court"])
@@ -102,10 +143,14 @@ def main() -> None:
     ap.add_argument("--codec", default="vega")
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--replan", type=Path)
+    ap.add_argument("--quant-sizes", type=Path, help="sizes of STREAM under each quantisation")
     ap.add_argument("--lambdas", default="0.003,0.03,0.1,0.3,1,3")
     ap.add_argument("--window", type=int, default=5)
     ap.add_argument("--max-len", type=int, default=30)
     a = ap.parse_args()
+    if a.quant_sizes:
+        quant_sizes(a.quant_sizes)
+        return
     if a.replan:
         replan(a.replan, [float(x) for x in a.lambdas.split(",")], a.window, a.max_len)
         return

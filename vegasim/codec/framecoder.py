@@ -21,10 +21,10 @@ base    geometry, explicit SH               explicit SH and changed attributes, 
 "Changed" is exact: an attribute array equal to the key frame's is not stored (the reader
 takes the key's). Residual geometry is quantised as ``encoder.quantize`` says (not 3dgs).
 
-A residual frame's tiny hash is trained on the Gaussians whose SH differ from the key frame's
-plus as many unchanged ones as anchors (so the shared table keeps their residual at zero);
-where no SH changed, the tiny table is left at zero, which is what training would converge to,
-and no time is spent. The ``big`` rung's per-frame big hash is the key's fine-tuned for
+A residual frame's tiny hash is trained on every Gaussian's SH at its key-frame position
+(warm-started from the previous residual frame's); where no SH changed since the key frame,
+the tiny table is left at zero, which is what training would converge to, and no time is
+spent. The ``big`` rung's per-frame big hash is the key's fine-tuned for
 ``residual_iters`` steps on the frame's SH (training one from scratch per frame would cost
 ``key_iters`` per frame and change nothing in what the rung shows).
 """
@@ -321,16 +321,15 @@ class GovCoder:
             res = ResidualColour(np.zeros((job.spec.tiny.n_entries, job.spec.tiny.features), np.float16))
             emb = gov.emb_key
         else:
-            rng = np.random.default_rng(_seed(job.seed, i, 3))
-            rest = np.setdiff1d(np.arange(g.n), changed, assume_unique=True)
-            anchors = rng.choice(rest, size=min(rest.size, changed.size), replace=False) if rest.size else rest
-            sub = np.sort(np.concatenate([changed, anchors]))
+            # Trained on every Gaussian, not only the changed ones: the tiny table is looked up
+            # everywhere, so entries trained for the changed Gaussians alone shift the colours
+            # of every Gaussian hashed onto them (on kitchen: 45 -> 35 dB at the first
+            # residual frame with the changed Gaussians plus as many anchors).
             bar = job.sub_bar(f"frame {i}: tiny hash ({changed.size} changed)", cfg.residual_iters) if job.sub_bar else None
             res = train_residual(
-                job.spec, gov.key_colour, pos[sub], g.sh[sub], iters=cfg.residual_iters, lr=cfg.lr,
-                batch=min(cfg.batch, 4 * sub.size), seed=_seed(job.seed, i, 4),
-                view_origins=job.rig.origins, init=gov.prev_res, progress=_tick(bar),
-                threads=self.threads,
+                job.spec, gov.key_colour, pos, g.sh, iters=cfg.residual_iters, lr=cfg.lr,
+                batch=cfg.batch, seed=_seed(job.seed, i, 4), view_origins=job.rig.origins,
+                init=gov.prev_res, progress=_tick(bar), threads=self.threads,
             )  # fmt: skip
             _close(bar)
             emb = gov.decoder.embed(pos, res)
