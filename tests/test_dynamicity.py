@@ -82,11 +82,13 @@ def test_displacement_quaternion_sign_and_all_static():
     assert d.dynamic(0.5) == () and np.all(d.dyn == 0)
 
 
-def test_gradient_finds_movers():
+@pytest.mark.parametrize("per_pixel", [False, True])
+def test_gradient_finds_movers(per_pixel):
     key = five_objects()
     cams = cameras()
-    d = D.gradient_dynamicity(key, targets(moved(key, MOVES), cams), cams, IDS, iters=4, extent=4.0)
-    assert d.method == "gradient"
+    d = D.gradient_dynamicity(key, targets(moved(key, MOVES), cams), cams, IDS, iters=4, extent=4.0,
+                              per_pixel=per_pixel)
+    assert d.method == ("gradient-pixel" if per_pixel else "gradient")
     assert d.dynamic(0.5) == (3, 4), d.dyn
     assert d.dyn[:3].max() < 0.2
     for a in D.ATTRS:  # every attribute sees the motion

@@ -172,7 +172,7 @@ def test_cache_hit_encodes_nothing(tiny, vega_none, monkeypatch):
 
 
 def test_deterministic_and_gradient_finds_movers(tiny, tmp_path):
-    sc = load(tiny, quantize="int16", gov="rd", rd_lambda=1e-3)
+    sc = load(tiny, quantize="int16", gov="rd", rd_lambda=1e-3, dynamicity="gradient")
     a = encode_scenario(sc, out=tmp_path / "a", progress=False, force=True)
     b = encode_scenario(sc, out=tmp_path / "b", progress=False, force=True)
     assert not a.cached and not b.cached

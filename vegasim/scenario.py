@@ -183,11 +183,15 @@ class EncoderConfig(_Section):
     batch: PosInt = 32768
     """Gaussians × view directions per training step (32768: a 250K-Gaussian key frame takes
     about 40 CPU-seconds; docs/benchmarks/colour.md)."""
-    dynamicity: Literal["gradient", "gradient-pixel", "displacement"] = "gradient"
-    """How dynamicity is measured: Eq. 2-4 gradients, the same per pixel of each Gaussian's
-    footprint (robust to background splats bordering a mover), or attribute displacement."""
-    dyn_threshold: Annotated[float, Field(ge=0, le=1)] = 0.5
-    """Objects with dyn > threshold store their non-colour attributes in residual frames."""
+    dynamicity: Literal["gradient", "gradient-pixel", "displacement"] = "gradient-pixel"
+    """How dynamicity is measured: Eq. 2-4 gradients (``gradient``, the paper's), the same per
+    pixel of each Gaussian's footprint (``gradient-pixel``: Eq. 3 alone ranks background
+    splats bordering a mover above the movers on court and the real scene;
+    docs/benchmarks/encode.md), or attribute displacement."""
+    dyn_threshold: Annotated[float, Field(ge=0, le=1)] = 0.1
+    """Objects with dyn > threshold store their non-colour attributes in residual frames. The
+    paper's 0.5 assumes trained Gaussians' noise floor; on noise-free scenes static objects
+    measure 0 and 0.5 drops slow movers (court: 26.7 dB instead of 45; encode.md)."""
     dyn_iters: PosInt = 8
     """K, the iterations the gradient magnitudes are averaged over (Eq. 3)."""
     dyn_width: PosInt = 320
@@ -196,12 +200,15 @@ class EncoderConfig(_Section):
     """GOV planning: greedy rate-distortion (§5.4) or fixed length."""
     gov_length: PosInt = 30
     """GOV length in frames when ``gov = "fixed"``; also the longest GOV the RD planner makes."""
-    rd_lambda: Annotated[float, Field(gt=0)] = 0.003
-    """λ in C = R + λ·D (R in bytes, D the SSE over 8-bit RGB of the rig's views)."""
+    rd_lambda: Annotated[float, Field(gt=0)] = 0.5
+    """λ in C = R + λ·D (R in bytes, D the SSE over 8-bit RGB of the ``rd_views`` views).
+    0.5 starts a new GOV about when residual frames fall to 30 dB on court and kitchen, and
+    keeps 30-frame GOVs while they do not (encode.md); the paper's 0.003 never would."""
     rd_window: PosInt = 5
     """Sliding-window length estimating C_res."""
-    quantize: Literal["none", "fp16", "int16"] = "none"
-    """Quantisation of non-colour attributes in residual frames."""
+    quantize: Literal["none", "fp16", "int16"] = "int16"
+    """Quantisation of non-colour attributes in residual frames (int16: relative to each
+    object's range, scales in log; halves residual geometry at no measurable quality cost)."""
     rig_width: PosInt = 320
     """Width of the training rig's images (ground truth for distortion and dynamicity)."""
     rd_views: PosInt = 6
