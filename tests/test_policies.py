@@ -206,3 +206,19 @@ def test_decision_is_frozen():
         d.x = 1
     with pytest.raises(TypeError):
         d[1] = "gpu"  # type: ignore[index]
+
+
+def test_critical_error_weight_ranks_by_measured_reuse_error():
+    # Two objects, room for one: Eq. 8 prefers 1 (prio 2 vs 1.5); its measured reuse error is
+    # tiny (a static background), object 2's is large: with error_weight the order flips.
+    def o(i, prio, err):
+        return ObjectView(i, 0.5, 0.5, 1, False, 1000, 2.0, prio, MappingProxyType({"cpu": 4.0}), None, err)
+
+    view = make_view([o(1, 2.0, 1e-5), o(2, 1.5, 4e-3)], {"cpu": 5.0}, ("cpu",), npu=False)
+    plain = get_policy("critical")
+    assert plain.decide(view, plain.initialize_state(0)).computed() == {1: "cpu"}
+    err = get_policy("critical", {"error_weight": 2.0})
+    assert err.decide(view, err.initialize_state(0)).computed() == {2: "cpu"}
+    # Never measured counts as the worst known error.
+    view2 = make_view([o(1, 2.0, None), o(2, 1.5, 4e-3)], {"cpu": 5.0}, ("cpu",), npu=False)
+    assert err.decide(view2, err.initialize_state(0)).computed() == {1: "cpu"}

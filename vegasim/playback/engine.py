@@ -462,13 +462,14 @@ class Engine:
         if self.quality is not None:
             q = self.quality.show(k, v, cam, [o.id for o in view.objects], drawn, [o.id for o in computed])
         if q is not None:
-            for oid, mse in q.object_mse.items():
+            for oid, share in q.object_share.items():
                 i = int(np.searchsorted(lay.object_ids, oid))
                 if decision.get(oid) == REUSE:
-                    self.reuse_mse[i] = mse
+                    self.reuse_mse[i] = share
             # Only the frame-level numbers are kept (memory stays small over long runs).
             self.quality_rows.append(Quality(q.psnr_db, q.ssim, q.delta_e2000, q.tile_pairs_real, {},
-                                             q.psnr_fresh_db, q.ssim_fresh, q.delta_e2000_fresh))
+                                             psnr_fresh_db=q.psnr_fresh_db, ssim_fresh=q.ssim_fresh,
+                                             delta_e2000_fresh=q.delta_e2000_fresh))
             self.tile_pairs_est_sum += tile_pairs
         n_cpu = sum(1 for o in computed if decision[o.id] == "cpu")
         n_gpu = sum(1 for o in computed if decision[o.id] == "gpu")

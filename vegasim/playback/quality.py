@@ -142,7 +142,7 @@ class FrameQuality:
         gt, omap = self.gt.get(v, camera)
         t2 = time.perf_counter()
         p, s, de = psnr(image, gt), ssim(image, gt), delta_e2000_fast(image, gt)
-        obj_mse = _object_mse(image, gt, omap, visible)
+        obj_mse, obj_share = _object_mse(image, gt, omap, visible)
         t3 = time.perf_counter()
         fresh = (None, None, None)
         fresh_img = None
@@ -165,7 +165,8 @@ class FrameQuality:
         w["ground_truth_s"] += t2 - t1
         w["metrics_s"] += t3 - t2
         w["fresh_s"] += t4 - t3
-        return Quality(p, s, de, tile_pairs, obj_mse, fresh[0], fresh[1], fresh[2], (t4 - t0) * 1e3)
+        return Quality(p, s, de, tile_pairs, obj_mse, obj_share, psnr_fresh_db=fresh[0], ssim_fresh=fresh[1],
+                       delta_e2000_fresh=fresh[2], wall_render_ms=(t4 - t0) * 1e3)
 
     def _wanted(self, v: int) -> bool:
         if self._save_at is None:
@@ -200,19 +201,23 @@ class FrameQuality:
         return out.image, int(out.stats.get("tile_pairs", 0))
 
 
-def _object_mse(image: np.ndarray, gt: np.ndarray, omap: np.ndarray, objects: Sequence[int]) -> dict[int, float]:
+def _object_mse(image: np.ndarray, gt: np.ndarray, omap: np.ndarray,
+                objects: Sequence[int]) -> tuple[dict[int, float], dict[int, float]]:
     """Per object, the MSE (over pixels and channels, images clipped to [0, 1]) over the
-    pixels whose ground-truth dominant object it is; objects that dominate none are left out."""
+    pixels whose ground-truth dominant object it is, and its share of the image MSE (the same
+    squared error summed over those pixels, divided by all pixels); objects that dominate no
+    pixel are left out."""
     err = ((np.clip(image, 0, 1) - gt) ** 2).mean(axis=2)  # [H, W]
     flat = omap.reshape(-1)
     valid = flat >= 0
     ids = flat[valid]
     if ids.size == 0:
-        return {}
+        return {}, {}
     top = int(ids.max()) + 1
     sums = np.bincount(ids, weights=err.reshape(-1)[valid], minlength=top)
     counts = np.bincount(ids, minlength=top)
-    return {int(o): float(sums[o] / counts[o]) for o in objects if 0 <= o < top and counts[o] > 0}
+    keep = [int(o) for o in objects if 0 <= o < top and counts[o] > 0]
+    return ({o: float(sums[o] / counts[o]) for o in keep}, {o: float(sums[o] / flat.size) for o in keep})
 
 
 def _save_png(path: Path, image: np.ndarray) -> None:

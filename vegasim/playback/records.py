@@ -8,7 +8,8 @@ lacks has no budget).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
+from types import MappingProxyType
 from typing import Mapping
 
 
@@ -19,7 +20,9 @@ class Quality:
     ``psnr_fresh_db`` etc. are those of the all-computed image (every visible object decoded
     fresh at this frame and view): the encoder's own loss. Present on the frames the run
     measures it on (``output.fresh_every``), else None. ``object_mse`` maps object id to its
-    mean squared error over the pixels it dominates in ground truth.
+    mean squared error over the pixels it dominates in ground truth; ``object_share`` to its
+    share of the image's MSE (its squared error summed over those pixels, over all pixels:
+    the shares add up to the image MSE of the dominated pixels).
     """
 
     psnr_db: float
@@ -27,6 +30,7 @@ class Quality:
     delta_e2000: float
     tile_pairs_real: int
     object_mse: Mapping[int, float]
+    object_share: Mapping[int, float] = field(default_factory=lambda: MappingProxyType({}))
     psnr_fresh_db: float | None = None
     ssim_fresh: float | None = None
     delta_e2000_fresh: float | None = None

@@ -36,8 +36,9 @@ class ObjectView:
     ``est_ms[p]`` is the estimated time of computing the object on compute processor ``p``:
     hash + sort, plus the MLP when the MLP runs on ``p`` too (no NPU). ``est_mlp_npu_ms`` is
     the NPU's MLP time where the configuration has an NPU (else None). ``reuse_error`` is the
-    object's mean squared error against ground truth the last time it was drawn reused
-    (None: not rendering, or not measured yet).
+    object's share of the image MSE against ground truth (its squared error over the pixels it
+    dominates, over all pixels) the last time it was drawn reused (None: not rendering, or
+    never measured reused).
     """
 
     id: int

@@ -14,8 +14,16 @@ greedy ignores.
    ``used[p] + t_p + t_mlp <= budget`` (its MLP may be the tail), and the NPU's total MLP time
    must fit the budget too (both compute processors feed it).
 
+3. **Optionally, the object's real error** (``error_weight > 0``, rendering runs only): the
+   engine reports each object's last measured share of the image MSE when it was drawn
+   reused; the priority becomes ``prio + error_weight · e / e_max`` (``e_max`` the largest
+   among the visible objects; an object never measured counts as ``e_max``). Eq. 8 cannot
+   tell a large static background that is cheap to reuse from a moving actor that is not;
+   the measured error can. With it, the timeline depends on the rendered images, so a
+   ``--no-render`` run differs.
+
 Processor choice when both fit is the paper's ratio rule, so differences against ``vega``
-come from the budget and the critical path alone.
+come from the budget, the critical path and (optionally) the error alone.
 """
 
 from __future__ import annotations
@@ -41,6 +49,8 @@ class CriticalPathPolicy:
     """Ratios needed before they replace the scenario's safety margin."""
     floor_margin: float = 0.02
     """Fraction of the budget always held back (the raster's own jitter)."""
+    error_weight: float = 0.0
+    """Weight of the measured reuse error in the priority (0: Eq. 8 alone; see item 3)."""
 
     def __post_init__(self) -> None:
         if not 0.5 <= self.quantile <= 1.0:
@@ -49,6 +59,8 @@ class CriticalPathPolicy:
             raise ValueError("window and warmup must be >= 1")
         if not 0.0 <= self.floor_margin < 1.0:
             raise ValueError("floor_margin must lie in [0, 1)")
+        if self.error_weight < 0:
+            raise ValueError("error_weight must be >= 0")
 
     def initialize_state(self, seed: int) -> dict:
         return {"ratios": {}}
@@ -79,7 +91,14 @@ class CriticalPathPolicy:
         used = {p: 0.0 for p in view.processors}
         npu_used = 0.0
         out: dict[int, str] = {}
-        for o in fresh_first(view.objects, key=lambda o: o.prio):
+        prio = {o.id: o.prio for o in view.objects}
+        if self.error_weight > 0:
+            known = [o.reuse_error for o in view.objects if o.reuse_error is not None]
+            top = max(known, default=0.0)
+            for o in view.objects:
+                e = 1.0 if o.reuse_error is None or top <= 0 else o.reuse_error / top
+                prio[o.id] += self.error_weight * e
+        for o in fresh_first(view.objects, key=lambda o: prio[o.id]):
             mlp = (o.est_mlp_npu_ms or 0.0) * scales.get("npu", 1.0) if view.mlp_on_npu else 0.0
             best, best_ratio = REUSE, float("inf")
             for p in view.processors:
