@@ -111,6 +111,9 @@ class _Gov:
     prev_res: Any = None
 
 
+EVAL_POINTS = 2000
+"""Gaussians the colour trainer samples for its (informational) colour PSNR: the encoder
+measures quality on images, so the trainer's own figure is kept cheap."""
 SMALL_PROBLEM = 100_000
 """Below this many Gaussians torch runs on one thread: the per-step work is too small to pay
 for a second one, and on a busy machine two spinning threads can be 100 times slower."""
@@ -187,7 +190,7 @@ class GovCoder:
             key = train_key(
                 job.spec, g.means, g.sh, aabb=job.aabb, iters=iters, lr=cfg.lr,
                 batch=cfg.batch, seed=_seed(job.seed, i, 1), view_origins=job.rig.origins,
-                init=warm, progress=_tick(bar), threads=self.threads,
+                init=warm, progress=_tick(bar), threads=self.threads, eval_points=EVAL_POINTS,
             )  # fmt: skip
             _close(bar)
             self._prev_key_colour = key
@@ -309,7 +312,7 @@ class GovCoder:
             kc = train_key(
                 job.spec, pos, g.sh, aabb=gov.key_colour.aabb, iters=cfg.residual_iters, lr=cfg.lr,
                 batch=cfg.batch, seed=_seed(job.seed, i, 2), view_origins=job.rig.origins,
-                init=gov.key_colour, progress=_tick(bar), threads=self.threads,
+                init=gov.key_colour, progress=_tick(bar), threads=self.threads, eval_points=EVAL_POINTS,
             )  # fmt: skip
             _close(bar)
             for k, v in kc.tensors().items():
@@ -329,7 +332,7 @@ class GovCoder:
             res = train_residual(
                 job.spec, gov.key_colour, pos, g.sh, iters=cfg.residual_iters, lr=cfg.lr,
                 batch=cfg.batch, seed=_seed(job.seed, i, 4), view_origins=job.rig.origins,
-                init=gov.prev_res, progress=_tick(bar), threads=self.threads,
+                init=gov.prev_res, progress=_tick(bar), threads=self.threads, eval_points=EVAL_POINTS,
             )  # fmt: skip
             _close(bar)
             emb = gov.decoder.embed(pos, res)
