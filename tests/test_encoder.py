@@ -118,8 +118,9 @@ def test_round_trip_geometry_and_manifest(tiny, vega_none):
             assert kind == ("key" if f == g.key_frame else "residual")
             if kind == "residual":
                 assert m.frames[f].stored_objects == MOVERS
-                # only the means of the movers change (rigid translation): nothing else stored
-                assert set(m.frames[f].parts) == {"means", "tiny_hash"}
+                # only the movers' means change (rigid translation) and no colour: nothing
+                # else is stored, not even a tiny table
+                assert set(m.frames[f].parts) == {"means"}
             for o in m.object_ids:
                 idx = truth.object_index[o]
                 means, quats, scales, opac = gd.geometry(f, o)
@@ -235,3 +236,64 @@ def test_evenly():
     assert evenly(31, 6) == [0, 5, 10, 15, 20, 25]
     assert evenly(12, 3, offset=0.5) == [2, 6, 10]
     assert evenly(4, 8) == [0, 1, 2, 3]
+
+
+class FadingBlobs:
+    """The five blobs, static, with blob 2's colour fading from green towards red: a scene
+    whose only change is colour (what tiny hashes are for)."""
+
+    name, fps, n_frames = "fading", 10.0, 4
+
+    def __init__(self) -> None:
+        from vegasim.scene.base import ObjectInfo
+
+        self.g = blobs()
+        self.objects = tuple(ObjectInfo(o, f"blob{o}", "static", 120) for o in range(5))
+
+    def frame(self, i: int) -> Gaussians:
+        sh = np.array(self.g.sh)
+        m = self.g.object_ids == 2
+        sh[m, 0] += rgb_to_sh_dc(np.array([0.5 + 0.12 * i, 0.5 - 0.12 * i, 0.5])) - rgb_to_sh_dc(np.full(3, 0.5))
+        return self.g.with_(sh=sh)
+
+    def rig(self, width: int, height: int):
+        from vegasim.camera import Camera
+
+        eyes = [(0, 0.5, 3.5), (1.2, 0.8, 3.2), (-1.2, 0.8, 3.2)]
+        return [Camera.look_at(e, (0, 0, 0), width=width, height=height, fov_x_deg=70) for e in eyes]
+
+    def bounds(self):
+        return self.g.means.min(0), self.g.means.max(0)
+
+    def content_hash(self) -> str:
+        return "fading-blobs-1"
+
+    @property
+    def n_gaussians(self) -> int:
+        return self.g.n
+
+
+def test_tiny_hash_tracks_a_colour_change(tiny, monkeypatch, tmp_path):
+    import vegasim.scene
+    from vegasim.codec.stream import FrameDecoder, unit_dirs
+    from vegasim.render.common import eval_sh_numpy
+
+    scene = FadingBlobs()
+    monkeypatch.setattr(vegasim.scene, "build_scene", lambda sc: scene)
+    sc = load(tiny, dynamicity="displacement", gov="fixed", residual_iters=60, tiny_log2_table=8)
+    r = encode_scenario(sc, out=tmp_path / "f.vega", progress=False)
+    m = r.manifest
+    assert [f.kind for f in m.frames] == ["key", "residual", "residual", "residual"]
+    assert all(set(f.parts) == {"tiny_hash"} for f in m.frames[1:])  # colour only, no geometry
+    gd = C.StreamReader(r.path).load_gov(0)
+    fd = FrameDecoder(gd)
+    cam = scene.rig(64, 48)[0]
+    idx = np.flatnonzero(scene.g.object_ids == 2)
+    dirs = unit_dirs(scene.g.means, cam.position)
+    f = 3
+    truth = np.clip(eval_sh_numpy(scene.frame(f).sh, dirs) + 0.5, 0, 1)[idx]
+    with_tiny = fd._decoder(f).mlp(fd.embedding(f), dirs)[idx]
+    key_only = fd._decoder(f).mlp(fd.embedding(0), dirs)[idx]
+    err_tiny = np.abs(np.clip(with_tiny, 0, 1) - truth).mean()
+    err_key = np.abs(np.clip(key_only, 0, 1) - truth).mean()
+    assert err_tiny < 0.5 * err_key, (err_tiny, err_key)

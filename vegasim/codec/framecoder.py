@@ -23,10 +23,11 @@ takes the key's). Residual geometry is quantised as ``encoder.quantize`` says (n
 
 A residual frame's tiny hash is trained on every Gaussian's SH at its key-frame position
 (warm-started from the previous residual frame's); where no SH changed since the key frame,
-the tiny table is left at zero, which is what training would converge to, and no time is
-spent. The ``big`` rung's per-frame big hash is the key's fine-tuned for
-``residual_iters`` steps on the frame's SH (training one from scratch per frame would cost
-``key_iters`` per frame and change nothing in what the rung shows).
+the tiny table would stay at zero, which is what training would converge to, and no time is
+spent: the frame then stores no tiny table at all (an all-zero one would be lossless to drop
+and costs 128 KiB per frame with the paper's sizes). The ``big`` rung's per-frame big hash is
+the key's fine-tuned for ``residual_iters`` steps on the frame's SH (training one from scratch
+per frame would cost ``key_iters`` per frame and change nothing in what the rung shows).
 """
 
 from __future__ import annotations
@@ -302,7 +303,7 @@ class GovCoder:
             for o in self.ids:
                 gov.tensors[C.sh_key(i, o)] = np.ascontiguousarray(g.sh[self.slices[o]])
             return None, None
-        from .colour import ResidualColour, train_key, train_residual
+        from .colour import train_key, train_residual
 
         pos = gov.key.means
         if mode.residual_colour == "big":
@@ -321,8 +322,9 @@ class GovCoder:
             return dec.embed(pos), dec
         changed = np.flatnonzero((g.sh != gov.key.sh).reshape(g.n, -1).any(axis=1))
         if changed.size == 0:
-            res = ResidualColour(np.zeros((job.spec.tiny.n_entries, job.spec.tiny.features), np.float16))
-            emb = gov.emb_key
+            # Colour unchanged since the key frame: the tiny table would be all zeros, so the
+            # frame stores none (lossless) and decodes with the key's colour alone.
+            return gov.emb_key, gov.decoder
         else:
             # Trained on every Gaussian, not only the changed ones: the tiny table is looked up
             # everywhere, so entries trained for the changed Gaussians alone shift the colours
