@@ -117,7 +117,10 @@ class Engine:
         k = layout.n_objects
         self.last_k = np.full(k, -(1 << 40), np.int64)  # shown frame last computed
         self.has_result = np.zeros(k, bool)
-        self.reuse_mse: list[float | None] = [None] * k
+        # Measured image-MSE shares (rendering runs): the last when drawn reused, the last
+        # when computed; a policy sees their difference, what computing the object would save.
+        self.reuse_share: list[float | None] = [None] * k
+        self.fresh_share: list[float | None] = [None] * k
         self.cur_gov = -1
         self.cur_key: tuple[int, int] = (-1, -1)
         self.cur_v = -1
@@ -183,6 +186,16 @@ class Engine:
                 for p in dev.processors:
                     if (task, p) in self.m:
                         self.est_ms_tab[(task, p, i)] = self.m[(task, p)].predict_ms(**feats)
+
+    def _reuse_error(self, i: int) -> float | None:
+        """What reusing object ``i`` cost the image when last measured: its share of the image
+        MSE when drawn reused, less its share when last computed (the encoder's own error,
+        which computing cannot remove); None until it has been seen reused."""
+        r = self.reuse_share[i]
+        if r is None:
+            return None
+        f = self.fresh_share[i]
+        return r if f is None else max(0.0, r - f)
 
     # ---------------------------------------------------------------- clock helpers
     def _media_ns(self, v: int) -> int:
@@ -382,7 +395,7 @@ class Engine:
             ObjectView(int(ids[i]), float(dyn[j]), float(prox[j]), int(age[j]), bool(fresh[j]),
                        int(lay.gaussians[i]), float(dist[j]), float(prio[j]), self.est[i],
                        float(self.est_npu[i]) if self.mlp_on_npu and self.hash_colour else None,
-                       self.reuse_mse[i])
+                       self._reuse_error(i))
             for j, i in enumerate(vidx)
         )
         view = View(k, v, objs, MappingProxyType(budgets), self.procs, self.mlp_on_npu, DELTA,
@@ -465,7 +478,9 @@ class Engine:
             for oid, share in q.object_share.items():
                 i = int(np.searchsorted(lay.object_ids, oid))
                 if decision.get(oid) == REUSE:
-                    self.reuse_mse[i] = share
+                    self.reuse_share[i] = share
+                elif oid in decision:
+                    self.fresh_share[i] = share
             # Only the frame-level numbers are kept (memory stays small over long runs).
             self.quality_rows.append(Quality(q.psnr_db, q.ssim, q.delta_e2000, q.tile_pairs_real, {},
                                              psnr_fresh_db=q.psnr_fresh_db, ssim_fresh=q.ssim_fresh,

@@ -35,10 +35,11 @@ class ObjectView:
 
     ``est_ms[p]`` is the estimated time of computing the object on compute processor ``p``:
     hash + sort, plus the MLP when the MLP runs on ``p`` too (no NPU). ``est_mlp_npu_ms`` is
-    the NPU's MLP time where the configuration has an NPU (else None). ``reuse_error`` is the
-    object's share of the image MSE against ground truth (its squared error over the pixels it
-    dominates, over all pixels) the last time it was drawn reused (None: not rendering, or
-    never measured reused).
+    the NPU's MLP time where the configuration has an NPU (else None). ``reuse_error`` is what
+    reusing the object cost the image when last measured: its share of the image MSE against
+    ground truth (its squared error over the pixels it dominates, over all pixels) the last
+    time it was drawn reused, less that share the last time it was computed (the encoder's
+    own error, which computing cannot remove). None: not rendering, or never seen reused.
     """
 
     id: int

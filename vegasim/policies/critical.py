@@ -15,9 +15,10 @@ greedy ignores.
    must fit the budget too (both compute processors feed it).
 
 3. **Optionally, the object's real error** (``error_weight > 0``, rendering runs only): the
-   engine reports each object's last measured share of the image MSE when it was drawn
-   reused; the priority becomes ``prio + error_weight · e / e_max`` (``e_max`` the largest
-   among the visible objects; an object never measured counts as ``e_max``). Eq. 8 cannot
+   engine reports what reusing each object last cost the image (its share of the image MSE
+   when drawn reused, less its share when computed); the priority becomes
+   ``prio + error_weight · e / e_max`` (``e_max`` the largest among the visible objects; an
+   object never measured counts as ``e_max``). Eq. 8 cannot
    tell a large static background that is cheap to reuse from a moving actor that is not;
    the measured error can. With it, the timeline depends on the rendered images, so a
    ``--no-render`` run differs.
