@@ -191,3 +191,25 @@ def test_cli_run_prints_a_summary(tiny_stream, cli, tmp_path):
                          *_sets(TINY))
     assert code == 0, err
     assert "random on galaxy-s24 (cpu+gpu+npu), seed 4" in out and "PSNR" in out and "wrote" in out
+
+
+def test_policies_see_measured_reuse_errors(tiny_stream, tmp_path, monkeypatch):
+    from vegasim.policies.critical import CriticalPathPolicy
+
+    seen = []
+    orig = CriticalPathPolicy.decide
+
+    def spy(self, view, state):
+        seen.extend(o.reuse_error for o in view.objects)
+        return orig(self, view, state)
+
+    monkeypatch.setattr(CriticalPathPolicy, "decide", spy)
+    # A 2.5 ms frame budget on the CPU alone: most objects are reused most frames.
+    over = {**TINY, "player.policy": "critical", "player.policy_params": {"error_weight": 1.0},
+            "device.config": "cpu", "player.target_fps": 400.0, "output.fresh_every": 0}
+    r = run_scenario("quickstart", overrides=over, out=tmp_path / "r")
+    assert (r.objects.state == "reuse").any()
+    assert any(e is not None and e >= 0 for e in seen)
+    seen.clear()
+    run_scenario("quickstart", overrides=over, out=tmp_path / "b", render=False)
+    assert seen and all(e is None for e in seen)  # nothing is measured without rendering
