@@ -131,7 +131,8 @@ def cmd_timeline(a: argparse.Namespace) -> None:
 def cmd_memory(a: argparse.Namespace) -> None:
     for n in a.frames:
         out = subprocess.run([sys.executable, __file__, "_mem", "--scenario", a.scenario, "--frames", str(n)]
-                             + (["--approx"] if a.approx else []), capture_output=True, text=True, check=True)
+                             + (["--approx"] if a.approx else []) + (["--stream", a.stream] if a.stream else []),
+                             capture_output=True, text=True, check=True)
         print(out.stdout.strip())
 
 
@@ -215,7 +216,7 @@ def cmd_paper(a: argparse.Namespace) -> None:
             s2 = sc.with_overrides({**over, "output.trace": False})
             t = time.perf_counter()
             r = run_scenario(s2, out=Path(d) / "r", render=a.quality, stream=stream, scene=scene, layout=layout,
-                             cameras=None if "viewpoint.trace" in over else cams)
+                             cameras=None if any(k.startswith("viewpoint.") for k in over) else cams)
             row = {"scenario": name, **over, **{k: r.summary.get(k) for k in PAPER_KEYS},
                    "wall_s": round(time.perf_counter() - t, 1)}
             print(json.dumps(row), flush=True)
@@ -237,7 +238,10 @@ def cmd_paper(a: argparse.Namespace) -> None:
             q = {"player.vsync_hz": 60.0}
             for dev in devices:
                 for trace in a.traces or [None]:
-                    vt = {"viewpoint.trace": trace} if trace else {}
+                    if trace and trace.startswith("gen:"):  # a generated viewpoint (orbit, walk, seated)
+                        vt = {"viewpoint.trace": "", "viewpoint.generator": trace[4:]}
+                    else:
+                        vt = {"viewpoint.trace": trace} if trace else {}
                     for seed in range(a.seeds):
                         for pol in ("vega", "random"):
                             go(name, content, **{**q, **vt, "player.policy": pol, "device.name": dev, "seed": seed})
@@ -267,7 +271,8 @@ def cmd_table(a: argparse.Namespace) -> None:
     pairs: dict = {}
     for r in rows:
         if r.get("player.policy") in ("vega", "random") and r.get("psnr_mean") is not None and "device.config" not in r:
-            k = (r["scenario"], r.get("device.name"), r.get("viewpoint.trace", "default"), r.get("seed", 0))
+            k = (r["scenario"], r.get("device.name"), r.get("viewpoint.trace") or r.get("viewpoint.generator", "default"),
+                 r.get("seed", 0))
             pairs.setdefault(k, {})[r["player.policy"]] = r["psnr_mean"]
     gaps = [(k, v["vega"] - v["random"]) for k, v in sorted(pairs.items()) if {"vega", "random"} <= set(v)]
     if gaps:
