@@ -259,7 +259,7 @@ def gradient_dynamicity(
                 from ..render.torch_twin import eval_sh_torch
 
                 # Colours as a leaf: d(sum of the image)/d(colour) is each Gaussian's blend weight.
-                cam_pos = torch.as_tensor(np.asarray(cameras[v].position), dtype=torch.float32)
+                cam_pos = torch.tensor(np.array(cameras[v].position, np.float32))
                 d = means - cam_pos
                 d = d / d.norm(dim=1, keepdim=True).clamp_min(1e-12)
                 colours = (eval_sh_torch(sh, d) + 0.5).clamp_min(0.0)
