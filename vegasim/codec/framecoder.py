@@ -154,7 +154,8 @@ class GovCoder:
     def frame(self, i: int) -> Gaussians:
         """Frame ``i`` in canonical order: objects ascending, each in identity order."""
         g = self.job.scene.frame(i)
-        order = np.concatenate([g.object_index[o] for o in self.ids])
+        none = np.zeros(0, np.int64)  # an object without Gaussians (allowed by the contract)
+        order = np.concatenate([g.object_index.get(o, none) for o in self.ids])
         if g.n != sum(self.counts) or not np.array_equal(order, np.arange(g.n)):
             g = g.take(order)
         if g.n != sum(self.counts):
