@@ -46,22 +46,11 @@ class Cameras:
 
 
 def viewpoint_of(sc: Scenario, scene: Any) -> Any:
-    """The scenario's viewpoint trace: its file, a generator, or the scene's default orbit."""
-    from . import viewpoint as vp
+    """The scenario's viewpoint trace (:func:`vegasim.viewpoint.viewpoint_for`), long enough
+    for the video, its loops and a few seconds of stalls."""
+    from .viewpoint import viewpoint_for
 
-    if sc.viewpoint.trace:
-        return vp.ViewpointTrace.from_csv(sc.resolve_path(sc.viewpoint.trace, "viewpoint.trace"))
-    duration = scene.n_frames / scene.fps * max(1, sc.player.loops) + 2.0
-    gen = sc.viewpoint.generator
-    if gen in ("", "orbit"):
-        return vp.default_viewpoint(scene, duration, sc.seed)
-    cams = scene.rig(64, 48)
-    target = vp._closest_point(cams) if len(cams) >= 2 else sum(scene.bounds()) / 2
-    eye = cams[len(cams) // 2].position if cams else target + [0, 0, 3]
-    if gen == "seated":
-        return vp.seated(eye, target, duration, sc.seed)
-    pts = [c.position for c in cams[:: max(1, len(cams) // 4)]] or [eye, eye + [1, 0, 0]]
-    return vp.walk(pts, 0.6, look_at=target, seed=sc.seed)
+    return viewpoint_for(sc, scene, scene.n_frames / scene.fps * max(1, sc.player.loops) + 2.0)
 
 
 def check_names(sc: Scenario) -> tuple[Any, Any, Any, Any]:
