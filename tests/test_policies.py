@@ -164,15 +164,16 @@ def test_critical_uses_observed_ratios_and_the_npu_tail():
     pol = get_policy("critical", {"warmup": 2, "quantile": 1.0, "floor_margin": 0.0})
     st_ = pol.initialize_state(0)
     objs = [obj(i, 30 - i, {"cpu": 2.0, "gpu": 2.0}, mlp=1.0) for i in range(20)]
-    # Raw budget 33.3 - 5 = 28.3 ms. Observed ratio 2: an object costs 4 ms and its MLP 2 ms,
-    # which may be the frame's tail: used + 4 + 2 <= 28.3 admits 6 objects per processor;
-    # 12 MLPs (24 ms) fit the NPU. vega, blind to both, computes all 20 on its 25 ms budgets.
+    # Observed ratio 2 everywhere: the fixed 5 ms (cull, raster) costs 10 ms, leaving 23.3 ms;
+    # an object costs 4 ms and its MLP 2 ms, which may be the frame's tail: used + 4 + 2 <= 23.3
+    # admits 5 objects per processor; 10 MLPs (20 ms) fit the NPU. vega, blind to both,
+    # computes all 20 on its 25 ms budgets.
     for f in range(3):
         view = make_view(objs, {"cpu": 25.0, "gpu": 25.0}, frame=f, ratios={"cpu": 2.0, "gpu": 2.0, "npu": 2.0})
         d = pol.decide(view, st_)
     computed = d.computed()
-    assert sorted(computed) == list(range(12))  # the 12 highest priorities
-    assert sorted(computed.values()).count("cpu") == 6
+    assert sorted(computed) == list(range(10))  # the 10 highest priorities
+    assert sorted(computed.values()).count("cpu") == 5
     assert len(get_policy("vega").decide(view, {}).computed()) == 20
     # Before enough history it is vega with the scenario's margin.
     fresh_state = pol.initialize_state(0)

@@ -5,8 +5,9 @@ greedy ignores.
    each budget (``player.safety_margin``) against jitter. This policy keeps the last
    ``window`` frames' actual/estimate ratios per processor (the engine reports them in the
    view) and scales each estimate by their ``quantile``; the budget then holds back only
-   ``floor_margin``. Where latencies are steady it spends budget the fixed margin wastes;
-   where they drift (thermal throttling, a busy phone) it backs off on its own. Until
+   ``floor_margin``, and the frame's fixed part (cull, raster) is scaled by the worst of the
+   processors' ratios, since the frame ends after it. Where latencies are steady it spends
+   budget the fixed margin wastes; where they drift (thermal throttling, a busy phone) it backs off on its own. Until
    ``warmup`` ratios are known it uses the scenario's budgets (its margin), as ``vega`` does.
 2. **The MLP on the NPU is on the critical path.** With an NPU, an object's MLP starts when
    its hash ends, and the raster waits for the last MLP: the frame ends after the last
@@ -48,7 +49,7 @@ class CriticalPathPolicy:
     """Frames of ratio history kept per processor."""
     warmup: int = 5
     """Ratios needed before they replace the scenario's safety margin."""
-    floor_margin: float = 0.02
+    floor_margin: float = 0.05
     """Fraction of the budget always held back (the raster's own jitter)."""
     error_weight: float = 0.0
     """Weight of the measured reuse error in the priority (0: Eq. 8 alone; see item 3)."""
@@ -86,7 +87,9 @@ class CriticalPathPolicy:
             scales = {p: 1.0 for p in procs}
             budget_npu = max(view.budgets_ms.values(), default=0.0)
         else:
-            raw = max(0.0, view.period_ms - view.fixed_ms) * (1.0 - self.floor_margin)
+            # The serial part and the raster jitter too: scale them by the worst ratio.
+            worst = max(scales.values())
+            raw = max(0.0, view.period_ms - view.fixed_ms * worst) * (1.0 - self.floor_margin)
             budget = {p: raw for p in view.processors}
             budget_npu = raw
         used = {p: 0.0 for p in view.processors}
