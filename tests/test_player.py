@@ -4,6 +4,8 @@ slow, stalls pause media time, start-up), bounded dead links, vsync, corrupt chu
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -281,3 +283,26 @@ def test_without_early_culling_every_object_is_offered():
     assert all(f.objects_visible == 2 and f.objects_computed == 2 for f in rec.frames)
     assert not any(n == "cull" for _, n, *_ in rec.slices)
     assert rec.frames[1].latency_ms == 9.0  # the 9.5 ms schedule less the 0.5 ms cull
+
+
+def test_distance_is_the_mean_over_an_objects_gaussians_and_follows_its_box():
+    lay = synthetic_layout(n_objects=2, n_frames=30, dyn=[1.0, 0.0], motion=0.5)
+    # Without samples: the box's corners and centre. Object 1 sits at x = 0.75, z = 4.
+    c1 = lay.boxes[0, 1].mean(axis=0)
+    corners = c1 + np.array([[x, y, z] for x in (-.25, .25) for y in (-.25, .25) for z in (-.25, .25)] + [[0, 0, 0]])
+    assert lay.distance(0, np.zeros(3))[1] == pytest.approx(np.linalg.norm(corners, axis=1).mean())
+    # A "room": samples on a sphere of radius 3 around the box centre. From its centre the
+    # room is 3 away on average, though inside its box; the object moves, the samples with it.
+    rng = np.random.default_rng(0)
+    u = rng.normal(size=(64, 3))
+    ring = 3.0 * u / np.linalg.norm(u, axis=1, keepdims=True)
+    small = np.zeros((64, 3))
+    room = synthetic_layout(n_objects=2, n_frames=30, dyn=[1.0, 0.0], motion=0.5)
+    room = dataclasses.replace(room, samples=np.stack([ring, small]))
+    for v in (0, 7):
+        centre = room.boxes[v, 0].mean(axis=0)
+        assert room.distance(v, centre)[0] == pytest.approx(3.0)
+    assert not np.allclose(room.boxes[0, 0], room.boxes[7, 0])  # it did move
+    # Far objects rank below near ones through prox, an enclosing room included.
+    d = room.distance(0, room.boxes[0, 1].mean(axis=0))
+    assert d[1] == pytest.approx(0.0) and d[0] > 1.0

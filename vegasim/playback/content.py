@@ -2,8 +2,9 @@
 
 :func:`layout_from_reader` reads a :class:`vegasim.codec.container.StreamReader`'s manifest into
 a :class:`~.layout.StreamLayout`. Everything comes from the manifest except the objects' mean
-Gaussian scales (the raster's tile-pair estimate needs them), which are measured once from
-GOV 0's key frame and cached by the manifest's hash (``cache_dir("layouts")``).
+Gaussian scales (the raster's tile-pair estimate needs them) and a sample of their Gaussians'
+positions (their distance to the viewer), which are measured once from GOV 0's key frame and
+cached by the manifest's hash (``cache_dir("layouts")``).
 
 :func:`check_chunks` verifies every chunk's sha256 before the run starts (what a real player
 does on reception, done up front so that the timeline is not slowed by hashing): the
@@ -32,29 +33,49 @@ def manifest_hash(reader: Any) -> str:
     return hashlib.sha256((Path(reader.path) / "manifest.json").read_bytes()).hexdigest()[:16]
 
 
-def mean_scales(reader: Any, mhash: str) -> np.ndarray:
-    """Per object, the mean over its Gaussians of their largest linear scale [K], from GOV
-    0's key frame; cached on disk by manifest hash."""
-    path = cache_dir("layouts") / f"{mhash}-scales.npy"
+SAMPLES = 64  # Gaussians per object kept for its distance to the viewer
+
+
+def _stride(n: int, k: int = SAMPLES) -> np.ndarray:
+    """``k`` indices spread evenly over ``range(n)`` (repeats where ``n < k``)."""
+    return np.linspace(0, max(n - 1, 0), k).round().astype(np.int64)
+
+
+def key_frame_shape(reader: Any, mhash: str) -> tuple[np.ndarray, np.ndarray]:
+    """From GOV 0's key frame, per object: the mean over its Gaussians of their largest
+    linear scale [K], and :data:`SAMPLES` of its Gaussians' positions relative to its box
+    centre [K, S, 3] (zeros for an object without Gaussians); cached on disk by manifest
+    hash."""
+    path = cache_dir("layouts") / f"{mhash}-shape.npz"
     if path.exists():
         try:
-            return np.load(path)
-        except (OSError, ValueError):
+            with np.load(path) as z:
+                return z["scales"], z["samples"]
+        except (OSError, ValueError, KeyError):
             pass  # a damaged cache entry is rebuilt
     m = reader.manifest
     gov = reader.load_gov(0)
-    out = np.array([float(np.asarray(gov.geometry(gov.key_frame, o.id)[2]).max(axis=1).mean()) if o.n_gaussians
-                    else 0.0 for o in m.objects])
-    tmp = path.with_suffix(".tmp.npy")
-    np.save(tmp, out)
+    box0 = np.asarray(m.bboxes[0], np.float64)  # [K, 2, 3]
+    scales = np.zeros(len(m.objects))
+    samples = np.zeros((len(m.objects), SAMPLES, 3))
+    for k, o in enumerate(m.objects):
+        if not o.n_gaussians:
+            continue
+        means, _, sc = (np.asarray(a) for a in gov.geometry(gov.key_frame, o.id)[:3])
+        scales[k] = float(sc.max(axis=1).mean())
+        samples[k] = means[_stride(len(means))] - 0.5 * (box0[k, 0] + box0[k, 1])
+    tmp = path.with_suffix(".tmp.npz")
+    with open(tmp, "wb") as f:
+        np.savez(f, scales=scales, samples=samples)
     tmp.replace(path)
-    return out
+    return scales, samples
 
 
 def layout_from_reader(reader: Any, name: str = "") -> StreamLayout:
     """The timeline layout of an encoded stream (see the module docstring)."""
     m = reader.manifest
     mhash = manifest_hash(reader)
+    scales, samples = key_frame_shape(reader, mhash)
     ids = np.array(m.object_ids, np.int64)
     order = np.argsort(ids, kind="stable")
     if (order != np.arange(len(ids))).any():
@@ -96,7 +117,8 @@ def layout_from_reader(reader: Any, name: str = "") -> StreamLayout:
         fps=m.fps,
         object_ids=ids,
         gaussians=np.array([o.n_gaussians for o in m.objects], np.int64),
-        mean_scale=mean_scales(reader, mhash),
+        mean_scale=scales,
+        samples=samples,
         boxes=np.asarray(m.bboxes, np.float64),
         gov_start=np.array(gov_start, np.int64),
         chunk_bytes=np.array(chunk_bytes, np.int64),
@@ -132,14 +154,16 @@ def layout_from_scene(scene: Any, *, gov_length: int = 30, key_bytes: int = 24_4
     ids = np.array([o.id for o in objs], np.int64)
     boxes = np.zeros((n, len(objs), 2, 3))
     scales = np.zeros(len(objs))
+    samples = np.zeros((len(objs), SAMPLES, 3))
     for v in range(n):
         g = scene.frame(v)
         idx = g.object_index
         for k, o in enumerate(ids):
             m = g.means[idx[int(o)]]
             boxes[v, k, 0], boxes[v, k, 1] = m.min(0), m.max(0)
-            if v == 0:
+            if v == 0 and len(m):
                 scales[k] = float(g.scales[idx[int(o)]].max(axis=1).mean())
+                samples[k] = m[_stride(len(m))] - 0.5 * (boxes[0, k, 0] + boxes[0, k, 1])
     moving = np.array([o.role == "dynamic" for o in objs])
     counts = np.array([o.n_gaussians for o in objs], np.int64)
     starts = np.arange(0, n, gov_length)
@@ -154,4 +178,5 @@ def layout_from_scene(scene: Any, *, gov_length: int = 30, key_bytes: int = 24_4
         object_ids=ids, gaussians=counts, mean_scale=scales, boxes=boxes, gov_start=starts,
         chunk_bytes=chunk.astype(np.int64), dyn=np.repeat(moving[None].astype(float), len(starts), 0),
         stored=stored, colour_key=starts[gov], colour_key_bytes=np.full(n, key_bytes), colour="hash",
+        samples=samples,
     )

@@ -3,8 +3,9 @@
 The DES side of the player never decodes anything: it needs each object's Gaussian count and
 mean scale, its bounding box at every frame, the GOV structure (first frame, chunk bytes),
 which key colour (big hash + MLP) each frame decodes with and its size (a switch loads it),
-which objects each frame stores attributes of, and the dynamicity per GOV and object. :class:`StreamLayout` holds exactly that,
-as read-only arrays; :func:`vegasim.playback.content.layout_from_stream` fills it from an
+which objects each frame stores attributes of, the dynamicity per GOV and object, and a
+sample of each object's Gaussians for its distance to the viewer. :class:`StreamLayout` holds
+exactly that, as read-only arrays; :func:`vegasim.playback.content.layout_from_stream` fills it from an
 encoded stream's manifest, and :func:`synthetic_layout` builds a hand-made one for tests and
 benchmarks.
 """
@@ -54,6 +55,10 @@ class StreamLayout:
     colour_key_bytes: np.ndarray  # [F] int64
     colour: Colour = "hash"
     chunk_names: tuple[str, ...] = ()
+    samples: np.ndarray | None = None
+    """[K, S, 3] float64: positions of S of each object's Gaussians (an even stride over them,
+    at the first frame) relative to the object's box centre there; they follow the box centre
+    from frame to frame (:meth:`distance`). None: the box's 8 corners and its centre."""
 
     def __post_init__(self) -> None:
         k = len(self.object_ids)
@@ -72,6 +77,14 @@ class StreamLayout:
         assert self.dyn.shape == (g, k), "dyn: [G, K]"
         assert self.stored.shape == (f, k), "stored: [F, K]"
         assert self.colour_key.shape == (f,) and self.colour_key_bytes.shape == (f,), "colour_key(_bytes): [F]"
+        if self.samples is None:
+            lo, hi = self.boxes[0, :, 0], self.boxes[0, :, 1]  # [K, 3]
+            half = 0.5 * (hi - lo)
+            signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)] + [[0, 0, 0]], float)
+            object.__setattr__(self, "samples", signs[None] * half[:, None])
+        object.__setattr__(self, "samples", _ro(self.samples, np.float64))
+        assert self.samples.ndim == 3 and self.samples.shape[0] == k and self.samples.shape[2] == 3, \
+            f"samples: [K, S, 3], got {self.samples.shape}"
         if not self.chunk_names:
             object.__setattr__(self, "chunk_names", tuple(f"gov{i:04d}" for i in range(g)))
         object.__setattr__(self, "_gov_of", np.repeat(np.arange(g), np.diff(np.append(self.gov_start, f))))
@@ -96,6 +109,15 @@ class StreamLayout:
         """``[first, end)`` video frames of GOV ``g``."""
         end = int(self.gov_start[g + 1]) if g + 1 < self.n_govs else self.n_frames
         return int(self.gov_start[g]), end
+
+    def distance(self, frame: int, point: np.ndarray) -> np.ndarray:
+        """Per object [K], the mean distance from ``point`` [3] to its sampled Gaussians at
+        video frame ``frame`` (the samples moved with the object's box centre): "how close
+        the Gaussians forming an object are to the viewpoint" (paper §6.3)."""
+        b = self.boxes[frame]
+        pts = 0.5 * (b[:, 0] + b[:, 1])[:, None, :] + self.samples  # [K, S, 3]
+        d = pts - np.asarray(point, np.float64).reshape(1, 1, 3)
+        return np.sqrt((d * d).sum(axis=2)).mean(axis=1)
 
     @property
     def duration_s(self) -> float:
