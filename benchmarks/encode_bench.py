@@ -34,9 +34,13 @@ def run_once(preset: str, sets: list[str], codec: str) -> dict:
            "--out", str(out), "--force", "--no-progress", "--json", "--codec", codec]
     for s in sets:
         cmd += ["--set", s]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    _, status, ru = os.wait4(proc.pid, 0)
-    stdout, stderr = proc.stdout.read(), proc.stderr.read()
+    # Output to files, not pipes: a child whose output outgrows the pipe buffer would block
+    # on its last write while we wait for it to end.
+    with tempfile.TemporaryFile("w+") as fo, tempfile.TemporaryFile("w+") as fe:
+        proc = subprocess.Popen(cmd, stdout=fo, stderr=fe, text=True)
+        _, status, ru = os.wait4(proc.pid, 0)
+        fo.seek(0), fe.seek(0)
+        stdout, stderr = fo.read(), fe.read()
     if os.waitstatus_to_exitcode(status) != 0:
         raise SystemExit(f"encode failed: {' '.join(cmd)}\n{stderr[-2000:]}")
     s = json.loads(stdout)

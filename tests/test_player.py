@@ -306,3 +306,22 @@ def test_distance_is_the_mean_over_an_objects_gaussians_and_follows_its_box():
     # Far objects rank below near ones through prox, an enclosing room included.
     d = room.distance(0, room.boxes[0, 1].mean(axis=0))
     assert d[1] == pytest.approx(0.0) and d[0] > 1.0
+
+
+def test_proximity_setting_picks_the_distance_prox_comes_from():
+    lay = small(n_objects=3, n_frames=5, dyn=[0.0, 0.0, 0.0])
+    # Object 0 a "room" around the camera at the origin: its box holds the camera, its
+    # Gaussians lie 10 m away. By box it is nearest (prox 1); by its Gaussians, farthest.
+    u = np.random.default_rng(1).normal(size=(64, 3))
+    far = 10.0 * u / np.linalg.norm(u, axis=1, keepdims=True)
+    boxes = np.array(lay.boxes)
+    boxes[:, 0] = [[-10, -10, -10], [10, 10, 10]]
+    samples = np.zeros((3, 64, 3))  # objects 1 and 2: their box centres
+    samples[0] = far
+    lay = dataclasses.replace(lay, boxes=boxes, samples=samples)
+    for how, room_prox in (("box", 1.0), ("gaussians", 0.0)):
+        _, rec = run(lay, settings=PlayerSettings(rtt_ms=0.0, proximity=how))
+        room = [o for o in rec.objs if o.object == 0 and o.visible]
+        assert room and all(o.prox == pytest.approx(room_prox) for o in room), how
+        if how == "gaussians":
+            assert all(o.distance == pytest.approx(10.0) for o in room)

@@ -15,7 +15,7 @@ from vegasim.gaussians import Gaussians, rgb_to_sh_dc
 from vegasim.soc.latency import n_log2_n
 from vegasim.tasks.colour import sh_colours, view_dirs
 from vegasim.tasks.cull import cull_features, visible_boxes
-from vegasim.tasks.priority import DELTA, priority, proximity
+from vegasim.tasks.priority import DELTA, box_distance, priority, proximity
 from vegasim.tasks.raster import estimate_tile_pairs, merge_order, raster_features, screen_fraction
 from vegasim.tasks.reconstruct import changed_objects, reconstruct_features
 from vegasim.tasks.sort import depth_sort, sort_features
@@ -59,7 +59,10 @@ def test_culling_never_drops_a_box_with_a_visible_point(centre, half, yaw, pitch
         assert visible_boxes(b, planes)[0]
 
 
-def test_proximity_and_priority():
+def test_box_distance_proximity_and_priority():
+    boxes = np.stack([box((0, 0, 0), 1), box((3, 0, 0), 1), box((0, 4, 3), 1)])
+    d = box_distance(boxes, np.zeros(3))
+    assert d.tolist() == pytest.approx([0.0, 2.0, math.hypot(3, 2)])
     assert proximity(np.array([1.0, 3.0, 5.0])).tolist() == [1.0, 0.5, 0.0]
     assert proximity(np.array([2.0, 2.0])).tolist() == [1.0, 1.0]
     assert proximity(np.zeros(0)).shape == (0,)

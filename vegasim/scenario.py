@@ -263,6 +263,13 @@ class PlayerConfig(_Section):
     """Object-level early culling (paper §6.2). False: no cull task, every object counts as
     visible and is offered to the policy (the raster still drops what is off screen), the
     reading of "Vega (Base) renders every Gaussian" (Table 1)."""
+    proximity: Literal["box", "gaussians"] = "box"
+    """The distance Eq. 8's ``prox`` is normalised from: to the nearest point of the object's
+    bounding box (``box``: 0 for a room the viewer stands in, which then ranks first, as
+    the paper's "closer objects have a greater impact" has it for what fills the view), or
+    the mean distance to its Gaussians (``gaussians``: the paper's "how close the Gaussians
+    forming an object are"; a room around the viewer is a few metres away). Measured both
+    ways in docs/benchmarks/player.md."""
 
 
 class OutputConfig(_Section):

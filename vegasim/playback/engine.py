@@ -37,7 +37,7 @@ from ..network import NS, BandwidthTrace, Chunk, Link
 from ..policies.base import REUSE, Decision, ObjectView, View, fresh_first, validate_decision
 from ..soc.device import Device
 from ..tasks.cull import cull_features, visible_boxes
-from ..tasks.priority import DELTA, priority, proximity
+from ..tasks.priority import DELTA, box_distance, priority, proximity
 from ..tasks.raster import estimate_tile_pairs, raster_features
 from ..tasks.reconstruct import gov_switch_features, reconstruct_features
 from ..tasks.sort import sort_features
@@ -377,7 +377,10 @@ class Engine:
         boxes = lay.boxes[v]
         vis = visible_boxes(boxes, cam.frustum_planes()) if self.s.early_cull else np.ones(lay.n_objects, bool)
         vidx = np.flatnonzero(vis)
-        dist_all = lay.distance(v, cam.position)
+        if self.s.proximity == "gaussians":
+            dist_all = lay.distance(v, cam.position)
+        else:
+            dist_all = box_distance(boxes, cam.position)
         dist = dist_all[vidx]
         prox = proximity(dist)
         fresh = ~self.has_result[vidx]

@@ -25,6 +25,7 @@ class PlayerSettings:
     stall_allowance_s: float = 30.0
     loops: int = 1
     early_cull: bool = True
+    proximity: str = "box"
 
     @staticmethod
     def from_scenario(sc: "Scenario") -> "PlayerSettings":
@@ -34,5 +35,5 @@ class PlayerSettings:
             max_fps=getattr(p, "max_fps", 0.0), width=r.width, height=r.height,
             startup_s=n.startup_s, rtt_ms=n.rtt_ms, buffer_s=n.buffer_s,
             stall_allowance_s=getattr(n, "stall_allowance_s", 30.0), loops=getattr(p, "loops", 1),
-            early_cull=getattr(p, "early_cull", True),
+            early_cull=getattr(p, "early_cull", True), proximity=getattr(p, "proximity", "box"),
         )
