@@ -5,9 +5,9 @@ mean scale, its bounding box at every frame, the GOV structure (first frame, chu
 which key colour (big hash + MLP) each frame decodes with and its size (a switch loads it),
 which objects each frame stores attributes of, the dynamicity per GOV and object, and a
 sample of each object's Gaussians for its distance to the viewer. :class:`StreamLayout` holds
-exactly that, as read-only arrays; :func:`vegasim.playback.content.layout_from_stream` fills it from an
-encoded stream's manifest, and :func:`synthetic_layout` builds a hand-made one for tests and
-benchmarks.
+exactly that, as read-only arrays; :func:`vegasim.playback.content.layout_from_reader` fills
+it from an encoded stream's manifest, and :func:`synthetic_layout` builds a hand-made one for
+tests and benchmarks.
 """
 
 from __future__ import annotations

@@ -7,8 +7,9 @@ greedy ignores.
    view) and scales each estimate by their ``quantile``; the budget then holds back only
    ``floor_margin``, and the frame's fixed part (cull, raster) is scaled by the worst of the
    processors' ratios, since the frame ends after it. Where latencies are steady it spends
-   budget the fixed margin wastes; where they drift (thermal throttling, a busy phone) it backs off on its own. Until
-   ``warmup`` ratios are known it uses the scenario's budgets (its margin), as ``vega`` does.
+   budget the fixed margin wastes; where they drift (thermal throttling, a busy phone) it
+   backs off on its own. Until ``warmup`` ratios are known it uses the scenario's budgets
+   (its margin), as ``vega`` does.
 2. **The MLP on the NPU is on the critical path.** With an NPU, an object's MLP starts when
    its hash ends, and the raster waits for the last MLP: the frame ends after the last
    object's MLP, not after its hash and sort. So an object fits on ``p`` only if
