@@ -276,7 +276,7 @@ class FadingBlobs:
 def test_tiny_hash_tracks_a_colour_change(tiny, monkeypatch, tmp_path):
     import vegasim.scene
     from vegasim.codec.stream import FrameDecoder, unit_dirs
-    from vegasim.render.common import eval_sh_numpy
+    from vegasim.render.common import eval_sh
 
     scene = FadingBlobs()
     monkeypatch.setattr(vegasim.scene, "build_scene", lambda sc: scene)
@@ -291,7 +291,7 @@ def test_tiny_hash_tracks_a_colour_change(tiny, monkeypatch, tmp_path):
     idx = np.flatnonzero(scene.g.object_ids == 2)
     dirs = unit_dirs(scene.g.means, cam.position)
     f = 3
-    truth = np.clip(eval_sh_numpy(scene.frame(f).sh, dirs) + 0.5, 0, 1)[idx]
+    truth = np.clip(eval_sh(scene.frame(f).sh, dirs) + 0.5, 0, 1)[idx]
     with_tiny = fd._decoder(f).mlp(fd.embedding(f), dirs)[idx]
     key_only = fd._decoder(f).mlp(fd.embedding(0), dirs)[idx]
     err_tiny = np.abs(np.clip(with_tiny, 0, 1) - truth).mean()

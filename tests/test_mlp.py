@@ -10,7 +10,7 @@ import torch
 from vegasim.codec import colour_kernels as ck
 from vegasim.codec import mlp
 from vegasim.codec.mlp import MLPSpec
-from vegasim.render.common import eval_sh_numpy
+from vegasim.render.common import eval_sh
 
 
 def unit_dirs(n: int, seed: int) -> np.ndarray:
@@ -33,7 +33,7 @@ def test_sh_basis_reproduces_the_renderers_sh_colour() -> None:
     rng = np.random.default_rng(0)
     sh = rng.normal(size=(200, 16, 3)).astype(np.float32)
     d = unit_dirs(200, 1)
-    ref = eval_sh_numpy(sh.astype(np.float64), d.astype(np.float64))
+    ref = eval_sh(sh.astype(np.float64), d.astype(np.float64))
     basis = mlp.sh_basis_numpy(d)
     np.testing.assert_allclose(np.einsum("mk,mkc->mc", basis, sh), ref, atol=1e-5)
     t = mlp.sh_basis_torch(torch.from_numpy(d)).numpy()

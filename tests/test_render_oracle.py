@@ -9,7 +9,7 @@ import pytest
 
 from vegasim.camera import Camera
 from vegasim.gaussians import Gaussians, rgb_to_sh_dc
-from vegasim.render.common import SH_C0, SH_C1, TILE, camera_consts, eval_sh_numpy, tile_rect
+from vegasim.render.common import SH_C0, SH_C1, TILE, camera_consts, eval_sh, tile_rect
 from vegasim.render.oracle import _project_one, render_oracle
 
 
@@ -120,7 +120,7 @@ def test_sh_basis_directions():
     d = rng.normal(size=(5, 3))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     want = SH_C0 * sh[:, 0] - SH_C1 * d[:, 1:2] * sh[:, 1] + SH_C1 * d[:, 2:3] * sh[:, 2] - SH_C1 * d[:, 0:1] * sh[:, 3]
-    np.testing.assert_allclose(eval_sh_numpy(sh, d), want)
+    np.testing.assert_allclose(eval_sh(sh, d), want)
 
 
 def test_order_and_object_map():

@@ -3,7 +3,7 @@
 import numpy as np
 
 from vegasim.gaussians import rgb_to_sh_dc
-from vegasim.render.common import eval_sh_numpy
+from vegasim.render.common import eval_sh
 from vegasim.scene.synth import shading as S
 from vegasim.scene.synth.textures import Material, solid
 
@@ -11,7 +11,7 @@ from vegasim.scene.synth.textures import Material, solid
 def test_basis_matches_the_renderer_sh_evaluation():
     dirs = S.fibonacci_dirs(50)
     coef = np.random.default_rng(0).normal(size=(50, 16, 3))
-    want = eval_sh_numpy(coef, dirs)
+    want = eval_sh(coef, dirs)
     got = np.einsum("mk,mkc->mc", S.sh_basis(dirs), coef)
     np.testing.assert_allclose(got, want, atol=1e-12)
 
@@ -23,7 +23,7 @@ def test_projection_recovers_band_limited_functions():
 
 
 def _colour(sh, d):
-    return eval_sh_numpy(sh, np.repeat(d[None], len(sh), 0)) + 0.5
+    return eval_sh(sh, np.repeat(d[None], len(sh), 0)) + 0.5
 
 
 def test_matte_dc_is_albedo_times_shading():

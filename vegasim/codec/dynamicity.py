@@ -256,13 +256,13 @@ def gradient_dynamicity(
                 p.grad = None
             q = quats / quats.norm(dim=1, keepdim=True).clamp_min(1e-12)
             if per_pixel:
-                from ..render.torch_twin import eval_sh_torch
+                from ..render.common import eval_sh
 
                 # Colours as a leaf: d(sum of the image)/d(colour) is each Gaussian's blend weight.
                 cam_pos = torch.tensor(np.array(cameras[v].position, np.float32))
                 d = means - cam_pos
                 d = d / d.norm(dim=1, keepdim=True).clamp_min(1e-12)
-                colours = (eval_sh_torch(sh, d) + 0.5).clamp_min(0.0)
+                colours = (eval_sh(sh, d) + 0.5).clamp_min(0.0)
                 offset = torch.zeros_like(colours, requires_grad=True)
                 raw = render(means, q, log_s.exp(), torch.sigmoid(logit_o), colours + offset, cameras[v], background)
                 (w,) = torch.autograd.grad(raw.sum(), [offset], retain_graph=True)

@@ -167,9 +167,10 @@ def tile_rect(mx: float, my: float, radius: float, grid: tuple[int, int]) -> tup
     )
 
 
-def eval_sh_numpy(sh: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+def eval_sh(sh, dirs):
     """RGB from SH coefficients [N, K, 3] along unit directions [N, 3] (computeColorFromSH
-    before the +0.5 and the clamp), in the dtype of the inputs."""
+    before the +0.5 and the clamp), in the dtype of the inputs. Arithmetic and slicing only,
+    so numpy arrays and torch tensors alike (differentiable in both arguments)."""
     k = sh.shape[1]
     x, y, z = dirs[:, 0:1], dirs[:, 1:2], dirs[:, 2:3]
     res = SH_C0 * sh[:, 0]

@@ -33,7 +33,7 @@ from .common import (
     RenderOutput,
     camera_consts,
     check_inputs,
-    eval_sh_numpy,
+    eval_sh,
     tile_rect,
 )
 
@@ -108,7 +108,7 @@ def render_oracle(
     else:
         d = means[idx] - cam.campos
         d = d / np.linalg.norm(d, axis=1, keepdims=True)
-        rgb = np.maximum(eval_sh_numpy(g.sh[idx].astype(np.float64), d) + 0.5, 0.0)
+        rgb = np.maximum(eval_sh(g.sh[idx].astype(np.float64), d) + 0.5, 0.0)
     if order is None:
         # Stable by depth: equal depths keep index order, as the CUDA radix sort does.
         seq = sorted(range(len(projected)), key=lambda k: projected[k]["depth"])

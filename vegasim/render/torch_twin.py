@@ -45,51 +45,16 @@ from .common import (
     FOV_CLAMP,
     LAMBDA_FLOOR,
     NEAR_Z,
-    SH_C0,
-    SH_C1,
-    SH_C2,
-    SH_C3,
     T_STOP,
     TILE,
     RenderOutput,
     camera_consts,
     check_inputs,
     check_order,
+    eval_sh,
 )
 
 _CHUNK = 1 << 21  # candidate pixel-splat pairs evaluated at once (bounds peak memory)
-
-
-def eval_sh_torch(sh, dirs):  # [S, K, 3], [S, 3] -> [S, 3]
-    """computeColorFromSH before +0.5, differentiable in both arguments."""
-    k = sh.shape[1]
-    x, y, z = dirs[:, 0:1], dirs[:, 1:2], dirs[:, 2:3]
-    res = SH_C0 * sh[:, 0]
-    if k > 1:
-        res = res - SH_C1 * y * sh[:, 1] + SH_C1 * z * sh[:, 2] - SH_C1 * x * sh[:, 3]
-    if k > 4:
-        xx, yy, zz = x * x, y * y, z * z
-        xy, yz, xz = x * y, y * z, x * z
-        res = (
-            res
-            + SH_C2[0] * xy * sh[:, 4]
-            + SH_C2[1] * yz * sh[:, 5]
-            + SH_C2[2] * (2.0 * zz - xx - yy) * sh[:, 6]
-            + SH_C2[3] * xz * sh[:, 7]
-            + SH_C2[4] * (xx - yy) * sh[:, 8]
-        )
-        if k > 9:
-            res = (
-                res
-                + SH_C3[0] * y * (3.0 * xx - yy) * sh[:, 9]
-                + SH_C3[1] * xy * z * sh[:, 10]
-                + SH_C3[2] * y * (4.0 * zz - xx - yy) * sh[:, 11]
-                + SH_C3[3] * z * (2.0 * zz - 3.0 * xx - 3.0 * yy) * sh[:, 12]
-                + SH_C3[4] * x * (4.0 * zz - xx - yy) * sh[:, 13]
-                + SH_C3[5] * z * (xx - yy) * sh[:, 14]
-                + SH_C3[6] * x * (xx - 3.0 * yy) * sh[:, 15]
-            )
-    return res
 
 
 def _segment_starts(pix):  # [P] sorted -> [P] index of each pair's segment start
@@ -330,7 +295,7 @@ def rasterize_torch(
     if is_sh:
         d = means[gidx] - campos
         d = d / d.norm(dim=1, keepdim=True)
-        rgb = torch.clamp(eval_sh_torch(colors_or_sh[gidx], d) + 0.5, min=0.0)
+        rgb = torch.clamp(eval_sh(colors_or_sh[gidx], d) + 0.5, min=0.0)
     else:
         rgb = torch.clamp(colors_or_sh[gidx], min=0.0)
     t1 = time.perf_counter()

@@ -92,7 +92,7 @@ class EmbeddingCache:
 def sh_colours(sh: np.ndarray, means: np.ndarray, camera: Camera) -> np.ndarray:
     """RGB [N, 3] float32 from explicit SH [N, K, 3] along the current view directions, as
     the 3DGS rasterizer colours a Gaussian: ``max(SH·basis + 0.5, 0)``."""
-    from ..render.common import eval_sh_numpy
+    from ..render.common import eval_sh
 
-    rgb = eval_sh_numpy(np.asarray(sh, np.float32), view_dirs(means, camera)) + 0.5
+    rgb = eval_sh(np.asarray(sh, np.float32), view_dirs(means, camera)) + 0.5
     return np.maximum(rgb, 0.0).astype(np.float32)
