@@ -63,7 +63,8 @@ def test_ablation_table(cli, scen, tmp_path):
     by = {r["codec"]: r for r in rows}
     # the ladder's sizes fall rung by rung; explicit SH is lossless against our ground truth
     assert by["base"]["bytes_per_frame"] > by["big"]["bytes_per_frame"] > by["tiny"]["bytes_per_frame"]
-    assert by["tiny"]["bytes_per_frame"] >= by["vega"]["bytes_per_frame"]
+    # The scene has static objects: filtering drops their attributes, which tiny stores.
+    assert by["tiny"]["bytes_per_frame"] > by["vega"]["bytes_per_frame"]
     assert by["base"]["psnr_mean_db"] == 100.0
     for c in ("base", "big", "tiny", "vega"):
         assert (tmp_path / "abl" / c / "manifest.json").exists()

@@ -42,7 +42,7 @@ from .stream import evaluate_quality, summarise
 
 log = logging.getLogger(__name__)
 
-ENCODER_VERSION = 2
+ENCODER_VERSION = 3
 """Bump when the same inputs would encode to different bytes (invalidates cached streams)."""
 
 

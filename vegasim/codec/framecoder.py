@@ -12,14 +12,17 @@ What each codec stores (:data:`MODES`):
 codec   key frame                           residual frame
 ======  ==================================  ==================================================
 vega    geometry, big hash + MLP            tiny hash; changed attributes of dynamic objects
-tiny    geometry, big hash + MLP            tiny hash; changed attributes of every object
+tiny    geometry, big hash + MLP            tiny hash; changed attributes, of every object
 big     geometry, big hash + MLP            own big hash + MLP; changed attributes, every object
-base    geometry, explicit SH               explicit SH and changed attributes, every object
+base    geometry, explicit SH               explicit SH; changed attributes, every object
 3dgs    geometry, explicit SH               every attribute and SH of every object (fp32)
 ======  ==================================  ==================================================
 
-"Changed" is exact: an attribute array equal to the key frame's is not stored (the reader
-takes the key's). Residual geometry is quantised as ``encoder.quantize`` says (not 3dgs).
+"Changed" is exact: in ``vega``, a dynamic object's attribute array equal to the key frame's
+is not stored (the reader takes the key's); in the rungs without filtering, an attribute is
+stored for every object when any object changed it (a synthetic scene's static objects are
+bitwise static, where a per-frame trained model moves every Gaussian a little: skipping them
+per object would be dynamicity filtering by another name). Residual geometry is quantised as ``encoder.quantize`` says (not 3dgs).
 
 A residual frame's tiny hash is trained on every Gaussian's SH at its key-frame position
 (warm-started from the previous residual frame's); where no SH changed since the key frame,
@@ -228,11 +231,15 @@ class GovCoder:
         quant = "none" if mode.store_all else cfg.quantize
         rec = {a: np.array(v) for a, v in zip(C.ATTRS, (gov.key.means, gov.key.quats, gov.key.scales, gov.key.opacities))}
         cur = dict(zip(C.ATTRS, (g.means, g.quats, g.scales, g.opacities)))
+        # Without object filtering, a frame carries every object's copy of each attribute
+        # that changed anywhere in the scene, as a per-frame model that moves every Gaussian
+        # would; with it, only the dynamic objects' attributes that changed.
+        changed = {a for a in C.ATTRS if mode.store_all or not np.array_equal(cur[a], rec[a])}
         for o in stored:
             s = self.slices[o]
             for attr in C.ATTRS:
                 val, ref = cur[attr][s], rec[attr][s]
-                if not mode.store_all and np.array_equal(val, ref):
+                if attr not in changed or (mode.filter and np.array_equal(val, ref)):
                     continue
                 enc = C.encode_attr(attr, val, quant)
                 name = C.geom_key(i, o, attr)
