@@ -213,3 +213,10 @@ def test_policies_see_measured_reuse_errors(tiny_stream, tmp_path, monkeypatch):
     seen.clear()
     run_scenario("quickstart", overrides=over, out=tmp_path / "b", render=False)
     assert seen and all(e is None for e in seen)  # nothing is measured without rendering
+
+
+def test_a_stream_of_another_length_is_a_user_error(tiny_stream, tmp_path):
+    # The 6-frame stream against a 5-frame scene: named, before anything is written.
+    with pytest.raises(UserError, match="stream has 6 frames and the scene 5"):
+        run_scenario("quickstart", overrides={**TINY, "scene.frames": 5}, out=tmp_path / "r", stream=tiny_stream)
+    assert not (tmp_path / "r").exists()

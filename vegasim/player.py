@@ -127,6 +127,10 @@ def play(sc: Scenario, run_dir: RunDir, *, render: bool = True, progress: bool =
     if render:
         if stream is None or scene is None:
             raise ValueError("a rendering run needs the stream and the scene")
+        if layout.n_frames != scene.n_frames:
+            raise UserError(f"the stream has {layout.n_frames} frames and the scene {scene.n_frames}: "
+                            "a rendering run compares each frame with the scene's",
+                            where=str(getattr(stream, "path", "stream")))
         from .playback.groundtruth import GroundTruth
         from .playback.quality import FrameQuality
 
