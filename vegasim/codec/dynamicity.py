@@ -228,6 +228,9 @@ def gradient_dynamicity(
     """
     import torch
 
+    from ..render.common import eval_sh
+
+    method = "gradient-pixel" if per_pixel else "gradient"
     if len(targets) != len(cameras) or not targets:
         raise ValueError("gradient_dynamicity needs one target image per camera (at least one)")
     render = render or _default_render()
@@ -248,7 +251,7 @@ def gradient_dynamicity(
         used = sorted({k % len(cameras) for k in range(iters)})
         if _max_mse_fast(key, [cameras[v] for v in used], [targets[v] for v in used], background) < NOISE_MSE:
             log.info("dynamicity: the frame matches its key frame in every view: all static")
-            return Dynamicity.static(object_ids, "gradient")
+            return Dynamicity.static(object_ids, method)
         acc = {a: np.zeros(key.n) for a in ATTRS}
         for k in range(iters):
             v = k % len(cameras)
@@ -256,8 +259,6 @@ def gradient_dynamicity(
                 p.grad = None
             q = quats / quats.norm(dim=1, keepdim=True).clamp_min(1e-12)
             if per_pixel:
-                from ..render.common import eval_sh
-
                 # Colours as a leaf: d(sum of the image)/d(colour) is each Gaussian's blend weight.
                 cam_pos = torch.tensor(np.array(cameras[v].position, np.float32))
                 d = means - cam_pos
@@ -290,7 +291,7 @@ def gradient_dynamicity(
             if progress is not None:
                 progress(1)
         raw = {a: _object_means(acc[a] / iters, key.object_ids, object_ids) for a in ATTRS}
-        return normalise("gradient-pixel" if per_pixel else "gradient", object_ids, raw)
+        return normalise(method, object_ids, raw)
     finally:
         torch.set_num_threads(old_threads)
 

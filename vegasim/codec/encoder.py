@@ -14,8 +14,8 @@
 
 Streams are cached under ``vegasim.cache.cache_dir("streams")`` by a hash of the scene's
 content, the encoder settings, the display size and background (the rig's aspect and the
-quality cameras depend on them), the seed, the codec and :data:`ENCODER_VERSION`; a second run with the same inputs encodes
-nothing. ``--out`` gets a copy of the cached stream.
+quality cameras depend on them), the seed, the codec and :data:`ENCODER_VERSION`; a second
+run with the same inputs encodes nothing. ``--out`` gets a copy of the cached stream.
 """
 
 from __future__ import annotations
@@ -89,6 +89,13 @@ def build_rig(scene: Any, scenario: Any) -> Rig:
     return Rig(rd=rd, dyn=dyn, quality=quality, origins=origins)
 
 
+def _display(scenario: Any) -> list:
+    """The display settings an encode depends on: the rig's aspect and the quality views
+    (width, height) and the background."""
+    r = scenario.render
+    return [r.width, r.height, list(r.background)]
+
+
 def stream_key(scenario: Any, scene: Any, codec: str, key_frames: Sequence[int] | None = None) -> str:
     """The cache key of a stream: a hash of everything that determines its bytes."""
     blob = json.dumps(
@@ -98,8 +105,7 @@ def stream_key(scenario: Any, scene: Any, codec: str, key_frames: Sequence[int] 
             "codec": codec,
             "scene": scene.content_hash(),
             "encoder": scenario.encoder.model_dump(mode="json"),
-            # the display settings the encode depends on (rig aspect, quality views, background)
-            "render": [scenario.render.width, scenario.render.height, list(scenario.render.background)],
+            "render": _display(scenario),
             "seed": scenario.seed,
             "key_frames": list(key_frames) if key_frames is not None else None,
         },
@@ -223,8 +229,7 @@ def _encode(scenario, scene, codec, key, path, progress, key_frames) -> tuple[C.
         t_enc = time.perf_counter() - t_start
         settings = {"encoder": cfg.model_dump(mode="json"), "codec": codec,
                     "colour_spec": spec.to_dict() if spec is not None else None,
-                    # the display settings the encode depends on (rig aspect, quality views, background)
-            "render": [scenario.render.width, scenario.render.height, list(scenario.render.background)], "seed": scenario.seed}
+                    "render": _display(scenario), "seed": scenario.seed}
         scene_info = {"name": scene.name, "content_hash": scene.content_hash(), "fps": scene.fps,
                       "n_frames": n, "sh_degree": int(coder.frame(0).sh_degree)}
         objects = [C.ObjectEntry(o.id, o.name, o.n_gaussians) for o in scene.objects]

@@ -12,7 +12,7 @@ What each codec stores (:data:`MODES`):
 codec   key frame                           residual frame
 ======  ==================================  ==================================================
 vega    geometry, big hash + MLP            tiny hash; changed attributes of dynamic objects
-tiny    geometry, big hash + MLP            tiny hash; changed attributes, of every object
+tiny    geometry, big hash + MLP            tiny hash; changed attributes, every object
 big     geometry, big hash + MLP            own big hash + MLP; changed attributes, every object
 base    geometry, explicit SH               explicit SH; changed attributes, every object
 3dgs    geometry, explicit SH               every attribute and SH of every object (fp32)
@@ -22,7 +22,8 @@ base    geometry, explicit SH               explicit SH; changed attributes, eve
 is not stored (the reader takes the key's); in the rungs without filtering, an attribute is
 stored for every object when any object changed it (a synthetic scene's static objects are
 bitwise static, where a per-frame trained model moves every Gaussian a little: skipping them
-per object would be dynamicity filtering by another name). Residual geometry is quantised as ``encoder.quantize`` says (not 3dgs).
+per object would be dynamicity filtering by another name). Residual geometry is quantised
+as ``encoder.quantize`` says (not 3dgs).
 
 A residual frame's tiny hash is trained on every Gaussian's SH at its key-frame position
 (warm-started from the previous residual frame's); where no SH changed since the key frame,
