@@ -80,15 +80,23 @@ def num_threads() -> int:
 
 
 @contextmanager
+def numba_threads(n: int) -> Iterator[None]:
+    """Run the numba kernels inside on ``n`` threads (capped at numba's pool), restoring the
+    caller's setting afterwards."""
+    prev = numba.get_num_threads()
+    numba.set_num_threads(max(1, min(int(n), numba.config.NUMBA_NUM_THREADS)))
+    try:
+        yield
+    finally:
+        numba.set_num_threads(prev)
+
+
+@contextmanager
 def threads_for(work: int, *, min_work: int = 50_000) -> Iterator[None]:
     """Run the numba kernels inside on one thread when ``work`` (a rough count of inner
     iterations) is below ``min_work``: waking the pool costs more than it saves there."""
     if work >= min_work:
         yield
         return
-    prev = numba.get_num_threads()
-    numba.set_num_threads(1)
-    try:
+    with numba_threads(1):
         yield
-    finally:
-        numba.set_num_threads(prev)

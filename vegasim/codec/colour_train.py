@@ -53,16 +53,15 @@ def default_threads() -> int:
 def torch_threads(n: int) -> Iterator[None]:
     """Run a block with ``n`` torch intra-op threads and ``n`` numba threads (capped at
     numba's pool), restoring the caller's settings."""
-    from .._jit import numba  # the shared numba set-up (on-disk cache)
+    from .._jit import numba_threads  # the shared numba set-up (on-disk cache)
 
-    old_t, old_n = torch.get_num_threads(), numba.get_num_threads()
+    old = torch.get_num_threads()
     torch.set_num_threads(n)
-    numba.set_num_threads(max(1, min(n, numba.config.NUMBA_NUM_THREADS)))
     try:
-        yield
+        with numba_threads(n):
+            yield
     finally:
-        torch.set_num_threads(old_t)
-        numba.set_num_threads(old_n)
+        torch.set_num_threads(old)
 
 
 class GaussianSampler:

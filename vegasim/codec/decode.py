@@ -17,7 +17,7 @@ from typing import Literal
 
 import numpy as np
 
-from .._jit import numba
+from .._jit import numba_threads
 from . import colour_kernels as ck
 from .colour import ColourSpec, KeyColour, ResidualColour
 from .colour_train import default_threads
@@ -67,10 +67,7 @@ class ColourDecoder:
         pos = np.ascontiguousarray(positions, np.float32).reshape(-1, 3)
         out = np.empty((pos.shape[0], self.spec.big.embedding_dim), np.float32)
         tiny = self._tiny_table(residual)
-        old = numba.get_num_threads()
-        # this call only: the caller's setting is restored below
-        numba.set_num_threads(max(1, min(self.threads, numba.config.NUMBA_NUM_THREADS)))
-        try:
+        with numba_threads(self.threads):
             ck.embed(
                 pos, self.lo, self.ext, self.big["res"],
                 self.big["dense"], self.big["offset"], np.int64(self.spec.big.table_size - 1),
@@ -78,8 +75,6 @@ class ColourDecoder:
                 self.tiny["dense"], self.tiny["offset"], np.int64(self.spec.tiny.table_size - 1),
                 tiny, residual is not None, out,
             )  # fmt: skip
-        finally:
-            numba.set_num_threads(old)
         return out
 
     def _tiny_table(self, residual: ResidualColour | None) -> np.ndarray:
