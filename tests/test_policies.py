@@ -223,3 +223,12 @@ def test_critical_error_weight_ranks_by_measured_reuse_error():
     # Never measured counts as the worst known error.
     view2 = make_view([o(1, 2.0, None), o(2, 1.5, 4e-3)], {"cpu": 5.0}, ("cpu",), npu=False)
     assert err.decide(view2, err.initialize_state(0)).computed() == {1: "cpu"}
+
+
+def test_describe_policy_is_the_class_docstrings_first_line():
+    from vegasim.policies import describe_policy
+
+    assert describe_policy("random").startswith("The paper's baseline")
+    assert all(describe_policy(n) for n in list_policies())
+    with pytest.raises(UserError, match="unknown policy 'nope'"):
+        describe_policy("nope")

@@ -68,6 +68,16 @@ def _load(target: str, name: str) -> type:
                         where="player.policy") from None
 
 
+def describe_policy(name: str) -> str:
+    """The first line of policy ``name``'s class docstring (what reports print beside it)."""
+    target = REGISTRY.get(name) or _entry_points().get(name)
+    if target is None:
+        raise UserError(f"unknown policy {name!r}; valid names: {', '.join(list_policies())}",
+                        where="player.policy")
+    doc = (_load(target, name).__doc__ or "").strip()
+    return doc.splitlines()[0].rstrip(".") if doc else "(no description)"
+
+
 def get_policy(name: str, params: Mapping[str, Any] | None = None) -> Policy:
     """An instance of policy ``name`` with knobs ``params``; an unknown name or knob is a
     one-line :class:`UserError` listing the valid ones."""

@@ -16,7 +16,7 @@ from .base import Decision, View
 
 @dataclass(frozen=True)
 class AllPolicy:
-    """Compute everything, with the Base placement."""
+    """Vega (Base) in Table 1: every visible object computed every frame, whatever the deadline."""
 
     name: ClassVar[str] = "all"
 

@@ -41,7 +41,7 @@ from .base import REUSE, Decision, View, fresh_first
 
 @dataclass(frozen=True)
 class CriticalPathPolicy:
-    """Eq. 8 greedy with quantile-scaled estimates and an NPU critical-path check."""
+    """Eq. 8 order, budgets from observed latencies, the NPU's MLPs as the frame's tail."""
 
     name: ClassVar[str] = "critical"
     quantile: float = 0.95

@@ -11,7 +11,7 @@ from .base import Decision, View, fresh_first, greedy_assign
 
 @dataclass(frozen=True)
 class DynOnlyPolicy:
-    """Greedy by ``dyn + δ·age``."""
+    """Ablation of Eq. 8: the greedy by dyn + δ·age (no proximity)."""
 
     name: ClassVar[str] = "dyn-only"
 

@@ -29,7 +29,7 @@ from .base import REUSE, Decision, ObjectView, View, fresh_first, greedy_assign
 
 @dataclass(frozen=True)
 class OptimalPolicy:
-    """Knapsack DP on a fine grid of both budgets, greedy as the incumbent."""
+    """The two-budget knapsack for the largest total priority (the greedy's bound), by DP on a fine grid of both budgets."""
 
     name: ClassVar[str] = "optimal"
     resolution: int = 200

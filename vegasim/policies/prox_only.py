@@ -11,7 +11,7 @@ from .base import Decision, View, fresh_first, greedy_assign
 
 @dataclass(frozen=True)
 class ProxOnlyPolicy:
-    """Greedy by ``prox + δ·age``."""
+    """Ablation of Eq. 8: the greedy by prox + δ·age (no dynamicity)."""
 
     name: ClassVar[str] = "prox-only"
 

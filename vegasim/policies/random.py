@@ -17,7 +17,7 @@ from .base import Decision, View, greedy_assign
 
 @dataclass(frozen=True)
 class RandomPolicy:
-    """Greedy in a random order."""
+    """The paper's baseline (Fig. 12): the same greedy and budgets in a random order."""
 
     name: ClassVar[str] = "random"
 

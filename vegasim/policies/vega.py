@@ -19,7 +19,7 @@ from .base import Decision, View, fresh_first, greedy_assign
 
 @dataclass(frozen=True)
 class VegaPolicy:
-    """Greedy by Eq. 8 priority under the per-processor budgets."""
+    """The paper's §6.3 greedy: objects by Eq. 8 priority (dyn + prox + δ·age) into the CPU/GPU budgets."""
 
     name: ClassVar[str] = "vega"
 

@@ -26,15 +26,16 @@ GROUND_TRUTH_NOTE = (
 )
 
 
-POLICY_NOTES = {
-    "vega": "the paper's §6.3 greedy: objects by Eq. 8 priority (dyn + prox + δ·age) into the CPU/GPU budgets",
-    "random": "the paper's baseline (Fig. 12): the same greedy and budgets in a random order",
-    "all": "Vega (Base) in Table 1: every visible object computed every frame, whatever the deadline",
-    "optimal": "the exact two-budget knapsack for the largest total priority (the greedy's bound)",
-    "dyn-only": "ablation: priority from dynamicity and age only",
-    "prox-only": "ablation: priority from proximity and age only",
-    "critical": "Eq. 8 order, budgets from observed latencies, the NPU's MLPs as the frame's tail",
-}
+def _policy_note(name: str) -> str:
+    """What the report says of a policy: its docstring's first line (a run directory may name
+    a third-party policy that is not installed here)."""
+    from ..errors import UserError
+    from ..policies import describe_policy
+
+    try:
+        return describe_policy(name)
+    except UserError:
+        return "a policy not installed here"
 
 
 @dataclass(frozen=True)
@@ -99,7 +100,7 @@ def build_report(run_dirs: Sequence[str | Path], out: str | Path, *, labels: Seq
              f"{runs[0].fps_video:g} FPS, target {runs[0].summary.get('target_fps')} FPS. {about}").strip()
     ci = " Error bars and bands: 95% Student-t intervals over replicates." if reps > 1 else ""
     secs: list[Section] = []
-    secs.append(Section("Policies", bullets=[f"{p}: {POLICY_NOTES.get(p, 'a third-party policy')}" for p in pols]))
+    secs.append(Section("Policies", bullets=[f"{p}: {_policy_note(p)}" for p in pols]))
     secs.append(Section("Headline", "Shaped like the paper's Table 1: one row per policy and device (as its Vega "
                         "(S24) and Vega (S25) rows), with its quality and its frame rate on that device.",
                         tables=[headline(groups)], bullets=policy_gaps(groups, ref)))
