@@ -119,6 +119,7 @@ def layout_from_reader(reader: Any, name: str = "") -> StreamLayout:
         gaussians=np.array([o.n_gaussians for o in m.objects], np.int64),
         mean_scale=scales,
         samples=samples,
+        object_names=tuple(o.name for o in m.objects),
         boxes=np.asarray(m.bboxes, np.float64),
         gov_start=np.array(gov_start, np.int64),
         chunk_bytes=np.array(chunk_bytes, np.int64),
@@ -178,5 +179,5 @@ def layout_from_scene(scene: Any, *, gov_length: int = 30, key_bytes: int = 24_4
         object_ids=ids, gaussians=counts, mean_scale=scales, boxes=boxes, gov_start=starts,
         chunk_bytes=chunk.astype(np.int64), dyn=np.repeat(moving[None].astype(float), len(starts), 0),
         stored=stored, colour_key=starts[gov], colour_key_bytes=np.full(n, key_bytes), colour="hash",
-        samples=samples,
+        samples=samples, object_names=tuple(o.name for o in objs),
     )

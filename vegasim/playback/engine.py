@@ -469,7 +469,7 @@ class Engine:
     # ---------------------------------------------------------------- results
     def _record(self, run, view, decision, vidx, dist_all, drawn, computed, cam, start, decide_ns,
                 end, stall_ms, switch, n_drawn_g, tile_pairs, budgets) -> FrameRecord:
-        env, lay, k, v = self.env, self.layout, run.k, run.v
+        lay, k, v = self.layout, run.k, run.v
         display = self._display(end)
         latency_ms = (end - start) / 1e6
         mtp_ms = (display - start) / 1e6

@@ -55,6 +55,8 @@ class StreamLayout:
     colour_key_bytes: np.ndarray  # [F] int64
     colour: Colour = "hash"
     chunk_names: tuple[str, ...] = ()
+    object_names: tuple[str, ...] = ()
+    """Each object's name, in ``object_ids`` order (empty: unnamed)."""
     samples: np.ndarray | None = None
     """[K, S, 3] float64: positions of S of each object's Gaussians (an even stride over them,
     at the first frame) relative to the object's box centre there; they follow the box centre
@@ -85,6 +87,7 @@ class StreamLayout:
         object.__setattr__(self, "samples", _ro(self.samples, np.float64))
         assert self.samples.ndim == 3 and self.samples.shape[0] == k and self.samples.shape[2] == 3, \
             f"samples: [K, S, 3], got {self.samples.shape}"
+        assert not self.object_names or len(self.object_names) == k, "object_names: [K] or empty"
         if not self.chunk_names:
             object.__setattr__(self, "chunk_names", tuple(f"gov{i:04d}" for i in range(g)))
         object.__setattr__(self, "_gov_of", np.repeat(np.arange(g), np.diff(np.append(self.gov_start, f))))

@@ -54,6 +54,7 @@ def summarize(sc: Any, eng: Any, layout: Any, device: Any, quality: Any, bandwid
         "scene_hash": getattr(layout, "scene_hash", None),
         "stream": layout.name,
         "stream_hash": layout.content_hash,
+        "object_names": {str(int(i)): n for i, n in zip(layout.object_ids, layout.object_names) if n},
         "policy": getattr(eng.policy, "name", sc.player.policy),
         "device": device.profile.name,
         "config": device.config.name,

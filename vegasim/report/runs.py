@@ -103,27 +103,8 @@ class Run:
         return load_slices(self.path / "trace.json")
 
     def object_names(self) -> dict[int, str]:
-        """Object id -> name from the scene the run played ({} when it cannot be rebuilt)."""
-        sc = self.scenario
-        if not sc:
-            return {}
-        key = json.dumps(sc.get("scene"), sort_keys=True)
-        if key not in _NAMES:
-            _NAMES[key] = _scene_names(sc)
-        return _NAMES[key]
-
-
-_NAMES: dict[str, dict[int, str]] = {}
-
-
-def _scene_names(sc: dict[str, Any]) -> dict[int, str]:
-    try:
-        from ..scenario import Scenario
-        from ..scene import build_scene
-
-        return {int(o.id): str(o.name) for o in build_scene(Scenario.model_validate(sc)).objects if o.name}
-    except Exception:  # noqa: BLE001 - names are a label; a scene that moved away just goes without
-        return {}
+        """Object id -> name, as the run's summary recorded them from its stream."""
+        return {int(k): str(v) for k, v in (self.summary.get("object_names") or {}).items()}
 
 
 def load_run(path: str | Path, labels: dict[str, Any] | None = None, need: Sequence[str] = RUN_FILES) -> Run:
