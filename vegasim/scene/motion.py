@@ -39,6 +39,8 @@ Bad parameters are one-line :class:`UserError` s naming the motion's index and k
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
+
 import math
 from dataclasses import dataclass, field
 from typing import Any, Sequence
@@ -78,16 +80,16 @@ def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 # -- motions -----------------------------------------------------------------------------
 @dataclass(frozen=True)
-class Motion:
+class Motion(ABC):
     """One scripted motion of one object; subclasses give :meth:`transform`."""
 
     object: int
     kind: str
 
+    @abstractmethod
     def transform(self, t: float, centroid: np.ndarray, base: np.ndarray) -> Transform:
         """``(R, pivot, d)`` at time ``t`` given the object's current ``centroid`` [3] and
         ``base`` [3] (its lowest point along up, below the centroid)."""
-        raise NotImplementedError
 
 
 _I3 = np.eye(3)

@@ -13,6 +13,8 @@ colours (a flame's emission, a steak browning): what residual colour has to carr
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
+
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -27,16 +29,16 @@ from .xform import quat_mul, rotmat_to_quat
 MIN_PART_GAUSSIANS = 12  # even a tiny part (a rim, an ear) needs a few to be seen
 
 
-class Motion:
+class Motion(ABC):
     """How an object moves. Subclasses override :meth:`bones` and optionally the rest."""
 
     n_bones: int = 1
     deforms: bool = False  # :meth:`deform` changes local means / scales
     recolours: bool = False  # :meth:`recolour` changes DC colours
 
+    @abstractmethod
     def bones(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Per-bone rotations [B, 3, 3] and translations [B, 3] (local -> world) at ``t`` s."""
-        raise NotImplementedError
 
     def deform(
         self, t: float, means: np.ndarray, scales: np.ndarray  # [n, 3], [n, 3]

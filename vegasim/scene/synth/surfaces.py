@@ -18,6 +18,8 @@ Two shape families cover every prop and actor:
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
+
 import math
 from dataclasses import dataclass, field
 
@@ -74,13 +76,14 @@ class Surfels:
                          ("points", "normals", "tangents", "spacing", "uv")))
 
 
-class Shape:
+class Shape(ABC):
     """A surface that can be sampled with about ``n`` points."""
 
     area: float  # m² (for a Blob: the equivalent area that sets its share of points)
 
-    def sample(self, n: int, rng: np.random.Generator) -> Surfels:  # pragma: no cover
-        raise NotImplementedError
+    @abstractmethod
+    def sample(self, n: int, rng: np.random.Generator) -> Surfels:
+        """About ``n`` surfels on the surface."""
 
 
 # -- flat faces ---------------------------------------------------------------------------
