@@ -257,7 +257,6 @@ def cmd_table(a: argparse.Namespace) -> None:
     """Markdown tables of a ``paper --out`` file: every row, then vega vs random paired by
     device, viewpoint trace and seed."""
     rows = [json.loads(line) for line in Path(a.file).read_text().splitlines() if line.strip()]
-    keys = [k for k in rows[0] if k not in ("scenario",) and not k.startswith("wall")] if rows else []
     setting = sorted({k for r in rows for k in r if "." in k or k == "seed"})
     cols = setting + [k for k in PAPER_KEYS if any(r.get(k) is not None for r in rows)]
     print("| scenario | " + " | ".join(cols) + " |")

@@ -391,7 +391,7 @@ def seated(
         amp = math.radians(rng.uniform(*turn_deg)) * side
         dur = abs(amp) * math.pi / 2 / math.radians(turn_speed_dps)  # peak of raised cosine
         hold = rng.uniform(*hold_s)
-        a0, a1, a2, a3 = clock, clock + dur, clock + dur + hold, clock + 2 * dur + hold
+        a0, a2, a3 = clock, clock + dur + hold, clock + 2 * dur + hold  # turn out, back, end
         ramp_up = np.clip((t - a0) / dur, 0, 1)
         ramp_dn = np.clip((t - a2) / dur, 0, 1)
         shape = 0.5 - 0.5 * np.cos(math.pi * ramp_up) - (0.5 - 0.5 * np.cos(math.pi * ramp_dn))
