@@ -36,7 +36,7 @@ from typing import Any, Callable
 
 import simpy
 
-from vegasim import core
+from vegasim import core, resources
 
 NS = 1e9  # vegasim time unit per SimPy time unit (SimPy's floats read as seconds)
 
@@ -106,7 +106,7 @@ def queue_simpy(seed: int, n_jobs: int, n_res: int, lam: float, mu: float,
 def queue_vegasim(seed: int, n_jobs: int, n_res: int, lam: float, mu: float,
                   warmup: int = 0) -> dict[str, Any]:
     rng, env = random.Random(seed), core.Environment()
-    res = [core.Resource(env, capacity=1) for _ in range(n_res)]
+    res = [resources.Resource(env, capacity=1) for _ in range(n_res)]
     waits: list[int] = []
 
     def job(env, r, s):

@@ -12,8 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from vegasim import core
-from vegasim.core import (AllOf, AnyOf, Environment, EmptySchedule, Interrupt, PriorityResource,
-                          Resource, SimulationError)
+from vegasim.core import AllOf, AnyOf, Environment, EmptySchedule, Interrupt, SimulationError
+from vegasim.resources import PriorityResource, Resource
 
 MS = 1_000_000  # ns per simulated millisecond: the queueing tests use 1 time unit = 1 ms
 

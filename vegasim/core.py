@@ -1,7 +1,9 @@
-"""The discrete-event kernel: environment, events, processes and resources.
+"""The discrete-event kernel: environment, events and processes.
 
 Everything in vegasim that takes simulated time goes through this module, and this module
-knows nothing of the rest of vegasim (standard library only).
+knows nothing of the rest of vegasim (standard library only). Resources live in
+:mod:`vegasim.resources`, which builds on this module; the package re-exports both
+(``from vegasim import Environment, Resource``), as SimPy's ``__init__`` does.
 
 Time is an integer number of **nanoseconds**, so runs are exact and repeatable. Delays and
 ``until`` must be ints; ``now`` is an int. Inside, the heap keys and the clock are float64
@@ -624,9 +626,3 @@ def _prime() -> None:
 
 
 _prime()
-
-# Resources live in their own module; re-exported so that `from vegasim.core import Resource`
-# works as `from simpy import Resource` does.
-from .resources import (  # noqa: E402  (needs Event and Environment defined above)
-    FifoQueue, PriorityQueue, PriorityRequest, PriorityResource, Request, Resource, ResourceObserver,
-)

@@ -24,7 +24,8 @@ import math
 from dataclasses import dataclass
 from typing import Callable, Generator
 
-from ..core import Environment, PriorityResource
+from ..core import Environment
+from ..resources import PriorityResource
 from .latency import Jitter, LatencyModel
 from .profile import ProcessorSpec, ThermalSpec
 
