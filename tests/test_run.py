@@ -131,6 +131,9 @@ def test_full_run_with_quality(tiny_stream, tmp_path):
     r = run_scenario("quickstart", overrides={**TINY, "player.policy": "vega"}, out=tmp_path / "r", save_frames=True)
     s = r.summary
     assert s["rendered"] and s["frames_shown"] == 6 and s["stream_hash"]
+    from vegasim.scene import build_scene  # the run names the scene it played, by content
+
+    assert s["scene_hash"] == build_scene(load_scenario("quickstart", TINY)).content_hash()
     assert {"person", "ball", "flame"} <= set(s["object_names"].values())  # from the stream
     assert 5 < s["psnr_mean"] < 60 and 0 < s["ssim_mean"] <= 1 and s["delta_e2000_mean"] > 0
     assert s["psnr_fresh_mean"] is not None and s["scheduling_loss_psnr_db"] is not None

@@ -114,6 +114,7 @@ def layout_from_reader(reader: Any, name: str = "") -> StreamLayout:
     return StreamLayout(
         name=name or m.codec,
         content_hash=mhash,
+        scene_hash=str(m.scene.get("content_hash", "")),
         fps=m.fps,
         object_ids=ids,
         gaussians=np.array([o.n_gaussians for o in m.objects], np.int64),
@@ -176,6 +177,7 @@ def layout_from_scene(scene: Any, *, gov_length: int = 30, key_bytes: int = 24_4
     stored[starts] = True
     return StreamLayout(
         name=f"{scene.name}-approx", content_hash=f"{scene.content_hash()}-approx{gov_length}", fps=scene.fps,
+        scene_hash=scene.content_hash(),
         object_ids=ids, gaussians=counts, mean_scale=scales, boxes=boxes, gov_start=starts,
         chunk_bytes=chunk.astype(np.int64), dyn=np.repeat(moving[None].astype(float), len(starts), 0),
         stored=stored, colour_key=starts[gov], colour_key_bytes=np.full(n, key_bytes), colour="hash",

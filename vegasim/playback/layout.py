@@ -57,6 +57,9 @@ class StreamLayout:
     chunk_names: tuple[str, ...] = ()
     object_names: tuple[str, ...] = ()
     """Each object's name, in ``object_ids`` order (empty: unnamed)."""
+    scene_hash: str = ""
+    """Content hash of the scene the stream was encoded from (the manifest's
+    ``scene.content_hash``; empty where unknown, as for a hand-made layout)."""
     samples: np.ndarray | None = None
     """[K, S, 3] float64: positions of S of each object's Gaussians (an even stride over them,
     at the first frame) relative to the object's box centre there; they follow the box centre

@@ -51,7 +51,7 @@ def summarize(sc: Any, eng: Any, layout: Any, device: Any, quality: Any, bandwid
     s: dict[str, Any] = {
         "scenario": sc.name,
         "scenario_hash": sc.content_hash(),
-        "scene_hash": getattr(layout, "scene_hash", None),
+        "scene_hash": layout.scene_hash or None,
         "stream": layout.name,
         "stream_hash": layout.content_hash,
         "object_names": {str(int(i)): n for i, n in zip(layout.object_ids, layout.object_names) if n},
