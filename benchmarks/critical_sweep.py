@@ -10,6 +10,8 @@ met ratio, objects computed per frame. ``vega`` is the row with ``None`` setting
 import sys
 from pathlib import Path
 
+from vegasim.machine import machine_line
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import player_bench as pb  # noqa: E402
 
@@ -17,6 +19,7 @@ SETTINGS = [(0.95, 0.02), (1.0, 0.02), (0.95, 0.05), (1.0, 0.05), (None, None)]
 
 
 def main() -> None:
+    print(machine_line(), flush=True)
     pb.STREAM = sys.argv[1]
     for q, fm in SETTINGS:
         for dev in ("galaxy-s24", "galaxy-s25"):

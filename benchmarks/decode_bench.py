@@ -20,6 +20,8 @@ import time
 
 import numpy as np
 
+from vegasim.machine import machine_line
+
 
 class Timing:
     """Median wall and CPU (process, all threads) milliseconds of repeated calls."""
@@ -162,6 +164,7 @@ def main() -> None:
     ap.add_argument("--lr", type=float, default=None)
     ap.add_argument("--rig", action="store_true", help="bias directions to the preset's rig")
     args = ap.parse_args()
+    print(machine_line(), flush=True)
 
     import torch
 

@@ -37,6 +37,7 @@ from typing import Any, Callable
 import simpy
 
 from vegasim import core, resources
+from vegasim.machine import machine_line
 
 NS = 1e9  # vegasim time unit per SimPy time unit (SimPy's floats read as seconds)
 
@@ -296,6 +297,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--analysis", action="store_true",
                     help="model (a) also with float delays and against both heapq floors")
     args = ap.parse_args(argv)
+    print(machine_line(), flush=True)
     if args.profile:
         profile(args.profile, args.scale)
         return 0

@@ -27,6 +27,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from vegasim.machine import machine_line
+
 
 def run_once(preset: str, sets: list[str], codec: str) -> dict:
     out = Path(tempfile.mkdtemp(prefix="encbench-")) / "s.vega"
@@ -152,6 +154,7 @@ def main() -> None:
     ap.add_argument("--window", type=int, default=5)
     ap.add_argument("--max-len", type=int, default=30)
     a = ap.parse_args()
+    print(machine_line(), flush=True)
     if a.quant_sizes:
         quant_sizes(a.quant_sizes)
         return

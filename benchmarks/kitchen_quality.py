@@ -14,10 +14,12 @@ import time
 from pathlib import Path
 
 from vegasim.codec.container import StreamReader
+from vegasim.machine import machine_line
 from vegasim.run import run_scenario
 
 
 def main() -> None:
+    print(machine_line(), flush=True)
     stream = StreamReader(sys.argv[1])
     for pol, cfg in (("vega", "cpu+gpu+npu"), ("random", "cpu+gpu+npu"), ("vega", "cpu")):
         over = {"network.trace": "traces/bw-constant-2000.csv", "player.vsync_hz": 60.0, "player.policy": pol,

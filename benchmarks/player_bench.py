@@ -23,6 +23,8 @@ import sys
 import time
 from pathlib import Path
 
+from vegasim.machine import machine_line
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -316,6 +318,7 @@ def main() -> None:
         s.add_argument("--approx", action="store_true", help="the scene's approximate layout, no encoded stream")
         s.add_argument("--stream", help="an encoded stream folder to play (instead of the encoder's cache)")
     a = p.parse_args()
+    print(machine_line(), flush=True)
     global STREAM
     STREAM = getattr(a, "stream", None)
     {"timeline": cmd_timeline, "memory": cmd_memory, "_mem": cmd_mem_child, "full": cmd_full,

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from vegasim.gaussians import Gaussians
+from vegasim.machine import machine_line
 from vegasim.scenario import MotionSpec
 from vegasim.scene.ply import read_ply, read_ply_raw, write_ply
 from vegasim.scene.sequence import PlyMotion, PlySequence
@@ -44,6 +45,7 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=250_000)
     ap.add_argument("--repeats", type=int, default=7)
     a = ap.parse_args()
+    print(machine_line(), flush=True)
     g = _gaussians(a.n)
     with tempfile.TemporaryDirectory() as d:
         path = Path(d) / "frame_00000.ply"

@@ -25,6 +25,8 @@ import sys
 import tempfile
 import time
 
+from vegasim.machine import machine_line
+
 import numpy as np
 
 CASES = {
@@ -187,6 +189,7 @@ def main() -> None:
     ap.add_argument("--only", help="run one case (substring of its name)")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    print(machine_line(), flush=True)
     repeats = 3 if args.quick else 9
     if args.child:
         if args.child in CASES:

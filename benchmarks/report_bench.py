@@ -21,6 +21,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from vegasim.machine import machine_line
+
 
 class _FigureTimes(logging.Handler):
     def __init__(self) -> None:
@@ -46,6 +48,7 @@ def main() -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
+    print(machine_line(), flush=True)
     from vegasim.report.compare import build_report
 
     tmp = Path(tempfile.mkdtemp(prefix="report-bench-"))

@@ -17,6 +17,7 @@ import time
 import tracemalloc
 
 from vegasim.scene.synth import build_preset
+from vegasim.machine import machine_line
 
 
 def bench(name: str, frames: int, repeats: int) -> dict:
@@ -54,6 +55,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--frames", type=int, default=40, help="frames timed per preset")
     ap.add_argument("--repeats", type=int, default=3, help="builds timed per preset")
     args = ap.parse_args(argv)
+    print(machine_line(), flush=True)
     cols = ("preset", "objects", "gaussians", "build_s", "frame_ms_median", "frame_ms_p90",
             "canonical_mb", "frame_peak_mb")
     sys.stdout.write(" | ".join(cols) + "\n")
