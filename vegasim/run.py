@@ -8,7 +8,8 @@
 
 ``run_scenario`` validates the scenario and overrides, plays it (:func:`vegasim.player.play`)
 into a temporary folder and renames it into place only when complete; on any error the
-temporary folder is removed and an existing run directory is left as it was.
+temporary folder is removed and an existing run directory is left as it was. Only an empty
+folder or a previous run directory is ever replaced (:mod:`vegasim.outdir`).
 """
 
 from __future__ import annotations
@@ -75,10 +76,12 @@ def run_scenario(scenario_or_path: Scenario | str | Path, *, overrides: Mapping[
     render = render and sc.output.render
     save = sc.output.save_frames if save_frames is None else save_frames
     target = Path(out) if out is not None else default_run_dir(sc)
-    rd = RunDir(target)
+    rd = RunDir(target)  # refuses a folder that is neither empty nor a previous run
     try:
-        summary = play(sc, rd, render=render, progress=progress, save_frames=save if render else False, **play_kwargs)
-        final = rd.commit()
+        with rd.writing():  # a full or read-only disk: one line naming the run directory
+            summary = play(sc, rd, render=render, progress=progress, save_frames=save if render else False,
+                           **play_kwargs)
+            final = rd.commit()
     except BaseException:
         rd.abort()
         raise

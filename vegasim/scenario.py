@@ -335,10 +335,14 @@ class Scenario(_Section):
 def find_scenario(name_or_path: str | Path) -> Path:
     """A path to a scenario file: the path itself, or a shipped scenario's name."""
     p = Path(name_or_path)
-    if p.exists():
+    if p.is_file():
         return p
     if p.suffix == "" and (SCENARIO_DIR / f"{p.name}.toml").exists():
-        return SCENARIO_DIR / f"{p.name}.toml"
+        return SCENARIO_DIR / f"{p.name}.toml"  # even beside a folder of that name (a run's --out)
+    if p.is_dir():
+        raise UserError("is a folder, not a scenario file", where=str(p))
+    if p.exists():
+        return p  # a pipe or device (process substitution): read as it is
     shipped = ", ".join(sorted(f.stem for f in SCENARIO_DIR.glob("*.toml")))
     raise UserError(f"no such scenario file (shipped scenarios: {shipped})", where=str(p))
 

@@ -1,7 +1,8 @@
 """``vegasim`` entry point: dispatch to one module per subcommand.
 
 User errors (:class:`vegasim.errors.UserError`) are printed as one line on stderr with exit
-code 2 and no traceback; anything else is a bug and keeps its traceback.
+code 2 and no traceback, and so are OSErrors (a file that cannot be read or written, named
+in the line); anything else is a bug and keeps its traceback.
 """
 
 from __future__ import annotations
@@ -78,6 +79,15 @@ def main(argv: list[str] | None = None) -> int:
         return int(args._run(args) or 0)
     except UserError as e:
         sys.stderr.write(f"vegasim {args.command}: error: {e}\n")
+        return 2
+    except OSError as e:
+        # A file that cannot be read or written (a folder where a file belongs, a full or
+        # read-only disk) is the environment, not a bug: one line naming the file (-v logs
+        # the traceback).
+        from ..outdir import oserror_line
+
+        logging.getLogger("vegasim").info("OSError", exc_info=True)
+        sys.stderr.write(f"vegasim {args.command}: error: {oserror_line(e)}\n")
         return 2
     except KeyboardInterrupt:
         sys.stderr.write("vegasim: interrupted\n")

@@ -6,12 +6,15 @@ Layout (docs/player.md lists every column)::
     <run>/frames.csv     one row per shown frame (:class:`~.records.FrameRecord`)
     <run>/objects.csv    one row per frame and object (:class:`~.records.ObjectRecord`)
     <run>/trace.json     Chrome Trace Event JSON for Perfetto (``output.trace``)
+    <run>/scenario.json  the resolved scenario the run played
     <run>/frames/        rendered and ground-truth PNGs (``--save-frames``)
+    <run>/.vegasim-output  the marker saying this folder is a run (:mod:`vegasim.outdir`)
 
 Rows are streamed to disk as the run goes, so memory stays flat over long runs. Nothing in an
 existing run directory is ever half-overwritten: the new run is built in a sibling folder
-``.<name>.tmp-<pid>`` and swapped in by renames only after every file is complete; a failed
-run removes its temporary folder and leaves the old directory as it was.
+``.<name>.tmp-<pid>-<hex>`` and swapped in by renames only after every file is complete; a
+failed run removes its temporary folder and leaves the old directory as it was. Only an
+empty folder or a previous run is ever replaced (:func:`vegasim.outdir.check`).
 """
 
 from __future__ import annotations
@@ -19,11 +22,10 @@ from __future__ import annotations
 import csv
 import json
 import math
-import os
-import shutil
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
+from ..outdir import RUN, StagedDir
 from .records import FRAME_COLUMNS, OBJECT_COLUMNS, FrameRecord, ObjectRecord
 
 
@@ -35,37 +37,12 @@ def _cell(v: Any) -> Any:
     return v
 
 
-class RunDir:
-    """A run directory being written (see the module docstring)."""
+class RunDir(StagedDir):
+    """A run directory being written (see the module docstring); refuses a target that is
+    not empty, absent or a previous run (one-line :class:`~vegasim.errors.UserError`)."""
 
     def __init__(self, final: str | Path) -> None:
-        self.final = Path(final)
-        parent = self.final.parent
-        parent.mkdir(parents=True, exist_ok=True)
-        self.tmp = parent / f".{self.final.name}.tmp-{os.getpid()}"
-        if self.tmp.exists():
-            shutil.rmtree(self.tmp)
-        self.tmp.mkdir()
-
-    def path(self, name: str) -> Path:
-        return self.tmp / name
-
-    def commit(self) -> Path:
-        """Swap the finished run into place (the old one, if any, is removed afterwards)."""
-        old = None
-        if self.final.exists():
-            old = self.final.parent / f".{self.final.name}.old-{os.getpid()}"
-            if old.exists():
-                shutil.rmtree(old)
-            os.replace(self.final, old)
-        os.replace(self.tmp, self.final)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
-        return self.final
-
-    def abort(self) -> None:
-        """Remove the temporary folder; the existing run directory is untouched."""
-        shutil.rmtree(self.tmp, ignore_errors=True)
+        super().__init__(final, RUN)
 
 
 class CsvSink:
