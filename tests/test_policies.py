@@ -1,21 +1,33 @@
-"""Policies: one contract test and one determinism test for every registered policy, the
-scheduler's invariants as hypothesis properties, the registry's errors."""
+"""Policies: the shipped contract checks (check_policy) on every registered policy, the
+scheduler's invariants as hypothesis properties, the registry (names, classes, instances) and
+its errors, the greedy's keys, and a policy's own lane order honoured by the engine."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from types import MappingProxyType
+from typing import ClassVar
 
 import pytest
 from hypothesis import given, settings, strategies as st
 
 from vegasim.errors import UserError
-from vegasim.policies import REUSE, Decision, ObjectView, PolicyError, View, get_policy, list_policies, validate_decision
+from vegasim.policies import (REUSE, Decision, ObjectView, PolicyBase, PolicyError, View, build_view, check_policy,
+                              get_policy, list_policies, object_view, validate_decision)
 from vegasim.policies.base import fresh_first, greedy_assign, spent_ms
 
 
 def make_view(objs, budgets, procs=("cpu", "gpu"), npu=True, frame=5, ratios=None):
     return View(frame, frame, tuple(objs), MappingProxyType(dict(budgets)), tuple(procs), npu, 0.05,
                 33.3, 5.0, 0.1, MappingProxyType(ratios or {p: None for p in (*procs, "npu")}))
+
+
+def test_build_view_is_what_the_tests_build():
+    objs = [obj(1, 1.2, {"cpu": 2.0, "gpu": 1.0})]
+    assert build_view(objs, {"cpu": 9.0, "gpu": 8.0}, period_ms=33.3) == make_view(objs, {"cpu": 9.0, "gpu": 8.0})
+    o = object_view(3, est_ms={"cpu": 1.0}, dyn=0.2, prox=0.7, age=4)
+    assert o.prio == pytest.approx(0.2 + 0.7 + 0.05 * 4) and not o.fresh
+    assert object_view(3, est_ms={"cpu": 1.0}, fresh=True).age == 0
 
 
 def obj(i, prio, est, fresh=False, mlp=0.5, dyn=0.5, prox=0.5, age=1, n=1000):
@@ -44,37 +56,50 @@ BUDGETED = ["vega", "random", "optimal", "dyn-only", "prox-only"]
 
 @pytest.mark.parametrize("name", POLICIES)
 def test_contract(name):
-    """Decisions only for visible objects, allowed processors only, every visible object
-    decided, fresh objects first (with room for all of them, every fresh one is computed)."""
-    pol = get_policy(name)
-    state = pol.initialize_state(7)
-    fresh = [obj(i, 0.1, {"cpu": 2.0, "gpu": 1.0}, fresh=True, mlp=0.5) for i in (10, 11, 12)]
-    old = [obj(i, 2.5 - 0.1 * i, {"cpu": 3.0, "gpu": 2.0}, mlp=0.5) for i in range(8)]
-    # Room for the fresh objects (with their MLP tail) on either processor, and little more.
-    room = sum(o.est_ms["cpu"] + o.est_mlp_npu_ms for o in fresh)
-    for procs in (("cpu",), ("cpu", "gpu")):
-        view = make_view(fresh + old, {p: room for p in procs}, procs)
-        d = validate_decision(pol.decide(view, state), view, name)
-        assert set(d) == {o.id for o in view.objects}
-        assert all(v in (*procs, REUSE) for v in d.values())
-        assert all(d[o.id] != REUSE for o in fresh), d
-    empty = make_view([], {"cpu": 10.0, "gpu": 10.0})
-    assert dict(pol.decide(empty, state)) == {}
+    """The shipped checks: every visible object decided with allowed processors, fresh objects
+    first, empty views, same seed same decisions, budgets kept where promised."""
+    check_policy(get_policy(name), budgeted=name in BUDGETED)
 
 
-@pytest.mark.parametrize("name", POLICIES)
-def test_determinism(name):
-    """Same seed, same views: the same decisions, frame after frame."""
-    seq = [make_view([obj(i, (i * 7 + f) % 5 * 0.3, {"cpu": 1.0 + i % 3, "gpu": 0.5 + i % 2}) for i in range(12)],
-                     {"cpu": 6.0, "gpu": 4.0}, frame=f,
-                     ratios={"cpu": 1.0 + 0.01 * f, "gpu": 0.98, "npu": 1.0}) for f in range(12)]
+def test_check_policy_catches_each_broken_rule():
+    @dataclass(frozen=True)
+    class Forgetful(PolicyBase):  # decides only the first object
+        name: ClassVar[str] = "forgetful"
 
-    def play():
-        pol = get_policy(name)
-        st_ = pol.initialize_state(123)
-        return [dict(pol.decide(v, st_)) for v in seq]
+        def decide(self, view, state):
+            return Decision({o.id: "cpu" for o in view.objects[:1]})
 
-    assert play() == play()
+    @dataclass(frozen=True)
+    class Greedy(PolicyBase):  # computes everything, whatever the budget
+        name: ClassVar[str] = "greedy-all"
+
+        def decide(self, view, state):
+            return Decision({o.id: view.processors[0] for o in view.objects})
+
+    @dataclass(frozen=True)
+    class Stale(PolicyBase):  # never computes a fresh object
+        name: ClassVar[str] = "stale"
+
+        def decide(self, view, state):
+            return Decision({o.id: REUSE for o in view.objects})
+
+    class Unseeded(PolicyBase):  # random without the run's seed
+        name: ClassVar[str] = "unseeded"
+
+        def decide(self, view, state):
+            import random
+
+            return Decision({o.id: random.choice([REUSE, "cpu"]) if not o.fresh else "cpu" for o in view.objects})
+
+    with pytest.raises(PolicyError, match="policy 'forgetful'.*no decision"):
+        check_policy(Forgetful())
+    with pytest.raises(PolicyError, match="over its .* budget"):
+        check_policy(Greedy(), budgeted=True)
+    check_policy(Greedy())  # a policy that sets no budget promise passes without it
+    with pytest.raises(PolicyError, match="reused a fresh object"):
+        check_policy(Stale())
+    with pytest.raises(PolicyError, match="decided differently"):
+        check_policy(Unseeded())
 
 
 @settings(max_examples=200, deadline=None)
@@ -232,3 +257,78 @@ def test_describe_policy_is_the_class_docstrings_first_line():
     assert all(describe_policy(n) for n in list_policies())
     with pytest.raises(UserError, match="unknown policy 'nope'"):
         describe_policy("nope")
+
+
+def test_the_greedy_keys_are_vega_and_its_ablations():
+    from vegasim.policies.greedy import GreedyPolicy
+
+    # dyn, prox, age chosen so that each key ranks a different object first; room for one.
+    objs = [object_view(1, est_ms={"cpu": 4.0}, dyn=0.9, prox=0.0, age=1),
+            object_view(2, est_ms={"cpu": 4.0}, dyn=0.0, prox=0.95, age=1),
+            object_view(3, est_ms={"cpu": 4.0}, dyn=0.6, prox=0.6, age=1)]
+    view = build_view(objs, {"cpu": 5.0})
+    picks = {n: set(get_policy(n).decide(view, {}).computed()) for n in ("vega", "dyn-only", "prox-only")}
+    assert picks == {"vega": {3}, "dyn-only": {1}, "prox-only": {2}}
+    assert set(GreedyPolicy(key="dyn").decide(view, {}).computed()) == {1}
+    assert get_policy("vega", {"key": "prox"}).decide(view, {}).computed() == {2: "cpu"}
+    with pytest.raises(UserError, match="key must be one of prio, dyn, prox"):
+        get_policy("vega", {"key": "size"})
+
+
+def test_the_registry_takes_classes_and_instances():
+    from vegasim.policies.greedy import GreedyPolicy
+
+    assert get_policy(GreedyPolicy, {"key": "dyn"}) == GreedyPolicy(key="dyn")
+    inst = GreedyPolicy(key="prox")
+    assert get_policy(inst) is inst
+    with pytest.raises(UserError, match="is an instance: set its knobs when you build it"):
+        get_policy(inst, {"key": "dyn"})
+    with pytest.raises(UserError, match="has no knob"):
+        get_policy(GreedyPolicy, {"wieght": 1})
+    with pytest.raises(UserError, match="has no decide"):
+        get_policy(object())
+
+
+def test_decision_order_must_list_the_computed_objects():
+    view = build_view([object_view(i, est_ms={"cpu": 1.0}) for i in (1, 2, 3)], {"cpu": 10.0})
+    ok = Decision({1: "cpu", 2: REUSE, 3: "cpu"}, order=[3, 1])
+    assert validate_decision(ok, view, "x").order == (3, 1)
+    for bad in ([3], [3, 1, 2], [1, 1, 3]):
+        with pytest.raises(PolicyError, match="Decision.order must list every computed object once"):
+            validate_decision(Decision({1: "cpu", 2: REUSE, 3: "cpu"}, order=bad), view, "x")
+
+
+def test_the_engine_queues_by_the_decisions_order(tmp_path):
+    """A policy that orders the lanes smallest-first sees its order in the trace: on one CPU
+    lane the tasks of the objects start in the policy's order, not Eq. 8's."""
+    from vegasim.camera import Camera
+    from vegasim.playback.layout import synthetic_layout
+    from vegasim.playback.outputs import RunDir
+    from vegasim.player import play
+    from vegasim.scenario import load_scenario
+
+    @dataclass(frozen=True)
+    class Reverse(PolicyBase):
+        name: ClassVar[str] = "reverse"
+
+        def decide(self, view, state):
+            ids = sorted(o.id for o in view.objects)
+            return Decision({i: "cpu" for i in ids}, order=ids[::-1])
+
+    class Still:
+        def camera_at(self, t):
+            return Camera.look_at((0, 0, 0), (0, 0, 4), width=64, height=36, fov_x_deg=90)
+
+    sc = load_scenario("quickstart", {"device.config": "cpu", "player.target_fps": 5})
+    layout = synthetic_layout(n_objects=4, n_frames=6, gaussians=2000)
+    rd = RunDir(tmp_path / "r")
+    s = play(sc, rd, render=False, layout=layout, cameras=Still(), policy=Reverse())
+    assert s["policy"] == "reverse"
+    import json
+
+    events = json.loads(rd.path("trace.json").read_text())
+    events = events["traceEvents"] if isinstance(events, dict) else events
+    hashes = [e for e in events if e.get("ph") == "X" and e.get("name") == "hash"]
+    for frame in (0, 1, 2):  # the pre-roll (frame -1) places objects its own way
+        objs = [e["args"]["object"] for e in sorted(hashes, key=lambda e: e["ts"]) if e["args"]["frame"] == frame]
+        assert objs == [3, 2, 1, 0], (frame, objs)

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import json
+import sys
+import types
 from pathlib import Path
 
 from vegasim.report.docs import scenario_reference
@@ -22,24 +25,36 @@ def test_every_key_is_in_the_reference():
 
 
 def test_policy_worked_example_runs(tmp_path, monkeypatch):
-    """docs/policies.md's example, registered by name, plays a timeline run."""
+    """docs/policies.md's complete policy, exactly as written, runs without packaging: the
+    contract checks pass and ``run_scenario(..., policy=...)`` plays it (on a reduced
+    quickstart: the same call with the tiny test scene's overrides added)."""
     import re
-    import sys
-    import types
 
-    from vegasim.policies import REGISTRY, get_policy
+    import vegasim.run
+    from test_run import TINY
 
     text = (DOC.parent / "policies.md").read_text()
     code = re.search(r"```python\n(.*?)```", text, re.S).group(1)
-    mod = types.ModuleType("my_policies_biggest")
-    monkeypatch.setitem(sys.modules, "my_policies_biggest", mod)  # dataclasses look the module up
+    assert "run_scenario(" in code and "PolicyBase" in code
+    body = [ln for ln in code.splitlines() if ln.strip() and not ln.lstrip().startswith(("#", "from ", "import "))]
+    assert len(body) <= 15, f"the example policy should stay short ({len(body)} lines of code)"
+    real = vegasim.run.run_scenario
+    calls = []
+
+    def reduced(scenario, **kw):
+        kw["overrides"] = {**TINY, **(kw.get("overrides") or {})}
+        kw["out"] = tmp_path / "biggest"
+        calls.append(kw)
+        return real(scenario, **kw)
+
+    monkeypatch.setattr(vegasim.run, "run_scenario", reduced)
+    monkeypatch.chdir(tmp_path)
+    mod = types.ModuleType("policies_md_example")
+    monkeypatch.setitem(sys.modules, "policies_md_example", mod)  # dataclasses look the module up
     exec(compile(code, "docs/policies.md", "exec"), mod.__dict__)
-    monkeypatch.setitem(REGISTRY, "biggest-first", "my_policies_biggest:BiggestFirst")
-    assert get_policy("biggest-first", {"weight": 0.5}).weight == 0.5
-    import _report_runs
-
-    run = _report_runs.make_run(tmp_path / "b", policy="biggest-first", images=False, frames=8)
-    import pandas as pd
-
-    f = pd.read_csv(run / "frames.csv")
-    assert len(f) > 0 and f.objects_computed.sum() > 0
+    assert len(calls) == 1
+    summary = json.loads((tmp_path / "biggest" / "summary.json").read_text())
+    assert summary["policy"] == "biggest-first" and summary["frames_shown"] > 0
+    scenario = json.loads((tmp_path / "biggest" / "scenario.json").read_text())
+    assert scenario["player"]["policy"] == "biggest-first"
+    assert scenario["player"]["policy_params"] == {"weight": 0.5}

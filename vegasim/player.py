@@ -53,13 +53,17 @@ def viewpoint_of(sc: Scenario, scene: Any) -> Any:
     return viewpoint_for(sc, scene, scene.n_frames / scene.fps * max(1, sc.player.loops) + 2.0)
 
 
-def check_names(sc: Scenario) -> tuple[Any, Any, Any, Any]:
-    """Policy, device profile, configuration and bandwidth trace, each validated."""
+def check_names(sc: Scenario, policy: Any = None) -> tuple[Any, Any, Any, Any]:
+    """Policy, device profile, configuration and bandwidth trace, each validated. ``policy``
+    (a class or an instance) replaces the scenario's ``player.policy`` name."""
     from .network import BandwidthTrace
     from .policies import get_policy
     from .soc import get_config, load_profile
 
-    policy = get_policy(sc.player.policy, sc.player.policy_params)
+    if policy is None:
+        policy = get_policy(sc.player.policy, sc.player.policy_params)
+    else:  # a class takes the scenario's knobs; an instance has its own
+        policy = get_policy(policy, sc.player.policy_params if isinstance(policy, type) else None)
     name = sc.device.name
     profile = load_profile(sc.resolve_path(name, "device.name") if name.endswith(".toml") else name)
     config = get_config(sc.device.config)
@@ -88,13 +92,15 @@ def open_stream(sc: Scenario, progress: bool = False) -> Any:
 
 def play(sc: Scenario, run_dir: RunDir, *, render: bool = True, progress: bool = False,
          save_frames: bool | Sequence[int] = False, stream: Any = None, scene: Any = None, layout: Any = None,
-         cameras: Any = None, on_frame: Callable[[int], None] | None = None) -> dict[str, Any]:
+         cameras: Any = None, on_frame: Callable[[int], None] | None = None,
+         policy: Any = None) -> dict[str, Any]:
     """Run scenario ``sc`` into ``run_dir`` (not committed here); returns the summary.
 
     ``save_frames``: True saves every shown frame's images; a list of video frames saves the
     first shown frame at or after each (what ``vegasim compare`` shows).
     ``stream``, ``scene``, ``layout`` and ``cameras`` may be given to skip building them (tests
-    and benchmarks pass hand-made layouts and cameras for timeline-only runs)."""
+    and benchmarks pass hand-made layouts and cameras for timeline-only runs). ``policy`` (a
+    policy class or instance, registered or not) plays instead of ``player.policy``."""
     from .core import Environment
     from .playback.engine import Engine
     from .playback.settings import PlayerSettings
@@ -103,7 +109,10 @@ def play(sc: Scenario, run_dir: RunDir, *, render: bool = True, progress: bool =
     from .trace import NullTrace, TraceWriter
 
     wall0 = time.perf_counter()
-    policy, profile, config, bandwidth = check_names(sc)
+    given = policy is not None
+    policy, profile, config, bandwidth = check_names(sc, policy)
+    if given:  # scenario.json and summary.json name what played, with its knobs
+        sc = sc.with_overrides({"player.policy": policy.name, "player.policy_params": _knobs(policy)})
     if layout is None:
         from .playback.content import check_chunks, layout_from_reader
         from .scene import build_scene
@@ -183,6 +192,16 @@ def play(sc: Scenario, run_dir: RunDir, *, render: bool = True, progress: bool =
     # The resolved scenario, so that the run can be looked at again (vegasim viz rebuilds its scene).
     write_json(run_dir.path("scenario.json"), {**sc.to_dict(), "source_file": sc.source_file})
     return write_json(run_dir.path("summary.json"), summary)
+
+
+def _knobs(policy: Any) -> dict[str, Any]:
+    """A dataclass policy's knobs that a scenario file can hold (numbers, strings, booleans)."""
+    import dataclasses
+
+    if not dataclasses.is_dataclass(policy):
+        return {}
+    vals = {f.name: getattr(policy, f.name) for f in dataclasses.fields(policy) if f.init}
+    return {k: v for k, v in vals.items() if isinstance(v, (bool, int, float, str))}
 
 
 def default_run_dir(sc: Scenario) -> Path:

@@ -60,7 +60,8 @@ def resolve(scenario_or_path: Scenario | str | Path, overrides: Mapping[str, Any
 
 def run_scenario(scenario_or_path: Scenario | str | Path, *, overrides: Mapping[str, Any] | None = None,
                  out: str | Path | None = None, render: bool = True, progress: bool = False,
-                 save_frames: bool | Sequence[int] | None = None, **play_kwargs: Any) -> RunResult:
+                 save_frames: bool | Sequence[int] | None = None, policy: Any = None,
+                 **play_kwargs: Any) -> RunResult:
     """Run one scenario; returns its :class:`RunResult`.
 
     :param overrides: dotted keys, e.g. ``{"player.policy": "random", "seed": 3}``.
@@ -68,11 +69,20 @@ def run_scenario(scenario_or_path: Scenario | str | Path, *, overrides: Mapping[
     :param render: decode, rasterize and measure quality (``False``: timeline only).
     :param save_frames: write PNGs (default: the scenario's ``output.save_frames``); a list of
         video frames writes only the first shown frame at or after each.
+    :param policy: a policy class or instance to play instead of ``player.policy`` (no
+        registration needed; docs/policies.md); a name works as ``player.policy`` does.
     """
     from .player import default_run_dir, play
     from .playback.outputs import RunDir
 
+    if isinstance(policy, str):
+        overrides, policy = {**(overrides or {}), "player.policy": policy}, None
     sc = resolve(scenario_or_path, overrides)
+    if policy is not None:  # the output.dir placeholder names what plays
+        from .policies import get_policy
+
+        policy = get_policy(policy, sc.player.policy_params if isinstance(policy, type) else None)
+        sc = sc.with_overrides({"player.policy": policy.name})
     render = render and sc.output.render
     save = sc.output.save_frames if save_frames is None else save_frames
     target = Path(out) if out is not None else default_run_dir(sc)
@@ -80,7 +90,7 @@ def run_scenario(scenario_or_path: Scenario | str | Path, *, overrides: Mapping[
     try:
         with rd.writing():  # a full or read-only disk: one line naming the run directory
             summary = play(sc, rd, render=render, progress=progress, save_frames=save if render else False,
-                           **play_kwargs)
+                           policy=policy, **play_kwargs)
             final = rd.commit()
     except BaseException:
         rd.abort()

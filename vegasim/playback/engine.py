@@ -408,7 +408,11 @@ class Engine:
         else:
             decision = validate_decision(self.policy.decide(view, self.policy_state), view, self.policy_name)
         index_of = {int(ids[i]): int(i) for i in vidx}
-        computed = fresh_first([o for o in objs if decision[o.id] != REUSE], key=lambda o: o.prio)
+        if decision.order is not None:  # the policy's own queue order
+            by_id = view.by_id()
+            computed = [by_id[i] for i in decision.order]
+        else:  # Eq. 8's, fresh objects first
+            computed = fresh_first([o for o in objs if decision[o.id] != REUSE], key=lambda o: o.prio)
         if self.quality is not None and computed:
             self.quality.compute(k, v, cam, [o.id for o in computed])
 

@@ -1,10 +1,13 @@
-"""Scheduling policies, registered by name (STYLE.md §5).
+"""Scheduling policies, registered by name.
 
 Built-in policies map to lazy ``"module:attr"`` strings, so that importing the registry
-imports no policy; third parties add theirs through the entry-point group
-``vegasim.policies`` (``name = "package.module:Class"``). A policy class is a dataclass whose
-fields are its knobs (``player.policy_params`` sets them) with ``initialize_state(seed)`` and
-``decide(view, state)`` (see :mod:`vegasim.policies.base`).
+imports no policy; installed packages add theirs through the entry-point group
+``vegasim.policies`` (``name = "package.module:Class"``). A policy needs no registration to
+be used from Python: :func:`get_policy` (and ``run_scenario(..., policy=...)``) take a
+policy class or instance as well as a name. A policy class is a frozen dataclass whose fields
+are its knobs (``player.policy_params`` sets them), usually a :class:`PolicyBase` subclass
+with ``decide(view, state)`` (see :mod:`vegasim.policies.base`; :func:`check_policy` runs
+the contract checks on one; docs/policies.md shows a complete one).
 
 =============  ==============================================================================
 ``vega``       the paper's §6.3 greedy by Eq. 8 priority
@@ -25,22 +28,24 @@ from importlib.metadata import entry_points
 from typing import Any, Mapping
 
 from ..errors import UserError
-from .base import REUSE, Decision, ObjectView, Policy, PolicyError, View, validate_decision
+from .base import REUSE, Decision, ObjectView, Policy, PolicyBase, PolicyError, View, validate_decision
+from .check import build_view, check_policy, object_view
 
 __all__ = [
-    "REGISTRY", "ENTRY_POINT_GROUP", "list_policies", "get_policy", "Decision", "ObjectView",
-    "Policy", "PolicyError", "View", "REUSE", "validate_decision",
+    "REGISTRY", "ENTRY_POINT_GROUP", "list_policies", "get_policy", "describe_policy", "Decision",
+    "ObjectView", "Policy", "PolicyBase", "PolicyError", "View", "REUSE", "validate_decision",
+    "check_policy", "build_view", "object_view",
 ]
 
 ENTRY_POINT_GROUP = "vegasim.policies"
 
 REGISTRY: dict[str, str] = {
-    "vega": "vegasim.policies.vega:VegaPolicy",
+    "vega": "vegasim.policies.greedy:VegaPolicy",
     "random": "vegasim.policies.random:RandomPolicy",
     "all": "vegasim.policies.all:AllPolicy",
     "optimal": "vegasim.policies.optimal:OptimalPolicy",
-    "dyn-only": "vegasim.policies.dyn_only:DynOnlyPolicy",
-    "prox-only": "vegasim.policies.prox_only:ProxOnlyPolicy",
+    "dyn-only": "vegasim.policies.greedy:DynOnlyPolicy",
+    "prox-only": "vegasim.policies.greedy:ProxOnlyPolicy",
     "critical": "vegasim.policies.critical:CriticalPathPolicy",
 }
 
@@ -78,26 +83,42 @@ def describe_policy(name: str) -> str:
     return doc.splitlines()[0].rstrip(".") if doc else "(no description)"
 
 
-def get_policy(name: str, params: Mapping[str, Any] | None = None) -> Policy:
-    """An instance of policy ``name`` with knobs ``params``; an unknown name or knob is a
-    one-line :class:`UserError` listing the valid ones."""
-    target = REGISTRY.get(name) or _entry_points().get(name)
-    if target is None:
-        raise UserError(f"unknown policy {name!r}; valid names: {', '.join(list_policies())}",
-                        where="player.policy")
-    cls = _load(target, name)
+def get_policy(policy: str | type | Any, params: Mapping[str, Any] | None = None) -> Policy:
+    """An instance of a policy with knobs ``params``. ``policy`` is a registered name, a
+    policy class (instantiated with ``params``) or an instance (used as it is; ``params``
+    must then be empty). An unknown name or knob is a one-line :class:`UserError` listing the
+    valid ones."""
     params = dict(params or {})
+    if isinstance(policy, str):
+        target = REGISTRY.get(policy) or _entry_points().get(policy)
+        if target is None:
+            raise UserError(f"unknown policy {policy!r}; valid names: {', '.join(list_policies())}",
+                            where="player.policy")
+        cls, label = _load(target, policy), f"{policy!r}"
+    elif isinstance(policy, type):
+        cls, label = policy, f"{getattr(policy, 'name', policy.__name__)!r}"
+    else:
+        if params:
+            raise UserError(f"policy {getattr(policy, 'name', type(policy).__name__)!r} is an instance: "
+                            "set its knobs when you build it, not through player.policy_params",
+                            where="player.policy_params")
+        _check_callables(policy, type(policy).__name__)
+        return policy
     if dataclasses.is_dataclass(cls):
         knobs = [f.name for f in dataclasses.fields(cls) if f.init]
         bad = [k for k in params if k not in knobs]
         if bad:
-            raise UserError(f"policy {name!r} has no knob(s) {', '.join(bad)}; knobs: {', '.join(knobs) or 'none'}",
+            raise UserError(f"policy {label} has no knob(s) {', '.join(bad)}; knobs: {', '.join(knobs) or 'none'}",
                             where="player.policy_params")
     try:
-        policy = cls(**params)
+        instance = cls(**params)
     except (TypeError, ValueError) as e:
-        raise UserError(f"policy {name!r}: {e}", where="player.policy_params") from None
+        raise UserError(f"policy {label}: {e}", where="player.policy_params") from None
+    _check_callables(instance, label)
+    return instance
+
+
+def _check_callables(policy: Any, label: str) -> None:
     for need in ("decide", "initialize_state"):
         if not callable(getattr(policy, need, None)):
-            raise UserError(f"policy {name!r} ({target}) has no {need}()", where="player.policy")
-    return policy
+            raise UserError(f"policy {label} has no {need}()", where="player.policy")

@@ -11,17 +11,14 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from ..soc.configs import BASE_PLACEMENT
-from .base import Decision, View
+from .base import Decision, PolicyBase, View
 
 
 @dataclass(frozen=True)
-class AllPolicy:
+class AllPolicy(PolicyBase):
     """Vega (Base) in Table 1: every visible object computed every frame, whatever the deadline."""
 
     name: ClassVar[str] = "all"
-
-    def initialize_state(self, seed: int) -> dict:
-        return {}
 
     def decide(self, view: View, state: dict) -> Decision:
         want = BASE_PLACEMENT["hash"]

@@ -1,8 +1,10 @@
 """What a policy sees and returns: a frozen :class:`View` in, a frozen :class:`Decision` out.
 
-A policy is a small pure decision (STYLE.md §3-4): its knobs are dataclass fields, its running
-state is the dict that :meth:`Policy.initialize_state` returns and that the engine passes
-back on every call. It never touches the simulator: everything it may know is in the view.
+A policy is a small pure decision (docs/architecture.md, "Contracts"): its knobs are
+dataclass fields, its running state is the dict that :meth:`Policy.initialize_state` returns
+and that the engine passes back on every call. It never touches the simulator: everything it
+may know is in the view. :class:`PolicyBase` gives the defaults (no state), so a policy is
+a frozen dataclass with a ``name`` and a ``decide``.
 
 The engine validates every decision (:func:`validate_decision`): each visible object must be
 decided, nothing else may be, and each value must be ``"reuse"`` or a processor that the
@@ -15,6 +17,7 @@ results yet go first in every policy) and :func:`greedy_assign` (the paper's §6
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
@@ -83,12 +86,19 @@ class View:
 
 
 class Decision(Mapping):
-    """A frozen mapping object id -> ``"cpu"``, ``"gpu"`` (compute there) or ``"reuse"``."""
+    """A frozen mapping object id -> ``"cpu"``, ``"gpu"`` (compute there) or ``"reuse"``.
 
-    __slots__ = ("_m",)
+    ``order`` (optional) is the order in which the computed objects' tasks queue on the
+    lanes, first first: the ids of every computed object, each once. Without it the engine
+    queues them by Eq. 8 priority, fresh objects first (:func:`fresh_first`).
+    """
 
-    def __init__(self, assign: Mapping[int, str] | Sequence[tuple[int, str]] = ()) -> None:
+    __slots__ = ("_m", "order")
+
+    def __init__(self, assign: Mapping[int, str] | Sequence[tuple[int, str]] = (),
+                 order: Sequence[int] | None = None) -> None:
         object.__setattr__(self, "_m", MappingProxyType(dict(assign)))
+        object.__setattr__(self, "order", None if order is None else tuple(int(i) for i in order))
 
     def __setattr__(self, name: str, value: Any) -> None:
         raise AttributeError("Decision is frozen")
@@ -103,7 +113,8 @@ class Decision(Mapping):
         return len(self._m)
 
     def __repr__(self) -> str:
-        return f"Decision({dict(self._m)!r})"
+        extra = "" if self.order is None else f", order={list(self.order)!r}"
+        return f"Decision({dict(self._m)!r}{extra})"
 
     def computed(self) -> dict[int, str]:
         """Objects to compute and where."""
@@ -125,6 +136,22 @@ class Policy(Protocol):
         ...
 
 
+@dataclass(frozen=True)
+class PolicyBase(ABC):
+    """The defaults of a policy: no running state. Subclass it as a frozen dataclass, give it
+    a ``name`` and a :meth:`decide`; fields are knobs (``player.policy_params``)."""
+
+    name: ClassVar[str] = "unnamed"
+
+    def initialize_state(self, seed: int) -> dict:
+        """No state by default; override to keep some (seed any randomness from ``seed``)."""
+        return {}
+
+    @abstractmethod
+    def decide(self, view: View, state: dict) -> Decision:
+        """Which visible objects to compute, and where."""
+
+
 def validate_decision(decision: Any, view: View, policy: str) -> Decision:
     """The decision, checked against the view; a :class:`PolicyError` naming the policy
     otherwise."""
@@ -144,6 +171,12 @@ def validate_decision(decision: Any, view: View, policy: str) -> Decision:
             raise PolicyError(
                 f"object {k}: {v!r} is not allowed here (allowed: {', '.join(sorted(allowed))})", where=where
             )
+    order = getattr(decision, "order", None)
+    if order is not None:
+        computed = {k for k, v in decision.items() if v != REUSE}
+        if len(order) != len(set(order)) or set(order) != computed:
+            raise PolicyError("Decision.order must list every computed object once, and nothing else",
+                              where=where)
     return decision if isinstance(decision, Decision) else Decision(decision)
 
 

@@ -36,11 +36,11 @@ from typing import ClassVar
 
 import numpy as np
 
-from .base import REUSE, Decision, View, fresh_first
+from .base import REUSE, Decision, PolicyBase, View, fresh_first
 
 
 @dataclass(frozen=True)
-class CriticalPathPolicy:
+class CriticalPathPolicy(PolicyBase):
     """Eq. 8 order, budgets from observed latencies, the NPU's MLPs as the frame's tail."""
 
     name: ClassVar[str] = "critical"

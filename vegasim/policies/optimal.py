@@ -24,19 +24,16 @@ from typing import ClassVar
 
 import numpy as np
 
-from .base import REUSE, Decision, ObjectView, View, fresh_first, greedy_assign
+from .base import REUSE, Decision, ObjectView, PolicyBase, View, fresh_first, greedy_assign
 
 
 @dataclass(frozen=True)
-class OptimalPolicy:
+class OptimalPolicy(PolicyBase):
     """The two-budget knapsack for the largest total priority (the greedy's bound), by DP on a fine grid of both budgets."""
 
     name: ClassVar[str] = "optimal"
     resolution: int = 200
     """Grid steps per budget (the larger budget is split into this many steps)."""
-
-    def initialize_state(self, seed: int) -> dict:
-        return {}
 
     def decide(self, view: View, state: dict) -> Decision:
         objs = sorted(view.objects, key=lambda o: o.id)

@@ -12,11 +12,11 @@ from typing import ClassVar
 
 import numpy as np
 
-from .base import Decision, View, greedy_assign
+from .base import Decision, PolicyBase, View, greedy_assign
 
 
 @dataclass(frozen=True)
-class RandomPolicy:
+class RandomPolicy(PolicyBase):
     """The paper's baseline (Fig. 12): the same greedy and budgets in a random order."""
 
     name: ClassVar[str] = "random"
