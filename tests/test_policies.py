@@ -332,3 +332,14 @@ def test_the_engine_queues_by_the_decisions_order(tmp_path):
     for frame in (0, 1, 2):  # the pre-roll (frame -1) places objects its own way
         objs = [e["args"]["object"] for e in sorted(hashes, key=lambda e: e["ts"]) if e["args"]["frame"] == frame]
         assert objs == [3, 2, 1, 0], (frame, objs)
+
+
+def test_run_help_lists_the_registry_entry_points_included(monkeypatch, capsys):
+    import vegasim.policies as pols
+    from vegasim.cli.main import main
+
+    monkeypatch.setattr(pols, "_entry_points", lambda: {"third-party": "somewhere:Policy"})
+    with pytest.raises(SystemExit):
+        main(["run", "--help"])
+    out = capsys.readouterr().out
+    assert "third-party" in out and "critical" in out

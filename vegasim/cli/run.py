@@ -19,10 +19,13 @@ HELP = "play a scenario with a policy on a simulated device"
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", help="scenario file, or a shipped scenario's name (quickstart, kitchen, court)")
-    p.add_argument("--policy", help="scheduling policy (vega, random, all, optimal, dyn-only, prox-only, critical)")
+    from ..policies import list_policies  # built-ins and installed entry points
+
+    p.add_argument("--policy", help=f"scheduling policy ({', '.join(list_policies())})")
     p.add_argument("--device", help="device profile name or profile TOML path")
     p.add_argument("--config", help="processor configuration: cpu, cpu+gpu, cpu+gpu+npu")
-    p.add_argument("--out", help="run directory (default: the scenario's output.dir)")
+    p.add_argument("--out", help="run directory (default: the scenario's output.dir); only an empty folder "
+                   "or an earlier run is replaced")
     p.add_argument("--frames", type=int, help="use the first N video frames")
     p.add_argument("--seed", type=int, help="seed of every random stream of the run")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
