@@ -25,6 +25,7 @@ Choices, stated once:
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -207,6 +208,103 @@ def delta_e2000_fast_map(img: np.ndarray, ref: np.ndarray) -> np.ndarray:
 def delta_e2000_fast(img: np.ndarray, ref: np.ndarray) -> float:
     """Mean CIEDE2000 ΔE, float32 numpy (agrees with :func:`delta_e2000` to < 1e-3)."""
     return float(np.mean(delta_e2000_fast_map(img, ref), dtype=np.float64))
+
+
+# -- fused: all three in one pass against a precomputed reference -----------------------
+SSIM_SIGMA = 1.5
+SSIM_TRUNCATE = 3.5  # scikit-image's for gaussian_weights=True
+SSIM_K1, SSIM_K2 = 0.01, 0.03
+
+
+def _ssim_weights(sigma: float = SSIM_SIGMA, truncate: float = SSIM_TRUNCATE) -> np.ndarray:
+    """SciPy's 1-D Gaussian kernel for ``gaussian_filter(sigma, truncate)``, computed as it
+    does (radius ``int(truncate * sigma + 0.5)``, normalised by its sum)."""
+    radius = int(truncate * sigma + 0.5)
+    x = np.arange(-radius, radius + 1)
+    phi = np.exp(-0.5 / (sigma * sigma) * x**2)
+    return phi / phi.sum()
+
+
+_SSIM_W = _ssim_weights()
+_R = (_SSIM_W.size - 1) // 2  # 5: the kernels' 11 taps are written out for this window
+
+
+class Reference:
+    """A ground-truth image's own terms of every fused metric, computed once and shared by
+    every image scored against it (each policy's, the all-computed one): the image clipped
+    to [0, 1] in float64, its SSIM local means and variances per channel (Gaussian window,
+    over the interior that the SSIM mean is taken on) and its CIE Lab and chroma per pixel.
+
+    About 4.5x the float32 image's bytes per term set: 24 MB at 640x360.
+    """
+
+    __slots__ = ("image", "mean", "var", "lab", "shape", "_flat")
+
+    def __init__(self, ref: np.ndarray) -> None:
+        from . import _metric_kernels as K
+
+        b = np.asarray(ref)
+        if b.ndim != 3 or b.shape[2] != 3:
+            raise ValueError(f"expected an [H, W, 3] image, got {b.shape}")
+        h, wd = b.shape[:2]
+        r = _R
+        if min(h, wd) < 2 * r + 1:
+            raise ValueError(f"SSIM's {2 * r + 1}x{2 * r + 1} window exceeds the image extent {h}x{wd}")
+        self.shape = b.shape
+        self.image = np.clip(b, 0.0, 1.0).astype(np.float64)
+        self._flat = self.image.reshape(h, wd * 3)
+        self.mean = np.empty((h - 2 * r, (wd - 2 * r) * 3))
+        self.var = np.empty_like(self.mean)
+        self.lab = np.empty((h, wd, 4))
+        K.reference_terms(self._flat, _SSIM_W, self.mean, self.var, self.lab)
+
+
+class Scores(NamedTuple):
+    """What :func:`score` returns; the maps are None unless asked for."""
+
+    psnr_db: float
+    ssim: float
+    delta_e: float
+    error_map: np.ndarray | None = None  # [H, W] squared error, mean over channels
+    delta_e_map: np.ndarray | None = None  # [H, W] CIEDE2000 ΔE
+
+
+def reference(ref: np.ndarray) -> Reference:
+    """The precomputed terms of ``ref`` (see :class:`Reference`)."""
+    return Reference(ref)
+
+
+def score(img: np.ndarray, ref: Reference | np.ndarray, *, maps: bool = False) -> Scores:
+    """PSNR, SSIM and mean CIEDE2000 ΔE of ``img`` against ``ref`` in one parallel pass.
+
+    The same values as :func:`psnr`, :func:`ssim` (to rounding: the sums run in another
+    order, a relative 1e-15) and :func:`delta_e2000` (float64, colour-science's formulas; see
+    :mod:`vegasim.render._metric_kernels`), independent of the number of threads.
+    ``maps=True`` also returns the per-pixel squared error and ΔE.
+    """
+    from . import _metric_kernels as K
+
+    if not isinstance(ref, Reference):
+        ref = Reference(ref)
+    a = np.asarray(img)
+    if a.shape != ref.shape:
+        raise ValueError(f"image shapes differ: {a.shape} vs {ref.shape}")
+    if a.dtype not in (np.float32, np.float64):
+        a = a.astype(np.float64)
+    h, wd = a.shape[:2]
+    r = _R
+    sse, de = np.empty(h), np.empty(h)
+    ss = np.empty((h - 2 * r, 3))
+    err_map = np.empty((h, wd) if maps else (0, 0))
+    de_map = np.empty((h, wd) if maps else (0, 0))
+    K.score_rows(np.ascontiguousarray(a).reshape(h, wd * 3), ref._flat, ref.mean, ref.var, ref.lab, _SSIM_W,
+                 (SSIM_K1 * 1.0) ** 2, (SSIM_K2 * 1.0) ** 2, sse, de, ss, err_map, de_map)
+    e = math.fsum(sse) / (h * wd * 3)
+    p = PSNR_CAP_DB if e <= 10.0 ** (-PSNR_CAP_DB / 10.0) else -10.0 * math.log10(e)
+    n_in = (h - 2 * r) * (wd - 2 * r)
+    s = sum(math.fsum(ss[:, c]) / n_in for c in range(3)) / 3.0
+    return Scores(float(p), float(s), math.fsum(de) / (h * wd),
+                  err_map if maps else None, de_map if maps else None)
 
 
 # -- FLIP (optional) ----------------------------------------------------------------------

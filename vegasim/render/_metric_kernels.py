@@ -1,0 +1,327 @@
+"""numba kernels of the fused quality metrics (see :func:`vegasim.render.metrics.score`).
+
+One parallel loop over image rows computes, per row, the squared error (PSNR), CIEDE2000 ΔE
+(mean) and the SSIM map's sum over the row's valid interior, into per-row arrays; the caller
+sums those rows in a fixed order, so a result does not depend on how many threads ran.
+Nothing is compiled with ``fastmath``: LLVM may then neither reorder a floating-point sum nor
+fuse a multiply and an add, so a vectorised loop gives the same bits as a scalar one, and the
+kernels give the same bits for every numba target on one machine (``NUMBA_CPU_NAME=haswell``
+or the host's). What may still differ between machines is the last bit of libm's ``pow``,
+``exp``, ``sin`` and ``atan2`` (glibc picks an FMA or a plain variant by CPU), a relative
+1e-15 in any result.
+
+SSIM follows scikit-image's ``structural_similarity`` step by step (see
+:mod:`vegasim.render.metrics`): the same float64 Gaussian weights, filtered along rows first
+and columns second with SciPy's order of operations for a symmetric kernel (centre tap, then
+tap pairs from the outermost in), the same formula for the SSIM map, averaged over the
+interior that scikit-image crops to (``r`` pixels off every side, where ``2 r + 1`` is the
+window). The window of an interior pixel never reaches past the image, so SciPy's reflected
+border never enters the mean and is not computed.
+
+ΔE follows colour-science (sRGB decoding, the sRGB matrix, CIE Lab with the D65 white point,
+``delta_E(method="CIE 2000")``) in float64, with one rewrite that leaves every value equal up
+to rounding: the hue difference term and the mean hue are taken from the unit hue vectors of
+the two colours (ΔH' = sqrt(C'1 C'2) |u1 - u2| with the sign of u1 x u2; the mean hue is the
+direction of u1 + u2, the bisector of the shorter arc, which is what colour-science's case
+rules pick), and T's four cosines from the mean hue's cosine and sine by the multiple-angle
+formulas. That needs one ``atan2``, one ``exp`` and one ``sin`` per pixel instead of two
+``atan2`` and seven cosines and sines. Colours with no bisector (hues within 1e-6 of
+opposite) take colour-science's own angle rules.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._jit import njit, prange
+
+# colour-science's sRGB decoding threshold (its eotf_inverse_sRGB(0.0031308)), matrix and
+# D65 white (xy = 0.3127, 0.3290 as XYZ with Y = 1).
+SRGB_THRESHOLD = 12.92 * 0.0031308
+M00, M01, M02 = 0.4124, 0.3576, 0.1805
+M10, M11, M12 = 0.2126, 0.7152, 0.0722
+M20, M21, M22 = 0.0193, 0.1192, 0.9505
+WHITE_X = 0.3127 / 0.3290
+WHITE_Z = (1.0 - 0.3127 - 0.3290) / 0.3290
+_LAB_EPS = (24.0 / 116.0) ** 3
+_LAB_K = 841.0 / 108.0
+_LAB_OFF = 16.0 / 116.0
+_THIRD = 1.0 / 3.0
+_P25_7 = 25.0**7
+_RAD = math.pi / 180.0
+_DEG = 180.0 / math.pi
+_COS30, _SIN30 = math.cos(30.0 * _RAD), math.sin(30.0 * _RAD)
+_COS6, _SIN6 = math.cos(6.0 * _RAD), math.sin(6.0 * _RAD)
+_COS63, _SIN63 = math.cos(63.0 * _RAD), math.sin(63.0 * _RAD)
+# Below this squared length of u1 + u2 (hues within ~1e-6 rad of opposite) the bisector's
+# direction loses precision: the angle rules take over.
+_OPPOSITE = 1e-12
+
+
+@njit(error_model="numpy")
+def _decode(v):
+    if v <= SRGB_THRESHOLD:
+        return v / 12.92
+    return ((v + 0.055) / 1.055) ** 2.4
+
+
+@njit(error_model="numpy")
+def _f(t):
+    if t > _LAB_EPS:
+        return t**_THIRD
+    return _LAB_K * t + _LAB_OFF
+
+
+@njit(error_model="numpy")
+def lab(r, g, b):
+    """sRGB-encoded (r, g, b) in [0, 1] -> CIE Lab (D65), colour-science's chain."""
+    lr, lg, lb = _decode(r), _decode(g), _decode(b)
+    fx = _f((M00 * lr + M01 * lg + M02 * lb) / WHITE_X)
+    fy = _f(M10 * lr + M11 * lg + M12 * lb)
+    fz = _f((M20 * lr + M21 * lg + M22 * lb) / WHITE_Z)
+    return 116.0 * fy - 16.0, 500.0 * (fx - fy), 200.0 * (fy - fz)
+
+
+@njit(error_model="numpy")
+def _pow7(x):
+    x2 = x * x
+    return x2 * x2 * x2 * x
+
+
+@njit(error_model="numpy")
+def _hue_deg(b, ap):
+    """colour-science's hue angle in [0, 360): 0 for a' = b = 0."""
+    if b == 0.0 and ap == 0.0:
+        return 0.0
+    h = math.atan2(b, ap) * _DEG
+    return h + 360.0 if h < 0.0 else h
+
+
+@njit(error_model="numpy")
+def _hue_terms_by_angles(ap1, b1, ap2, b2, cprod):
+    """(ΔH', mean hue in degrees) by colour-science's case rules on hue angles."""
+    h1 = _hue_deg(b1, ap1)
+    h2 = _hue_deg(b2, ap2)
+    dh = h2 - h1
+    if cprod == 0.0:
+        dh = 0.0
+    elif dh > 180.0:
+        dh -= 360.0
+    elif dh < -180.0:
+        dh += 360.0
+    d_big_h = 2.0 * math.sqrt(cprod) * math.sin(dh * 0.5 * _RAD)
+    hsum = h1 + h2
+    if cprod == 0.0:
+        hbar = hsum
+    elif abs(h1 - h2) <= 180.0:
+        hbar = hsum * 0.5
+    elif hsum < 360.0:
+        hbar = (hsum + 360.0) * 0.5
+    else:
+        hbar = (hsum - 360.0) * 0.5
+    return d_big_h, hbar
+
+
+@njit(error_model="numpy")
+def ciede2000(l1, a1, b1, l2, a2, b2, c2):
+    """CIEDE2000 ΔE of Lab colours 1 and 2 (``c2`` = chroma of colour 2, hypot(a2, b2))."""
+    c1 = math.sqrt(a1 * a1 + b1 * b1)
+    c7 = _pow7((c1 + c2) * 0.5)
+    g = 0.5 * (1.0 - math.sqrt(c7 / (c7 + _P25_7)))
+    ap1 = (1.0 + g) * a1
+    ap2 = (1.0 + g) * a2
+    cp1 = math.sqrt(ap1 * ap1 + b1 * b1)
+    cp2 = math.sqrt(ap2 * ap2 + b2 * b2)
+    cprod = cp1 * cp2
+    if cprod == 0.0:
+        d_big_h = 0.0
+        # the mean hue is h1 + h2 with an achromatic colour's hue 0: the other's hue
+        hx, hy = (ap1, b1) if cp1 != 0.0 else (ap2, b2)
+        n = math.sqrt(hx * hx + hy * hy)
+        if n == 0.0:
+            ch, sh, hbar = 1.0, 0.0, 0.0
+        else:
+            ch, sh, hbar = hx / n, hy / n, _hue_deg(hy, hx)
+    else:
+        u1x, u1y = ap1 / cp1, b1 / cp1
+        u2x, u2y = ap2 / cp2, b2 / cp2
+        sx, sy = u1x + u2x, u1y + u2y
+        n2 = sx * sx + sy * sy
+        if n2 < _OPPOSITE:
+            d_big_h, hbar = _hue_terms_by_angles(ap1, b1, ap2, b2, cprod)
+            ch, sh = math.cos(hbar * _RAD), math.sin(hbar * _RAD)
+        else:
+            dx, dy = u1x - u2x, u1y - u2y
+            d_big_h = math.sqrt(cprod) * math.sqrt(dx * dx + dy * dy)
+            if u1x * u2y - u1y * u2x < 0.0:  # sin(h2 - h1) < 0
+                d_big_h = -d_big_h
+            n = math.sqrt(n2)
+            ch, sh = sx / n, sy / n
+            hbar = _hue_deg(sy, sx)
+    c2h = ch * ch - sh * sh
+    s2h = 2.0 * sh * ch
+    c3h = ch * c2h - sh * s2h
+    s3h = sh * c2h + ch * s2h
+    c4h = c2h * c2h - s2h * s2h
+    s4h = 2.0 * s2h * c2h
+    t = (1.0 - 0.17 * (ch * _COS30 + sh * _SIN30) + 0.24 * c2h + 0.32 * (c3h * _COS6 - s3h * _SIN6)
+         - 0.20 * (c4h * _COS63 + s4h * _SIN63))
+    q = (hbar - 275.0) / 25.0
+    d_theta = 30.0 * math.exp(-(q * q))
+    cp_bar = (cp1 + cp2) * 0.5
+    cb7 = _pow7(cp_bar)
+    r_c = 2.0 * math.sqrt(cb7 / (cb7 + _P25_7))
+    l50 = ((l1 + l2) * 0.5 - 50.0) ** 2
+    s_l = 1.0 + 0.015 * l50 / math.sqrt(20.0 + l50)
+    s_c = 1.0 + 0.045 * cp_bar
+    s_h = 1.0 + 0.015 * cp_bar * t
+    r_t = -math.sin(2.0 * d_theta * _RAD) * r_c
+    ql, qc, qh = (l2 - l1) / s_l, (cp2 - cp1) / s_c, d_big_h / s_h
+    return math.sqrt(max(ql * ql + qc * qc + qh * qh + r_t * qc * qh, 0.0))
+
+
+@njit(error_model="numpy")
+def _sym(w, c, m5, p5, m4, p4, m3, p3, m2, p2, m1, p1):
+    """SciPy's ``correlate1d`` at one point for a symmetric 11-tap kernel (``w``: its first
+    six taps, the last the centre): the centre tap first, then the pairs of taps from the
+    outermost in, its order of operations."""
+    s = c * w[5]
+    s += (m5 + p5) * w[0]
+    s += (m4 + p4) * w[1]
+    s += (m3 + p3) * w[2]
+    s += (m2 + p2) * w[3]
+    s += (m1 + p1) * w[4]
+    return s
+
+
+@njit(error_model="numpy")
+def _c(v):
+    """``v`` as float64 clipped to [0, 1]."""
+    v = np.float64(v)
+    return 0.0 if v < 0.0 else (1.0 if v > 1.0 else v)
+
+
+@njit(error_model="numpy")
+def _cols(v, w, t):
+    """The 11-tap filter along a row of interleaved RGB ``v``, centred on element t + 15."""
+    return _sym(w, v[t + 15], v[t], v[t + 30], v[t + 3], v[t + 27], v[t + 6], v[t + 24], v[t + 9],
+                v[t + 21], v[t + 12], v[t + 18])
+
+
+# The kernels index rows through 1-D views and columns from 0 up: numba then emits no
+# negative-index fix-ups, and LLVM vectorises the filter loops (error_model="numpy" drops the
+# zero-division checks that kept it from vectorising a division).
+
+
+@njit(parallel=True, error_model="numpy")
+def reference_terms(y, w11, mean, var, lab_out):
+    """A clipped float64 reference ``y`` [H, W*3] -> its SSIM local means and variances over
+    the interior (``mean``, ``var`` [H - 10, (W - 10)*3], 11-tap window ``w11``) and its Lab
+    and chroma per pixel (``lab_out`` [H, W, 4]: L, a, b, hypot(a, b))."""
+    h, w3 = y.shape
+    wo3 = w3 - 30
+    w = (w11[0], w11[1], w11[2], w11[3], w11[4], w11[5])
+    for i in prange(h):
+        yr = y[i]
+        lo = lab_out[i]
+        for j in range(w3 // 3):
+            lv, av, bv = lab(yr[3 * j], yr[3 * j + 1], yr[3 * j + 2])
+            lo[j, 0] = lv
+            lo[j, 1] = av
+            lo[j, 2] = bv
+            lo[j, 3] = math.sqrt(av * av + bv * bv)
+        if i < 5 or i >= h - 5:
+            continue
+        # Down the columns first (SciPy's axis 0), then along the row.
+        ym5, ym4, ym3, ym2, ym1 = y[i - 5], y[i - 4], y[i - 3], y[i - 2], y[i - 1]
+        yp5, yp4, yp3, yp2, yp1 = y[i + 5], y[i + 4], y[i + 3], y[i + 2], y[i + 1]
+        vy = np.empty(w3)
+        vyy = np.empty(w3)
+        for t in range(w3):
+            bm5, bm4, bm3, bm2, bm1 = ym5[t], ym4[t], ym3[t], ym2[t], ym1[t]
+            bp5, bp4, bp3, bp2, bp1 = yp5[t], yp4[t], yp3[t], yp2[t], yp1[t]
+            b0 = yr[t]
+            vy[t] = _sym(w, b0, bm5, bp5, bm4, bp4, bm3, bp3, bm2, bp2, bm1, bp1)
+            vyy[t] = _sym(w, b0 * b0, bm5 * bm5, bp5 * bp5, bm4 * bm4, bp4 * bp4, bm3 * bm3, bp3 * bp3,
+                          bm2 * bm2, bp2 * bp2, bm1 * bm1, bp1 * bp1)
+        mu = mean[i - 5]
+        va = var[i - 5]
+        for to in range(wo3):
+            uy = _cols(vy, w, to)
+            mu[to] = uy
+            va[to] = _cols(vyy, w, to) - uy * uy
+
+
+@njit(parallel=True, error_model="numpy")
+def score_rows(x, y, mean, var, lab_y, w11, c1, c2, sse, de_sum, ssim_sum, err_map, de_map):
+    """Image ``x`` [H, W*3] (any float, clipped here) against a reference (``y`` and its
+    terms from :func:`reference_terms`): per row, the sum of squared errors ``sse[i]``, of ΔE
+    ``de_sum[i]`` and, for interior rows, of the SSIM map per channel ``ssim_sum[i - 5, c]``.
+    ``err_map`` / ``de_map`` [H, W] get the per-pixel mean squared error and ΔE when they
+    are not empty."""
+    h, w3 = y.shape
+    wo3 = w3 - 30
+    w = (w11[0], w11[1], w11[2], w11[3], w11[4], w11[5])
+    maps = err_map.shape[0] > 0
+    for i in prange(h):
+        xr, yr, ly = x[i], y[i], lab_y[i]
+        row_sse = 0.0
+        row_de = 0.0
+        for j in range(w3 // 3):
+            r, g, b = _c(xr[3 * j]), _c(xr[3 * j + 1]), _c(xr[3 * j + 2])
+            d0, d1, d2 = r - yr[3 * j], g - yr[3 * j + 1], b - yr[3 * j + 2]
+            e = d0 * d0 + d1 * d1 + d2 * d2
+            l1, a1, b1 = lab(r, g, b)
+            de = ciede2000(l1, a1, b1, ly[j, 0], ly[j, 1], ly[j, 2], ly[j, 3])
+            row_sse += e
+            row_de += de
+            if maps:
+                err_map[i, j] = e / 3.0
+                de_map[i, j] = de
+        sse[i] = row_sse
+        de_sum[i] = row_de
+        if i < 5 or i >= h - 5:
+            continue
+        xm5, xm4, xm3, xm2, xm1 = x[i - 5], x[i - 4], x[i - 3], x[i - 2], x[i - 1]
+        xp5, xp4, xp3, xp2, xp1 = x[i + 5], x[i + 4], x[i + 3], x[i + 2], x[i + 1]
+        ym5, ym4, ym3, ym2, ym1 = y[i - 5], y[i - 4], y[i - 3], y[i - 2], y[i - 1]
+        yp5, yp4, yp3, yp2, yp1 = y[i + 5], y[i + 4], y[i + 3], y[i + 2], y[i + 1]
+        vx = np.empty(w3)
+        vxx = np.empty(w3)
+        vxy = np.empty(w3)
+        for t in range(w3):
+            am5, am4, am3, am2, am1 = _c(xm5[t]), _c(xm4[t]), _c(xm3[t]), _c(xm2[t]), _c(xm1[t])
+            ap5, ap4, ap3, ap2, ap1 = _c(xp5[t]), _c(xp4[t]), _c(xp3[t]), _c(xp2[t]), _c(xp1[t])
+            a0 = _c(xr[t])
+            bm5, bm4, bm3, bm2, bm1 = ym5[t], ym4[t], ym3[t], ym2[t], ym1[t]
+            bp5, bp4, bp3, bp2, bp1 = yp5[t], yp4[t], yp3[t], yp2[t], yp1[t]
+            b0 = yr[t]
+            vx[t] = _sym(w, a0, am5, ap5, am4, ap4, am3, ap3, am2, ap2, am1, ap1)
+            vxx[t] = _sym(w, a0 * a0, am5 * am5, ap5 * ap5, am4 * am4, ap4 * ap4, am3 * am3, ap3 * ap3,
+                          am2 * am2, ap2 * ap2, am1 * am1, ap1 * ap1)
+            vxy[t] = _sym(w, a0 * b0, am5 * bm5, ap5 * bp5, am4 * bm4, ap4 * bp4, am3 * bm3, ap3 * bp3,
+                          am2 * bm2, ap2 * bp2, am1 * bm1, ap1 * bp1)
+        mu = mean[i - 5]
+        va = var[i - 5]
+        s_map = np.empty(wo3)
+        for to in range(wo3):
+            ux = _cols(vx, w, to)
+            uy = mu[to]
+            # scikit-image's expressions, in its order of operations
+            a_1 = 2.0 * ux * uy + c1
+            a_2 = 2.0 * (_cols(vxy, w, to) - ux * uy) + c2
+            b_1 = ux * ux + uy * uy + c1
+            b_2 = (_cols(vxx, w, to) - ux * ux) + va[to] + c2
+            s_map[to] = (a_1 * a_2) / (b_1 * b_2)
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        for jo in range(wo3 // 3):
+            s0 += s_map[3 * jo]
+            s1 += s_map[3 * jo + 1]
+            s2 += s_map[3 * jo + 2]
+        ssim_sum[i - 5, 0] = s0
+        ssim_sum[i - 5, 1] = s1
+        ssim_sum[i - 5, 2] = s2
