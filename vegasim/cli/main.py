@@ -27,6 +27,7 @@ COMMANDS = {
     "calibrate": "calibrate",
     "profiles": "profiles",
     "scenario": "scenario",
+    "sweep": "sweep",
 }
 
 

@@ -1,0 +1,134 @@
+"""``vegasim sweep``: a grid of runs as a task graph on dask.distributed.
+
+::
+
+    from vegasim.sweep import sweep, parse_axis
+    res = sweep("quickstart", "runs/sw", axes=[parse_axis("player.policy=vega,random")], seeds=3)
+    res.table.groupby("player.policy").psnr_mean.describe()
+
+:mod:`.grid` parses and validates the grid, :mod:`.graph` turns it into tasks (each distinct
+stream once, upstream of its runs), :mod:`.exec` runs them (a local cluster by default, an
+existing one with ``scheduler``, or this process), :mod:`.storage` checks first that every
+worker shares the cache and the sweep folder, and :mod:`.results` writes
+``DIR/results.parquet`` and ``DIR/results.csv``. docs/sweep.md is the user's page.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+from .grid import Axis, Cell, Grid, build_grid, parse_axis, read_grid_file, split_values
+from .graph import SweepGraph, build_graph
+
+log = logging.getLogger(__name__)
+
+__all__ = ["sweep", "SweepResult", "Axis", "Cell", "Grid", "build_grid", "build_graph", "parse_axis",
+           "read_grid_file", "split_values"]
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """A finished sweep: the table (a pandas DataFrame) and where it was written."""
+
+    table: Any
+    parquet: Path
+    csv: Path
+    ran: int
+    reused: int
+    failed: int
+    streams: int
+    seconds: float
+    workers: int
+    dashboard: str | None
+
+
+def _write_failures(out: Path, failures: Sequence[tuple[str, str]]) -> None:
+    """Each failed run's traceback in ``DIR/failed/<cell>.txt`` (the table has one line)."""
+    if not failures:
+        return
+    d = out / "failed"
+    d.mkdir(exist_ok=True)
+    for name, text in failures:
+        (d / f"{name}.txt").write_text(text)
+
+
+def sweep(scenario: str | Path, out: str | Path, *, axes: Sequence[Axis] = (), grid_file: str | Path | None = None,
+          seeds: int | None = None, overrides: Mapping[str, Any] | None = None, scheduler: str | None = None,
+          workers: int | None = None, in_process: bool = False, render: bool = True, force: bool = False,
+          progress: bool = False, on_start: Callable[[str], None] | None = None) -> SweepResult:
+    """Run the grid (``axes``, a grid file's axes after them, ``seeds`` replicates) into
+    ``out`` and write its table; see the module docstring. ``on_start`` is told, once, what
+    runs the sweep (the dashboard's address when there is one)."""
+    from ..errors import UserError
+    from . import exec as ex
+    from .results import make_row, table, write_results
+
+    t0 = time.perf_counter()
+    if workers is not None and (workers < 1 or scheduler or in_process):
+        raise UserError("must be at least 1" if workers < 1 else "sizes the local cluster only; leave it out with "
+                        f"{'--scheduler' if scheduler else '--in-process'}", where="--workers")
+    if scheduler and in_process:
+        raise UserError("runs without Dask: leave out --scheduler", where="--in-process")
+    out = Path(out).resolve()
+    if out.exists() and not out.is_dir():
+        raise UserError("exists and is not a folder", where=str(out))
+    axes = list(axes)
+    fixed = dict(overrides or {})
+    if grid_file is not None:
+        f_axes, f_fixed, f_seeds = read_grid_file(grid_file)
+        axes += f_axes
+        fixed = {**f_fixed, **fixed}
+        if seeds is None and f_seeds is not None:
+            seeds = f_seeds
+    grid = build_grid(scenario, axes=axes, overrides=fixed, seeds=seeds or 1)
+    graph = build_graph(grid, out, render=render, force=force)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "sweep.json").write_text(json.dumps({**grid.describe(), "render": render}, indent=1, default=str) + "\n")
+
+    rows: list[tuple[int, dict]] = [(c.index, make_row(c, out, d, {"status": "ok",
+                                     "summary": json.loads((d / "summary.json").read_text())}))
+                                    for c, d in graph.finished]
+    failures: list[tuple[str, str]] = []
+    bar = ex.Progress(len(grid.cells))
+
+    def on_done(task, res: Mapping[str, Any]) -> None:
+        rows.append((task.cell.index, make_row(task.cell, out, task.run_dir, res)))
+        if res.get("status") != "ok":
+            failures.append((task.cell.name, res.get("traceback") or res.get("error", "")))
+            log.warning("cell %s failed: %s", task.cell.name, res.get("error"))
+        bar.finished(res.get("status") != "ok")
+
+    cluster = None
+    n_workers, dashboard = 1, None
+    try:
+        if graph.runs and not in_process:
+            from .storage import check_storage, threads_per_worker
+
+            cluster = ex.connect(scheduler, workers)
+            views = check_storage(cluster.client, out)
+            n_workers, dashboard = len(views), cluster.dashboard
+            if on_start is not None:
+                on_start(f"{len(views)} worker(s) at {cluster.scheduler}; dashboard: "
+                         f"{dashboard or 'not served (the scheduler needs bokeh)'}")
+            bar.start(progress, len(graph.finished))
+            ex.run_on_dask(graph, cluster, threads_per_worker(views), on_done, bar)
+        elif graph.runs:
+            if on_start is not None:
+                on_start("in this process, one task at a time")
+            bar.start(progress, len(graph.finished))
+            ex.run_in_process(graph, on_done, bar)
+    finally:
+        bar.close()
+        if cluster is not None:
+            cluster.close()
+        _write_failures(out, failures)
+    df = table(rows, grid.keys)
+    parquet, csv = write_results(df, out)
+    failed = int((df["status"] != "ok").sum()) if len(df) else 0
+    return SweepResult(df, parquet, csv, len(graph.runs), len(graph.finished), failed, len(graph.streams),
+                       time.perf_counter() - t0, n_workers, dashboard)

@@ -1,0 +1,200 @@
+"""The sweep as a task graph: each distinct stream once, upstream of the runs that play it.
+
+Two kinds of task:
+
+* a **stream task** encodes one stream into the cache (:func:`vegasim.codec.encoder.
+  encode_scenario`), or finds it there. Cells share a stream when everything the encoder
+  reads is equal: the scene table, the seed, the encoder table, the display (width, height,
+  background) and ``player.stream``. An ablation rung's stream (``base``, ``big``, ``tiny``)
+  takes Vega's GOVs, so its task depends on the Vega stream's task of the same scene.
+* a **run task** plays one cell into ``DIR/runs/<cell>`` from the stream its stream task
+  built (:func:`vegasim.run.run_scenario`) and returns its summary.
+
+Ground truth is not a task of its own: a rendering run compares each shown frame with the
+scene rendered from the viewer's camera at the moment the frame is shown, which depends on
+the schedule the run simulates. Its cache entries (one per video frame and exact camera) are
+shared by every run that sees the same view at the same frame.
+
+A cell is finished when its run directory is complete: the run directory is renamed into
+place only when every file is written (:class:`vegasim.playback.outputs.RunDir`), and the run
+key (:func:`vegasim.report.grid.run_key`, a hash of the resolved scenario, the files it names
+and vegasim's version) is written beside it only after that rename. A finished cell of an
+earlier, interrupted sweep with the same key is reused as it is; nothing else is.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+from ..scenario import Scenario
+from .grid import Cell, Grid
+
+KEY_FILE = "run-key.txt"
+"""The run key beside a finished run's files (the same file ``vegasim compare`` writes)."""
+
+RUNG_CODECS = ("base", "big", "tiny")
+
+
+@dataclass(frozen=True)
+class StreamTask:
+    """Encode (or find) one stream. ``needs``: the task whose stream's GOVs it takes."""
+
+    key: str
+    codec: str
+    scenario: Scenario
+    needs: str | None = None
+
+
+@dataclass(frozen=True)
+class RunTask:
+    """Play one cell into ``run_dir`` from the stream of task ``stream``."""
+
+    key: str
+    cell: Cell
+    scenario: Scenario
+    stream: str
+    run_dir: Path
+    run_key: str
+    render: bool
+
+
+@dataclass(frozen=True)
+class SweepGraph:
+    """The tasks still to run, and the cells finished before (reused as they are)."""
+
+    out: Path
+    streams: tuple[StreamTask, ...]
+    """In dependency order: a rung's Vega stream comes before it."""
+    runs: tuple[RunTask, ...]
+    finished: tuple[tuple[Cell, Path], ...]
+
+
+def stream_identity(sc: Scenario, codec: str) -> str:
+    """A hash of everything the encoder reads from a scenario (module docstring)."""
+    d = sc.to_dict()
+    files = {}
+    if sc.scene.source != "preset":
+        files["scene.path"] = str(sc.resolve_path(sc.scene.path, "scene.path").resolve())
+    if sc.scene.labels:
+        files["scene.labels"] = str(sc.resolve_path(sc.scene.labels, "scene.labels").resolve())
+    blob = json.dumps({"scene": d["scene"], "files": files, "seed": sc.seed, "encoder": d["encoder"],
+                       "display": [d["render"]["width"], d["render"]["height"], d["render"]["background"]],
+                       "codec": codec}, sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def cell_run_key(sc: Scenario, render: bool) -> str:
+    """The run key of a cell: ``vegasim compare``'s, marked when timeline-only."""
+    from ..report.grid import run_key
+
+    return run_key(sc, ()) + ("" if render else "-timeline")
+
+
+def is_finished(run_dir: Path, key: str, sc: Scenario) -> bool:
+    """Whether ``run_dir`` holds a complete run with run key ``key``."""
+    from ..report.runs import RUN_FILES
+
+    kf = run_dir / KEY_FILE
+    try:
+        if kf.read_text().strip() != key:
+            return False
+    except OSError:
+        return False
+    need = list(RUN_FILES) + (["trace.json"] if sc.output.trace else [])
+    return all((run_dir / n).is_file() for n in need)
+
+
+def write_key(run_dir: Path, key: str) -> None:
+    """Write the run key beside a committed run (temporary name, then rename)."""
+    from ..outdir import write_file
+
+    write_file(run_dir / KEY_FILE, key + "\n", what="run key")
+
+
+def build_graph(grid: Grid, out: str | Path, *, render: bool = True, force: bool = False) -> SweepGraph:
+    """The tasks for ``grid`` with its runs under ``out/runs`` (finished cells left out
+    unless ``force``)."""
+    out = Path(out).resolve()
+    runs_dir = out / "runs"
+    streams: dict[str, StreamTask] = {}
+    runs: list[RunTask] = []
+    finished: list[tuple[Cell, Path]] = []
+
+    def stream_task(sc: Scenario, codec: str) -> str:
+        key = f"stream-{codec}-{stream_identity(sc, codec)}"
+        if key not in streams:
+            needs = stream_task(sc, "vega") if codec in RUNG_CODECS else None
+            streams[key] = StreamTask(key, codec, sc, needs)
+        return key
+
+    for cell, sc in zip(grid.cells, grid.scenarios):
+        d = runs_dir / cell.name
+        rk = cell_run_key(sc, render and sc.output.render)
+        if not force and is_finished(d, rk, sc):
+            finished.append((cell, d))
+            continue
+        skey = stream_task(sc, sc.player.stream)
+        runs.append(RunTask(f"run-{cell.key}", cell, sc, skey, d, rk, render))
+    return SweepGraph(out, tuple(streams.values()), tuple(runs), tuple(finished))
+
+
+# -- the tasks themselves (run on the workers) ---------------------------------------------
+def one_line(e: BaseException) -> str:
+    """An exception as one line: a user error's own message, else ``Type: first line``."""
+    from ..errors import UserError
+
+    text = str(e).strip()
+    first = text.splitlines()[0] if text else ""
+    if isinstance(e, UserError):
+        return first
+    return f"{type(e).__name__}: {first}" if first else type(e).__name__
+
+
+def build_stream(task: StreamTask, needed: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Encode the stream of ``task`` (or find it in the cache): ``{"ok", "path" | "error"}``.
+    Never raises for a failed build: the runs that play it become failed rows naming it."""
+    import time
+    import traceback
+
+    from ..codec.encoder import encode_scenario
+
+    if needed is not None and not needed.get("ok"):
+        return {"ok": False, "error": needed.get("error", "the Vega stream was not built")}
+    t0 = time.perf_counter()
+    try:
+        key_frames = None
+        if task.codec in RUNG_CODECS and needed is not None:
+            key_frames = needed["key_frames"]
+        res = encode_scenario(task.scenario, codec=task.codec, progress=False, key_frames=key_frames)
+        return {"ok": True, "path": str(res.path), "cached": res.cached,
+                "key_frames": [g.key_frame for g in res.manifest.govs], "seconds": time.perf_counter() - t0}
+    except Exception as e:  # noqa: BLE001 - every failure is reported through the runs' rows
+        return {"ok": False, "error": f"stream {task.codec} not built: {one_line(e)}",
+                "traceback": traceback.format_exc()}
+
+
+def run_cell(task: RunTask, stream: Mapping[str, Any]) -> dict[str, Any]:
+    """Play one cell (idempotent: a finished run directory with the same key is read back,
+    so a task rerun after its worker died repeats nothing). ``{"status", "summary" |
+    "error", ...}``; never raises for a failed run."""
+    import traceback
+
+    if not stream.get("ok"):
+        return {"status": "failed", "error": stream.get("error", "stream not built")}
+    try:
+        if not is_finished(task.run_dir, task.run_key, task.scenario):
+            from ..codec.container import StreamReader
+            from ..run import run_scenario
+
+            (task.run_dir / KEY_FILE).unlink(missing_ok=True)
+            run_scenario(task.scenario, out=task.run_dir, render=task.render, progress=False,
+                         save_frames=False, stream=StreamReader(Path(stream["path"])))
+            write_key(task.run_dir, task.run_key)
+        summary = json.loads((task.run_dir / "summary.json").read_text())
+        return {"status": "ok", "summary": summary}
+    except Exception as e:  # noqa: BLE001 - a failed run is a row, and the sweep goes on
+        return {"status": "failed", "error": one_line(e), "traceback": traceback.format_exc()}
