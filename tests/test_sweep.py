@@ -333,3 +333,21 @@ def test_no_scheduler_there_is_one_line(cli, tmp_path):
     code, _, err = cli("sweep", "quickstart", "--grid", "player.policy=vega", "--no-render",
                        "--scheduler", f"tcp://127.0.0.1:{_free_port()}", "--out", tmp_path / "sw")
     assert code == 2 and "cannot connect to the scheduler" in err and err.count("\n") == 1, err
+
+
+def test_task_threads_cap_the_encoders_training_threads(monkeypatch):
+    from vegasim._jit import num_threads
+    from vegasim.codec.colour_train import default_threads
+    from vegasim.sweep.exec import task_threads
+
+    monkeypatch.setattr(os, "getloadavg", lambda: (0.0, 0.0, 0.0))
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: set(range(16)))
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    before = num_threads()
+    assert default_threads() == 16
+    with task_threads(3):
+        assert default_threads() == 3 and os.environ["OMP_NUM_THREADS"] == "3"
+        import numba
+
+        assert num_threads() == min(3, numba.config.NUMBA_NUM_THREADS)
+    assert "OMP_NUM_THREADS" not in os.environ and num_threads() == before

@@ -37,7 +37,8 @@ def default_threads() -> int:
     numba kernel is a parallel region that waits for its slowest thread; with other
     processes competing for the cores a descheduled thread stalls each region, and on a busy
     2-core machine 2 threads measured 3.5x slower than 1. Results do not depend on the
-    thread count (tested), so this choice changes speed only."""
+    thread count (tested), so this choice changes speed only. ``OMP_NUM_THREADS``, when set,
+    caps it: a sweep's workers set it to their share of the cores (workers × threads = cores)."""
     try:
         cores = max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # pragma: no cover  (not Linux)
@@ -46,6 +47,9 @@ def default_threads() -> int:
         busy = os.getloadavg()[0] > cores + 0.5
     except OSError:  # pragma: no cover
         busy = False
+    omp = os.environ.get("OMP_NUM_THREADS", "")
+    if omp.isdigit() and int(omp) > 0:
+        cores = min(cores, int(omp))
     return 1 if busy else cores
 
 
