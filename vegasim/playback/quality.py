@@ -14,7 +14,8 @@ Per shown frame: every drawn object (visible, with results) is rasterized with i
 ``player.reuse = "object"`` their last geometry too), in the pipeline's order (each object's
 sorted list merged by the keys it was sorted with; ``player.order = "exact"`` lets the
 renderer re-sort by true depth). The image is compared with ground truth
-(:mod:`.groundtruth`): PSNR, SSIM, ΔE2000 (fast float32), and per object the MSE over the
+(:mod:`.groundtruth`): PSNR, SSIM and ΔE2000 in one fused pass against the ground truth's
+precomputed terms (:func:`vegasim.render.metrics.score`), and per object the MSE over the
 pixels it dominates in ground truth. Every ``fresh_every``-th frame the all-computed image
 (every visible object decoded fresh, exact order) is measured too: the encoder's own loss,
 so that the scheduling loss is the gap between the two.
@@ -31,7 +32,7 @@ import numpy as np
 
 from ..camera import Camera
 from ..gaussians import Gaussians
-from ..render.metrics import delta_e2000_fast, psnr, ssim
+from ..render.metrics import Reference, reference, score
 from ..tasks.colour import EmbeddingCache, sh_colours, view_dirs
 from ..tasks.raster import merge_order
 from ..tasks.sort import depth_sort
@@ -68,6 +69,7 @@ class FrameQuality:
         self.results: dict[int, _Result] = {}
         self._res_frame: tuple[int, int] | None = None
         self._res: Any = None
+        self._truth: tuple[np.ndarray, Reference] | None = None
         self.wall = {"decode_s": 0.0, "render_s": 0.0, "ground_truth_s": 0.0, "metrics_s": 0.0, "fresh_s": 0.0}
         self.decoded_objects = 0
 
@@ -141,8 +143,10 @@ class FrameQuality:
         t1 = time.perf_counter()
         gt, omap = self.gt.get(v, camera)
         t2 = time.perf_counter()
-        p, s, de = psnr(image, gt), ssim(image, gt), delta_e2000_fast(image, gt)
-        obj_mse, obj_share = _object_mse(image, gt, omap, visible)
+        ref = self._truth_terms(gt)
+        m = score(image, ref, maps=True)
+        p, s, de = m.psnr_db, m.ssim, m.delta_e
+        obj_mse, obj_share = _object_mse(image, gt, omap, visible, err=m.error_map)
         t3 = time.perf_counter()
         fresh = (None, None, None)
         fresh_img = None
@@ -153,7 +157,7 @@ class FrameQuality:
                 r = self.results[obj] if obj in now else self._fresh_result(v, obj, camera)
                 fparts.append((obj, r.geom or self._geometry(v, obj), r))
             fresh_img, _ = self._raster(fparts, camera, exact=True)
-            fresh = (psnr(fresh_img, gt), ssim(fresh_img, gt), delta_e2000_fast(fresh_img, gt))
+            fresh = score(fresh_img, ref)[:3]
         t4 = time.perf_counter()
         if self.frames_dir is not None and self._wanted(v):
             _save_png(self.frames_dir / f"{frame:05d}-render.png", image)
@@ -167,6 +171,16 @@ class FrameQuality:
         w["fresh_s"] += t4 - t3
         return Quality(p, s, de, tile_pairs, obj_mse, obj_share, psnr_fresh_db=fresh[0], ssim_fresh=fresh[1],
                        delta_e2000_fresh=fresh[2], wall_render_ms=(t4 - t0) * 1e3)
+
+    def _truth_terms(self, gt: np.ndarray) -> Reference:
+        """The ground truth's own terms of the fused metrics, computed once per ground-truth
+        image: the shown and the all-computed image share them, and so does the next frame when
+        it has the same truth (a still camera). Kept in memory, not beside the image in the
+        ground-truth cache: in float64, which keeps the scores exact, they are 10x the cached
+        uint16 image, for a few milliseconds a frame (docs/benchmarks/render.md)."""
+        if self._truth is None or not np.array_equal(self._truth[0], gt):
+            self._truth = (gt, reference(gt))
+        return self._truth[1]
 
     def _wanted(self, v: int) -> bool:
         if self._save_at is None:
@@ -201,13 +215,15 @@ class FrameQuality:
         return out.image, int(out.stats.get("tile_pairs", 0))
 
 
-def _object_mse(image: np.ndarray, gt: np.ndarray, omap: np.ndarray,
-                objects: Sequence[int]) -> tuple[dict[int, float], dict[int, float]]:
+def _object_mse(image: np.ndarray, gt: np.ndarray, omap: np.ndarray, objects: Sequence[int],
+                err: np.ndarray | None = None) -> tuple[dict[int, float], dict[int, float]]:
     """Per object, the MSE (over pixels and channels, images clipped to [0, 1]) over the
     pixels whose ground-truth dominant object it is, and its share of the image MSE (the same
     squared error summed over those pixels, divided by all pixels); objects that dominate no
-    pixel are left out."""
-    err = ((np.clip(image, 0, 1) - gt) ** 2).mean(axis=2)  # [H, W]
+    pixel are left out. ``err`` is the per-pixel squared error when the caller has it (the
+    fused metrics' error map)."""
+    if err is None:
+        err = ((np.clip(image, 0, 1) - gt) ** 2).mean(axis=2)  # [H, W]
     flat = omap.reshape(-1)
     valid = flat >= 0
     ids = flat[valid]
