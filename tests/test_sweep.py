@@ -351,3 +351,20 @@ def test_task_threads_cap_the_encoders_training_threads(monkeypatch):
 
         assert num_threads() == min(3, numba.config.NUMBA_NUM_THREADS)
     assert "OMP_NUM_THREADS" not in os.environ and num_threads() == before
+
+
+@pytest.mark.slow
+def test_two_sweeps_building_one_stream_at_once(tmp_path):
+    """Two sweeps on one fresh cache at the same moment: both encode the same stream, one
+    rename wins, the other discards its copy; both tables are complete and alike."""
+    env = {**os.environ, "VEGASIM_CACHE": str(tmp_path / "cache")}
+    cmd = [sys.executable, "-m", "vegasim", "sweep", "quickstart", *_sets(TINY), "--grid",
+           "player.policy=vega,random", "--no-render", "--in-process", "--no-progress"]
+    procs = [subprocess.Popen(cmd + ["--out", str(tmp_path / f"sw{i}")], env=env, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for i in range(2)]
+    outs = [p.communicate(timeout=600) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], outs
+    streams = [p.name for p in (tmp_path / "cache" / "streams").iterdir()]
+    assert len(streams) == 1 and not streams[0].startswith("."), streams
+    a, b = (pd.read_parquet(tmp_path / f"sw{i}" / "results.parquet") for i in range(2))
+    assert (a.status == "ok").all() and comparable(a).equals(comparable(b))
