@@ -205,7 +205,7 @@ def test_lab_is_colour_sciences():
     assert SRGB_THRESHOLD == float(colour.models.eotf_inverse_sRGB(0.0031308))
     x = np.random.default_rng(5).random((200, 3))
     ours = np.array([K.lab(*p) for p in x])
-    np.testing.assert_allclose(ours, M._lab_colour_science(x), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ours, M._lab_colour_science(x), rtol=0, atol=1e-10)
 
 
 _unit = st.floats(0.0, 1.0, allow_nan=False)

@@ -25,8 +25,12 @@ the two colours (ΔH' = sqrt(C'1 C'2) |u1 - u2| with the sign of u1 x u2; the me
 direction of u1 + u2, the bisector of the shorter arc, which is what colour-science's case
 rules pick), and T's four cosines from the mean hue's cosine and sine by the multiple-angle
 formulas. That needs one ``atan2``, one ``exp`` and one ``sin`` per pixel instead of two
-``atan2`` and seven cosines and sines. Colours with no bisector (hues within 1e-6 of
-opposite) take colour-science's own angle rules.
+``atan2`` and seven cosines and sines, and none where the mean hue is below 115 degrees (R_T
+is then below rounding). Colours whose bisector is poorly defined (hues within 1e-3 rad of
+opposite) take colour-science's own angle rules. sRGB decoding and the cube root of CIE Lab
+come from interpolation tables (errors below): libm's ``pow`` is what made Lab slow. Per
+pixel the result is within 1e-11 of colour-science's on random colours (the tests allow
+1e-9, tests/test_metrics_fused.py).
 """
 
 from __future__ import annotations
@@ -48,30 +52,64 @@ WHITE_Z = (1.0 - 0.3127 - 0.3290) / 0.3290
 _LAB_EPS = (24.0 / 116.0) ** 3
 _LAB_K = 841.0 / 108.0
 _LAB_OFF = 16.0 / 116.0
-_THIRD = 1.0 / 3.0
 _P25_7 = 25.0**7
 _RAD = math.pi / 180.0
 _DEG = 180.0 / math.pi
 _COS30, _SIN30 = math.cos(30.0 * _RAD), math.sin(30.0 * _RAD)
 _COS6, _SIN6 = math.cos(6.0 * _RAD), math.sin(6.0 * _RAD)
 _COS63, _SIN63 = math.cos(63.0 * _RAD), math.sin(63.0 * _RAD)
-# Below this squared length of u1 + u2 (hues within ~1e-6 rad of opposite) the bisector's
+# Below this squared length of u1 + u2 (hues within 1e-3 rad of opposite) the bisector's
 # direction loses precision: the angle rules take over.
-_OPPOSITE = 1e-12
+_OPPOSITE = 1e-6
+# For a mean hue in [0, 115) degrees, ((h - 275) / 25)^2 > 40: R_T = -sin(2 Δθ) R_C is below
+# 1e-17, and R_T ΔC'/S_C ΔH'/S_H below a quarter of the last bit of the sum it is added to.
+_COS_NO_RT = math.cos(115.0 * _RAD)
+
+
+def _hermite_table(f, df, n: int) -> np.ndarray:
+    """[n + 3, 2]: f and h f' at the nodes k / n (h = 1 / n), for cubic Hermite
+    interpolation on [0, 1 + 2 h]."""
+    v = np.arange(n + 3, dtype=np.float64) / n
+    return np.ascontiguousarray(np.stack([f(v), df(v) / n], axis=-1))
+
+
+# sRGB decoding and the cube root without libm's pow (20-40 ns a call, never vectorised):
+# cubic Hermite interpolation of the exact functions, the cube root then refined by one
+# Newton step. Worst relative errors, measured against float64 pow over their whole ranges:
+# decoding 9e-14 (just above the threshold; 1e-16 near 1), cube root 7e-16; Lab to 1e-11.
+_DECODE_N = 4096
+_DECODE = _hermite_table(lambda v: ((v + 0.055) / 1.055) ** 2.4,
+                         lambda v: 2.4 / 1.055 * ((v + 0.055) / 1.055) ** 1.4, _DECODE_N)
+_CBRT_N = 2048
+_CBRT = _hermite_table(np.cbrt, lambda t: np.divide(1.0, 3.0 * np.cbrt(t) ** 2, out=np.zeros_like(t), where=t > 0),
+                       _CBRT_N)
+
+
+@njit(error_model="numpy")
+def _hermite(tab, n, v):
+    """Cubic Hermite interpolation of a :func:`_hermite_table` at ``v`` in [0, 1 + h]."""
+    s = v * n
+    k = min(int(s), tab.shape[0] - 2)
+    u = s - k
+    u2 = u * u
+    u3 = u2 * u
+    f0, d0, f1, d1 = tab[k, 0], tab[k, 1], tab[k + 1, 0], tab[k + 1, 1]
+    return f0 + (d0 * (u3 - 2.0 * u2 + u) + (f1 - f0) * (3.0 * u2 - 2.0 * u3) + d1 * (u3 - u2))
 
 
 @njit(error_model="numpy")
 def _decode(v):
-    if v <= SRGB_THRESHOLD:
-        return v / 12.92
-    return ((v + 0.055) / 1.055) ** 2.4
+    """sRGB decoding of ``v`` in [0, 1] (both branches computed: the loop stays branch-free)."""
+    p = _hermite(_DECODE, _DECODE_N, v)
+    return v / 12.92 if v <= SRGB_THRESHOLD else p
 
 
 @njit(error_model="numpy")
 def _f(t):
-    if t > _LAB_EPS:
-        return t**_THIRD
-    return _LAB_K * t + _LAB_OFF
+    """CIE 1976 f(t) for t in [0, 1 + 1/2048] (XYZ over the white of a colour in [0, 1]^3)."""
+    y = _hermite(_CBRT, _CBRT_N, min(max(t, 0.0), 1.0 + 1.0 / _CBRT_N))
+    y = y - (y * y * y - t) / (3.0 * y * y)
+    return y if t > _LAB_EPS else _LAB_K * t + _LAB_OFF
 
 
 @njit(error_model="numpy")
@@ -135,15 +173,13 @@ def ciede2000(l1, a1, b1, l2, a2, b2, c2):
     cp1 = math.sqrt(ap1 * ap1 + b1 * b1)
     cp2 = math.sqrt(ap2 * ap2 + b2 * b2)
     cprod = cp1 * cp2
+    hbar = -1.0  # the mean hue in degrees, found below only where R_T needs it
     if cprod == 0.0:
         d_big_h = 0.0
         # the mean hue is h1 + h2 with an achromatic colour's hue 0: the other's hue
         hx, hy = (ap1, b1) if cp1 != 0.0 else (ap2, b2)
         n = math.sqrt(hx * hx + hy * hy)
-        if n == 0.0:
-            ch, sh, hbar = 1.0, 0.0, 0.0
-        else:
-            ch, sh, hbar = hx / n, hy / n, _hue_deg(hy, hx)
+        ch, sh = (1.0, 0.0) if n == 0.0 else (hx / n, hy / n)
     else:
         u1x, u1y = ap1 / cp1, b1 / cp1
         u2x, u2y = ap2 / cp2, b2 / cp2
@@ -154,12 +190,11 @@ def ciede2000(l1, a1, b1, l2, a2, b2, c2):
             ch, sh = math.cos(hbar * _RAD), math.sin(hbar * _RAD)
         else:
             dx, dy = u1x - u2x, u1y - u2y
-            d_big_h = math.sqrt(cprod) * math.sqrt(dx * dx + dy * dy)
+            d_big_h = math.sqrt(cprod * (dx * dx + dy * dy))
             if u1x * u2y - u1y * u2x < 0.0:  # sin(h2 - h1) < 0
                 d_big_h = -d_big_h
             n = math.sqrt(n2)
             ch, sh = sx / n, sy / n
-            hbar = _hue_deg(sy, sx)
     c2h = ch * ch - sh * sh
     s2h = 2.0 * sh * ch
     c3h = ch * c2h - sh * s2h
@@ -168,17 +203,22 @@ def ciede2000(l1, a1, b1, l2, a2, b2, c2):
     s4h = 2.0 * s2h * c2h
     t = (1.0 - 0.17 * (ch * _COS30 + sh * _SIN30) + 0.24 * c2h + 0.32 * (c3h * _COS6 - s3h * _SIN6)
          - 0.20 * (c4h * _COS63 + s4h * _SIN63))
-    q = (hbar - 275.0) / 25.0
-    d_theta = 30.0 * math.exp(-(q * q))
     cp_bar = (cp1 + cp2) * 0.5
-    cb7 = _pow7(cp_bar)
-    r_c = 2.0 * math.sqrt(cb7 / (cb7 + _P25_7))
     l50 = ((l1 + l2) * 0.5 - 50.0) ** 2
     s_l = 1.0 + 0.015 * l50 / math.sqrt(20.0 + l50)
     s_c = 1.0 + 0.045 * cp_bar
     s_h = 1.0 + 0.015 * cp_bar * t
-    r_t = -math.sin(2.0 * d_theta * _RAD) * r_c
     ql, qc, qh = (l2 - l1) / s_l, (cp2 - cp1) / s_c, d_big_h / s_h
+    if sh >= 0.0 and ch > _COS_NO_RT:
+        r_t = 0.0  # mean hue below 115 degrees: |R_T| < 1e-17, below rounding in the sum
+    else:
+        if hbar < 0.0:
+            hbar = _hue_deg(sh, ch)
+        q = (hbar - 275.0) / 25.0
+        d_theta = 30.0 * math.exp(-(q * q))
+        cb7 = _pow7(cp_bar)
+        r_c = 2.0 * math.sqrt(cb7 / (cb7 + _P25_7))
+        r_t = -math.sin(2.0 * d_theta * _RAD) * r_c
     return math.sqrt(max(ql * ql + qc * qc + qh * qh + r_t * qc * qh, 0.0))
 
 
