@@ -43,8 +43,8 @@ def test_export_writes_frames_cameras_labels_and_reads_back(cli, scenario, tmp_p
     # 10 frames x 30 Gaussians x (62 floats + 1 int) x 4 bytes, printed before any work.
     assert stdout.splitlines()[0] == "toy: 10 frames x 30 Gaussians x 252 bytes = 75.60 kB"
     names = sorted(p.name for p in out.iterdir())
-    assert names == ["cameras.json"] + [f"frame_{i:05d}.ply" for i in range(10)] + ["labels.json"]
-    assert not list(tmp_path.glob(".export.partial-*"))
+    assert names == [".vegasim-output", "cameras.json"] + [f"frame_{i:05d}.ply" for i in range(10)] + ["labels.json"]
+    assert not list(tmp_path.glob(".export.*"))  # no temporary folder left beside it
     pf = read_ply_file(out / "frame_00005.ply")
     assert pf.has_object_ids and pf.n == 30
     src = PlyMotion(tmp_path / "toy.ply", None, _bounce(), fps=10, duration_s=1.0)
@@ -85,7 +85,7 @@ def test_frames_range_and_refusals(cli, scenario, tmp_path):
     (tmp_path / "mine").mkdir()
     (tmp_path / "mine" / "notes.txt").write_text("keep")
     code, _, err = cli("scene", scenario, "--out", tmp_path / "mine", "--force")
-    assert code == 2 and "not a vegasim export" in err
+    assert code == 2 and "holds notes.txt, which is not part of a vegasim scene export" in err
     assert (tmp_path / "mine" / "notes.txt").read_text() == "keep"
 
 
@@ -124,7 +124,7 @@ def test_interrupted_export_leaves_nothing_finished(cli, scenario, tmp_path, mon
     code, _, err = cli("scene", scenario, "--out", tmp_path / "cut")
     assert code == 2 and "disk full" in err
     assert not (tmp_path / "cut").exists()
-    assert not list(tmp_path.glob(".cut.partial-*"))
+    assert not list(tmp_path.glob(".cut.*"))
 
 
 def test_parse_frames_is_python_slicing():

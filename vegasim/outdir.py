@@ -8,7 +8,8 @@ when it is
 * absent or empty,
 * marked with the same kind and holding nothing but that kind's own files, or
 * unmarked but holding exactly the files an older vegasim wrote for that kind (see
-  :data:`RUN` and the other kinds: e.g. a run directory with summary.json and only run files),
+  :data:`RUN` and the other kinds: e.g. a run directory with summary.json, frames.csv,
+  objects.csv and nothing but run files),
 
 so a user's own files are never deleted, ``--force`` included: ``--force`` may replace a
 command's own kind of output, never a folder that holds anything else, nor a file. Anything
@@ -21,7 +22,8 @@ A replaced folder is built under a hidden temporary name beside its target
 left by a process that was killed (its PID no longer alive) are removed the next time the
 same target is written (:func:`clean_stale`). A failed write (a full or read-only disk, a
 path under a file) is a one-line error naming the output and what failed (:func:`writing`),
-with the temporary folder removed and the previous output left as it was.
+with the temporary folder removed and the previous output left as it was. A single-file
+output (a fitted device profile) is recognised by its first line instead (:func:`check_file`).
 """
 
 from __future__ import annotations
@@ -98,10 +100,13 @@ class Kind:
 
 RUN = Kind("run", "run directory",
            files=r"summary\.json|frames\.csv|objects\.csv|trace\.json|scenario\.json|run-key\.txt",
-           folders={"frames": r"\d+-(render|truth|fresh)\.png"}, needs=("summary.json",))
-STREAM = Kind("stream", "stream", files=r"manifest\.json|gov_\d+\.safetensors", needs=("manifest.json",))
+           folders={"frames": r"\d+-(render|truth|fresh)\.png"}, needs=("summary.json+frames.csv+objects.csv",))
+# A stream as the encoder writes it (docs/stream-format.md): the manifest, its digest, the
+# encoder's timings and one chunk per GOV.
+STREAM = Kind("stream", "stream", files=r"manifest\.json|manifest\.sha256|timings\.json|gov_\d+\.safetensors",
+              needs=("manifest.json",))
 REPORT = Kind("report", "comparison report", files=r"report\.html|report\.md",
-              folders={"figures": r"[\w.+-]+\.png", "runs": None}, needs=("report.html", "report.md", "runs"))
+              folders={"figures": r"[\w.+-]+\.png", "runs": None}, needs=("runs",))
 SCENE = Kind("scene", "scene export", files=r"frame_\d+\.ply|cameras\.json|labels\.json",
              needs=("cameras.json+labels.json",))
 ABLATION = Kind("ablation", "ablation table", files=r"ablation\.md|ablation\.json",
@@ -110,6 +115,19 @@ ABLATION = Kind("ablation", "ablation table", files=r"ablation\.md|ablation\.jso
 KINDS: dict[str, Kind] = {k.name: k for k in (RUN, STREAM, REPORT, SCENE, ABLATION)}
 
 State = Literal["absent", "empty", "ours"]
+
+
+@dataclass(frozen=True)
+class FileKind:
+    """A single-file output (a fitted device profile): recognised by its first line."""
+
+    name: str
+    label: str
+    header: str  # a regular expression the file's first line starts with
+
+
+CALIBRATION = FileKind("calibration", "device profile written by vegasim calibrate",
+                       header=r"# Device profile .*, written by `vegasim calibrate")
 
 
 def _refusal(kind: Kind, detail: str) -> str:
@@ -145,6 +163,28 @@ def check(path: str | Path, kind: Kind) -> State:
     if bad is not None:
         raise UserError(_refusal(kind, f"holds {bad}, which is not part of a vegasim {kind.label}"),
                         where=where)
+    return "ours"
+
+
+def check_file(path: str | Path, kind: FileKind) -> State:
+    """Whether the file ``path`` may be (re)written as ``kind``: ``absent``, or ``ours`` when
+    its first line is ``kind``'s header; a folder or any other file is a one-line error."""
+    p = Path(path)
+    if p.is_symlink() and not p.exists():
+        raise UserError(f"is a dangling symbolic link; not replacing it (vegasim only replaces a {kind.label})",
+                        where=str(p))
+    if not p.exists():
+        return "absent"
+    if p.is_dir():
+        raise UserError("is a folder, not a file; not replacing it", where=str(p))
+    try:
+        with open(p, "rb") as f:
+            first = f.readline(4096).decode("utf-8", "replace")
+    except OSError as e:
+        raise UserError(f"cannot read the file ({describe(e)})", where=str(p)) from None
+    if not re.match(kind.header, first):
+        raise UserError(f"exists and is not a {kind.label}; not replacing it (remove it, or choose another path)",
+                        where=str(p))
     return "ours"
 
 
@@ -232,7 +272,12 @@ def _remove(p: Path) -> None:
 def describe(e: OSError, shown: str | None = None) -> str:
     """An OSError in a few words: its reason, and the file it names (``shown`` instead, when
     given: the output a temporary name stands for)."""
-    reason = e.strerror or e.__class__.__name__
+    reason = e.strerror or str(e) or e.__class__.__name__
+    short = re.fullmatch(r"(\d+) requested and (\d+) written", str(e))
+    if e.errno is None and short:  # numpy's tofile on a full disk gives no errno
+        reason = f"short write, {short.group(2)} of {short.group(1)} bytes: is the disk full?"
+    if e.errno == errno.EEXIST and e.filename is not None and Path(os.fspath(e.filename)).is_file():
+        reason = "a file is in the way of a folder"  # mkdir under a path that is a file
     if shown is not None:
         return f"{reason}: {shown}" if shown else reason
     if e.filename is None:
@@ -252,34 +297,41 @@ def oserror_line(e: OSError) -> str:
     return f"{where}: {reason}"
 
 
-def _inside(name: object, root: Path) -> Path | None:
-    """``name`` relative to ``root`` when it is ``root`` or inside it."""
+def _shown(name: object, roots: tuple[Path, ...], final: Path) -> str | None:
+    """How an OSError's file ``name`` reads in a message about ``final``: its path inside
+    ``final`` or one of the temporary ``roots`` standing for it (``""`` for the root itself),
+    the name as it is when it is a folder above ``final`` (creating the parents failed), or
+    None when it is some other file."""
     try:
         f = Path(os.fspath(name)).absolute()  # type: ignore[arg-type]
     except (TypeError, ValueError):
         return None
-    a = root.absolute()
-    if f == a:
-        return Path()
-    return f.relative_to(a) if a in f.parents else None
+    for root in (*roots, final):
+        a = root.absolute()
+        if f == a:
+            return ""
+        if a in f.parents:
+            return f.relative_to(a).as_posix()
+    if f in final.absolute().parents:
+        return os.fspath(name)  # type: ignore[arg-type]
+    return None
 
 
 @contextmanager
 def writing(final: str | Path, what: str, *temps: Path) -> Iterator[None]:
     """Turn an OSError about writing ``final`` (or ``temps``: the temporary names that stand
-    for it) into one line, ``FINAL: cannot write the WHAT (No space left on device: FILE)``,
-    FILE being the file inside it; a full or read-only disk under another file becomes
-    ``FILE: cannot write (...)``. OSErrors about other files (an input that cannot be read)
-    pass through unchanged."""
+    for it, or the folders above it) into one line, ``FINAL: cannot write the WHAT (No space
+    left on device: FILE)``, FILE being the file inside it; a full or read-only disk under
+    another file becomes ``FILE: cannot write (...)``. OSErrors about other files (an input
+    that cannot be read) pass through unchanged."""
     final = Path(final)
     try:
         yield
     except OSError as e:
         names = [n for n in (e.filename, e.filename2) if n is not None]
-        rel = next((r for n in names for root in (*temps, final) if (r := _inside(n, root)) is not None), None)
-        if not names or rel is not None:
-            shown = "" if rel is None or rel == Path() else rel.as_posix()
-            raise UserError(f"cannot write the {what} ({describe(e, shown)})", where=str(final)) from None
+        shown = next((r for n in names if (r := _shown(n, temps, final)) is not None), None)
+        if not names or shown is not None:
+            raise UserError(f"cannot write the {what} ({describe(e, shown or '')})", where=str(final)) from None
         if e.errno in _DISK_ERRNOS:
             raise UserError(f"cannot write ({e.strerror})", where=os.fspath(names[0])) from None
         raise
@@ -296,10 +348,10 @@ class StagedDir:
         self.final = Path(final)
         self.kind = kind
         self.state = check(self.final, kind)
-        with writing(self.final, kind.label):
+        self.tmp = temp_name(self.final)
+        with writing(self.final, kind.label, self.tmp):
             self.final.parent.mkdir(parents=True, exist_ok=True)
             clean_stale(self.final)
-            self.tmp = temp_name(self.final)
             self.tmp.mkdir()
         self._done = False
 

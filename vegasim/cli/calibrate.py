@@ -10,14 +10,18 @@ With ``--host`` nothing is read: this machine's own hash, MLP, sort, raster, rec
 culling and GOV-switch kernels are timed (:mod:`vegasim.tasks.host`), fitted the same way and
 written as the ``host`` profile (default: the cache's ``profiles/host.toml``, where
 ``--device host`` finds it), so that a run can simulate "this laptop as the phone".
+
+The profile is written under a temporary name and renamed into place; an existing file is
+only replaced when it is a profile ``vegasim calibrate`` wrote (its first line says so).
 """
 
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
+
+from .. import outdir
 
 HELP = "fit latency models from measurements into a device profile"
 
@@ -36,6 +40,8 @@ def run(args: argparse.Namespace) -> int:
     from ..soc.calibrate import fit_models, profile_toml, read_measurements
     from ..soc.profile import host_profile_path, load_profile, parse_profile
 
+    if args.out:
+        outdir.check_file(args.out, outdir.CALIBRATION)  # before any measuring or fitting
     if args.host:
         if args.measurements:
             raise UserError("--host measures this machine; give no measurements file", where="calibrate")
@@ -46,6 +52,7 @@ def run(args: argparse.Namespace) -> int:
         source = "host kernels"
         args.device = args.device or "host"
         args.out = args.out or str(host_profile_path())
+        outdir.check_file(args.out, outdir.CALIBRATION)
         fits = fit_models(rows, where=source)
         if args.out and Path(args.out).suffix == ".csv":
             raise UserError("the profile is TOML", where=str(args.out))
@@ -61,11 +68,10 @@ def run(args: argparse.Namespace) -> int:
 
     parse_profile(tomllib.loads(text), args.out)  # the written profile must load
     out = Path(args.out)
-    if out.parent and not out.parent.exists():
+    if out.parent and not out.parent.is_dir():
         raise UserError("folder does not exist", where=str(out.parent))
-    tmp = out.with_name(out.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, out)
+    outdir.check_file(out, outdir.CALIBRATION)
+    outdir.write_file(out, text, what="device profile")  # temporary name, then one rename
     w = sys.stdout.write
     w(f"{'model':18s} {'rows':>5s} {'R^2':>8s} {'RMSE ms':>9s} {'max |res| ms':>13s}  fit\n")
     for (task, proc), f in sorted(fits.items()):

@@ -37,7 +37,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-render", action="store_true", help="timeline only: no images or quality")
     p.add_argument("--force", action="store_true", help="rerun every cell even when its run exists")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--out", required=True, help="output folder (report.html, report.md, figures/, runs/)")
+    p.add_argument("--out", required=True, help="output folder (report.html, report.md, figures/, runs/): "
+                   "empty, or an earlier report's; a folder holding anything else is refused")
 
 
 def _list(text: str | None) -> list[str]:

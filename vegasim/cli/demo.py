@@ -19,7 +19,7 @@ DEVICE = "galaxy-s24"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--out", default="runs/demo", help="output folder")
+    p.add_argument("--out", default="runs/demo", help="output folder (empty, or an earlier report's)")
     p.add_argument("--frames", type=int, help="use the first N video frames (none given: all 90)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario key, e.g. --set scene.scale=0.25 (repeatable)")

@@ -4,6 +4,7 @@
 dynamicity and writes the stream (to the cache, or to ``--out``); the summary table (sizes,
 compression against per-frame 3DGS, GOVs, dynamic share, encoder-only PSNR/SSIM) is printed
 and kept in the stream's manifest. A second run with the same inputs encodes nothing.
+``--out`` only replaces an empty folder or a stream (``--force`` included).
 ``--codec 3dgs`` writes the per-frame 3DGS baseline, ``--codec base|big|tiny`` one rung of
 the ablation; ``--ablation`` encodes the whole ladder (Fig. 11) and writes its table.
 """
@@ -22,7 +23,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", help="scenario file or shipped scenario name")
     p.add_argument("--out", metavar="STREAM", help="where to put the stream (default: the cache); "
                    "with --ablation, a folder for the rungs' streams and the table")
-    p.add_argument("--force", action="store_true", help="encode again even if cached")
+    p.add_argument("--force", action="store_true", help="encode again even if cached, and replace the stream "
+                   "in --out (only ever a stream: a folder holding anything else is refused)")
     p.add_argument("--codec", default="vega", choices=["vega", "3dgs", "base", "big", "tiny"],
                    help="vega, the per-frame 3DGS baseline, or one ablation rung")
     p.add_argument("--ablation", action="store_true",

@@ -9,8 +9,11 @@
 from __future__ import annotations
 
 import argparse
+import io
 import math
 from pathlib import Path
+
+from .. import outdir
 
 HELP = "render one view of a PLY with the reference renderer (writes OUT.npy and OUT.png)"
 
@@ -57,16 +60,23 @@ def run(args: argparse.Namespace) -> int:
     stem = Path(args.out)
     if stem.suffix.lower() in (".npy", ".png"):
         stem = stem.with_suffix("")
-    stem.parent.mkdir(parents=True, exist_ok=True)
-    np.save(stem.with_suffix(".npy"), out.image)
+    # Each file is written under a temporary name and renamed: a full or read-only disk is one
+    # line, and an earlier OUT.npy / OUT.png is left as it was.
+    with outdir.writing(stem.parent, "output folder"):
+        stem.parent.mkdir(parents=True, exist_ok=True)
+    buf = io.BytesIO()
+    np.save(buf, out.image)
+    outdir.write_file(stem.with_suffix(".npy"), buf.getvalue(), what="image")
     write_png(stem.with_suffix(".png"), out.image)
     return 0
 
 
 def write_png(path: Path, image) -> None:  # [H, W, 3] float
-    """Save a float image as 8-bit PNG (clipped to [0, 1], rounded to nearest)."""
+    """Save a float image as 8-bit PNG (clipped to [0, 1], rounded to nearest), atomically."""
     import numpy as np
     from PIL import Image
 
     img8 = (np.clip(image, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
-    Image.fromarray(img8).save(path)
+    buf = io.BytesIO()
+    Image.fromarray(img8).save(buf, format="PNG")
+    outdir.write_file(path, buf.getvalue(), what="image")

@@ -11,21 +11,20 @@ more than 4 GB needs ``--force`` (a whole preset can be tens of GB). ``--frames 
 Python-style half-open range of frames. The export is written to a hidden temporary folder
 beside DIR and renamed when complete, so an interrupted export never looks finished. A
 non-empty DIR is only replaced with ``--force``, and only when it holds nothing but a previous
-export's files.
+export (:mod:`vegasim.outdir`: its marker, or exactly an older export's files).
 """
 
 from __future__ import annotations
 
 import argparse
-import os
 import re
-import shutil
 import sys
 from pathlib import Path
 
+from .. import outdir
+
 HELP = "export a scene as per-frame 3DGS PLYs, cameras.json and labels.json"
 LIMIT_BYTES = 4 * 10**9
-_EXPORT_FILE = re.compile(r"^(frame_\d+\.ply|cameras\.json|labels\.json)$")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -87,19 +86,9 @@ def run(args: argparse.Namespace) -> int:
     from ..scene.ply import write_ply
 
     out: Path = args.out
-    if out.exists() and not out.is_dir():
-        raise UserError("exists and is not a folder", where=str(out))
-    existing = sorted(p.name for p in out.iterdir()) if out.is_dir() else []
-    if existing and not args.force:
+    if outdir.check(out, outdir.SCENE) == "ours" and not args.force:
         msg = "folder is not empty (use --force to replace a previous export)"
         raise UserError(msg, where=str(out))
-    foreign = [n for n in existing if not _EXPORT_FILE.match(n)]
-    if foreign:
-        raise UserError(
-            f"folder holds files that are not a vegasim export ({foreign[0]}, ...); "
-            "not replacing it, even with --force",
-            where=str(out),
-        )
 
     scenario = _scenario(args.scene)
     scene = build_scene(scenario)
@@ -120,22 +109,14 @@ def run(args: argparse.Namespace) -> int:
             where=str(out),
         )
 
-    tmp = out.parent / f".{out.name}.partial-{os.getpid()}"
-    if tmp.exists():
-        shutil.rmtree(tmp)
-    tmp.mkdir(parents=True)
-    try:
+    with outdir.StagedDir(out, outdir.SCENE) as staged, staged.writing():
+        tmp = staged.tmp
         width, height = scenario.render.width, scenario.render.height
         write_cameras_json(tmp / "cameras.json", scene.rig(width, height))
         write_labels_json(tmp / "labels.json", first.object_ids, scene.objects)
         for i in tqdm(frames, desc=f"export {scene.name}", unit="frame", file=sys.stderr):
             g = first if i == frames[0] else scene.frame(i)
             write_ply(tmp / f"frame_{i:05d}.ply", g)
-        if out.exists():
-            shutil.rmtree(out)  # checked above: empty, or only a previous export's files
-        tmp.rename(out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+        staged.commit()  # checked above: empty, or a previous export
     sys.stdout.write(f"wrote {len(frames)} frames, cameras.json and labels.json to {out}\n")
     return 0

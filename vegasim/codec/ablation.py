@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from .. import outdir
 from ..cache import cache_dir
 
 RUNGS = (
@@ -49,6 +50,8 @@ def run_ablation(scenario: Any, *, out: str | Path | None = None, force: bool = 
     ``out`` (with copies of the streams in ``out/<codec>``) or to the cache."""
     from .encoder import encode_scenario
 
+    if out is not None:
+        outdir.check(out, outdir.ABLATION)  # refused before anything is encoded
     results = {}
     vega = encode_scenario(scenario, codec="vega", force=force, progress=progress)
     for codec, _ in RUNGS:
@@ -57,8 +60,7 @@ def run_ablation(scenario: Any, *, out: str | Path | None = None, force: bool = 
             continue
         results[codec] = encode_scenario(scenario, codec=codec, force=force, progress=progress)
     if out is not None:
-        folder = Path(out)
-        folder.mkdir(parents=True, exist_ok=True)
+        folder = outdir.prepare(out, outdir.ABLATION)
         streams = {}
         for codec, r in results.items():
             streams[codec] = encode_scenario(scenario, codec=codec, out=folder / codec, progress=False).path
@@ -70,8 +72,9 @@ def run_ablation(scenario: Any, *, out: str | Path | None = None, force: bool = 
     table = _table(results)
     md = _markdown(table, vega.manifest)
     mdp, jp = folder / "ablation.md", folder / "ablation.json"
-    mdp.write_text(md)
-    jp.write_text(json.dumps({"rows": table, "streams": {c: str(p) for c, p in streams.items()}}, indent=1) + "\n")
+    outdir.write_file(mdp, md, what="ablation table")
+    outdir.write_file(jp, json.dumps({"rows": table, "streams": {c: str(p) for c, p in streams.items()}}, indent=1)
+                      + "\n", what="ablation table")
     return AblationResult(table, md, mdp, jp, streams)
 
 

@@ -2,18 +2,23 @@
 
 :func:`compare` plans and runs the grid (:mod:`.grid`) and calls :func:`build_report`, which
 reads the run directories back and writes ``report.html``, ``report.md`` and ``figures/*.png``
-into the output folder. :func:`build_report` works on any run directories (``vegasim run``
-outputs too), which is also what the report benchmark times.
+into the output folder (built in a hidden folder inside it and moved into place at the end).
+Only an empty folder or an earlier report (:data:`vegasim.outdir.REPORT`) is written into.
+:func:`build_report` works on any run directories (``vegasim run`` outputs too), which is
+also what the report benchmark times.
 """
 
 from __future__ import annotations
 
 import logging
+import os
+import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
+from .. import outdir
 from .runs import Group, Run, cell_label, cells_of, group_runs, load_run, policies_of
 
 log = logging.getLogger(__name__)
@@ -53,19 +58,9 @@ def build_report(run_dirs: Sequence[str | Path], out: str | Path, *, labels: Seq
                  title: str | None = None, about: str = "", gantt_frames: int = 4,
                  show_frames: Sequence[int] | None = None, reference: str | None = None) -> ReportResult:
     """Read ``run_dirs`` and write the report into ``out`` (see the module docstring)."""
-    from .images import fig_image_grid, wanted_video_frames
-    from .plots import (fig_fps_deadlines, fig_latency, fig_object_states, fig_quality_over_time,
-                        fig_utilisation)
-    from .tables import details, headline, policy_gaps
-    from .timeline import fig_gantt
-    from .write import Figure, Section, save_figure, write_html, write_markdown
-
     t0 = time.perf_counter()
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    figdir = out / "figures"
-    for old in figdir.glob("*.png") if figdir.is_dir() else ():
-        old.unlink()  # figures of an earlier, different grid must not linger beside report.md
+    outdir.check(out, outdir.REPORT)  # only an empty folder or an earlier report is written into
     runs = [load_run(d, labels[i] if labels else None) for i, d in enumerate(run_dirs)]
     if not runs:
         from ..errors import UserError
@@ -79,6 +74,33 @@ def build_report(run_dirs: Sequence[str | Path], out: str | Path, *, labels: Seq
 
         raise UserError(f"policy {reference!r} is not in the grid (policies: {', '.join(pols)})", where="--reference")
     ref = reference or ("vega" if "vega" in pols else pols[0])
+    outdir.prepare(out, outdir.REPORT)
+    # Everything is written into a hidden folder inside ``out`` and moved into place at the end:
+    # an interrupted or failed report leaves the previous one (and its figures) as they were.
+    stage = outdir.temp_name(out / "report")
+    with outdir.writing(out, outdir.REPORT.label, stage):
+        outdir.clean_stale(out / "report")
+        stage.mkdir()
+        try:
+            return _write_report(out, stage, runs, groups, cells, pols, ref, title, about, gantt_frames,
+                                 show_frames, t0)
+        finally:
+            shutil.rmtree(stage, ignore_errors=True)
+
+
+def _write_report(out: Path, stage: Path, runs: list[Run], groups: list[Group], cells: list, pols: list[str],
+                  ref: str, title: str | None, about: str, gantt_frames: int, show_frames: Sequence[int] | None,
+                  t0: float) -> ReportResult:
+    """Write report.html, report.md and figures/ into ``stage``, then move them into ``out``."""
+    from .images import fig_image_grid, wanted_video_frames
+    from .plots import (fig_fps_deadlines, fig_latency, fig_object_states, fig_quality_over_time,
+                        fig_utilisation)
+    from .tables import details, headline, policy_gaps
+    from .timeline import fig_gantt
+    from .write import Figure, Section, save_figure, write_html, write_markdown
+
+    figdir = stage / "figures"
+    figdir.mkdir()
     figures: list[Path] = []
 
     def fig(name: str, title_: str, caption: str, make: Callable[[], Any]) -> list[Figure]:
@@ -161,10 +183,15 @@ def build_report(run_dirs: Sequence[str | Path], out: str | Path, *, labels: Seq
     rel = [_rel(r.path, out) for r in runs]
     secs.append(Section("Run directories", text="summary.json, frames.csv, objects.csv and trace.json of every "
                         "run (docs/outputs.md describes them):", bullets=rel))
-    html = write_html(out / "report.html", title, intro, GROUND_TRUTH_NOTE, secs)
-    md = write_markdown(out / "report.md", title, intro, GROUND_TRUTH_NOTE, secs)
-    return ReportResult(html, md, tuple(figures), tuple(r.path for r in runs),
-                        seconds=time.perf_counter() - t0)
+    write_html(stage / "report.html", title, intro, GROUND_TRUTH_NOTE, secs)
+    write_markdown(stage / "report.md", title, intro, GROUND_TRUTH_NOTE, secs)
+    # Figures of an earlier, different grid must not linger beside report.md: figures/ is
+    # replaced as a whole, then report.md and report.html (each one rename).
+    outdir.replace_dir(figdir, out / "figures")
+    for name in ("report.md", "report.html"):
+        os.replace(stage / name, out / name)
+    return ReportResult(out / "report.html", out / "report.md", tuple(out / "figures" / p.name for p in figures),
+                        tuple(r.path for r in runs), seconds=time.perf_counter() - t0)
 
 
 def _rel(p: Path, base: Path) -> str:
@@ -186,12 +213,15 @@ def compare(scenario: str | Path, out: str | Path, *, policies: Sequence[str], d
 
     t0 = time.perf_counter()
     out = Path(out)
+    outdir.check(out, outdir.REPORT)  # a folder holding anything else is refused before any run
     if reference is not None and reference not in _split(policies):
         raise UserError(f"policy {reference!r} is not in the grid (policies: {', '.join(_split(policies))})",
                         where="--reference")
     plan = plan_grid(scenario, policies=policies, devices=devices, configs=configs, seeds=seeds, traces=traces,
                      overrides=overrides, show_frames=show_frames)
-    res = run_grid(plan, out, progress=progress, force=force, render=render)
+    outdir.prepare(out, outdir.REPORT)
+    with outdir.writing(out, outdir.REPORT.label):
+        res = run_grid(plan, out, progress=progress, force=force, render=render)
     about = (f"{res.ran} run(s) simulated now, {res.reused} reused from {out / 'runs'}.")
     rep = build_report(res.run_dirs, out, labels=[c.labels() for c in plan.cells], about=about,
                        gantt_frames=gantt_frames, show_frames=plan.save_at, reference=reference)

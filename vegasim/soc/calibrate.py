@@ -44,9 +44,15 @@ def read_measurements(path: str | Path) -> list[dict[str, float | str]]:
     """Rows of a measurements CSV, validated (one-line UserError naming the file and row)."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise UserError("file not found", where=str(path)) from None
+    except IsADirectoryError:
+        raise UserError("is a folder, not a measurements CSV", where=str(path)) from None
+    except UnicodeDecodeError:
+        raise UserError("not a text file (expected a measurements CSV)", where=str(path)) from None
+    if "\0" in text:
+        raise UserError("not a text file (expected a measurements CSV)", where=str(path))
     reader = csv.DictReader(text.splitlines())
     cols = reader.fieldnames or []
     for need in ("task", "processor", "latency_ms"):
