@@ -41,7 +41,8 @@ def timeline(tmp_path: Path, name: str, **over) -> dict:
 def test_run_directory_schema(tmp_path):
     s = timeline(tmp_path, "a")
     d = tmp_path / "a"
-    assert sorted(p.name for p in d.iterdir()) == ["frames.csv", "objects.csv", "scenario.json", "summary.json", "trace.json"]
+    assert sorted(p.name for p in d.iterdir()) == [".vegasim-output", "frames.csv", "objects.csv", "scenario.json",
+                                                  "summary.json", "trace.json"]
     summary = json.loads((d / "summary.json").read_text())
     assert summary == json.loads(json.dumps(s))  # what play() returned is what it wrote
     for k in REQUIRED:

@@ -206,6 +206,8 @@ def read_cameras_json(path: str | Path) -> list[Camera]:
         data = json.loads(path.read_text())
     except FileNotFoundError:
         raise UserError("file not found", where=str(path)) from None
+    except IsADirectoryError:
+        raise UserError("is a folder, not a cameras.json file", where=str(path)) from None
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise UserError(f"not JSON ({e})", where=str(path)) from None
     if not isinstance(data, list):

@@ -26,13 +26,13 @@ import logging
 import shutil
 import sys
 import time
-import uuid
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
 
+from .. import outdir
 from ..cache import cache_dir
 from ..errors import UserError
 from . import container as C
@@ -154,12 +154,12 @@ def encode_scenario(
     key = stream_key(scenario, scene, codec, key_frames)
     cached = cache_dir("streams") / f"{scene.name}-{codec}-{key}"
     target = Path(out) if out is not None else None
-    if target is not None and not force:
+    # --out: only an empty folder or a stream is ever replaced, --force or not (vegasim.outdir).
+    if target is not None and outdir.check(target, outdir.STREAM) == "ours" and not force:
         m = _cached_ok(target, key)
         if m is not None:
             return EncodeResult(target, m, True, None)
-        if target.exists():
-            raise UserError("exists and holds a different stream (use --force to replace it)", where=str(target))
+        raise UserError("exists and holds a different stream (use --force to replace it)", where=str(target))
     m = None if force else _cached_ok(cached, key)
     timings = None
     was_cached = m is not None
@@ -173,18 +173,11 @@ def encode_scenario(
 
 
 def _copy_stream(src: Path, dst: Path) -> None:
-    """Copy a finished stream atomically (temporary name, then rename)."""
-    tmp = dst.parent / f".{dst.name}.tmp-copy-{uuid.uuid4().hex[:8]}"
-    dst.parent.mkdir(parents=True, exist_ok=True)
-    try:
-        shutil.copytree(src, tmp)
-        if dst.exists():
-            old = dst.parent / f".{dst.name}.old-{uuid.uuid4().hex[:8]}"
-            dst.rename(old)
-            shutil.rmtree(old, ignore_errors=True)
-        tmp.rename(dst)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+    """Copy a finished stream atomically (temporary name, then rename), marked as a stream
+    export; a full or read-only disk is one line and leaves ``dst`` as it was."""
+    with outdir.StagedDir(dst, outdir.STREAM) as staged, staged.writing():
+        shutil.copytree(src, staged.tmp, dirs_exist_ok=True)
+        staged.commit()
 
 
 def _bars(enabled: bool):
