@@ -425,8 +425,23 @@ def test_compare_and_demo_refuse_a_folder_that_is_not_a_report(cli, tmp_path):
 
 
 def test_report_is_written_into_a_marked_folder_atomically(tmp_path, monkeypatch):
+    """Where the report's files go and what a failure leaves; the figures themselves are
+    stand-ins here (tests/test_report.py checks the real ones)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from vegasim.report import images, plots, timeline
     from vegasim.report.compare import build_report
 
+    def tiny_figure(*a, **kw):
+        return plt.figure(figsize=(1, 1), dpi=20)
+
+    for mod, names in ((plots, ("fig_fps_deadlines", "fig_latency", "fig_object_states", "fig_quality_over_time",
+                                "fig_utilisation")), (timeline, ("fig_gantt",)), (images, ("fig_image_grid",))):
+        for name in names:
+            monkeypatch.setattr(mod, name, tiny_figure)
     runs = [make_report_run(tmp_path / "runs" / "vega", "vega")]
     out = tmp_path / "rep"
     res = build_report(runs, out)
