@@ -7,6 +7,12 @@
   ``u = fx·x/z + W/2``, ``v = fy·y/z + H/2`` in continuous pixel coordinates where pixel ``i``
   covers ``[i, i+1)``; the 3DGS rasterizer evaluates pixel ``i`` at ``i`` with means shifted
   by ``-0.5``, which is the same thing.
+
+A ``cameras.json`` is checked where it is read (:func:`read_cameras_json`): whole positive
+image sizes within :data:`~vegasim.limits.MAX_IMAGE_SIDE` whose render fits in memory,
+finite positive focal lengths giving a field of view of 0.01..179 degrees, finite positions
+within :data:`~vegasim.limits.MAX_COORD_M` and proper rotation matrices, each error one line
+naming the file, the entry and the key.
 """
 
 from __future__ import annotations
@@ -19,6 +25,7 @@ from typing import Sequence
 
 import numpy as np
 
+from . import limits as L
 from .errors import UserError
 
 
@@ -43,8 +50,10 @@ class Camera:
             raise ValueError("camera rotation and position must be finite")
         if abs(np.linalg.det(r) - 1.0) > 1e-3 or np.abs(r.T @ r - np.eye(3)).max() > 1e-3:
             raise ValueError("camera rotation must be a proper rotation matrix")
-        if self.width <= 0 or self.height <= 0 or self.fx <= 0 or self.fy <= 0:
+        if self.width <= 0 or self.height <= 0 or not (self.fx > 0 and self.fy > 0):
             raise ValueError("camera width, height, fx and fy must be positive")
+        if not (math.isfinite(self.fx) and math.isfinite(self.fy)):
+            raise ValueError("camera fx and fy must be finite")
         r.flags.writeable = False
         p.flags.writeable = False
         object.__setattr__(self, "rotation", r)
@@ -210,8 +219,12 @@ def read_cameras_json(path: str | Path) -> list[Camera]:
         raise UserError("is a folder, not a cameras.json file", where=str(path)) from None
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise UserError(f"not JSON ({e})", where=str(path)) from None
+    except (OSError, RecursionError) as e:
+        raise UserError(f"cannot read ({getattr(e, 'strerror', None) or e})", where=str(path)) from None
     if not isinstance(data, list):
         raise UserError("expected a list of camera objects (3DGS cameras.json)", where=str(path))
+    if not data:
+        raise UserError("no cameras (an empty list; a rig needs at least one camera)", where=str(path))
     cams = []
     for i, c in enumerate(data):
         where = f"{path}[{i}]"
@@ -220,21 +233,51 @@ def read_cameras_json(path: str | Path) -> list[Camera]:
         missing = [k for k in ("width", "height", "position", "rotation", "fx", "fy") if k not in c]
         if missing:
             raise UserError(f"missing key(s) {', '.join(missing)}", where=where)
+        w, h = _size(c["width"], "width", where), _size(c["height"], "height", where)
+        why = L.check_image_size(w, h)
+        if why:
+            raise UserError(why, where=where)
+        fx, fy = _number(c["fx"], "fx", where), _number(c["fy"], "fy", where)
+        for key, f, side in (("fx", fx, w), ("fy", fy, h)):
+            fov = math.degrees(2 * math.atan(side / (2 * f))) if f > 0 else 180.0
+            if not (f > 0 and L.MIN_FOV_DEG <= fov <= L.MAX_FOV_DEG):
+                raise UserError(f"{key}: {f:g} px gives a {fov:.4g} degree field of view over {side} px "
+                                f"(expected {L.MIN_FOV_DEG:g}..{L.MAX_FOV_DEG:g})", where=where)
+        rot = _matrix(c["rotation"], (3, 3), "rotation", where)
+        pos = _matrix(c["position"], (3,), "position", where)
+        if np.abs(pos).max() > L.MAX_COORD_M:
+            raise UserError(f"position: beyond ±{L.MAX_COORD_M:g} m", where=where)
         try:
-            cams.append(
-                Camera(
-                    int(c["width"]),
-                    int(c["height"]),
-                    float(c["fx"]),
-                    float(c["fy"]),
-                    np.asarray(c["rotation"], np.float64).reshape(3, 3),
-                    np.asarray(c["position"], np.float64).reshape(3),
-                    name=str(c.get("img_name", i)),
-                )
-            )
+            cams.append(Camera(w, h, fx, fy, rot, pos, name=str(c.get("img_name", i))))
         except (TypeError, ValueError) as e:
             raise UserError(f"bad camera ({e})", where=where) from None
     return cams
+
+
+def _number(v: object, key: str, where: str) -> float:
+    """A finite JSON number (not a bool, not a string)."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise UserError(f"{key}: expected a finite number, got {v!r}"[:300], where=where)
+    return float(v)
+
+
+def _size(v: object, key: str, where: str) -> int:
+    """A whole number of pixels, 1..MAX_IMAGE_SIDE (2000.0 is accepted as 2000)."""
+    f = _number(v, key, where)
+    if not (1 <= f <= L.MAX_IMAGE_SIDE and f == int(f)):
+        raise UserError(f"{key}: expected a whole number of pixels 1..{L.MAX_IMAGE_SIDE}, got {v!r}", where=where)
+    return int(f)
+
+
+def _matrix(v: object, shape: tuple[int, ...], key: str, where: str) -> np.ndarray:
+    """A nested JSON list of finite numbers of ``shape``."""
+    try:
+        a = np.asarray(v, np.float64)
+    except (TypeError, ValueError, OverflowError):
+        a = None
+    if a is None or a.shape != shape or not np.isfinite(a).all():
+        raise UserError(f"{key}: expected {'x'.join(map(str, shape))} finite numbers, got {v!r}"[:300], where=where)
+    return a
 
 
 def write_cameras_json(path: str | Path, cameras: Sequence[Camera]) -> None:

@@ -20,8 +20,14 @@ Model (all times integer ns in the DES, rates in Mbit/s in the trace):
   (media time pauses) until it does.
 
 A trace that never delivers a byte again (all zero) makes :meth:`transfer_end_s` return
-``None``: the link stops, and the player's give-up bound (``network.stall_allowance_s``)
-ends the run.
+``None``, and so does a transfer that would end past what simulated time can hold (2**53 ns,
+a 1 bit/s trace and a megabyte chunk): the link stops, and the player's give-up bound
+(``network.stall_allowance_s``) ends the run. :func:`give_up_message` says what happened in
+one line: which trace, what it delivered, how long was simulated.
+
+Trace files are checked where they are read: rates within 0 or
+[:data:`~vegasim.limits.MIN_MBPS`, :data:`~vegasim.limits.MAX_MBPS`], times within
+:data:`~vegasim.limits.MAX_TRACE_TIME_S`.
 """
 
 from __future__ import annotations
@@ -34,6 +40,7 @@ from typing import Callable, Generator, Sequence
 
 import numpy as np
 
+from . import limits as L
 from .core import Environment, Event
 from .errors import UserError
 
@@ -85,8 +92,12 @@ class BandwidthTrace:
             text = path.read_text()
         except FileNotFoundError:
             raise UserError("bandwidth trace not found", where=str(path)) from None
-        except (UnicodeDecodeError, IsADirectoryError):
+        except IsADirectoryError:
+            raise UserError("is a folder, expected a time_s,mbps CSV", where=str(path)) from None
+        except UnicodeDecodeError:
             raise UserError("not a text file", where=str(path)) from None
+        except OSError as e:
+            raise UserError(f"cannot read ({e.strerror or e})", where=str(path)) from None
         reader = csv.reader(line for line in text.splitlines() if line.strip() and not line.startswith("#"))
         header = next(reader, None)
         if header is None or [h.strip() for h in header] != ["time_s", "mbps"]:
@@ -102,6 +113,11 @@ class BandwidthTrace:
                 raise UserError(f"not numbers: {','.join(row)!r}", where=where) from None
             if not (math.isfinite(t) and math.isfinite(r)) or r < 0 or t < 0:
                 raise UserError("time_s and mbps must be finite numbers >= 0", where=where)
+            if t > L.MAX_TRACE_TIME_S:
+                raise UserError(f"time_s {t:g} is past {L.MAX_TRACE_TIME_S:g} s", where=where)
+            if r > L.MAX_MBPS or 0 < r < L.MIN_MBPS:
+                raise UserError(f"mbps {r:g} is outside 0 or {L.MIN_MBPS:g}..{L.MAX_MBPS:g} "
+                                "(0 is a dead link)", where=where)
             if rows and t <= rows[-1][0]:
                 raise UserError(f"time_s must increase (got {t:g} after {rows[-1][0]:g})", where=where)
             if not rows and t != 0:
@@ -249,6 +265,8 @@ class Link:
         self.on_level = on_level
         self.on_arrival = on_arrival
         self._room: Event | None = None
+        self.stopped_at: int | None = None
+        """The chunk the link gave up on: it would never arrive (see the module docstring)."""
         self.process = env.process(self._run(), name="link")
 
     @property
@@ -276,8 +294,9 @@ class Link:
             yield env.timeout(self.rtt_ns)
             first = env.now
             end_s = self.trace.transfer_end_s(first / NS, c.nbytes)
-            if end_s is None:
-                return  # a dead link: nothing more ever arrives
+            if end_s is None or end_s * NS >= L.MAX_SIM_NS:
+                self.stopped_at = c.index
+                return  # a dead link (or one too slow to finish in representable time)
             end = max(first, int(round(end_s * NS)))
             yield env.timeout(end - first)
             a = Arrival(c.index, request, first, end, c.nbytes)
@@ -289,3 +308,24 @@ class Link:
             if self.on_arrival is not None:
                 self.on_arrival(a)
             self.arrived[c.index].succeed(a)
+
+
+def give_up_message(summary: dict, trace: str, allowance_s: float) -> str:
+    """One line saying why playback gave up (``summary`` is a run's summary.json): which
+    trace, what the link delivered, how much of the video was shown and how long was
+    simulated, against the bound (the video's length plus ``network.stall_allowance_s``)."""
+    sim_s = float(summary.get("simulated_ms") or 0.0) / 1e3
+    shown, total = summary.get("frames_shown", 0), summary.get("video_frames", 0)
+    got = int(summary.get("bytes_downloaded") or 0)
+    mean = float(summary.get("network_mean_mbps") or 0.0)
+    if got == 0:
+        link = f"the link delivered nothing (trace {trace}, mean {mean:g} Mbps)"
+    else:
+        link = f"the link delivered {L.human_bytes(got)} (trace {trace}, mean {mean:g} Mbps)"
+    stalls = float(summary.get("stall_ms") or 0.0)
+    if shown:
+        played = f"{shown} frames shown ({summary.get('video_frames_shown', '?')} of {total} video frames), {stalls:.0f} ms of stalls"
+    else:
+        played = f"playback never started (0 of {total} video frames shown)"
+    return (f"playback gave up after {sim_s:.1f} s simulated: {link}; {played} (the bound is the video's "
+            f"length plus network.stall_allowance_s = {allowance_s:g} s)")

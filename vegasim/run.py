@@ -85,6 +85,10 @@ def run_scenario(scenario_or_path: Scenario | str | Path, *, overrides: Mapping[
         sc = sc.with_overrides({"player.policy": policy.name})
     render = render and sc.output.render
     save = sc.output.save_frames if save_frames is None else save_frames
+    if "layout" not in play_kwargs:  # a hand-made layout (tests, benchmarks) is sized by its maker
+        from .preflight import announce, preflight
+
+        announce(preflight(sc, render=render))  # refuses what cannot fit; says so when it is long
     target = Path(out) if out is not None else default_run_dir(sc)
     rd = RunDir(target)  # refuses a folder that is neither empty nor a previous run
     try:

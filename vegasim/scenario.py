@@ -4,7 +4,10 @@ A scenario is a TOML file with one table per stage of the data flow (DESIGN.md):
 ``[render]``, ``[viewpoint]``, ``[network]``, ``[encoder]``, ``[device]``, ``[player]``,
 ``[output]``. Every key has a default, so the smallest scenario names only its scene. Unknown
 keys, wrong types, out-of-range values and missing files are :class:`UserError` s naming the
-file, the key path and what was expected, in one line.
+file, the key path and what was expected, in one line. Every number must be finite and lie
+in a range the code can represent (:mod:`vegasim.limits`); whether a whole run fits this
+machine (memory, simulated time) is :mod:`vegasim.preflight`'s question, asked by
+``vegasim scenario check`` and before every run.
 
 Relative paths are resolved against the scenario file's folder first and then against the
 project root (where ``traces/`` and ``scenarios/`` live), so that the shipped scenarios can
@@ -17,26 +20,63 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import re
+import string
 import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator, model_validator
 
+from . import limits as L
 from .errors import UserError
 
 PROJECT_ROOT = Path(__file__).resolve().parent.parent
 SCENARIO_DIR = PROJECT_ROOT / "scenarios"
 TRACE_DIR = PROJECT_ROOT / "traces"
 
-PosInt = Annotated[int, Field(gt=0)]
-NonNegFloat = Annotated[float, Field(ge=0)]
+PosInt = Annotated[int, Field(gt=0, le=1_000_000)]
+Count = Annotated[int, Field(ge=0, le=1_000_000)]
+Seconds = Annotated[float, Field(ge=0, le=86_400)]
+Rate = Annotated[float, Field(ge=0, le=L.MAX_FPS)]
+OUTPUT_PLACEHOLDERS = ("name", "policy", "device", "config", "seed")
+PRESET_FPS = 30.0
+"""The frame rate every preset is made at (``vegasim.scene.synth.presets.FPS``)."""
+
+
+def check_output_dir(pattern: str) -> None:
+    """``output.dir`` must be a non-empty path whose ``{...}`` placeholders are among
+    :data:`OUTPUT_PLACEHOLDERS` (literal braces doubled, as in Python's ``str.format``);
+    raises ``ValueError`` saying what is wrong."""
+    if not pattern.strip():
+        raise ValueError("must not be empty")
+    known = ", ".join(f"{{{k}}}" for k in OUTPUT_PLACEHOLDERS)
+    try:
+        fields = [f for _, f, _, _ in string.Formatter().parse(pattern) if f is not None]
+    except ValueError as e:
+        raise ValueError(f"not a valid pattern ({e}); write a literal {{ or }} twice") from None
+    for f in fields:
+        if f not in OUTPUT_PLACEHOLDERS:
+            raise ValueError(f"unknown placeholder {{{f}}} (known: {known})")
+    try:
+        pattern.format(name="n", policy="p", device="d", config="c", seed=0)
+    except (ValueError, TypeError, KeyError, IndexError, AttributeError) as e:
+        raise ValueError(f"cannot be expanded ({e}); placeholders: {known}") from None
+
+
+def _rate(v: float) -> float:
+    """A display rate or frame limiter: 0 (off) or 1..1000 Hz (below 1 Hz a frame waits
+    longer than simulated time can hold over a long run)."""
+    if 0 < v < 1:
+        raise ValueError("must be 0 (off) or at least 1 Hz")
+    return v
 
 
 class _Section(BaseModel):
-    """Base of every scenario table: frozen, unknown keys rejected, docs on every field."""
+    """Base of every scenario table: frozen, unknown keys rejected, docs on every field, no
+    NaN or infinity in any float."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True, allow_inf_nan=False)
 
 
 class MotionSpec(_Section):
@@ -67,18 +107,20 @@ class SceneConfig(_Section):
     segmentation export, vegasim's labels.json, or Gaussian Grouping classifier weights
     .pt/.safetensors/.npz for the PLY's obj_dc_* features); empty: the PLY's own
     ``object_id`` property, else a spatial clustering."""
-    cluster_objects: PosInt = 8
+    cluster_objects: Annotated[int, Field(gt=0, le=4096)] = 8
     """Objects to cluster into when a PLY has no labels."""
     motions: tuple[MotionSpec, ...] = ()
     """Scripted motions for ``ply-motion``."""
-    frames: Annotated[int, Field(ge=0)] = 0
+    frames: Annotated[int, Field(ge=0, le=L.MAX_FRAMES)] = 0
     """Frames to use from the start of the video; 0 uses all of them."""
-    fps: Annotated[float, Field(gt=0)] = 30.0
-    """Video frame rate in frames per second (presets and PLY sequences)."""
-    duration_s: Annotated[float, Field(gt=0)] = 3.0
+    fps: Annotated[float, Field(ge=L.MIN_FPS, le=L.MAX_FPS)] = 30.0
+    """Video frame rate in frames per second of PLY sequences and ``ply-motion``; presets are
+    made at 30 fps and any other value is an error for them."""
+    duration_s: Annotated[float, Field(gt=0, le=L.MAX_TRACE_TIME_S)] = 3.0
     """Length of a ``ply-motion`` video in seconds."""
-    scale: Annotated[float, Field(gt=0)] = 1.0
-    """Multiplies preset Gaussian counts (e.g. 0.25 for quick experiments)."""
+    scale: Annotated[float, Field(gt=0, le=100)] = 1.0
+    """Multiplies preset Gaussian counts (e.g. 0.25 for quick experiments; each object keeps
+    at least 64)."""
     up: tuple[float, float, float] = (0.0, -1.0, 0.0)
     """World up of a PLY scene: orients its training rig and is the default axis of spins,
     bounces and orbits. The default is the COLMAP/3DGS convention (y down), which the real
@@ -90,8 +132,24 @@ class SceneConfig(_Section):
     @field_validator("up", "front")
     @classmethod
     def _nonzero(cls, v: tuple[float, float, float]) -> tuple[float, float, float]:
-        if not all(math.isfinite(c) for c in v) or not any(v):
-            raise ValueError("must be a finite, non-zero [x, y, z] vector")
+        if not all(math.isfinite(c) for c in v) or not 1e-6 <= math.hypot(*v) <= 1e6:
+            raise ValueError("must be a finite, non-zero [x, y, z] vector (length 1e-6..1e6)")
+        return v
+
+    @field_validator("fps")
+    @classmethod
+    def _preset_fps(cls, v: float, info: ValidationInfo) -> float:
+        if info.data.get("source") == "preset" and v != PRESET_FPS:
+            raise ValueError(f"presets are made at {PRESET_FPS:g} fps and cannot be played at another "
+                             "rate; remove the key")
+        return v
+
+    @field_validator("duration_s")
+    @classmethod
+    def _motion_frames(cls, v: float, info: ValidationInfo) -> float:
+        fps = info.data.get("fps")
+        if info.data.get("source") == "ply-motion" and fps and round(v * fps) > L.MAX_FRAMES:
+            raise ValueError(f"duration_s x fps is {v * fps:.3g} frames (at most {L.MAX_FRAMES:,})")
         return v
 
     @model_validator(mode="after")
@@ -104,9 +162,9 @@ class SceneConfig(_Section):
 class RenderConfig(_Section):
     """The display: resolution and field of view of the viewer's camera."""
 
-    width: PosInt = 480
+    width: Annotated[int, Field(gt=0, le=L.MAX_IMAGE_SIDE)] = 480
     """Image width in pixels."""
-    height: PosInt = 270
+    height: Annotated[int, Field(gt=0, le=L.MAX_IMAGE_SIDE)] = 270
     """Image height in pixels."""
     fov_deg: Annotated[float, Field(gt=1, lt=179)] = 60.0
     """Horizontal field of view in degrees (a viewpoint trace may override it per sample)."""
@@ -137,15 +195,15 @@ class NetworkConfig(_Section):
 
     trace: str = "traces/bw-constant-300.csv"
     """Bandwidth trace CSV (time_s, mbps), repeated when the run outlasts it."""
-    rtt_ms: NonNegFloat = 20.0
+    rtt_ms: Annotated[float, Field(ge=0, le=60_000)] = 20.0
     """Round-trip time per chunk request in milliseconds."""
-    startup_s: NonNegFloat = 0.5
+    startup_s: Annotated[float, Field(ge=0, le=3600)] = 0.5
     """Seconds of video buffered before playback starts (start-up delay)."""
-    buffer_s: Annotated[float, Field(gt=0)] = 10.0
+    buffer_s: Annotated[float, Field(gt=0, le=86_400)] = 10.0
     """Player buffer capacity in seconds of video; the link pauses when it is full."""
     on_corrupt: Literal["stop", "conceal"] = "stop"
     """A chunk failing its checksum stops the run, or is concealed by reusing the last good GOV."""
-    stall_allowance_s: NonNegFloat = 30.0
+    stall_allowance_s: Seconds = 30.0
     """Playback gives up when simulated time passes the video's length plus this many seconds
     (a dead or far too slow link ends the run, reporting its stalls, instead of hanging it)."""
 
@@ -153,34 +211,36 @@ class NetworkConfig(_Section):
 class EncoderConfig(_Section):
     """The Vega encoder (paper §5). Defaults reproduce the paper's table sizes."""
 
-    levels: PosInt = 16
+    levels: Annotated[int, Field(gt=0, le=32)] = 16
     """Hash-grid levels L."""
-    features: PosInt = 2
+    features: Annotated[int, Field(gt=0, le=8)] = 2
     """Features per level F."""
-    base_resolution: PosInt = 16
+    base_resolution: Annotated[int, Field(gt=0, le=1 << 20)] = 16
     """Coarsest grid resolution N_min."""
-    finest_resolution: PosInt = 2048
+    finest_resolution: Annotated[int, Field(gt=0, le=1 << 24)] = 2048
     """Finest grid resolution N_max (growth b = exp(ln(N_max/N_min)/(L-1)))."""
     big_log2_table: Annotated[int, Field(ge=8, le=24)] = 19
     """log2 of the big (key-frame) hash table size T."""
     tiny_log2_table: Annotated[int, Field(ge=4, le=20)] = 11
     """log2 of the tiny (residual-frame) hash table size T."""
-    mlp_hidden: PosInt = 64
+    mlp_hidden: Annotated[int, Field(gt=0, le=1024)] = 64
     """Width of the MLP's hidden layers."""
-    mlp_layers: PosInt = 2
+    mlp_layers: Annotated[int, Field(gt=0, le=16)] = 2
     """Number of hidden layers."""
     key_iters: PosInt = 400
     """Training iterations for a key frame's big hash and MLP (paper: 15,000 photometric)."""
-    key_warm_iters: Annotated[int, Field(ge=0)] = 100
+    key_warm_iters: Count = 0
     """Training iterations of every key frame after the first, warm-started from the previous
-    key frame's big hash and MLP (most of a scene does not change between GOVs); 0 trains each
-    key frame from scratch for ``key_iters``."""
+    key frame's big hash and MLP; 0: as many as ``key_iters``, which reaches the first key
+    frame's colour fit (fewer leave the objects that moved since the previous key at their old
+    colours: 50 of 200 steps cost quickstart 10 dB; docs/codec-colour.md). The summary's
+    ``key_quality`` says how far each key frame falls short of the first, and why."""
     residual_iters: PosInt = 60
     """Training iterations for a residual frame's tiny hash (paper: 2,000)."""
-    lr: Annotated[float, Field(gt=0)] = 2e-2
+    lr: Annotated[float, Field(gt=0, le=1)] = 2e-2
     """Adam learning rate for hash tables and MLP (2e-2 trained 2.5 dB better than 1e-2 in
     400 steps on the court preset; docs/benchmarks/colour.md)."""
-    batch: PosInt = 32768
+    batch: Annotated[int, Field(gt=0, le=1 << 22)] = 32768
     """Gaussians × view directions per training step (32768: a 250K-Gaussian key frame takes
     about 40 CPU-seconds; docs/benchmarks/colour.md)."""
     dynamicity: Literal["gradient", "gradient-pixel", "displacement"] = "gradient-pixel"
@@ -192,30 +252,37 @@ class EncoderConfig(_Section):
     """Objects with dyn > threshold store their non-colour attributes in residual frames. The
     paper's 0.5 assumes trained Gaussians' noise floor; on noise-free scenes static objects
     measure 0 and 0.5 drops slow movers (court: 26.7 dB instead of 45; encode.md)."""
-    dyn_iters: PosInt = 8
+    dyn_iters: Annotated[int, Field(gt=0, le=1000)] = 8
     """K, the iterations the gradient magnitudes are averaged over (Eq. 3)."""
-    dyn_width: PosInt = 320
+    dyn_width: Annotated[int, Field(gt=0, le=L.MAX_IMAGE_SIDE)] = 320
     """Training-image width for the dynamicity pass (reduced resolution)."""
     gov: Literal["rd", "fixed"] = "rd"
     """GOV planning: greedy rate-distortion (§5.4) or fixed length."""
-    gov_length: PosInt = 30
+    gov_length: Annotated[int, Field(gt=0, le=10_000)] = 30
     """GOV length in frames when ``gov = "fixed"``; also the longest GOV the RD planner makes."""
-    rd_lambda: Annotated[float, Field(gt=0)] = 0.5
+    rd_lambda: Annotated[float, Field(gt=0, le=1e12)] = 0.5
     """λ in C = R + λ·D (R in bytes, D the SSE over 8-bit RGB of the ``rd_views`` views).
     0.5 starts a new GOV about when residual frames fall to 30 dB on court and kitchen, and
     keeps 30-frame GOVs while they do not (encode.md); the paper's 0.003 never would."""
-    rd_window: PosInt = 5
+    rd_window: Annotated[int, Field(gt=0, le=10_000)] = 5
     """Sliding-window length estimating C_res."""
     quantize: Literal["none", "fp16", "int16"] = "int16"
     """Quantisation of non-colour attributes in residual frames (int16: relative to each
     object's range, scales in log; halves residual geometry at no measurable quality cost)."""
-    rig_width: PosInt = 320
+    rig_width: Annotated[int, Field(gt=0, le=L.MAX_IMAGE_SIDE)] = 320
     """Width of the training rig's images (ground truth for distortion and dynamicity)."""
-    rd_views: PosInt = 6
+    rd_views: Annotated[int, Field(gt=0, le=1000)] = 6
     """Rig views (evenly spaced) whose summed SSE is a frame's distortion D in GOV planning."""
-    quality_views: PosInt = 3
+    quality_views: Annotated[int, Field(gt=0, le=1000)] = 3
     """Cameras of the rig, at the display resolution and between the distortion views, that
     the encoder-only quality (PSNR/SSIM against ground truth) is measured from."""
+
+    @model_validator(mode="after")
+    def _resolutions(self) -> "EncoderConfig":
+        if self.base_resolution > self.finest_resolution:
+            raise ValueError(f"base_resolution ({self.base_resolution}) must not exceed "
+                             f"finest_resolution ({self.finest_resolution})")
+        return self
 
 
 class DeviceConfig(_Section):
@@ -236,7 +303,7 @@ class PlayerConfig(_Section):
 
     policy: str = "vega"
     """Scheduling policy (``vegasim profiles`` lists devices; policies: vega, random, all, ...)."""
-    target_fps: Annotated[float, Field(gt=0)] = 30.0
+    target_fps: Annotated[float, Field(ge=1, le=L.MAX_FPS)] = 30.0
     """Frame-rate target: the frame deadline is 1/target_fps."""
     safety_margin: Annotated[float, Field(ge=0, lt=1)] = 0.1
     """Fraction of each budget held back to absorb latency jitter (0 = the paper's rule)."""
@@ -246,18 +313,19 @@ class PlayerConfig(_Section):
     order: Literal["pipeline", "exact"] = "pipeline"
     """Raster blending order: as the pipeline sorted it (stale for reused objects), or
     re-sorted by true depth (separates stale-order from stale-colour error)."""
-    vsync_hz: NonNegFloat = 0.0
-    """Show frames at the next display refresh of this rate (0: as soon as done)."""
+    vsync_hz: Rate = 0.0
+    """Show frames at the next display refresh of this rate (0: as soon as done; else at
+    least 1 Hz)."""
     policy_params: dict[str, Any] = Field(default_factory=dict)
     """Knobs passed to the policy (its dataclass fields)."""
     stream: str = "vega"
     """Which stream to play: ``vega``, ``3dgs`` (per-frame 3DGS, explicit SH, no hash or MLP)
     or an ablation rung of Fig. 11 (``base``: explicit SH; ``big``: + big hash; ``tiny``:
     + tiny hash; Vega adds dynamicity filtering)."""
-    max_fps: NonNegFloat = 0.0
+    max_fps: Rate = 0.0
     """Frame limiter: start a frame no sooner than 1/max_fps after the previous one started
-    (0: none, the loop runs free as Vega's player does)."""
-    loops: PosInt = 1
+    (0: none, the loop runs free as Vega's player does; else at least 1 Hz)."""
+    loops: Annotated[int, Field(gt=0, le=100_000)] = 1
     """Play the video this many times in a row (long runs from a short stream)."""
     early_cull: bool = True
     """Object-level early culling (paper §6.2). False: no cull task, every object counts as
@@ -271,21 +339,30 @@ class PlayerConfig(_Section):
     forming an object are"; a room around the viewer is a few metres away). Measured both
     ways in docs/benchmarks/player.md."""
 
+    _rates = field_validator("vsync_hz", "max_fps")(_rate)
+
 
 class OutputConfig(_Section):
     """What a run writes."""
 
     dir: str = "runs/{name}-{policy}-{device}"
-    """Run directory; ``{name}``, ``{policy}``, ``{device}``, ``{config}``, ``{seed}`` expand."""
+    """Run directory; ``{name}``, ``{policy}``, ``{device}``, ``{config}``, ``{seed}`` expand
+    (any other placeholder is an error; write a literal brace twice, ``{{``)."""
     save_frames: bool = False
     """Write rendered and ground-truth images per frame."""
     trace: bool = True
     """Write trace.json (Chrome Trace Event format, for Perfetto)."""
     render: bool = True
     """Decode and rasterize every frame to measure quality (False: timeline only)."""
-    fresh_every: Annotated[int, Field(ge=0)] = 10
+    fresh_every: Count = 10
     """Every this many shown frames, also measure the all-computed image (every visible
     object decoded fresh): the encoder's own loss beside the scheduling loss (0: never)."""
+
+    @field_validator("dir")
+    @classmethod
+    def _placeholders(cls, v: str) -> str:
+        check_output_dir(v)
+        return v
 
 
 class Scenario(_Section):
@@ -295,7 +372,7 @@ class Scenario(_Section):
     """Scenario name; defaults to the file's stem."""
     description: str = ""
     """One line saying what the scenario is for."""
-    seed: Annotated[int, Field(ge=0)] = 0
+    seed: Annotated[int, Field(ge=0, le=(1 << 63) - 1)] = 0
     """Seed of every random stream of the run (jitter, random policy, generators)."""
     scene: SceneConfig = SceneConfig()
     render: RenderConfig = RenderConfig()
@@ -318,10 +395,11 @@ class Scenario(_Section):
         blob = json.dumps(self.to_dict(), sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
-    def resolve_path(self, value: str, key: str) -> Path:
-        """Resolve a path-valued key (see the module docstring); a missing file is a
-        :class:`UserError` naming the scenario file and the key."""
-        return resolve_path(value, key, Path(self.source_file) if self.source_file else None)
+    def resolve_path(self, value: str, key: str, kind: str | None = None) -> Path:
+        """Resolve a path-valued key (see the module docstring); a missing file, or a folder
+        where a file is meant (``kind``, :func:`resolve_path`), is a :class:`UserError` naming
+        the scenario file and the key."""
+        return resolve_path(value, key, Path(self.source_file) if self.source_file else None, kind)
 
     def with_overrides(self, overrides: dict[str, Any]) -> "Scenario":
         """A copy with dotted-key overrides applied (``{"player.policy": "random"}``), validated."""
@@ -356,6 +434,8 @@ def load_scenario(name_or_path: str | Path, overrides: dict[str, Any] | None = N
         raise UserError(f"not valid TOML ({e})", where=str(path)) from None
     except UnicodeDecodeError:
         raise UserError("not a text file", where=str(path)) from None
+    except OSError as e:
+        raise UserError(f"cannot read ({e.strerror or e})", where=str(path)) from None
     data.setdefault("name", path.stem)
     for dotted, value in (overrides or {}).items():
         _set_dotted(data, dotted, value)
@@ -365,10 +445,18 @@ def load_scenario(name_or_path: str | Path, overrides: dict[str, Any] | None = N
     return scenario
 
 
+PATH_KINDS: dict[str, str] = {
+    "scene.labels": "file", "viewpoint.trace": "file", "network.trace": "file", "device.name": "file",
+}  # fmt: skip
+"""Whether each path-valued key names a file or a folder (``scene.path`` depends on the source)."""
+
+
 def check_files(s: Scenario) -> None:
-    """Every file a scenario names must exist; raises :class:`UserError` otherwise."""
+    """Every file a scenario names must exist and be a file (or a folder where one is meant);
+    raises :class:`UserError` otherwise."""
     if s.scene.source != "preset":
-        s.resolve_path(s.scene.path, "scene.path")
+        kind = "folder" if s.scene.source == "ply-sequence" else "file"
+        s.resolve_path(s.scene.path, "scene.path", kind=kind)
     if s.scene.labels:
         s.resolve_path(s.scene.labels, "scene.labels")
     if s.viewpoint.trace:
@@ -378,32 +466,51 @@ def check_files(s: Scenario) -> None:
         s.resolve_path(s.device.name, "device.name")
 
 
-def resolve_path(value: str, key: str, scenario_file: Path | None) -> Path:
-    """Resolve ``value`` against the scenario's folder, then the project root."""
+def resolve_path(value: str, key: str, scenario_file: Path | None, kind: str | None = None) -> Path:
+    """Resolve ``value`` against the scenario's folder, the working directory, then the
+    project root. ``kind`` (``"file"`` or ``"folder"``; default: :data:`PATH_KINDS`) is what
+    the key must name: the wrong one is a :class:`UserError` as a missing path is."""
+    where = f"{scenario_file}: {key}" if scenario_file else key
+    if not value.strip():
+        raise UserError("empty path", where=where)
     p = Path(value).expanduser()
     candidates = [p] if p.is_absolute() else []
     if not p.is_absolute():
         if scenario_file is not None:
             candidates.append(scenario_file.parent / p)
         candidates += [Path.cwd() / p, PROJECT_ROOT / p]
+    kind = kind or PATH_KINDS.get(key)
     for c in candidates:
         if c.exists():
+            if kind == "file" and not c.is_file():
+                raise UserError(f"{value} is {'a folder' if c.is_dir() else 'not a regular file'}, "
+                                "expected a file", where=where)
+            if kind == "folder" and not c.is_dir():
+                raise UserError(f"{value} is a file, expected a folder", where=where)
             return c
-    where = f"{scenario_file}: {key}" if scenario_file else key
     raise UserError(f"file not found: {value}", where=where)
+
+
+_KEY = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*")
 
 
 def parse_override(text: str) -> tuple[str, Any]:
     """``key.path=value`` from the command line; the value is read as TOML when it parses
-    (numbers, booleans, arrays, quoted strings) and as a bare string otherwise."""
+    (numbers, booleans, arrays, quoted strings) and as a bare string otherwise. A missing or
+    malformed key is a :class:`UserError` quoting the whole argument."""
     if "=" not in text:
         raise UserError(f"expected key=value, got {text!r}", where="--set")
-    key, raw = text.split("=", 1)
+    key, raw = (part.strip() for part in text.split("=", 1))
+    if not key:
+        raise UserError(f"no key before '=' in {text!r} (expected key.path=value; "
+                        "`vegasim scenario keys` lists them)", where="--set")
+    if not _KEY.fullmatch(key):
+        raise UserError(f"{key!r} is not a key path like player.policy (in {text!r})", where="--set")
     try:
         value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
         value = raw
-    return key.strip(), value
+    return key, value
 
 
 def _set_dotted(data: dict, dotted: str, value: Any) -> None:
@@ -452,5 +559,28 @@ def field_docs(model: type[BaseModel] = Scenario, prefix: str = "") -> list[tupl
             rows += field_docs(ann, f"{prefix}{name}.")
             continue
         default = f.get_default(call_default_factory=True)
-        rows.append((f"{prefix}{name}", json.dumps(default, default=str), f.description or ""))
+        doc = f.description or ""
+        rng = _range_text(f.metadata)
+        rows.append((f"{prefix}{name}", json.dumps(default, default=str), f"{doc} Range {rng}." if rng else doc))
     return rows
+
+
+def _range_text(metadata: list[Any]) -> str:
+    """A field's numeric bounds in interval notation (``[0, 60000]``, ``(0, 1]``), or ""."""
+    lo = hi = None
+    lo_open = hi_open = False
+    for m in metadata:
+        for attr, is_lo, is_open in (("ge", True, False), ("gt", True, True), ("le", False, False), ("lt", False, True)):
+            v = getattr(m, attr, None)
+            if v is None:
+                continue
+            if is_lo:
+                lo, lo_open = v, is_open
+            else:
+                hi, hi_open = v, is_open
+    if lo is None and hi is None:
+        return ""
+    num = lambda v: f"{v:,}" if isinstance(v, int) else f"{v:g}"  # noqa: E731
+    left = "(-inf" if lo is None else ("(" if lo_open else "[") + num(lo)
+    right = "inf)" if hi is None else num(hi) + (")" if hi_open else "]")
+    return f"{left}, {right}"

@@ -13,6 +13,10 @@ headset's pose rate, by default): :func:`orbit` (circling or sweeping around the
 few hundred degrees per second and back). :func:`default_viewpoint` orbits a scene that
 ships no trace, and :func:`viewpoint_for` gives what a scenario's ``[viewpoint]`` table asks
 for. Generators are seeded (``np.random.default_rng``) and deterministic.
+
+A trace file is checked where it is read: finite numbers, times within ±1e6 s and strictly
+increasing, positions within :data:`~vegasim.limits.MAX_COORD_M`, quaternions of length
+1e-6..1e6 (normalised on load; a length of 1e-300 has no direction float64 can recover).
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ from typing import Sequence
 
 import numpy as np
 
+from . import limits as L
 from .camera import Camera, rotmat_to_quat
 from .errors import UserError
 
@@ -163,8 +168,12 @@ class ViewpointTrace:
             text = path.read_text()
         except FileNotFoundError:
             raise UserError("viewpoint trace not found", where=where) from None
-        except (OSError, UnicodeDecodeError) as e:
-            raise UserError(f"cannot read viewpoint trace ({e})", where=where) from None
+        except IsADirectoryError:
+            raise UserError("is a folder, expected a viewpoint trace CSV", where=where) from None
+        except UnicodeDecodeError:
+            raise UserError("not a text file (a viewpoint trace is CSV)", where=where) from None
+        except OSError as e:
+            raise UserError(f"cannot read viewpoint trace ({e.strerror or e})", where=where) from None
         rows = list(csv.reader(text.splitlines()))
         rows = [(k + 1, r) for k, r in enumerate(rows) if r and any(c.strip() for c in r)]
         if not rows:
@@ -196,8 +205,18 @@ class ViewpointTrace:
             if k and data[k, 0] <= data[k - 1, 0]:
                 raise UserError(f"line {line}, column time_s: times must be strictly "
                                 f"increasing ({data[k, 0]:g} after {data[k - 1, 0]:g})", where=where)
+            if not abs(data[k, 0]) <= L.MAX_TRACE_TIME_S:
+                raise UserError(f"line {line}, column time_s: {data[k, 0]:g} is beyond "
+                                f"±{L.MAX_TRACE_TIME_S:g} s", where=where)
+            if np.abs(data[k, 1:4]).max() > L.MAX_COORD_M:
+                raise UserError(f"line {line}, columns px..pz: a position beyond "
+                                f"±{L.MAX_COORD_M:g} m", where=where)
             if not np.any(data[k, 4:8]):
                 raise UserError(f"line {line}, columns qw..qz: zero quaternion", where=where)
+            qlen = math.hypot(*data[k, 4:8])
+            if not 1e-6 <= qlen <= 1e6:
+                raise UserError(f"line {line}, columns qw..qz: quaternion length {qlen:.3g} "
+                                "(expected about 1; 1e-6..1e6 is accepted and normalised)", where=where)
             if with_fov and not 1.0 < data[k, 8] < 179.0:
                 raise UserError(f"line {line}, column {FOV_COLUMN}: expected 1 < fov < 179 "
                                 f"degrees (got {data[k, 8]:g})", where=where)

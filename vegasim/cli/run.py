@@ -66,8 +66,11 @@ def run(args: argparse.Namespace) -> int:
     if s["gave_up"]:
         # The run is written (its stalls are in summary.json), but playback did not finish:
         # a script should not take it for a good run.
-        sys.stderr.write(f"vegasim run: error: playback gave up after {s['stall_ms']:.0f} ms of stalls "
-                         f"({s['frames_shown']} frames shown; network.stall_allowance_s)\n")
+        from ..network import give_up_message
+        from ..run import resolve
+
+        net = resolve(args.scenario, overrides).network
+        sys.stderr.write(f"vegasim run: error: {give_up_message(s, net.trace, net.stall_allowance_s)}\n")
         return 2
     return 0
 

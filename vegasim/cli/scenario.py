@@ -1,8 +1,13 @@
 """Check a scenario file, or show it fully resolved with every default filled in.
 
-``vegasim scenario check FILE...`` validates each file (keys, types, ranges, the files it
-names) and prints ``ok``; ``vegasim scenario show FILE`` prints the resolved scenario as
-TOML; ``vegasim scenario keys`` prints every key with its default and meaning.
+``vegasim scenario check FILE...`` validates each file as a run would before it starts, and
+prints ``ok`` and what the run will cost: keys, types, finite numbers in representable
+ranges, ``output.dir`` placeholders; the files it names (a device profile loaded and
+validated, the bandwidth and viewpoint traces read, a PLY scene's frame 0, labels and
+motions); whether the run fits this machine (memory, simulated time: refused in one line
+when it cannot) and a rough size and time estimate. ``vegasim scenario show FILE`` prints
+the resolved scenario as TOML; ``vegasim scenario keys`` prints every key with its default
+and meaning.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ def run(args: argparse.Namespace) -> int:
     import tomli_w
 
     from ..errors import UserError
+    from ..preflight import check_scenario
     from ..scenario import field_docs, load_scenario, parse_override
 
     w = sys.stdout.write
@@ -36,7 +42,9 @@ def run(args: argparse.Namespace) -> int:
     for f in args.files:
         s = load_scenario(f, overrides)
         if args.action == "check":
+            est = check_scenario(s)
             w(f"{f}: ok ({s.name}, scene {s.scene.source}:{s.scene.preset if s.scene.source == 'preset' else s.scene.path}, hash {s.content_hash()})\n")
+            w(f"  {est.line()}\n")
         else:
             w(f"# {f}, resolved (content hash {s.content_hash()})\n")
             w(tomli_w.dumps(_drop_empty(s.to_dict())))

@@ -74,8 +74,10 @@ def run(args: argparse.Namespace) -> int:
         from ..report.runs import load_run
         from ..report.style import setup_matplotlib
         from ..report.timeline import fig_frame_timeline
+        from ..viz.runview import check_tables
 
         r = load_run(run_dir, need=("summary.json", "frames.csv", "objects.csv", "trace.json"))
+        check_tables(r)
         if args.frame is not None and args.frame not in set(r.frames["frame"]):
             raise UserError(f"frame {args.frame} was not shown (frames 0..{int(r.frames['frame'].max())})",
                             where="--frame")

@@ -117,17 +117,28 @@ def _integral(a: np.ndarray, where: str, what: str) -> np.ndarray:
     if bad.any():
         i = int(np.argmax(bad))
         raise UserError(f"{what}: label {a[i]!r} at index {i} is not a whole number", where=where)
+    if r.size and (r.min() < np.iinfo(np.int32).min or r.max() > np.iinfo(np.int32).max):
+        raise UserError(f"{what}: labels do not fit in int32", where=where)
     return r.astype(np.int32)
 
 
 # -- label files -------------------------------------------------------------------------
+def _check_is_file(path: Path) -> None:
+    """A labels path must be an existing regular file: a folder or a missing path is a
+    UserError saying which."""
+    if path.is_file():
+        return
+    if path.is_dir():
+        raise UserError("is a folder, expected a label file (.json, .npy) or classifier weights", where=str(path))
+    raise UserError("label file not found" if not path.exists() else "not a regular file", where=str(path))
+
+
 def read_label_file(path: str | Path) -> Labels:
     """A sidecar label file (JSON array, ``.npy`` array, the real scene's segmentation
     export, or vegasim's ``labels.json``); see the module docstring."""
     path = Path(path)
     where = str(path)
-    if not path.is_file():
-        raise UserError("label file not found", where=where)
+    _check_is_file(path)
     if path.suffix.lower() == ".npy":
         try:
             arr = np.load(path, allow_pickle=False)
@@ -144,6 +155,8 @@ def read_label_file(path: str | Path) -> Labels:
         data = json.loads(path.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise UserError(f"not JSON ({e})", where=where) from None
+    except (OSError, RecursionError) as e:
+        raise UserError(f"cannot read ({getattr(e, 'strerror', None) or e})", where=where) from None
     if isinstance(data, list):
         try:
             arr = np.asarray(data, dtype=np.float64)
@@ -423,6 +436,7 @@ def resolve_labels(
     n = ply.n
     if labels:
         lp = Path(labels)
+        _check_is_file(lp)
         if is_classifier_file(lp):
             return grouping_labels(ply, lp)
         lab = read_label_file(lp)

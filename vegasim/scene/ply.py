@@ -30,6 +30,13 @@ Opacities of exactly 0 or 1 are clipped to ``[1e-12, 1 - 2^-24]`` so that their 
 finite, and scales of 0 to 1e-30. For a bit-exact copy of a file use :func:`read_ply_raw` and
 :func:`write_ply_raw`, which move the stored (un-activated) values untouched.
 
+Checks on read (:func:`read_ply_file`), each a one-line :class:`UserError` naming the file,
+the property and the row: every float finite; means within
+:data:`~vegasim.limits.MAX_COORD_M`; log-scales within
+[:data:`~vegasim.limits.LOG_SCALE_MIN`, :data:`~vegasim.limits.LOG_SCALE_MAX`] (a trained
+Gaussian is far inside; beyond it the renderer's projected covariances overflow float32); SH
+coefficients within ±:data:`~vegasim.limits.MAX_SH`; no all-zero rotation.
+
 Speed: the header is parsed here and the body is read with a single ``np.fromfile`` into a
 structured dtype, then gathered into columns; 250K Gaussians load in tens of milliseconds
 (docs/benchmarks/ply.md). ``plyfile`` is not used (without its memory map it takes seconds).
@@ -37,6 +44,7 @@ structured dtype, then gathered into columns; 250K Gaussians load in tens of mil
 
 from __future__ import annotations
 
+import math
 import os
 import re
 from dataclasses import dataclass, field
@@ -45,6 +53,7 @@ from typing import Mapping
 
 import numpy as np
 
+from .. import limits as L
 from ..errors import UserError
 from ..gaussians import Gaussians
 
@@ -352,6 +361,14 @@ def read_ply_file(path: str | Path) -> PlyFile:
                 where=where,
             )
 
+    _check_range(block, col, ["x", "y", "z"], -L.MAX_COORD_M, L.MAX_COORD_M,
+                 f"a position beyond ±{L.MAX_COORD_M:g} m", where)
+    _check_range(block, col, ["scale_0", "scale_1", "scale_2"], L.LOG_SCALE_MIN, L.LOG_SCALE_MAX,
+                 f"a log-scale outside {L.LOG_SCALE_MIN:g}..{L.LOG_SCALE_MAX:.1f} "
+                 f"(scales of e^{L.LOG_SCALE_MIN:g}..{math.exp(L.LOG_SCALE_MAX):g} m)", where)
+    _check_range(block, col, ["f_dc_0", "f_dc_1", "f_dc_2"] + rest_names, -L.MAX_SH, L.MAX_SH,
+                 f"an SH coefficient beyond ±{L.MAX_SH:g}", where)
+
     def cols(names: list[str]) -> np.ndarray:  # [N, len(names)], a view when adjacent
         c = [col[k] for k in names]
         if c == list(range(c[0], c[0] + len(c))):
@@ -377,14 +394,7 @@ def read_ply_file(path: str | Path) -> PlyFile:
     # are, so that writing a record and reading it back gives the same quaternions exactly.
     unit = np.abs(qn - 1.0) <= 2.0**-22
     quats = np.where(unit[:, None], rot, rot / qn[:, None]).astype(np.float32)
-    with np.errstate(over="ignore"):
-        scales = np.exp(log_scale).astype(np.float32)
-    if n and not np.isfinite(scales).all():
-        row = int(np.argwhere(~np.isfinite(scales))[0, 0])
-        raise UserError(
-            f"scale at row {row} overflows: exp of log-scale {log_scale[row].max():.4g}",
-            where=where,
-        )
+    scales = np.exp(log_scale).astype(np.float32)  # finite and normal: log-scales are in range
     # Stable sigmoid in float64: exp(-log(1 + exp(-x))).
     opac = np.exp(-np.logaddexp(0.0, -logit)).astype(np.float32)
 
@@ -493,6 +503,23 @@ def _float_block(table: np.ndarray, names: list[str]) -> tuple[np.ndarray, dict[
     for j, k in enumerate(names):
         out[:, j] = table[k]
     return out, {k: j for j, k in enumerate(names)}
+
+
+def _check_range(block: np.ndarray, col: Mapping[str, int], names: list[str], lo: float, hi: float,
+                 what: str, where: str) -> None:
+    """Every value of the columns ``names`` within [lo, hi]; else a UserError naming the first
+    offending property and row."""
+    if not block.shape[0] or not names:
+        return
+    idx = [col[k] for k in names]
+    sub = block[:, idx]
+    bad = (sub < lo) | (sub > hi)
+    if not bad.any():
+        return
+    rows = np.where(bad.any(axis=0), np.argmax(bad, axis=0), block.shape[0])
+    j = int(np.argmin(rows))
+    row = int(rows[j])
+    raise UserError(f"vertex property {names[j]!r} is {float(sub[row, j]):g} at row {row}: {what}", where=where)
 
 
 def _object_ids(col: np.ndarray, where: str) -> np.ndarray:

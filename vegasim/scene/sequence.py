@@ -124,6 +124,11 @@ class PlySequence(SceneSource):
         if not self.folder.is_dir():
             raise UserError("PLY sequence folder not found", where=str(self.folder))
         self.files = self._list_frames(self.folder)
+        for side in ("cameras.json", "labels.json"):
+            sp = self.folder / side
+            if sp.exists() and not sp.is_file():
+                raise UserError(f"{side} is {'a folder' if sp.is_dir() else 'not a regular file'}; "
+                                "a PLY folder's sidecars must be files", where=str(self.folder))
         self.name = self.folder.name
         self.fps = float(fps)
         self.n_frames = len(self.files) if frames <= 0 else min(frames, len(self.files))

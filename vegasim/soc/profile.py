@@ -3,7 +3,11 @@
 A profile is data (``vegasim/soc/profiles/<name>.toml``), each number with a comment saying
 where it came from. It is parsed into frozen records and validated before anything runs:
 unknown keys, unknown tasks or features, a task with no model on a processor a configuration
-needs, and models that predict negative latencies on the sizes they will see are errors.
+needs, and models that predict negative latencies on the sizes they will see are errors. Every
+number must be finite and within a range the simulation can hold: at most
+:data:`MAX_FIXED_MS` per task and :data:`MAX_COEF_MS` per unit of a feature (a model that
+predicts days per task would carry simulated time past what it can represent exactly),
+powers up to 1 kW, up to 64 lanes.
 
 Layout::
 
@@ -44,17 +48,24 @@ TASKS: Mapping[str, str] = MappingProxyType(
 ProcessorKind = Literal["cpu", "gpu", "npu"]
 
 
+MAX_FIXED_MS = 60_000.0
+"""Largest fixed cost ``a_ms`` of a latency model (a minute per task)."""
+MAX_COEF_MS = 1.0
+"""Largest cost per unit of a feature (a millisecond per Gaussian, pixel or byte)."""
+Watts = Annotated[float, Field(ge=0, le=1000)]
+
+
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class ProcessorSpec(_Strict):
     """One processor of a device."""
 
     kind: ProcessorKind
-    lanes: Annotated[int, Field(gt=0)] = 1
-    idle_w: Annotated[float, Field(ge=0)]
-    active_w: Annotated[float, Field(ge=0)]
+    lanes: Annotated[int, Field(gt=0, le=64)] = 1
+    idle_w: Watts
+    active_w: Watts
     jitter_sigma: Annotated[float, Field(ge=0, le=1)] = 0.0
 
 
@@ -66,9 +77,9 @@ class ThermalSpec(_Strict):
     linearly, ``speed = max(min_speed, 1 − slope·(h − threshold))``.
     """
 
-    tau_s: Annotated[float, Field(gt=0)] = 20.0
+    tau_s: Annotated[float, Field(ge=1e-3, le=1e6)] = 20.0
     threshold: Annotated[float, Field(ge=0, le=1)] = 0.6
-    slope: Annotated[float, Field(ge=0)] = 1.0
+    slope: Annotated[float, Field(ge=0, le=1e3)] = 1.0
     min_speed: Annotated[float, Field(gt=0, le=1)] = 0.5
 
 
@@ -147,10 +158,17 @@ def load_profile(name_or_path: str | Path) -> DeviceProfile:
             )
     if not p.exists():
         raise UserError("file not found", where=str(p))
+    if not p.is_file():
+        raise UserError("is a folder, expected a device profile TOML" if p.is_dir() else "not a regular file",
+                        where=str(p))
     try:
         data = tomllib.loads(p.read_text())
     except tomllib.TOMLDecodeError as e:
         raise UserError(f"not valid TOML ({e})", where=str(p)) from None
+    except UnicodeDecodeError:
+        raise UserError("not a text file (a device profile is TOML)", where=str(p)) from None
+    except OSError as e:
+        raise UserError(f"cannot read ({e.strerror or e})", where=str(p)) from None
     return parse_profile(data, str(p))
 
 
@@ -162,6 +180,9 @@ def parse_profile(data: dict, where: str) -> DeviceProfile:
         err = e.errors(include_url=False)[0]
         loc = ".".join(str(x) for x in err["loc"])
         msg = "unknown key" if err["type"] == "extra_forbidden" else err["msg"]
+        got = err.get("input")
+        if err["type"] != "extra_forbidden" and isinstance(got, (int, float, str)) and not isinstance(got, bool):
+            msg += f" (got {got!r})"
         raise UserError(f"{loc}: {msg}", where=where) from None
     models: dict[tuple[str, str], LatencyModel] = {}
     for task, per_proc in raw.tasks.items():
@@ -184,6 +205,12 @@ def parse_profile(data: dict, where: str) -> DeviceProfile:
             bad = [k for k, v in [("a_ms", a), *table.items()] if not math.isfinite(v) or v < 0]
             if bad:
                 raise UserError(f"{key}.{bad[0]}: must be a finite number >= 0", where=where)
+            if a > MAX_FIXED_MS:
+                raise UserError(f"{key}.a_ms: {a:g} ms is more than {MAX_FIXED_MS:g} ms per task", where=where)
+            big = [k for k, v in table.items() if v > MAX_COEF_MS]
+            if big:
+                raise UserError(f"{key}.{big[0]}: {table[big[0]]:g} ms per unit is more than "
+                                f"{MAX_COEF_MS:g}", where=where)
             models[(task, proc)] = LatencyModel(a, table, task=task, processor=proc)
     if not any(p.kind == "gpu" for p in raw.processors.values()):
         raise UserError("processors: a device needs a GPU (the final raster runs on it)", where=where)

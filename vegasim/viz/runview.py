@@ -8,6 +8,11 @@ playback started (``t0`` is summary.json's ``startup_ms``), exactly as the playe
 Object states and priorities come from objects.csv; each object's box is the bounding box of
 its Gaussians in the frame shown (the culling test used the stream's per-frame boxes, which
 the encoder takes from the same Gaussians).
+
+A run directory may have been cut short (a full disk, a copy interrupted): :func:`check_tables`
+reads frames.csv and objects.csv as complete tables (the last line ended, the columns the views
+read present, numeric and filled, shown frames strictly increasing) or says in one line which
+file is damaged and how, before any view trips over a half row.
 """
 
 from __future__ import annotations
@@ -23,6 +28,48 @@ from ..errors import UserError
 from ..report.runs import Run, check_run_dir, load_run
 
 VIZ_FILES = ("summary.json", "frames.csv", "objects.csv", "scenario.json")
+FRAME_COLUMNS = ("frame", "video_frame", "start_ns", "end_ns", "display_ns", "latency_ms", "deadline_met")
+"""The frames.csv columns the views read; every row has them filled."""
+OBJECT_COLUMNS = ("frame", "object", "state")
+"""The objects.csv columns the views read (``prio`` may be empty: culled objects have none)."""
+
+
+def check_tables(run: Run) -> None:
+    """frames.csv and objects.csv of ``run`` loaded and complete (see the module docstring);
+    else a one-line :class:`UserError` naming the file."""
+    import pandas as pd
+
+    for name, attr, cols in (("frames.csv", "frames", FRAME_COLUMNS), ("objects.csv", "objects", OBJECT_COLUMNS)):
+        path = run.path / name
+        where = str(path)
+        with open(path, "rb") as f:
+            size = f.seek(0, 2)
+            if size == 0:
+                raise UserError("is empty (the run was cut short?)", where=where)
+            f.seek(size - 1)
+            if f.read(1) != b"\n":
+                raise UserError("is truncated: its last line is incomplete (the run was cut short?)", where=where)
+        try:
+            df = getattr(run, attr)
+        except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError, ValueError) as e:
+            raise UserError(f"is not a readable CSV table ({str(e).splitlines()[0] if str(e) else e})",
+                            where=where) from None
+        missing = [c for c in cols if c not in df.columns]
+        if missing:
+            raise UserError(f"has no column {missing[0]!r} (not a vegasim run table, or truncated)", where=where)
+        if not len(df):
+            raise UserError("has no rows (no frame was shown)", where=where)
+        for c in cols:
+            if c == "state":
+                ok = df[c].notna().all()
+            elif c == "deadline_met":
+                ok = df[c].dtype == bool
+            else:
+                ok = df[c].dtype.kind in "iuf" and bool(np.isfinite(df[c].to_numpy(np.float64)).all())
+            if not ok:
+                raise UserError(f"column {c!r} has empty or non-numeric values (a damaged row?)", where=where)
+        if attr == "frames" and not (np.diff(df["frame"].to_numpy()) > 0).all():
+            raise UserError("shown frames are not strictly increasing (a damaged row?)", where=where)
 
 SH_C0 = 0.28209479177387814
 
@@ -50,12 +97,16 @@ class RunView:
         check_run_dir(run_dir, VIZ_FILES)
         self.run: Run = load_run(run_dir, need=VIZ_FILES)
         self.path = self.run.path
+        check_tables(self.run)
 
     @cached_property
     def scenario(self) -> Any:
         from ..scenario import Scenario
 
-        data = dict(self.run.scenario or {})
+        try:
+            data = dict(self.run.scenario or {})
+        except (ValueError, OSError) as e:  # json.JSONDecodeError is a ValueError
+            raise UserError(f"scenario.json is not readable JSON ({e})", where=str(self.path)) from None
         try:
             return Scenario.model_validate(data)
         except Exception as e:  # noqa: BLE001 - pydantic's message is long; the first line says it
@@ -97,6 +148,9 @@ class RunView:
         k = self.check_frame(k)
         rec = self.frames.loc[k].to_dict()
         v = int(rec["video_frame"])
+        if not 0 <= v < self.scene.n_frames:
+            raise UserError(f"frames.csv: shown frame {k} plays video frame {v}, but the scene has "
+                            f"{self.scene.n_frames}", where=str(self.path))
         g = self.scene.frame(v)
         step = max(1, int(np.ceil(g.n / max_points)))
         idx = np.arange(0, g.n, step)
