@@ -22,6 +22,7 @@ from .common import (
     FOV_CLAMP,
     LAMBDA_FLOOR,
     NEAR_Z,
+    SCALE_PX_MAX,
     SH_C0,
     SH_C1,
     SH_C2,
@@ -40,6 +41,19 @@ _POWER_SLACK = 1e-7
 _SPAN_SLACK = 1e-6  # pixels
 _C2_0, _C2_1, _C2_2, _C2_3, _C2_4 = SH_C2
 _C3_0, _C3_1, _C3_2, _C3_3, _C3_4, _C3_5, _C3_6 = SH_C3
+
+
+@njit(inline="always")
+def _clamp_int(v, lo, hi):
+    """``int(v)`` (truncation towards zero) clamped to ``[lo, hi]``, NaN giving ``lo``. The
+    float is clamped *before* it is converted: converting a float beyond the int64 range is
+    undefined (x86 gives INT64_MIN), which once turned a huge splat's tile rectangle inside
+    out and sent the binning past the end of its arrays."""
+    if v >= hi:
+        return hi
+    if v > lo:
+        return int(v)
+    return lo
 
 
 @njit(inline="always")
@@ -85,12 +99,17 @@ def preprocess(
     wv, tv, campos, fx, fy, width, height, tanfx, tanfy,  # [3,3] [3] [3]
     packed, rect, depth32,  # out: [M, PACK] f64, [M, 4] i32, [M] f32
 ):
-    """preprocessCUDA for the Gaussians ``idx``; rows that are not drawn get an empty rect."""
+    """preprocessCUDA for the Gaussians ``idx``; rows that are not drawn get an empty rect.
+    Linear scales are capped at ``cap * tz`` (:func:`vegasim.render.common.scale_cap`, the
+    same expression), so every rect lies inside the tile grid whatever the input."""
     m = idx.shape[0]
     gx = (width + TILE - 1) // TILE
     gy = (height + TILE - 1) // TILE
     limx = FOV_CLAMP * tanfx
     limy = FOV_CLAMP * tanfy
+    hx = fx * (FOV_CLAMP * tanfx)
+    hy = fy * (FOV_CLAMP * tanfy)
+    cap = SCALE_PX_MAX / math.sqrt(fx * fx + hx * hx + fy * fy + hy * hy)
     k = sh.shape[1]
     for j in prange(m):
         rect[j, 0] = 0
@@ -119,7 +138,10 @@ def preprocess(
         r20 = 2.0 * (qx * qz - qw * qy)
         r21 = 2.0 * (qy * qz + qw * qx)
         r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
-        s0, s1, s2 = np.float64(scales[i, 0]), np.float64(scales[i, 1]), np.float64(scales[i, 2])
+        smax = cap * tz
+        s0 = min(np.float64(scales[i, 0]), smax)
+        s1 = min(np.float64(scales[i, 1]), smax)
+        s2 = min(np.float64(scales[i, 2]), smax)
         m00, m01, m02 = r00 * s0, r01 * s1, r02 * s2
         m10, m11, m12 = r10 * s0, r11 * s1, r12 * s2
         m20, m21, m22 = r20 * s0, r21 * s1, r22 * s2
@@ -153,19 +175,21 @@ def preprocess(
         b = t00 * w0 + t01 * w1 + t02 * w2
         c = t10 * w0 + t11 * w1 + t12 * w2 + COV2D_BLUR
         det = a * c - b * b
-        if det == 0.0:
+        if det <= 0.0:  # only rounding gets here (det >= 0.09 in exact arithmetic)
             continue
         ca, cb, cc = c / det, -b / det, a / det
         mid = 0.5 * (a + c)
         lam = mid + math.sqrt(max(LAMBDA_FLOOR, mid * mid - det))
-        radius = math.ceil(3.0 * math.sqrt(lam))
+        radius = np.ceil(3.0 * math.sqrt(lam))  # a float: math.ceil would give an int64
         mx = fx * tx / tz + width / 2.0 - 0.5
         my = fy * ty / tz + height / 2.0 - 0.5
-        x0 = min(gx, max(0, int((mx - radius) / TILE)))
-        y0 = min(gy, max(0, int((my - radius) / TILE)))
-        x1 = min(gx, max(0, int((mx + radius + TILE - 1) / TILE)))
-        y1 = min(gy, max(0, int((my + radius + TILE - 1) / TILE)))
-        if (x1 - x0) * (y1 - y0) == 0:
+        # getRect, clamped to the grid in float before the conversion (C's (int) truncates
+        # towards zero; both ends are clamped at 0 after it).
+        x0 = _clamp_int((mx - radius) / TILE, 0, gx)
+        y0 = _clamp_int((my - radius) / TILE, 0, gy)
+        x1 = _clamp_int((mx + radius + TILE - 1) / TILE, 0, gx)
+        y1 = _clamp_int((my + radius + TILE - 1) / TILE, 0, gy)
+        if x1 <= x0 or y1 <= y0:
             continue
         rect[j, 0] = x0
         rect[j, 1] = y0
@@ -191,16 +215,17 @@ def preprocess(
                 row[P_R + ch] = max(_sh_channel(sh, i, ch, k, dx, dy, dz) + 0.5, 0.0)
         # Tight pixel box of {alpha >= 1/255}: power >= -L with L = ln(255 o), i.e. the
         # ellipse d^T conic d <= 2L, whose half-extents are sqrt(2L cov_xx), sqrt(2L cov_yy)
-        # (cov = conic^-1). It only saves work: the exact per-pixel tests still decide.
+        # (cov = conic^-1 = [[a, b], [b, c]], taken directly: inverting the conic back
+        # cancels badly for long thin splats). It only saves work: the exact per-pixel
+        # tests still decide.
         if o < ALPHA_MIN:  # alpha <= o everywhere: it never blends
             row[P_EX] = -1.0
             row[P_EY] = -1.0
             row[P_LVL] = 0.0
         else:
             lvl = math.log(o / ALPHA_MIN) + _POWER_SLACK
-            cdet = ca * cc - cb * cb
-            row[P_EX] = math.sqrt(max(0.0, 2.0 * lvl * cc / cdet)) * (1.0 + 1e-6) + 1e-6
-            row[P_EY] = math.sqrt(max(0.0, 2.0 * lvl * ca / cdet)) * (1.0 + 1e-6) + 1e-6
+            row[P_EX] = math.sqrt(2.0 * lvl * a) * (1.0 + 1e-6) + 1e-6
+            row[P_EY] = math.sqrt(2.0 * lvl * c) * (1.0 + 1e-6) + 1e-6
             row[P_LVL] = lvl
         row[P_HX] = math.exp(-ca)
         row[P_HY] = math.exp(-cc)
@@ -383,10 +408,11 @@ def blend(
                 mx = row[P_MX]
                 my = row[P_MY]
                 ey = row[P_EY]
-                xa = max(x0, int(math.ceil(mx - ex)))
-                xb = min(x0 + tw - 1, int(math.floor(mx + ex)))
-                ya = max(y0, int(math.ceil(my - ey)))
-                yb = min(y0 + th - 1, int(math.floor(my + ey)))
+                # The splat's box inside the tile (empty when xa > xb or ya > yb).
+                xa = _clamp_int(np.ceil(mx - ex), x0, x0 + tw)
+                xb = _clamp_int(np.floor(mx + ex), x0 - 1, x0 + tw - 1)
+                ya = _clamp_int(np.ceil(my - ey), y0, y0 + th)
+                yb = _clamp_int(np.floor(my + ey), y0 - 1, y0 + th - 1)
                 if xa > xb or ya > yb:
                     continue
                 ca = row[P_A]
@@ -439,8 +465,8 @@ def blend(
                         if disc < 0.0:
                             continue
                         sq = math.sqrt(disc)
-                        pa = max(xa, int(math.ceil(mx - (sq - bq) * inv_a - _SPAN_SLACK)))
-                        pb = min(xb, int(math.floor(mx + (sq + bq) * inv_a + _SPAN_SLACK)))
+                        pa = _clamp_int(np.ceil(mx - (sq - bq) * inv_a - _SPAN_SLACK), xa, xb + 1)
+                        pb = _clamp_int(np.floor(mx + (sq + bq) * inv_a + _SPAN_SLACK), xa - 1, xb)
                         if pa > pb:
                             continue
                         dx = mx - pa

@@ -107,10 +107,10 @@ def list_pairs(
                 cdet = a * c - b * b
                 ex = math.sqrt(max(0.0, 2.0 * lvl * c / cdet)) * (1.0 + 1e-5) + 1e-4
                 ey = math.sqrt(max(0.0, 2.0 * lvl * a / cdet)) * (1.0 + 1e-5) + 1e-4
-                xa = max(x0, int(math.ceil(mx[s] - ex)))
-                xb = min(x0 + tw - 1, int(math.floor(mx[s] + ex)))
-                ya = max(y0, int(math.ceil(my[s] - ey)))
-                yb = min(y0 + th - 1, int(math.floor(my[s] + ey)))
+                xa = fk._clamp_int(np.ceil(mx[s] - ex), x0, x0 + tw)
+                xb = fk._clamp_int(np.floor(mx[s] + ex), x0 - 1, x0 + tw - 1)
+                ya = fk._clamp_int(np.ceil(my[s] - ey), y0, y0 + th)
+                yb = fk._clamp_int(np.floor(my[s] + ey), y0 - 1, y0 + th - 1)
                 for py in range(ya, yb + 1):
                     dy = my[s] - py
                     for px in range(xa, xb + 1):

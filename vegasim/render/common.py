@@ -30,6 +30,16 @@ LAMBDA_FLOOR = 0.1  # max(0.1, mid^2 - det) in the eigenvalue for the radius
 ALPHA_MAX = 0.99
 ALPHA_MIN = 1.0 / 255.0
 T_STOP = 1e-4  # a pixel stops when T * (1 - alpha) < T_STOP
+# No Gaussian is drawn wider than this 2D standard deviation, in pixels: each linear scale is
+# clamped, per view, to ``SCALE_PX_MAX * z / scale_norm(camera)`` (z the Gaussian's view depth;
+# see :func:`scale_cap`). vegasim's own addition, not the CUDA rasterizer's: there a huge
+# scale overflows float32. Below the cap every backend computes the covariance, its
+# determinant and the tile rectangle to float64 rounding (the determinant's relative error
+# is ~eps * SCALE_PX_MAX^2 / COV2D_BLUR, 7e-6); far above it that cancellation leaves noise
+# (a negative determinant, a conic with the wrong sign) and the tile rectangle overflows
+# every integer. A splat with a 1e5 px standard deviation is flat over any image (its alpha
+# varies by under 0.2% across a 4K frame), so the cap only touches splats that already are.
+SCALE_PX_MAX = 1e5
 
 # Real spherical harmonics constants (sh_utils / auxiliary.h).
 SH_C0 = 0.28209479177387814
@@ -99,7 +109,12 @@ class CameraConsts:
 
 
 def camera_consts(camera: Camera) -> CameraConsts:
-    """Extract the rasterizer's camera constants from a :class:`Camera`."""
+    """Extract the rasterizer's camera constants from a :class:`Camera`; raises
+    ``ValueError`` naming the field unless the focal lengths are finite and positive."""
+    for name in ("fx", "fy"):
+        v = float(getattr(camera, name))
+        if not (math.isfinite(v) and v > 0.0):
+            raise ValueError(f"camera {name} must be a finite positive number of pixels, got {v!r}")
     r = np.ascontiguousarray(camera.rotation.T, dtype=np.float64)
     pos = np.asarray(camera.position, np.float64)
     return CameraConsts(
@@ -113,6 +128,20 @@ def camera_consts(camera: Camera) -> CameraConsts:
         translation=-r @ pos,
         campos=pos.copy(),
     )
+
+
+def scale_cap(fx: float, fy: float, tan_fovx: float, tan_fovy: float) -> float:
+    """``SCALE_PX_MAX / scale_norm``: times a Gaussian's view depth z, the largest linear scale
+    the rasterizer uses (:data:`SCALE_PX_MAX`). ``scale_norm^2 = fx^2 (1 + limx^2) + fy^2 (1 +
+    limy^2)`` (``lim = FOV_CLAMP tan(fov/2)``) bounds the squared Frobenius norm of the EWA
+    Jacobian times z, the x/z, y/z clamp included, so a capped Gaussian's 2D covariance has no
+    eigenvalue above ``SCALE_PX_MAX^2`` (plus the blur). Written with ``fx limx`` (0.65 W)
+    so that no focal length, however small or large, makes it NaN (a huge one gives 0). The
+    fast path's kernel computes the same expression in the same order: every backend caps at
+    the same value."""
+    hx = fx * (FOV_CLAMP * tan_fovx)
+    hy = fy * (FOV_CLAMP * tan_fovy)
+    return SCALE_PX_MAX / math.sqrt(fx * fx + hx * hx + fy * fy + hy * hy)
 
 
 def parse_background(background: Sequence[float]) -> np.ndarray:

@@ -34,17 +34,20 @@ from .common import (
     camera_consts,
     check_inputs,
     eval_sh,
+    scale_cap,
     tile_rect,
 )
 
 
 def _project_one(mean, quat, scale, cam) -> dict | None:  # [3], [4], [3]
-    """preprocessCUDA for one Gaussian in float64; None where the CUDA code returns early."""
+    """preprocessCUDA for one Gaussian in float64; None where the CUDA code returns early.
+    Scales are capped at ``scale_cap * z`` (:data:`~vegasim.render.common.SCALE_PX_MAX`)."""
     t = cam.world_to_view @ mean + cam.translation
     if t[2] <= NEAR_Z:
         return None
     rot = quat_to_rotmat(quat)  # normalises the quaternion
-    m = rot @ np.diag(scale)
+    cap = scale_cap(cam.fx, cam.fy, cam.tan_fovx, cam.tan_fovy) * t[2]
+    m = rot @ np.diag(np.minimum(scale, cap))
     sigma = m @ m.T  # R S S^T R^T
     limx, limy = FOV_CLAMP * cam.tan_fovx, FOV_CLAMP * cam.tan_fovy
     tz = t[2]
@@ -60,7 +63,7 @@ def _project_one(mean, quat, scale, cam) -> dict | None:  # [3], [4], [3]
     cov = tm @ sigma @ tm.T
     a, b, c = cov[0, 0] + COV2D_BLUR, cov[0, 1], cov[1, 1] + COV2D_BLUR
     det = a * c - b * b
-    if det == 0.0:
+    if det <= 0.0:  # only rounding gets here (det >= 0.09 in exact arithmetic)
         return None
     conic = (c / det, -b / det, a / det)
     mid = 0.5 * (a + c)
@@ -68,8 +71,10 @@ def _project_one(mean, quat, scale, cam) -> dict | None:  # [3], [4], [3]
     lam2 = mid - math.sqrt(max(LAMBDA_FLOOR, mid * mid - det))
     radius = math.ceil(3.0 * math.sqrt(max(lam1, lam2)))
     # ndc2Pix with a centred principal point: fx x/z + W/2 - 0.5 (pixel i is evaluated at i).
-    mx = cam.fx * t[0] / tz + cam.width / 2.0 - 0.5
-    my = cam.fy * t[1] / tz + cam.height / 2.0 - 0.5
+    # A huge focal length can take it to +-inf: far off-screen, which tile_rect culls.
+    with np.errstate(over="ignore"):
+        mx = cam.fx * t[0] / tz + cam.width / 2.0 - 0.5
+        my = cam.fy * t[1] / tz + cam.height / 2.0 - 0.5
     rect = tile_rect(mx, my, radius, cam.grid)
     if (rect[2] - rect[0]) * (rect[3] - rect[1]) == 0:
         return None

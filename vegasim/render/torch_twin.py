@@ -52,6 +52,7 @@ from .common import (
     check_inputs,
     check_order,
     eval_sh,
+    scale_cap,
 )
 
 _CHUNK = 1 << 21  # candidate pixel-splat pairs evaluated at once (bounds peak memory)
@@ -92,10 +93,12 @@ def _pairs_torch(mxd, myd, cad, cbd, ccd, opd, rect, w, h):  # [V] x6, [V, 4] ti
     cdet = cad * ccd - cbd * cbd
     ex = torch.sqrt(torch.clamp(2.0 * lvl * ccd / cdet, min=0.0)) * (1 + 1e-5) + 1e-4
     ey = torch.sqrt(torch.clamp(2.0 * lvl * cad / cdet, min=0.0)) * (1 + 1e-5) + 1e-4
-    px_lo = torch.maximum(torch.ceil(mxd - ex), x0 * TILE).long()
-    px_hi = torch.minimum(torch.floor(mxd + ex), torch.clamp(x1 * TILE, max=w) - 1).long()
-    py_lo = torch.maximum(torch.ceil(myd - ey), y0 * TILE).long()
-    py_hi = torch.minimum(torch.floor(myd + ey), torch.clamp(y1 * TILE, max=h) - 1).long()
+    # Clamped to the image in float before the conversion (a float beyond int64 has no
+    # defined conversion).
+    px_lo = torch.maximum(torch.ceil(mxd - ex), x0 * TILE).clamp(max=w).long()
+    px_hi = torch.minimum(torch.floor(mxd + ex), torch.clamp(x1 * TILE, max=w) - 1).clamp(min=-1).long()
+    py_lo = torch.maximum(torch.ceil(myd - ey), y0 * TILE).clamp(max=h).long()
+    py_hi = torch.minimum(torch.floor(myd + ey), torch.clamp(y1 * TILE, max=h) - 1).clamp(min=-1).long()
     nxp = torch.clamp(px_hi - px_lo + 1, min=0)
     nyp = torch.clamp(py_hi - py_lo + 1, min=0)
     counts = torch.where(opd >= ALPHA_MIN, nxp * nyp, torch.zeros_like(nxp))
@@ -142,7 +145,9 @@ def _pairs_torch(mxd, myd, cad, cbd, ccd, opd, rect, w, h):  # [V] x6, [V, 4] ti
 def _project(means, quats, scales, cam, wv, campos):  # [S,3] [S,4] [S,3], [3,3] [3] tensors
     """preprocessCUDA up to the 2D covariance, differentiable, written element-wise (torch's
     batched 3x3 products are slow on the CPU). Returns view depth ``tz``, the 2D mean
-    ``mx, my`` and the blurred 2D covariance ``a, b, c`` ([[a, b], [b, c]]), each [S]."""
+    ``mx, my`` and the blurred 2D covariance ``a, b, c`` ([[a, b], [b, c]]), each [S].
+    Scales are capped at ``scale_cap * tz`` as in the other backends (the gradient of a
+    capped scale goes to the cap, i.e. to the depth)."""
     import torch
 
     d = means - campos
@@ -151,7 +156,8 @@ def _project(means, quats, scales, cam, wv, campos):  # [S,3] [S,4] [S,3], [3,3]
     tz = d @ wv[2]
     q = quats / quats.norm(dim=1, keepdim=True)
     qw, qx, qy, qz = q.unbind(1)
-    s0, s1, s2 = scales.unbind(1)
+    lim = (scale_cap(cam.fx, cam.fy, cam.tan_fovx, cam.tan_fovy) * tz)[:, None]
+    s0, s1, s2 = torch.clamp(scales, -lim, lim).unbind(1)
     # M = R S (rows of R scaled per column), Sigma = M M^T.
     m = [
         [(1 - 2 * (qy * qy + qz * qz)) * s0, 2 * (qx * qy - qw * qz) * s1, 2 * (qx * qz + qw * qy) * s2],
@@ -206,7 +212,7 @@ def _decide_torch(means, quats, scales, idx, cam, wv, campos, ordered):  # [N,..
         1,
     )
     area = (rect[:, 2] - rect[:, 0]) * (rect[:, 3] - rect[:, 1])
-    sel = torch.nonzero((det != 0) & (area > 0)).squeeze(1)
+    sel = torch.nonzero((det > 0) & (area > 0)).squeeze(1)
     if not ordered:  # stable by depth: equal depths keep index order
         sel = sel[torch.sort(tz[sel], stable=True).indices]
     return idx[sel], rect[sel].long()
@@ -228,6 +234,10 @@ def _np32(x):  # tensor -> contiguous float32 numpy (detached)
 
 
 def _check_shapes(means, quats, scales, opacities, feats) -> None:
+    """Shapes, and finite values (the rasterizer's geometry has no meaning for NaN or inf:
+    one ``ValueError`` naming the array rather than a NaN image)."""
+    import torch
+
     n = means.shape[0]
     want = {"means": (means, (n, 3)), "quats": (quats, (n, 4)), "scales": (scales, (n, 3)),
             "opacities": (opacities, (n,))}
@@ -239,6 +249,11 @@ def _check_shapes(means, quats, scales, opacities, feats) -> None:
     )
     if not ok:
         raise ValueError(f"colors_or_sh has shape {tuple(feats.shape)}, expected ({n}, 3) or ({n}, K, 3)")
+    with torch.no_grad():
+        for name, t in (("means", means), ("quats", quats), ("scales", scales), ("opacities", opacities),
+                        ("colors_or_sh", feats)):
+            if not bool(torch.isfinite(t).all()):
+                raise ValueError(f"{name} is not finite")
 
 
 def rasterize_torch(
@@ -387,16 +402,21 @@ def render_torch_output(
     alpha: bool = False,
     object_map: bool = False,
 ) -> RenderOutput:
-    """The twin behind :func:`vegasim.render.render` (float32, no gradients)."""
+    """The twin behind :func:`vegasim.render.render`: no gradients, computed in float64 (a
+    float32 2D covariance cancels for long thin splats hundreds of pixels long, where the
+    other backends' float64 does not), returned as float32 like them."""
     import torch
 
     colors, order, bg = check_inputs(gaussians, colors, order, background)
     g = gaussians
+
+    def f64(a: np.ndarray) -> "torch.Tensor":
+        return torch.from_numpy(np.asarray(a, np.float64))
+
     with torch.no_grad():
-        feats = torch.from_numpy(np.array(colors if colors is not None else g.sh))
+        feats = f64(colors if colors is not None else g.sh)
         out = rasterize_torch(
-            torch.from_numpy(np.array(g.means)), torch.from_numpy(np.array(g.quats)),
-            torch.from_numpy(np.array(g.scales)), torch.from_numpy(np.array(g.opacities)),
+            f64(g.means), f64(g.quats), f64(g.scales), f64(g.opacities),
             feats, camera, bg, order, object_ids=g.object_ids, aux=depth or alpha or object_map,
         )
     return RenderOutput(
