@@ -104,7 +104,7 @@ def play(sc: Scenario, run_dir: RunDir, *, render: bool = True, progress: bool =
     from .core import Environment
     from .playback.engine import Engine
     from .playback.settings import PlayerSettings
-    from .playback.summary import summarize
+    from .playback.summary import concealment_warning, summarize
     from .soc import build_device
     from .trace import NullTrace, TraceWriter
 
@@ -186,6 +186,9 @@ def play(sc: Scenario, run_dir: RunDir, *, render: bool = True, progress: bool =
     wall2 = time.perf_counter()
     summary = summarize(sc, engine, layout, device, quality, bandwidth,
                         wall={"setup_s": wall1 - wall0, "run_s": wall2 - wall1})
+    note = concealment_warning(summary, layout)
+    if note:
+        log.warning(note)
     trace.close({"scenario": sc.name, "policy": policy.name, "device": profile.name, "config": config.name,
                  "seed": sc.seed, "stream": layout.name, "stream_hash": layout.content_hash})
     summary["wall"]["wall_total_s"] = time.perf_counter() - wall0

@@ -58,8 +58,10 @@ class QualityHooks(Protocol):
         """Decode and sort ``objects`` at this frame and view (the policy computed them)."""
 
     def show(self, frame: int, video_frame: int, camera: Camera, visible: Sequence[int],
-             drawn: Sequence[int], computed: Sequence[int]) -> Quality:
-        """Rasterize the drawn objects in pipeline order and measure against ground truth."""
+             drawn: Sequence[int], computed: Sequence[int], truth_frame: int) -> Quality:
+        """Rasterize the drawn objects of ``video_frame`` in pipeline order and measure them
+        against the ground truth of ``truth_frame``, the media frame the viewer should see
+        (the same frame unless ``video_frame`` conceals a corrupt GOV)."""
 
 
 class Sink(Protocol):
@@ -72,11 +74,11 @@ class _FrameRun:
     """Book-keeping of one frame's tasks (the lanes add each task's actual and estimated ns to
     ``act_ns`` and ``est_ns`` by processor as it ends)."""
 
-    __slots__ = ("k", "v", "outstanding", "done", "act_ns", "est_ns", "last_end", "raster", "preroll",
+    __slots__ = ("k", "v", "truth", "outstanding", "done", "act_ns", "est_ns", "last_end", "raster", "preroll",
                  "raster_cb")
 
-    def __init__(self, k: int, v: int, env: Environment, preroll: bool):
-        self.k, self.v, self.preroll = k, v, preroll
+    def __init__(self, k: int, v: int, env: Environment, preroll: bool, truth: int):
+        self.k, self.v, self.truth, self.preroll = k, v, truth, preroll
         self.outstanding = 0
         self.done = env.event()
         self.act_ns: dict[str, int] = {}
@@ -318,7 +320,8 @@ class Engine:
                 chunk = self.cur_gov  # concealed: nothing new to reconstruct or switch to
             cam = self.cameras.camera_at((env.now - t0) / NS)
             start = env.now
-            rec = yield from self._frame(k, v_show, chunk, cam, stall_ms=stall_ns / 1e6)
+            rec = yield from self._frame(k, v_show, chunk, cam, stall_ms=stall_ns / 1e6,
+                                         truth=v_abs % self.layout.n_frames)
             if rec.display_ns > env.now:
                 yield env.timeout(rec.display_ns - env.now)
             if s.max_fps > 0:
@@ -335,9 +338,11 @@ class Engine:
 
     # ---------------------------------------------------------------- one frame
     def _frame(self, k: int, v: int, chunk: int, cam: Camera, *, preroll: bool = False,
-               stall_ms: float = 0.0) -> Generator:
+               stall_ms: float = 0.0, truth: int | None = None) -> Generator:
+        """One frame showing video frame ``v``; ``truth`` is the media frame it stands for
+        (``v`` itself unless ``v`` conceals a corrupt GOV), what its quality is scored on."""
         env, lay = self.env, self.layout
-        run = _FrameRun(k, v, env, preroll)
+        run = _FrameRun(k, v, env, preroll, v if truth is None else truth)
         g = lay.gov_of(v)
         start = env.now
         loop = chunk // lay.n_govs
@@ -480,7 +485,8 @@ class Engine:
         met = (end - start) <= self.period_ns
         q = None
         if self.quality is not None:
-            q = self.quality.show(k, v, cam, [o.id for o in view.objects], drawn, [o.id for o in computed])
+            q = self.quality.show(k, v, cam, [o.id for o in view.objects], drawn, [o.id for o in computed],
+                                  run.truth)
         if q is not None:
             for oid, share in q.object_share.items():
                 i = int(np.searchsorted(lay.object_ids, oid))

@@ -131,7 +131,11 @@ class FrameQuality:
         self.wall["decode_s"] += time.perf_counter() - t
 
     def show(self, frame: int, video_frame: int, camera: Camera, visible: Sequence[int], drawn: Sequence[int],
-             computed: Sequence[int]) -> Quality:
+             computed: Sequence[int], truth_frame: int) -> Quality:
+        """Render what the player shows (``video_frame``'s decoded objects) and score it against
+        the ground truth of ``truth_frame``: the media frame the viewer should see then. They
+        differ on a concealed frame, which must cost what showing a stale frame costs, not be
+        scored against the stale frame's own truth (that once made concealment raise PSNR)."""
         t0 = time.perf_counter()
         v = video_frame
         parts = []
@@ -141,7 +145,7 @@ class FrameQuality:
             parts.append((obj, geom, r))
         image, tile_pairs = self._raster(parts, camera, exact=self.order == "exact")
         t1 = time.perf_counter()
-        gt, omap = self.gt.get(v, camera)
+        gt, omap = self.gt.get(truth_frame, camera)
         t2 = time.perf_counter()
         ref = self._truth_terms(gt)
         m = score(image, ref, maps=True)

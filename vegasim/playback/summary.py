@@ -15,7 +15,10 @@ Definitions (docs/player.md has the whole list):
   ``energy_per_frame_mj`` their sum over shown frames;
 * ``psnr_mean`` (dB), ``ssim_mean``, ``delta_e2000_mean`` over shown frames; ``*_fresh_mean``
   over the frames where the all-computed image was measured (the encoder's own loss) and
-  ``scheduling_loss_psnr_db`` the mean gap between the two on those frames.
+  ``scheduling_loss_psnr_db`` the mean gap between the two on those frames;
+* ``concealed_govs`` (GOVs whose corrupt chunk was concealed, ``network.on_corrupt =
+  "conceal"``) and ``frames_concealed`` (shown frames that showed the last good frame
+  instead); a concealed frame's quality is scored against the frame it stands in for.
 """
 
 from __future__ import annotations
@@ -31,6 +34,20 @@ from .outputs import percentiles
 def _mean(xs: list[float]) -> float | None:
     xs = [x for x in xs if x is not None and np.isfinite(x)]
     return float(np.mean(xs)) if xs else None
+
+
+def concealment_warning(summary: dict[str, Any], layout: Any) -> str | None:
+    """The one line a run with concealed frames warns with (None when nothing was concealed):
+    such a run exits 0, and its quality figures include the frames that showed stale
+    content, so whoever reads the figures must know."""
+    n = summary.get("frames_concealed") or 0
+    if not n:
+        return None
+    govs = summary.get("concealed_govs") or []
+    names = ", ".join(f"{g} ({layout.chunk_names[g]})" if g < len(layout.chunk_names) else str(g) for g in govs)
+    return (f"{n} of {summary['frames_shown']} shown frames concealed corrupt GOV{'s' if len(govs) > 1 else ''} "
+            f"{names} with the last good frame; quality is scored against the frames they stand in for "
+            "(summary.json: frames_concealed, concealed_govs)")
 
 
 def summarize(sc: Any, eng: Any, layout: Any, device: Any, quality: Any, bandwidth: Any,
