@@ -28,7 +28,7 @@ def test_encode_info_verify(cli, scen, tmp_path):
 
     code, stdout, _ = cli("stream", "info", out, "--json")
     info = json.loads(stdout)
-    assert code == 0 and info["codec"] == "vega" and info["format_version"] == 1
+    assert code == 0 and info["codec"] == "vega" and info["format_version"] == 2
     assert 0 < info["compression_rate"] < 1 and 15 < info["encoder_psnr_mean"] < 100
     assert info["frames"] == 6 and info["key_frames"][0] == 0
     code, stdout, _ = cli("stream", "info", out)

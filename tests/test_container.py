@@ -1,4 +1,5 @@
-"""The stream container: round trip, quantisation, checksums, truncation, versions, atomicity."""
+"""The stream container: round trip, quantisation, checksums, truncation, versions, atomicity,
+the manifest digest, chunk paths and chunk contents checked against the manifest."""
 
 from __future__ import annotations
 
@@ -8,7 +9,27 @@ import numpy as np
 import pytest
 
 from vegasim.codec import container as C
+from vegasim.codec import integrity as I
 from vegasim.errors import UserError
+
+SMALL_ENC = {"levels": 2, "features": 2, "base_resolution": 2, "finest_resolution": 4,
+             "big_log2_table": 8, "tiny_log2_table": 4, "mlp_hidden": 4, "mlp_layers": 1}
+"""A colour codec small enough that its tensors are a few hundred bytes."""
+
+
+def small_spec():
+    return C.colour_spec_from({"encoder": SMALL_ENC}, "test")
+
+
+def colour_tensors(frame: int, part: str) -> dict[str, np.ndarray]:
+    """Zero colour tensors of the right names, dtypes and shapes for :data:`SMALL_ENC`."""
+    out = {}
+    for name, (dt, shape) in I.colour_shapes(small_spec())[part].items():
+        a = np.zeros(shape, {"F16": np.float16, "F32": np.float32}[dt])
+        if name == "aabb":
+            a = np.array([[-1, -1, -1], [1, 1, 1]], np.float32)
+        out[C.colour_prefix(frame, part) + name] = a
+    return out
 
 
 def _obj(rng: np.random.Generator, n: int) -> dict[str, np.ndarray]:
@@ -22,14 +43,18 @@ def _obj(rng: np.random.Generator, n: int) -> dict[str, np.ndarray]:
     }
 
 
-def _write(tmp_path, quant: str = "none", name: str = "s.vega"):
+def _write(tmp_path, quant: str = "none", name: str = "s.vega", codec: str = "vega", *,
+           force: bool = False, summary: dict | None = None):
     """Two GOVs (frames 0-2 and 3-4) of two objects (ids 3 and 7); object 7 is dynamic and
-    changes only its means in residual frames. Returns (path, truth[frame][obj])."""
+    changes only its means in residual frames. ``vega``: hash colour (a key colour per GOV,
+    a tiny table per residual frame); ``base``: explicit SH in key frames only. ``force``
+    and ``summary`` as for a cache entry. Returns (path, truth[frame][obj])."""
     rng = np.random.default_rng(0)
     objects = [C.ObjectEntry(3, "table", 5), C.ObjectEntry(7, "ball", 4)]
     truth: dict[int, dict[int, dict[str, np.ndarray]]] = {}
     path = tmp_path / name
-    with C.StreamWriter(path) as w:
+    colour = C.CODEC_COLOUR[codec]
+    with C.StreamWriter(path, force=force) as w:
         for g, (key, res) in enumerate([(0, [1, 2]), (3, [4])]):
             tensors: dict[str, np.ndarray] = {}
             stored = {key: [3, 7]}
@@ -37,35 +62,50 @@ def _write(tmp_path, quant: str = "none", name: str = "s.vega"):
             for oid, attrs in truth[key].items():
                 for a, v in attrs.items():
                     tensors[C.geom_key(key, oid, a)] = v
-                tensors[C.sh_key(key, oid)] = np.full((attrs["means"].shape[0], 4, 3), oid, np.float32)
-            tensors["colour/%d/key/hash/table" % key] = np.ones((16, 2), np.float16)
-            tensors["colour/%d/key/mlp/w0" % key] = np.ones((4, 4), np.float32)
+                if colour == "sh":
+                    tensors[C.sh_key(key, oid)] = np.full((attrs["means"].shape[0], 4, 3), oid, np.float32)
+            if colour == "hash":
+                tensors.update(colour_tensors(key, "key"))
             for f in res:
                 moved = dict(truth[key][7])
                 moved["means"] = moved["means"] + np.float32(0.1 * f)
                 truth[f] = {3: truth[key][3], 7: moved}
                 for suffix, arr in C.encode_attr("means", moved["means"], quant).items():
                     tensors[C.geom_key(f, 7, "means") + suffix] = arr
-                tensors["colour/%d/residual/hash/table" % f] = np.zeros((8, 2), np.float16)
+                if colour == "hash":
+                    tensors.update(colour_tensors(f, "residual"))
                 stored[f] = [7]
             w.write_gov(g, key_frame=key, residual_frames=res, tensors=tensors,
                         stored_objects=stored, dynamicity=[0.1, 1.0], dynamic_objects=[7])
         boxes = np.zeros((5, 2, 2, 3), np.float32)
         boxes[:, :, 1] = 1.5
         boxes[2, 1, 0] = [0.1, 0.2, 1 / 3]
-        m = C.build_manifest(codec="vega", colour="hash", settings={"x": 1},
-                             scene={"name": "t", "fps": 30.0}, objects=objects, govs=w.govs,
-                             frames=w.frames, bboxes=boxes, summary={"compression_rate": 0.5})
+        m = C.build_manifest(codec=codec, colour=colour, settings={"encoder": SMALL_ENC},
+                             scene={"name": "t", "fps": 30.0, "n_frames": 5}, objects=objects, govs=w.govs,
+                             frames=w.frames, bboxes=boxes, summary=summary or {"encoder_psnr_mean": 40.0})
         w.write_manifest(m)
         w.commit()
     return path, truth
+
+
+def edit_manifest(path, change, *, redigest: bool = True) -> None:
+    """Apply ``change(data)`` to a stream's manifest; ``redigest`` rewrites its digest too (as
+    whoever forges a stream would), so that the checks behind the digest are what is tested."""
+    mp = path / C.MANIFEST
+    data = json.loads(mp.read_text())
+    change(data)
+    blob = C.dump_manifest(data).encode()
+    mp.write_bytes(blob)
+    if redigest:
+        (path / C.DIGEST).write_text(I.digest_text(blob))
 
 
 def test_round_trip(tmp_path):
     path, truth = _write(tmp_path)
     r = C.StreamReader(path)
     m = r.manifest
-    assert m.version == C.FORMAT_VERSION and m.codec == "vega" and m.n_frames == 5
+    assert m.version == C.FORMAT_VERSION == 2 and m.codec == "vega" and m.n_frames == 5
+    assert r.digest_verified
     assert [o.id for o in m.objects] == [3, 7] and m.n_gaussians == 9
     assert [r.gov_of(f) for f in range(5)] == [0, 0, 0, 1, 1]
     assert m.bboxes.shape == (5, 2, 2, 3)
@@ -73,6 +113,7 @@ def test_round_trip(tmp_path):
     assert m.govs[1].dynamic_objects == (7,) and m.govs[0].dynamicity == (0.1, 1.0)
     assert m.frames[1].kind == "residual" and m.frames[1].stored_objects == (7,)
     assert m.frames[0].stored_objects == (3, 7)
+    spec = small_spec()
     for g in range(2):
         gd = r.load_gov(g)
         for f in gd.frames:
@@ -80,24 +121,40 @@ def test_round_trip(tmp_path):
                 got = gd.geometry(f, oid)
                 for a, v in zip(C.ATTRS, got):
                     np.testing.assert_array_equal(v, truth[f][oid][a])
-        np.testing.assert_array_equal(gd.sh(gd.frames[-1], 7), 7.0)  # from the key frame
         assert gd.colour_tensors(gd.key_frame, "residual") is None
-        assert set(gd.colour_tensors(gd.frames[1], "residual")) == {"hash/table"}
-    # Frame sizes by part: residual frame 1 stores 4 means (48 B) and a 32 B tiny hash.
+        assert set(gd.colour_tensors(gd.frames[1], "residual")) == {"tiny_table"}
+        assert gd.key_colour.big_table.shape == (spec.big.n_entries, 2)
+    # Frame sizes by part: residual frame 1 stores 4 means (48 B) and a tiny table.
     f1 = m.frames[1]
-    assert f1.parts == {"means": 48, "tiny_hash": 32} and f1.nbytes == 80
+    assert f1.parts == {"means": 48, "tiny_hash": spec.tiny_nbytes} and f1.nbytes == 48 + spec.tiny_nbytes
     f0 = m.frames[0]
-    assert f0.parts["big_hash"] == 64 and f0.parts["mlp"] == 64 and f0.parts["sh"] == 9 * 48
+    assert f0.parts["big_hash"] == spec.big_nbytes + 24  # the table and its aabb
     assert f0.parts["quats"] == 9 * 16 and f0.parts["opacities"] == 9 * 4
     assert m.govs[0].nbytes == (path / "gov_0000.safetensors").stat().st_size
     assert sum(f.nbytes for f in m.frames if f.gov == 0) == sum(m.govs[0].parts.values())
     assert r.verify() == []
 
 
+def test_round_trip_sh(tmp_path):
+    path, truth = _write(tmp_path, codec="base")
+    r = C.StreamReader(path)
+    assert r.manifest.colour == "sh" and r.verify() == []
+    gd = r.load_gov(1)
+    np.testing.assert_array_equal(gd.sh(gd.frames[-1], 7), 7.0)  # from the key frame
+    np.testing.assert_array_equal(gd.geometry(4, 7)[0], truth[4][7]["means"])
+
+
+def test_manifest_digest_is_written_and_checkable_without_vegasim(tmp_path):
+    import hashlib
+
+    path, _ = _write(tmp_path)
+    line = (path / C.DIGEST).read_text()
+    assert line == f"{hashlib.sha256((path / C.MANIFEST).read_bytes()).hexdigest()}  manifest.json\n"
+
 def test_deterministic_bytes(tmp_path):
     a, _ = _write(tmp_path, name="a")
     b, _ = _write(tmp_path, name="b")
-    for f in ("manifest.json", "gov_0000.safetensors", "gov_0001.safetensors"):
+    for f in ("manifest.json", "manifest.sha256", "gov_0000.safetensors", "gov_0001.safetensors"):
         assert (a / f).read_bytes() == (b / f).read_bytes()
 
 
@@ -153,8 +210,9 @@ def test_corrupt_chunk_names_it(tmp_path):
 def test_truncated_and_missing_chunk(tmp_path):
     path, _ = _write(tmp_path)
     chunk = path / "gov_0000.safetensors"
+    n = chunk.stat().st_size
     chunk.write_bytes(chunk.read_bytes()[:100])
-    with pytest.raises(UserError, match="gov_0000.safetensors: checksum mismatch.*100 of"):
+    with pytest.raises(UserError, match=f"gov_0000.safetensors: size mismatch: 100 bytes, govs.0..nbytes says {n:,}"):
         C.StreamReader(path).load_gov(0)
     chunk.unlink()
     with pytest.raises(UserError, match="gov_0000.safetensors: chunk file missing"):
@@ -163,21 +221,14 @@ def test_truncated_and_missing_chunk(tmp_path):
 
 def test_unknown_version_and_not_a_stream(tmp_path):
     path, _ = _write(tmp_path)
-    mp = path / C.MANIFEST
-    data = json.loads(mp.read_text())
-    data["version"] = 99
-    mp.write_text(json.dumps(data))
-    with pytest.raises(UserError, match="version 99 is not supported"):
+    edit_manifest(path, lambda d: d.update(version=99), redigest=False)
+    with pytest.raises(UserError, match="version 99 is not supported"):  # before the digest
         C.StreamReader(path)
-    data["format"] = "something-else"
-    mp.write_text(json.dumps(data))
+    edit_manifest(path, lambda d: d.update(format="something-else"))
     with pytest.raises(UserError, match="not a vegasim stream"):
         C.StreamReader(path)
-    data["format"] = C.FORMAT_NAME
-    data["version"] = 1
-    del data["objects"]
-    mp.write_text(json.dumps(data))
-    with pytest.raises(UserError, match="missing key 'objects'"):
+    edit_manifest(path, lambda d: (d.update(format=C.FORMAT_NAME, version=2), d.pop("objects")))
+    with pytest.raises(UserError, match="manifest.json: missing key 'objects'"):
         C.StreamReader(path)
     with pytest.raises(UserError, match="not a stream folder"):
         C.StreamReader(tmp_path / "nope")

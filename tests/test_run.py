@@ -170,25 +170,29 @@ def test_zero_bandwidth_ends_within_its_bound(tiny_stream, cli, tmp_path):
     assert s["gave_up"] and s["frames_shown"] == 0 and s["simulated_ms"] == pytest.approx(1200.0)
 
 
-def test_corrupt_chunk_stops_or_is_concealed(tiny_stream, cli, tmp_path):
-    chunk = tiny_stream.chunk_path(1)
-    good = chunk.read_bytes()
-    try:
-        chunk.write_bytes(good[:-10] + b"0123456789")
-        existing = tmp_path / "keep"
-        existing.mkdir()
-        (existing / "summary.json").write_text("{}")
-        code, out, err = cli("run", "quickstart", "--out", existing, "--no-render", *_sets(TINY))
-        assert code == 2 and "gov_0001.safetensors" in err and "checksum" in err and err.count("\n") == 1
-        assert [p.name for p in existing.iterdir()] == ["summary.json"]
-        assert (existing / "summary.json").read_text() == "{}"
-        code, out, err = cli("run", "quickstart", "--out", tmp_path / "c", "--no-render",
-                             *_sets({**TINY, "network.on_corrupt": "conceal"}))
-        assert code == 0, err
-        s = json.loads((tmp_path / "c" / "summary.json").read_text())
-        assert s["concealed_govs"] == [1] and s["frames_concealed"] == 3
-    finally:
-        chunk.write_bytes(good)
+def test_corrupt_chunk_stops_or_is_concealed(tiny_stream, tmp_path):
+    # A corrupt chunk of a stream the run is given (a cache entry would be rebuilt instead:
+    # tests/test_cache.py), same size, so only its checksum tells.
+    import shutil
+
+    from vegasim.codec.container import StreamReader
+
+    copy = tmp_path / "stream"
+    shutil.copytree(tiny_stream.path, copy)
+    chunk = copy / "gov_0001.safetensors"
+    chunk.write_bytes(chunk.read_bytes()[:-10] + b"0123456789")
+    bad = StreamReader(copy)
+    existing = tmp_path / "keep"  # a previous run, which the failed one must leave as it was
+    run_scenario("quickstart", overrides=TINY, out=existing, render=False, stream=tiny_stream)
+    before = {p.name: p.read_bytes() for p in existing.iterdir()}
+    with pytest.raises(UserError) as e:
+        run_scenario("quickstart", overrides=TINY, out=existing, render=False, stream=bad)
+    msg = str(e.value)
+    assert "gov_0001.safetensors" in msg and "checksum" in msg and "\n" not in msg
+    assert {p.name: p.read_bytes() for p in existing.iterdir()} == before
+    r = run_scenario("quickstart", overrides={**TINY, "network.on_corrupt": "conceal"}, out=tmp_path / "c",
+                     render=False, stream=bad)
+    assert r.summary["concealed_govs"] == [1] and r.summary["frames_concealed"] == 3
 
 
 def test_cli_run_prints_a_summary(tiny_stream, cli, tmp_path):

@@ -2,8 +2,11 @@
 
 ``vegasim stream info STREAM`` prints the summary table kept in the manifest (``--json``:
 the summary as JSON, with ``compression_rate`` as a fraction and ``encoder_psnr_mean`` in
-dB); ``vegasim stream verify STREAM`` checks every chunk's sha256 against the manifest and
-prints one line per bad chunk (exit code 2 if any).
+dB), after checking the manifest and every chunk's header against it (no tensor data is
+read); ``vegasim stream verify STREAM`` checks the manifest (its digest, every value) and
+every chunk (size, sha256, tensors against the manifest) and prints one line per problem
+(exit code 2 if any). A stream is untrusted input: docs/stream-format.md says what it may
+contain.
 """
 
 from __future__ import annotations
@@ -22,18 +25,24 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..codec.container import StreamReader
+    import math
 
-    r = StreamReader(args.stream)
+    from ..codec.container import StreamReader, first_problem
+    from ..codec.manifest import QUALITY_KEYS, derived_summary
+
+    r = StreamReader(args.stream)  # a bad manifest is one UserError line (exit 2)
     m = r.manifest
+    bad = r.verify() if args.action == "verify" else r.check_headers()
+    if bad and args.action == "info":  # info names the first problem; verify lists them all
+        bad = [first_problem(bad)]
+    for line in bad:
+        sys.stderr.write(f"vegasim stream: error: {line}\n")
+    if bad:
+        return 2
     if args.action == "verify":
-        bad = r.verify()
-        for line in bad:
-            sys.stderr.write(f"vegasim stream: error: {line}\n")
-        if bad:
-            return 2
         total = sum(g.nbytes for g in m.govs)
-        sys.stdout.write(f"{args.stream}: ok ({len(m.govs)} chunks, {total:,} bytes, sha256 verified)\n")
+        digest = "manifest digest verified" if r.digest_verified else f"format {m.version}: the manifest has no digest"
+        sys.stdout.write(f"{args.stream}: ok ({len(m.govs)} chunks, {total:,} bytes, sha256 verified; {digest})\n")
         return 0
     if args.json:
         out = {
@@ -54,5 +63,7 @@ def run(args: argparse.Namespace) -> int:
     if not m.summary:
         sys.stdout.write(f"{args.stream}: {m.codec} stream of {m.n_frames} frames (no summary)\n")
         return 0
-    sys.stdout.write(format_summary(m.summary, m, path=str(r.path)))
+    # The size figures are the manifest's own (checked against it); quality it may lack.
+    summary = {**{k: math.nan for k in QUALITY_KEYS}, **m.summary, **derived_summary(m)}
+    sys.stdout.write(format_summary(summary, m, path=str(r.path)))
     return 0

@@ -5,6 +5,7 @@ without vegasim)::
 
     NAME/
       manifest.json          format, version, codec, settings, objects, boxes, GOVs, sizes
+      manifest.sha256        the manifest's own sha256 (sha256sum format)
       gov_0000.safetensors   one chunk per GOV: every tensor of its frames
       gov_0001.safetensors
       ...
@@ -25,12 +26,16 @@ Anything the reader does not find in a residual frame it takes from the GOV's ke
 
 Writing is atomic: :class:`StreamWriter` builds the stream under a hidden temporary name
 beside the target and renames it when complete, so an interrupted encode leaves no folder
-that looks like a stream. Reading is bounded by one GOV: :meth:`StreamReader.load_gov`
-reads one chunk, checks its sha256 and returns a :class:`GovData`.
+that looks like a stream; of several writers of one stream at once, the first to finish
+wins and the others discard their copies. Reading is bounded by one GOV and trusts nothing
+(:mod:`vegasim.codec.integrity`): :class:`StreamReader` checks the manifest's digest and
+values on opening, :meth:`StreamReader.load_gov` reads one chunk, checks its size, sha256
+and tensors against the manifest and returns a :class:`GovData`.
 """
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
 import os
@@ -42,11 +47,15 @@ from typing import Any, Iterable, Mapping
 
 import numpy as np
 
+from ..cache import discard, remove_stale_temps
 from ..errors import UserError
+from . import integrity as I
 from .manifest import (  # noqa: F401  (re-exported: the container is the format's one entry point)
     ATTR_DIMS,
     ATTRS,
+    CODEC_COLOUR,
     CODECS,
+    DIGEST,
     FORMAT_NAME,
     FORMAT_VERSION,
     MANIFEST,
@@ -57,7 +66,9 @@ from .manifest import (  # noqa: F401  (re-exported: the container is the format
     ObjectEntry,
     build_manifest,
     colour_prefix,
+    colour_spec_from,
     dump_manifest,
+    format_version,
     geom_key,
     parse_manifest,
     part_of,
@@ -66,10 +77,10 @@ from .manifest import (  # noqa: F401  (re-exported: the container is the format
 from .quantize import INT16_LEVELS, SCALE_FLOOR, decode_attr, encode_attr  # noqa: F401
 
 __all__ = [
-    "ATTRS", "ATTR_DIMS", "CODECS", "FORMAT_NAME", "FORMAT_VERSION", "INT16_LEVELS", "MANIFEST",
+    "ATTRS", "ATTR_DIMS", "CODECS", "CODEC_COLOUR", "DIGEST", "FORMAT_NAME", "FORMAT_VERSION", "INT16_LEVELS", "MANIFEST",
     "SCALE_FLOOR", "SUPPORTED_VERSIONS", "FrameEntry", "GovData", "GovEntry", "Manifest",
-    "ObjectEntry", "StreamReader", "StreamWriter", "build_manifest", "colour_prefix",
-    "colour_spec_of", "decode_attr", "dump_manifest", "encode_attr", "geom_key",
+    "ObjectEntry", "StreamReader", "StreamWriter", "build_manifest", "colour_prefix", "verified_manifest",
+    "colour_spec_from", "colour_spec_of", "decode_attr", "dump_manifest", "encode_attr", "geom_key",
     "parse_manifest", "part_of", "sh_key", "sha256_bytes",
 ]  # fmt: skip
 
@@ -95,7 +106,10 @@ class StreamWriter:
         if self.path.exists() and not force:
             raise UserError("already exists (use --force to overwrite)", where=str(self.path))
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        _remove_stale_temps(self.path)
+        remove_stale_temps(self.path.parent, self.path.name)
+        # What commit() may replace: the stream that is there now (force), and nothing that
+        # another writer puts there meanwhile.
+        self._replaces = _identity(self.path)
         # Hidden and unique, so neither a reader nor a concurrent writer mistakes it.
         self.tmp = self.path.parent / f".{self.path.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}"
         self.tmp.mkdir()
@@ -176,19 +190,36 @@ class StreamWriter:
         return entry
 
     def write_manifest(self, data: Mapping[str, Any]) -> None:
-        """Write (or rewrite) the manifest inside the temporary folder."""
+        """Write (or rewrite) the manifest and its digest inside the temporary folder."""
         parse_manifest(json.loads(json.dumps(data)), where=MANIFEST)  # refuse to write junk
-        (self.tmp / MANIFEST).write_text(dump_manifest(data))
+        blob = dump_manifest(data).encode()
+        (self.tmp / MANIFEST).write_bytes(blob)
+        (self.tmp / DIGEST).write_text(I.digest_text(blob))
 
     def commit(self) -> Path:
-        """Rename the finished stream into place (replacing an older one when forced)."""
+        """Rename the finished stream into place.
+
+        With ``force``, the stream that was at the path when this writer started is replaced.
+        A stream that appeared there meanwhile comes from a concurrent writer of the same
+        stream (the cache names entries by their inputs): that one wins, this writer deletes
+        its copy, and readers of the winner never see it change under them."""
         if not (self.tmp / MANIFEST).exists():
             raise RuntimeError("commit() before write_manifest()")
-        if self.path.exists():
-            trash = self.path.parent / f".{self.path.name}.old-{uuid.uuid4().hex[:8]}"
-            self.path.rename(trash)
-            shutil.rmtree(trash, ignore_errors=True)
-        self.tmp.rename(self.path)
+        now = _identity(self.path)
+        if now is not None and now == self._replaces:
+            trash = self.path.parent / f".{self.path.name}.old-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+            try:
+                self.path.rename(trash)
+            except FileNotFoundError:
+                pass  # a concurrent writer moved it first
+            else:
+                shutil.rmtree(trash, ignore_errors=True)
+        try:
+            self.tmp.rename(self.path)
+        except OSError as e:
+            if e.errno not in (errno.EEXIST, errno.ENOTEMPTY, errno.EISDIR, errno.ENOTDIR):
+                raise
+            self.abort()  # lost the race: the other writer's stream stays
         self._committed = True
         return self.path
 
@@ -197,26 +228,13 @@ class StreamWriter:
         shutil.rmtree(self.tmp, ignore_errors=True)
 
 
-def _remove_stale_temps(path: Path) -> None:
-    """Delete temporary folders a killed writer of ``path`` left behind (its process gone)."""
-    for tmp in path.parent.glob(f".{path.name}.tmp-*"):
-        try:
-            pid = int(tmp.name.rsplit(".tmp-", 1)[1].split("-")[0])
-        except (IndexError, ValueError):
-            continue
-        if pid == os.getpid() or _alive(pid):
-            continue
-        shutil.rmtree(tmp, ignore_errors=True)
-
-
-def _alive(pid: int) -> bool:
+def _identity(path: Path) -> tuple[int, int] | None:
+    """(device, inode) of what is at ``path`` now, or None."""
     try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
+        st = os.lstat(path)
+    except FileNotFoundError:
+        return None
+    return st.st_dev, st.st_ino
 
 
 # -- reading -------------------------------------------------------------------------------
@@ -224,23 +242,27 @@ class StreamReader:
     """Reads a stream's manifest on construction and one GOV at a time on demand.
 
     ``reader.manifest`` is the parsed manifest; ``gov_of(frame)`` the GOV holding a frame;
-    ``load_gov(g)`` reads and checks one chunk. Nothing else is held in memory.
+    ``load_gov(g)`` reads and checks one chunk; ``verify()`` checks every chunk. Nothing else
+    is held in memory. Opening checks the manifest (its digest, then every value); a chunk is
+    checked when it is read (:mod:`vegasim.codec.integrity`), so that a damaged chunk is that
+    chunk's error (the player stops at it or conceals it) and not the whole stream's.
     """
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         mpath = self.path / MANIFEST
         if not self.path.is_dir():
-            raise UserError("not a stream folder", where=str(self.path))
-        if not mpath.exists():
+            what = "not a stream folder" + (" (a file)" if self.path.exists() else "")
+            raise UserError(what, where=str(self.path))
+        if not mpath.exists() and not mpath.is_symlink():
             raise UserError(
                 f"no {MANIFEST}: not a finished stream (an interrupted encode?)",
                 where=str(self.path),
             )
-        try:
-            data = json.loads(mpath.read_text())
-        except (json.JSONDecodeError, UnicodeDecodeError) as e:
-            raise UserError(f"not JSON ({e})", where=str(mpath)) from None
+        blob, data = I.load_manifest_json(self.path)
+        version = format_version(data, where=str(mpath))
+        self.digest_verified = I.check_digest(self.path, blob, version)
+        """True when the manifest matched ``manifest.sha256`` (False: a format-1 stream)."""
         self.manifest = parse_manifest(data, where=str(mpath))
         self._gov_of = np.array([f.gov for f in self.manifest.frames], np.int64)
 
@@ -269,18 +291,30 @@ class StreamReader:
     @cached_property
     def colour_spec(self) -> Any:
         """The :class:`~vegasim.codec.colour.ColourSpec` of a ``hash``-colour stream."""
-        return colour_spec_of(self.manifest)
+        return colour_spec_from(self.manifest.settings, str(self.path / MANIFEST))
 
     # -- chunks ----------------------------------------------------------------------------
-    def read_chunk_bytes(self, g: int) -> bytes:
-        """The raw bytes of GOV ``g``'s chunk after checking them against the manifest's
-        sha256; a missing or damaged chunk is a one-line :class:`UserError` naming it."""
+    def _chunk_file(self, g: int) -> tuple[Path, int]:
+        """(path, size) of GOV ``g``'s chunk: inside the stream, a regular file, of the size
+        the manifest says (checked before anything is read, so no file is read unbounded)."""
         entry = self.manifest.govs[g]
-        p = self.path / entry.chunk
+        p, size = I.chunk_file(self.path, entry.chunk)
+        if size != entry.nbytes:
+            raise UserError(f"size mismatch: {size:,} bytes, govs[{g}].nbytes says {entry.nbytes:,} "
+                            "(truncated, or not this stream's chunk)", where=str(p))
+        return p, size
+
+    def read_chunk_bytes(self, g: int) -> bytes:
+        """The raw bytes of GOV ``g``'s chunk after checking them (its place, size and sha256,
+        then its tensors against the manifest); anything wrong is a one-line
+        :class:`UserError` naming the chunk."""
+        entry = self.manifest.govs[g]
+        p, _ = self._chunk_file(g)
         try:
-            blob = p.read_bytes()
-        except FileNotFoundError:
-            raise UserError("chunk file missing", where=str(p)) from None
+            with open(p, "rb") as f:
+                blob = f.read(entry.nbytes + 1)
+        except OSError as e:
+            raise UserError(f"cannot read chunk ({e.strerror})", where=str(p)) from None
         found = sha256_bytes(blob)
         if found != entry.sha256:
             raise UserError(
@@ -288,10 +322,14 @@ class StreamReader:
                 f"{len(blob)} of {entry.nbytes} bytes)",
                 where=str(p),
             )
+        tensors, meta = I.parse_header(blob, str(p))
+        spec = self.colour_spec if self.manifest.colour == "hash" else None
+        I.check_chunk(self.manifest, entry, tensors, meta, str(p), spec)
         return blob
 
     def verify(self) -> list[str]:
-        """Check every chunk; one line per bad chunk (empty when all are good)."""
+        """Check every chunk; one line per bad chunk (empty when all are good). The manifest
+        itself was checked on opening."""
         bad = []
         for g in range(self.n_govs):
             try:
@@ -299,6 +337,31 @@ class StreamReader:
             except UserError as e:
                 bad.append(str(e))
         return bad
+
+    def check_headers(self) -> list[str]:
+        """:meth:`verify` without reading the tensor data: every chunk's place, size and
+        header against the manifest (what ``stream info`` checks before it reports them);
+        one line per bad chunk."""
+        bad = []
+        for g, entry in enumerate(self.manifest.govs):
+            try:
+                p, size = self._chunk_file(g)
+                try:
+                    head = I.read_header(p, size, str(p))
+                except OSError as e:
+                    raise UserError(f"cannot read chunk ({e.strerror})", where=str(p)) from None
+                tensors, meta = I.parse_header(head, str(p), size)
+                spec = self.colour_spec if self.manifest.colour == "hash" else None
+                I.check_chunk(self.manifest, entry, tensors, meta, str(p), spec)
+            except UserError as e:
+                bad.append(str(e))
+        return bad
+
+    def check(self) -> None:
+        """:meth:`verify`, raising the first bad chunk's line as a :class:`UserError`."""
+        bad = self.verify()
+        if bad:
+            raise UserError(first_problem(bad))
 
     def load_gov(self, g: int) -> "GovData":
         """Read GOV ``g`` (checksum verified) into memory."""
@@ -312,6 +375,33 @@ class StreamReader:
         except Exception as e:  # safetensors raises its own error types
             raise UserError(f"not a safetensors chunk ({e})", where=str(self.chunk_path(g))) from None
         return GovData(self.manifest, self.manifest.govs[g], tensors, self)
+
+
+def first_problem(bad: list[str]) -> str:
+    """The first of several problem lines, saying how many more there are."""
+    more = len(bad) - 1
+    return bad[0] + (f" (and {more} more bad chunk{'s' if more > 1 else ''})" if more else "")
+
+
+def verified_manifest(path: Path, cache_key: str | None = None, *, discard_damaged: bool = False) -> Manifest | None:
+    """The manifest of the finished, intact stream at ``path`` (manifest and every chunk
+    checked, :meth:`StreamReader.check`) whose summary records ``cache_key``; None when there
+    is none, it is another entry, or it is damaged. A damaged one is deleted with one warning
+    line when ``discard_damaged`` (a cache entry: it is rebuilt rather than trusted, and never
+    fails every later run). This is what a cache hit costs: reading and hashing the stream
+    once (docs/reliability.md has the figures)."""
+    if not (path / MANIFEST).exists() and not (path / MANIFEST).is_symlink():
+        return None
+    try:
+        r = StreamReader(path)
+        if cache_key is not None and r.manifest.summary.get("cache_key") != cache_key:
+            return None
+        r.check()
+    except UserError as e:
+        if discard_damaged:
+            discard(path, str(e))
+        return None
+    return r.manifest
 
 
 class GovData:
@@ -339,6 +429,11 @@ class GovData:
     @property
     def index(self) -> int:
         return self.entry.index
+
+    @property
+    def _where(self) -> str:
+        """The chunk, for error messages."""
+        return str(self._reader.chunk_path(self.index)) if self._reader is not None else self.entry.chunk
 
     @property
     def key_frame(self) -> int:
@@ -372,7 +467,12 @@ class GovData:
         name = geom_key(frame, obj, attr)
         if name not in self.tensors:
             return None
-        return decode_attr(attr, self.tensors[name], self.tensors.get(name + ".range"))
+        rng = self.tensors.get(name + ".range")
+        with np.errstate(over="ignore", invalid="ignore"):
+            v = decode_attr(attr, self.tensors[name], rng)
+        if not np.isfinite(v).all() or (rng is not None and not np.isfinite(rng).all()):
+            raise UserError(f"tensor {name!r} holds values that are not finite", where=self._where)
+        return v
 
     def geometry(self, frame: int, obj: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(means [n,3], quats [n,4], scales [n,3], opacities [n]) of ``obj`` at ``frame``,
@@ -389,7 +489,7 @@ class GovData:
             if v is None:
                 raise UserError(
                     f"GOV {self.index} lacks {geom_key(self.key_frame, obj, attr)}",
-                    where=self.entry.chunk,
+                    where=self._where,
                 )
             if attr == "opacities":
                 v = v.reshape(-1)
@@ -447,15 +547,13 @@ class GovData:
     @cached_property
     def spec(self) -> Any:
         """The stream's ColourSpec (from the manifest's encoder settings)."""
+        if self._reader is not None:
+            return self._reader.colour_spec
         return colour_spec_of(self.manifest)
 
 
 def colour_spec_of(manifest: Manifest) -> Any:
     """The :class:`~vegasim.codec.colour.ColourSpec` a stream was encoded with."""
-    from ..scenario import EncoderConfig
-    from .colour import ColourSpec
-
-    enc = manifest.settings.get("encoder")
-    if enc is None:
+    if manifest.settings.get("encoder") is None:
         raise KeyError("the manifest's settings hold no encoder settings")
-    return ColourSpec.from_config(EncoderConfig.model_validate(enc))
+    return colour_spec_from(manifest.settings, MANIFEST)

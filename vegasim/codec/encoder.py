@@ -114,15 +114,10 @@ def stream_key(scenario: Any, scene: Any, codec: str, key_frames: Sequence[int] 
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
-def _cached_ok(path: Path, key: str) -> C.Manifest | None:
-    """The manifest of a finished stream at ``path`` with cache key ``key``, else None."""
-    if not (path / C.MANIFEST).exists():
-        return None
-    try:
-        m = C.StreamReader(path).manifest
-    except UserError:
-        return None
-    return m if m.summary.get("cache_key") == key else None
+def _cached_ok(path: Path, key: str, *, cache: bool = False) -> C.Manifest | None:
+    """The manifest of a finished, intact stream at ``path`` with cache key ``key``, else
+    None; a damaged cache entry (``cache``) is discarded with a warning, so it is rebuilt."""
+    return C.verified_manifest(path, key, discard_damaged=cache)
 
 
 def encode_scenario(
@@ -160,7 +155,7 @@ def encode_scenario(
         if m is not None:
             return EncodeResult(target, m, True, None)
         raise UserError("exists and holds a different stream (use --force to replace it)", where=str(target))
-    m = None if force else _cached_ok(cached, key)
+    m = None if force else _cached_ok(cached, key, cache=True)
     timings = None
     was_cached = m is not None
     if m is None:

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from ..cache import cache_dir
+from ..cache import cache_dir, discard, write_atomic
 from ..errors import UserError
 from .layout import StreamLayout
 
@@ -47,12 +47,16 @@ def key_frame_shape(reader: Any, mhash: str) -> tuple[np.ndarray, np.ndarray]:
     centre [K, S, 3] (zeros for an object without Gaussians); cached on disk by manifest
     hash."""
     path = cache_dir("layouts") / f"{mhash}-shape.npz"
+    n_obj = len(reader.manifest.objects)
     if path.exists():
         try:
-            with np.load(path) as z:
-                return z["scales"], z["samples"]
-        except (OSError, ValueError, KeyError):
-            pass  # a damaged cache entry is rebuilt
+            with np.load(path, allow_pickle=False) as z:
+                scales, samples = z["scales"], z["samples"]
+            if scales.shape == (n_obj,) and samples.shape == (n_obj, SAMPLES, 3):
+                return scales, samples
+            raise ValueError(f"shapes {scales.shape} and {samples.shape} are not those of {n_obj} objects")
+        except Exception as e:  # noqa: BLE001 (whatever a damaged zip raises: it is only a cache)
+            discard(path, f"{path}: {type(e).__name__}: {e}")
     m = reader.manifest
     gov = reader.load_gov(0)
     box0 = np.asarray(m.bboxes[0], np.float64)  # [K, 2, 3]
@@ -64,10 +68,7 @@ def key_frame_shape(reader: Any, mhash: str) -> tuple[np.ndarray, np.ndarray]:
         means, _, sc = (np.asarray(a) for a in gov.geometry(gov.key_frame, o.id)[:3])
         scales[k] = float(sc.max(axis=1).mean())
         samples[k] = means[_stride(len(means))] - 0.5 * (box0[k, 0] + box0[k, 1])
-    tmp = path.with_suffix(".tmp.npz")
-    with open(tmp, "wb") as f:
-        np.savez(f, scales=scales, samples=samples)
-    tmp.replace(path)
+    write_atomic(path, lambda f: np.savez(f, scales=scales, samples=samples))  # safe with concurrent runs
     return scales, samples
 
 

@@ -8,7 +8,13 @@ Entries are cached on disk under ``cache_dir("groundtruth")/<scene hash>/`` by v
 and an exact hash of the camera (pose, intrinsics, size) and background, so that reruns and
 policies that see the same viewpoint at the same frame share them. Images are stored clipped
 to [0, 1] as uint16 (every metric clips to [0, 1] first, so this loses nothing a metric
-can see: 1/65535 is far below 8-bit display precision), object maps as int16.
+can see: 1/65535 is far below 8-bit display precision), object maps as int16 (int32 where
+an object id does not fit).
+
+An entry is written to a temporary name unique to the process and renamed into place
+(:func:`vegasim.cache.write_atomic`), so concurrent runs sharing a cache never collide; one
+that cannot be read back as a frame of the camera's size (a damaged or truncated file) is
+discarded with a warning and rendered again.
 """
 
 from __future__ import annotations
@@ -19,7 +25,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..cache import cache_dir
+from ..cache import cache_dir, discard, remove_stale_temps, write_atomic
 from ..camera import Camera
 
 
@@ -43,6 +49,7 @@ class GroundTruth:
             bg = hashlib.sha256(np.array(self.background).tobytes()).hexdigest()[:8]
             self.dir = cache_dir("groundtruth") / f"{scene.content_hash()}-{bg}"
             self.dir.mkdir(parents=True, exist_ok=True)
+            remove_stale_temps(self.dir)
         self._frame: tuple[int, Any] | None = None
         self.hits = self.misses = 0
 
@@ -54,25 +61,42 @@ class GroundTruth:
     def get(self, v: int, camera: Camera) -> tuple[np.ndarray, np.ndarray]:
         """``(image [H, W, 3] float32 in [0, 1], object_map [H, W] int32)`` of frame ``v``."""
         path = self.dir / f"{v:05d}-{camera_key(camera)}.npz" if self.dir is not None else None
-        if path is not None and path.exists():
-            try:
-                with np.load(path) as z:
-                    img = z["image"].astype(np.float32) / 65535.0
-                    omap = z["object_map"].astype(np.int32)
+        if path is not None:
+            hit = _load(path, camera)
+            if hit is not None:
                 self.hits += 1
-                return img, omap
-            except (OSError, ValueError, KeyError):
-                pass  # a damaged entry is rebuilt below
+                return hit
         from ..render import render
 
         out = render(self._gaussians(v), camera, background=self.background, object_map=True)
         img = np.clip(out.image, 0.0, 1.0)
         omap = out.object_map
+        assert omap is not None  # asked for above
         self.misses += 1
         if path is not None:
             q = np.round(img * 65535.0).astype(np.uint16)
-            tmp = path.with_name(path.name + ".tmp.npz")
-            np.savez(tmp, image=q, object_map=omap.astype(np.int16))
-            tmp.replace(path)
+            small = omap.size == 0 or (omap.min() >= -32768 and omap.max() <= 32767)
+            stored = omap.astype(np.int16 if small else np.int32)
+            write_atomic(path, lambda f: np.savez(f, image=q, object_map=stored))
             img = q.astype(np.float32) / 65535.0  # what a cache hit would give: reruns agree
         return img, omap
+
+
+def _load(path: Path, camera: Camera) -> tuple[np.ndarray, np.ndarray] | None:
+    """A cached entry as (image, object map), or None: absent, or damaged (then discarded)."""
+    if not path.exists():
+        return None
+    shape = (int(camera.height), int(camera.width))
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            img, omap = z["image"], z["object_map"]
+        if img.dtype != np.uint16 or img.shape != (*shape, 3) or omap.dtype not in (np.int16, np.int32) \
+                or omap.shape != shape:
+            raise ValueError(f"holds {img.dtype} {img.shape} and {omap.dtype} {omap.shape}, "
+                             f"not a {shape[1]}x{shape[0]} frame")
+    # Whatever a damaged zip raises (BadZipFile, EOFError, zlib.error, OSError, ValueError,
+    # KeyError, ...), the entry is only a cache: it is rendered again.
+    except Exception as e:  # noqa: BLE001
+        discard(path, f"{path}: {type(e).__name__}: {e}")
+        return None
+    return img.astype(np.float32) / 65535.0, omap.astype(np.int32)
