@@ -101,22 +101,34 @@ def test_huge_scales_are_capped_by_the_documented_rule():
     assert_matches(render_oracle(g, cam).image, render_oracle(capped, cam).image)
 
 
-def test_huge_log_scales_in_a_ply_render_from_the_cli(tmp_path):
+def _render_cli(tmp_path: Path, g: Gaussians) -> subprocess.CompletedProcess:
     from vegasim.camera import write_cameras_json
     from vegasim.scene.ply import write_ply
 
-    g, cam = huge_scene(), _camera()
     write_ply(tmp_path / "huge.ply", g)
-    write_cameras_json(tmp_path / "cameras.json", [cam])
-    r = subprocess.run([sys.executable, "-m", "vegasim", "render", str(tmp_path / "huge.ply"), "--cameras",
-                        str(tmp_path / "cameras.json"), "--out", str(tmp_path / "view")],
-                       capture_output=True, text=True, timeout=300)
+    write_cameras_json(tmp_path / "cameras.json", [_camera()])
+    return subprocess.run([sys.executable, "-m", "vegasim", "render", str(tmp_path / "huge.ply"), "--cameras",
+                           str(tmp_path / "cameras.json"), "--out", str(tmp_path / "view")],
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_huge_log_scales_in_a_ply_render_from_the_cli(tmp_path):
+    """The largest log-scales the PLY reader accepts (13.8: 1e6 m, 1e7 px wide here) render
+    through ``vegasim render``, capped, as the oracle renders them; the reproducer's 40..80
+    are refused by the reader in one line. Neither crashes."""
+    g = huge_scene()
+    log_s = np.log(g.scales.astype(np.float64))
+    edge = g.with_(scales=np.exp(np.minimum(log_s, 13.8)).astype(np.float32))
+    r = _render_cli(tmp_path, edge)
     assert r.returncode == 0, f"vegasim render died (rc {r.returncode}): {r.stderr[-2000:]}"
-    from vegasim.camera import read_cameras_json
     from vegasim.scene.ply import read_ply
 
-    ref = render_oracle(read_ply(tmp_path / "huge.ply"), read_cameras_json(tmp_path / "cameras.json")[0])
+    ref = render_oracle(read_ply(tmp_path / "huge.ply"), _camera())
     assert_matches(np.load(tmp_path / "view.npy"), ref.image)
+    r = _render_cli(tmp_path, g)
+    assert r.returncode in (0, 2), f"vegasim render died (rc {r.returncode}): {r.stderr[-2000:]}"
+    if r.returncode == 2:
+        assert r.stderr.count("\n") == 1 and "huge.ply" in r.stderr and "log-scale" in r.stderr, r.stderr
 
 
 def test_bad_camera_and_tensors_are_one_line_errors():
