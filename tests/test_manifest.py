@@ -4,6 +4,8 @@ that must end in a valid result or one clean line, never another exception or a 
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import math
 import os
@@ -18,6 +20,7 @@ from hypothesis import strategies as st
 
 from test_container import _write, edit_manifest
 from vegasim.codec import container as C
+from vegasim.cli.main import main
 from vegasim.codec import integrity as I
 from vegasim.errors import UserError
 
@@ -297,6 +300,12 @@ def _exercise(files: dict[str, bytes]) -> None:
                         gd.geometry(f, o)
         except UserError as e:
             assert "\n" not in str(e) and str(e)
+        for action in ("info", "verify"):  # and the CLI prints a table or one line per problem
+            out, err = io.StringIO(), io.StringIO()
+            with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+                code = main(["stream", action, str(root)])
+            assert code in (0, 2) and "Traceback" not in err.getvalue()
+            assert (code == 0) == (err.getvalue() == "")
 
 
 def _flip(blob: bytes, flips: list[tuple[int, int]]) -> bytes:

@@ -279,7 +279,7 @@ def parse_manifest(data: Any, where: str) -> Manifest:
     if colour != CODEC_COLOUR[codec]:
         v.fail("colour", f"{colour!r} does not fit codec {codec!r} (expected {CODEC_COLOUR[codec]!r})")
     settings = v.mapping(v.key(data, "settings", "settings"), "settings")
-    if colour == "hash":
+    if colour == "hash" or "encoder" in settings:  # sh streams record theirs too (informational)
         colour_spec_from(settings, where)
     scene = v.mapping(v.key(data, "scene", "scene"), "scene")
     objects = _objects(v, v.key(data, "objects", "objects"))
