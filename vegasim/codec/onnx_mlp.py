@@ -22,20 +22,21 @@ Two graphs are built directly with ``onnx.helper`` (no exporter, no files):
 multiplies with ``vpmaddubsw``, which adds each *pair* of raw uint8 × int8 products into an
 int16 with saturation. With full-range weights a pair reaches 2 · 255 · 127 = 64,770 > 32,767,
 and the sums clip: on an AVX2-only EPYC the previous (±127) graph was up to 43 output steps
-(0.44 on a 0-1 scale) away from the exact integer result, while VNNI (``vpdpbusd``, 32-bit
-sums) and ARM64 (widening multiplies, ``sdot``/``udot``) computed it exactly. Signed int8
+(0.44 on a 0-1 scale) away from the exact integer result, while VNNI hosts (``vpdpbusd``,
+32-bit sums) do not saturate (ARM64's ``sdot``/``udot`` neither; not measured). Signed int8
 activations do not help: onnxruntime rewrites them to uint8 (+128) on x86 and runs the same
 kernel (same 43 steps). With |w| <= 63 a pair is at most 2 · 255 · 63 = 32,130, so no kernel
 that sums two products in 16 bits can saturate, and every host computes the integer result
-(onnxruntime's quantiser calls this ``reduce_range``). A phone NPU would use all 8 weight bits;
-the half-resolution weights make vegasim's int8 colours slightly worse than the phone's
-(docs/benchmarks/colour.md gives the cost per preset). :func:`int8_reference` is the exact
+(onnxruntime's quantiser calls this ``reduce_range``). A phone NPU would use all 8 weight
+bits; the half-resolution weights make vegasim's int8 colours slightly worse than the
+phone's (docs/benchmarks/colour.md gives the cost per preset). :func:`int8_reference` is the exact
 integer computation and :func:`int8_error_model` the int8-vs-fp32 error that the step sizes
 predict (the tolerances are multiples of it); the tests hold onnxruntime to both.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Mapping
 
@@ -147,12 +148,12 @@ def uint8_qparams(lo: float, hi: float) -> QParams:
     return QParams(scale, zp)
 
 
-def int8_weight(w: np.ndarray) -> tuple[np.ndarray, float]:
-    """Symmetric per-tensor quantisation of a weight to [-WEIGHT_QMAX, WEIGHT_QMAX]:
-    (int8 values, float32-representable scale)."""
+def int8_weight(w: np.ndarray, qmax: int = WEIGHT_QMAX) -> tuple[np.ndarray, float]:
+    """Symmetric per-tensor quantisation of a weight to [-qmax, qmax]: (int8 values,
+    float32-representable scale)."""
     amax = float(np.abs(w).max())
-    scale = float(np.float32(amax / WEIGHT_QMAX)) if amax > 0 else 1.0
-    q = np.clip(np.round(np.asarray(w, np.float64) / scale), -WEIGHT_QMAX, WEIGHT_QMAX)
+    scale = float(np.float32(amax / qmax)) if amax > 0 else 1.0
+    q = np.clip(np.round(np.asarray(w, np.float64) / scale), -qmax, qmax)
     return q.astype(np.int8), scale
 
 
@@ -194,20 +195,28 @@ class Int8MLP:
         return self.out.scale
 
 
-def quantise(spec: MLPSpec, params: Mapping[str, np.ndarray], act_range: np.ndarray) -> Int8MLP:
+def quantise(
+    spec: MLPSpec,
+    params: Mapping[str, np.ndarray],
+    act_range: np.ndarray,
+    weight_qmax: int = WEIGHT_QMAX,
+) -> Int8MLP:
     """The int8 scheme's tensors for ``params`` calibrated by ``act_range`` ([layers + 3, 2]:
-    embedding, dir_sh, each hidden, last pre-activation)."""
+    embedding, dir_sh, each hidden, last pre-activation). ``weight_qmax`` other than
+    :data:`WEIGHT_QMAX` is for measuring what the 7-bit restriction costs with
+    :func:`int8_reference` (127: full-range weights); :func:`build_int8` always uses
+    :data:`WEIGHT_QMAX`."""
     p = _check_params(spec, params)
     rng = np.asarray(act_range, np.float32)
     n = len(spec.shapes)
     assert rng.shape == (n + 2, 2)
     e = spec.n_embedding
-    we, se = int8_weight(p[0][:e])
-    wd, sd = int8_weight(p[0][e:])
+    we, se = int8_weight(p[0][:e], weight_qmax)
+    wd, sd = int8_weight(p[0][e:], weight_qmax)
     layers = []
     for i in range(1, n):
         x = uint8_qparams(*rng[1 + i])
-        wq, ws = int8_weight(p[2 * i])
+        wq, ws = int8_weight(p[2 * i], weight_qmax)
         bq = np.round(p[2 * i + 1].astype(np.float64) / (x.scale * ws)).astype(np.int32)
         layers.append(QLayer(x, wq, ws, bq))
     if spec.activation == "sigmoid":
@@ -363,13 +372,21 @@ def int8_reference(
 
 
 def reference_tolerance(m: Int8MLP) -> float:
-    """How far onnxruntime's int8 output may lie from :func:`int8_reference`: one logit step
-    carried through the output activation (slope at most 1/4 for a sigmoid, 1 for a ReLU) and
-    one output step for the final rounding. That is what a float32 near-tie at the logits'
-    requantisation moves; a near-tie at a hidden unit moves the logits by far less than a
-    logit step. A saturating kernel is off by tens of steps on most outputs."""
+    """How far onnxruntime's int8 output may lie from :func:`int8_reference`: one float32
+    near-tie per output (a value within float32 rounding, 2^-24 relative, of a rounding
+    boundary, which onnxruntime's fused float32 rescaling may round the other way). At the
+    logits' requantisation that moves the logit one step; at a unit of the last hidden layer
+    it moves a logit by ``s_x·|ŵ|``, so the quantised logit by ``floor(s_x·|ŵ| / s_logit) + 1``
+    steps. Carried through the output activation (slope at most 1/4 for a sigmoid, 1 for a
+    ReLU), plus one output step for the final rounding. A saturating kernel is off by tens of
+    steps on most outputs."""
     slope = 0.25 if m.activation == "sigmoid" else 1.0
-    return slope * m.logits.scale + m.out.scale
+    steps = 1
+    if m.layers:
+        last = m.layers[-1]
+        flip = last.x.scale * float(np.abs(last.w.astype(np.int64)).max()) * last.w_scale
+        steps = math.floor(flip / m.logits.scale) + 1
+    return slope * steps * m.logits.scale + m.out.scale
 
 
 def _clip(v: np.ndarray, qp: QParams) -> np.ndarray:
