@@ -28,13 +28,13 @@ def fake_encoder(monkeypatch, tmp_path):
     calls: list[Path] = []
 
     def fake(scenario, scene, codec, key, path, progress, key_frames):
-        from vegasim.codec.manifest import derived_summary
+        from vegasim.codec.stream import summarise
 
         calls.append(path)
         _write(path.parent, name=path.name, force=True, summary={"cache_key": key})
         quality = {"encoder_psnr_mean": 40.0, "encoder_psnr_min": 39.0, "encoder_ssim_mean": 0.99,
                    "encoder_ssim_min": 0.98, "quality_cameras": 1}
-        full = {**derived_summary(C.StreamReader(path).manifest), **quality, "cache_key": key}
+        full = {**summarise(C.StreamReader(path).manifest), **quality, "cache_key": key}
         edit_manifest(path, lambda d: d.update(summary=full))  # what the encoder writes last
         return C.StreamReader(path).manifest, []
 

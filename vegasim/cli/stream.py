@@ -28,7 +28,8 @@ def run(args: argparse.Namespace) -> int:
     import math
 
     from ..codec.container import StreamReader, first_problem
-    from ..codec.manifest import QUALITY_KEYS, derived_summary
+    from ..codec.manifest import QUALITY_KEYS
+    from ..codec.stream import summarise
 
     r = StreamReader(args.stream)  # a bad manifest is one UserError line (exit 2)
     m = r.manifest
@@ -64,6 +65,6 @@ def run(args: argparse.Namespace) -> int:
         sys.stdout.write(f"{args.stream}: {m.codec} stream of {m.n_frames} frames (no summary)\n")
         return 0
     # The size figures are the manifest's own (checked against it); quality it may lack.
-    summary = {**{k: math.nan for k in QUALITY_KEYS}, **m.summary, **derived_summary(m)}
+    summary = {**{k: math.nan for k in QUALITY_KEYS}, **m.summary, **summarise(m)}
     sys.stdout.write(format_summary(summary, m, path=str(r.path)))
     return 0

@@ -505,10 +505,12 @@ QUALITY_KEYS = {"encoder_psnr_mean": (0.0, 1000.0), "encoder_psnr_min": (0.0, 10
 
 def _summary(v: _Checker, m: Manifest) -> None:
     """The summary is what ``vegasim encode`` printed: its size figures must be those of the
-    records (:func:`derived_summary`), its quality figures numbers in range (NaN where no
-    frame was measured)."""
+    records (:func:`vegasim.codec.stream.summarise`), its quality figures numbers in range
+    (NaN where no frame was measured)."""
+    from .stream import summarise
+
     s = m.summary
-    for k, want in derived_summary(m).items():
+    for k, want in summarise(m).items():
         if k in s and not _same(s[k], want):
             v.fail(f"summary.{k}", f"{_short(s[k])} does not match the GOVs and frames ({_short(want)})")
     for k, (lo, hi) in QUALITY_KEYS.items():
@@ -576,46 +578,3 @@ def colour_spec_from(settings: Mapping[str, Any], where: str) -> Any:
         raise UserError(f"settings.encoder: {msg}", where=where) from None
     except (ValueError, TypeError, OverflowError) as e:
         raise UserError(f"settings.encoder: {e}", where=where) from None
-
-
-# -- derived figures -----------------------------------------------------------------------
-BYTES_3DGS = 59 * 4  # per Gaussian per frame, as the paper counts per-frame 3DGS
-COLOUR_SHARE_3DGS = 48 / 59  # SH floats of the 59
-
-
-def derived_summary(m: Manifest) -> dict[str, Any]:
-    """Size figures of a stream from its manifest: bytes per frame (mean over all frames, and
-    over key and residual frames, chunk headers included in the mean), the compression rate
-    against per-frame 3DGS (59 float32 per Gaussian, the paper's count), sizes by part, GOV
-    structure and the dynamic share of objects."""
-    n = m.n_frames
-    total = sum(g.nbytes for g in m.govs)
-    payload = sum(f.nbytes for f in m.frames)
-    key = [f.nbytes for f in m.frames if f.kind == "key"]
-    res = [f.nbytes for f in m.frames if f.kind == "residual"]
-    ref = m.n_gaussians * BYTES_3DGS
-    parts: dict[str, int] = {}
-    for f in m.frames:
-        for k, v in f.parts.items():
-            parts[k] = parts.get(k, 0) + v
-    colour = sum(v for k, v in parts.items() if k in ("big_hash", "tiny_hash", "mlp", "sh"))
-    dyn = [len(g.dynamic_objects) / max(1, len(m.objects)) for g in m.govs if g.dynamicity is not None]
-    mean = total / n if n else 0.0
-    return {
-        "frames": n,
-        "gaussians": m.n_gaussians,
-        "objects": len(m.objects),
-        "bytes_total": total,
-        "bytes_per_frame_mean": mean,
-        "bytes_per_key_frame": float(np.mean(key)) if key else 0.0,
-        "bytes_per_residual_frame": float(np.mean(res)) if res else 0.0,
-        "bytes_header_overhead": total - payload,
-        "bytes_3dgs_per_frame": ref,
-        "compression_rate": 1.0 - mean / ref if ref else math.nan,
-        "colour_share_3dgs": COLOUR_SHARE_3DGS,
-        "colour_share": colour / payload if payload else 0.0,
-        "bytes_by_part": dict(sorted(parts.items())),
-        "key_frames": [g.key_frame for g in m.govs],
-        "gov_lengths": [len(g.frames) for g in m.govs],
-        "dynamic_share": float(np.mean(dyn)) if dyn else math.nan,
-    }

@@ -4,8 +4,8 @@ What a player does with every object computed (no scheduling): per GOV, the geom
 frame from :meth:`GovData.geometry`, colours from the decoder at the key-frame positions and
 the current view direction (or explicit SH), rasterized. :func:`evaluate_quality` renders that
 against the ground truth (the uncompressed frame from the same camera) for the encoder-only
-quality of ``vegasim encode``; :func:`summarise` (:func:`vegasim.codec.manifest.derived_summary`)
-turns the manifest's sizes into the figures of its summary table.
+quality of ``vegasim encode``; :func:`summarise` turns the manifest's sizes into the figures
+of its summary table (which the manifest's reader checks against it).
 """
 
 from __future__ import annotations
@@ -18,9 +18,10 @@ import numpy as np
 
 from ..camera import Camera
 from ..gaussians import Gaussians
-from .container import GovData, StreamReader
-from .manifest import BYTES_3DGS, COLOUR_SHARE_3DGS  # noqa: F401  (re-exported)
-from .manifest import derived_summary as summarise  # noqa: F401  (the reader checks a summary against it)
+from .container import GovData, Manifest, StreamReader
+
+BYTES_3DGS = 59 * 4  # per Gaussian per frame, as the paper counts per-frame 3DGS
+COLOUR_SHARE_3DGS = 48 / 59  # SH floats of the 59
 
 
 def unit_dirs(means: np.ndarray, origin: np.ndarray) -> np.ndarray:
@@ -159,3 +160,42 @@ def evaluate_quality(
         if progress is not None:
             progress(1)
     return Quality(tuple(ps), tuple(ss), len(cameras))
+
+
+def summarise(m: Manifest) -> dict[str, Any]:
+    """Size figures of a stream from its manifest: bytes per frame (mean over all frames, and
+    over key and residual frames, chunk headers included in the mean), the compression rate
+    against per-frame 3DGS (59 float32 per Gaussian, the paper's count), sizes by part, GOV
+    structure and the dynamic share of objects. A manifest's summary must agree with these
+    (:func:`vegasim.codec.manifest.parse_manifest` checks it)."""
+    n = m.n_frames
+    total = sum(g.nbytes for g in m.govs)
+    payload = sum(f.nbytes for f in m.frames)
+    key = [f.nbytes for f in m.frames if f.kind == "key"]
+    res = [f.nbytes for f in m.frames if f.kind == "residual"]
+    ref = m.n_gaussians * BYTES_3DGS
+    parts: dict[str, int] = {}
+    for f in m.frames:
+        for k, v in f.parts.items():
+            parts[k] = parts.get(k, 0) + v
+    colour = sum(v for k, v in parts.items() if k in ("big_hash", "tiny_hash", "mlp", "sh"))
+    dyn = [len(g.dynamic_objects) / max(1, len(m.objects)) for g in m.govs if g.dynamicity is not None]
+    mean = total / n if n else 0.0
+    return {
+        "frames": n,
+        "gaussians": m.n_gaussians,
+        "objects": len(m.objects),
+        "bytes_total": total,
+        "bytes_per_frame_mean": mean,
+        "bytes_per_key_frame": float(np.mean(key)) if key else 0.0,
+        "bytes_per_residual_frame": float(np.mean(res)) if res else 0.0,
+        "bytes_header_overhead": total - payload,
+        "bytes_3dgs_per_frame": ref,
+        "compression_rate": 1.0 - mean / ref if ref else math.nan,
+        "colour_share_3dgs": COLOUR_SHARE_3DGS,
+        "colour_share": colour / payload if payload else 0.0,
+        "bytes_by_part": dict(sorted(parts.items())),
+        "key_frames": [g.key_frame for g in m.govs],
+        "gov_lengths": [len(g.frames) for g in m.govs],
+        "dynamic_share": float(np.mean(dyn)) if dyn else math.nan,
+    }
