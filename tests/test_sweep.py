@@ -186,6 +186,27 @@ def test_cli_sweep_reuses_finished_cells(reference, cli):
     assert pd.read_parquet(out / "results.parquet").equals(reference.table)
 
 
+def test_report_of_a_sweep(reference, cli):
+    out = reference.parquet.parent
+    code, stdout, err = cli("report", out, "--policies", "vega,random")
+    assert code == 0, err
+    assert "4 run(s)" in stdout and (out / "report.html").is_file() and (out / "figures").is_dir()
+    md = (out / "report.md").read_text()
+    assert "From the sweep in" in md and "timeline-only" in md
+    code, _, err = cli("report", out, "--policies", "nope")
+    assert code == 2 and "--policies: policy 'nope' has no finished run here (policies: random, vega)" in err
+    code, _, err = cli("sweep", "quickstart", *_sets(TINY), "--grid", "player.policy=vega,random",  # still a sweep
+                       "--grid", "device.config=cpu,cpu+gpu+npu", "--no-render", "--in-process", "--out", out)
+    assert code == 0, err
+
+
+def test_a_folder_of_other_files_is_refused(cli, tmp_path):
+    (tmp_path / "notes.txt").write_text("mine")
+    code, _, err = cli("sweep", "quickstart", "--grid", "player.policy=vega", "--out", tmp_path)
+    assert code == 2 and "holds notes.txt" in err and err.count("\n") == 1, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
+
+
 @pytest.mark.slow
 def test_local_cluster_gives_the_in_process_table(reference, tmp_path):
     seen = []

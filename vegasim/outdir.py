@@ -105,8 +105,10 @@ RUN = Kind("run", "run directory",
 # encoder's timings and one chunk per GOV.
 STREAM = Kind("stream", "stream", files=r"manifest\.json|manifest\.sha256|timings\.json|gov_\d+\.safetensors",
               needs=("manifest.json",))
-REPORT = Kind("report", "comparison report", files=r"report\.html|report\.md",
-              folders={"figures": r"[\w.+-]+\.png", "runs": None}, needs=("runs",))
+# A comparison or a sweep (vegasim sweep, docs/sweep.md): its runs, its table and its report.
+REPORT = Kind("report", "comparison report",
+              files=r"report\.html|report\.md|results\.parquet|results\.csv|sweep\.json",
+              folders={"figures": r"[\w.+-]+\.png", "runs": None, "failed": r"[\w.+=-]+\.txt"}, needs=("runs",))
 SCENE = Kind("scene", "scene export", files=r"frame_\d+\.ply|cameras\.json|labels\.json",
              needs=("cameras.json+labels.json",))
 ABLATION = Kind("ablation", "ablation table", files=r"ablation\.md|ablation\.json",

@@ -28,6 +28,7 @@ COMMANDS = {
     "profiles": "profiles",
     "scenario": "scenario",
     "sweep": "sweep",
+    "report": "report",
 }
 
 

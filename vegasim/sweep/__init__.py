@@ -64,6 +64,7 @@ def sweep(scenario: str | Path, out: str | Path, *, axes: Sequence[Axis] = (), g
     """Run the grid (``axes``, a grid file's axes after them, ``seeds`` replicates) into
     ``out`` and write its table; see the module docstring. ``on_start`` is told, once, what
     runs the sweep (the dashboard's address when there is one)."""
+    from .. import outdir
     from ..errors import UserError
     from . import exec as ex
     from .results import make_row, table, write_results
@@ -75,8 +76,6 @@ def sweep(scenario: str | Path, out: str | Path, *, axes: Sequence[Axis] = (), g
     if scheduler and in_process:
         raise UserError("runs without Dask: leave out --scheduler", where="--in-process")
     out = Path(out).resolve()
-    if out.exists() and not out.is_dir():
-        raise UserError("exists and is not a folder", where=str(out))
     axes = list(axes)
     fixed = dict(overrides or {})
     if grid_file is not None:
@@ -86,9 +85,13 @@ def sweep(scenario: str | Path, out: str | Path, *, axes: Sequence[Axis] = (), g
         if seeds is None and f_seeds is not None:
             seeds = f_seeds
     grid = build_grid(scenario, axes=axes, overrides=fixed, seeds=seeds or 1)
+    # Only an empty folder, an earlier sweep or a comparison is written into (a folder holding
+    # anything else is refused before any run); it is marked as vegasim's.
+    outdir.check(out, outdir.REPORT)
     graph = build_graph(grid, out, render=render, force=force)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "sweep.json").write_text(json.dumps({**grid.describe(), "render": render}, indent=1, default=str) + "\n")
+    outdir.prepare(out, outdir.REPORT)
+    outdir.write_file(out / "sweep.json", json.dumps({**grid.describe(), "render": render}, indent=1,
+                                                     default=str) + "\n", what="sweep record")
 
     rows: list[tuple[int, dict]] = [(c.index, make_row(c, out, d, {"status": "ok",
                                      "summary": json.loads((d / "summary.json").read_text())}))
