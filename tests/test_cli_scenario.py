@@ -46,3 +46,115 @@ def test_unknown_command_exits_2(cli, capsys):
     with pytest.raises(SystemExit) as e:
         cli("frobnicate")
     assert e.value.code == 2
+
+
+# -- scenario check: everything a run would trip on, before it starts --------------------------
+def _qs(tmp_path, extra: str = "") -> str:
+    p = tmp_path / "qs.toml"
+    p.write_text("[scene]\npreset = 'quickstart'\nframes = 10\nscale = 0.1\n[render]\nwidth = 160\nheight = 90\n" + extra)
+    return str(p)
+
+
+def test_check_prints_the_size_and_time_estimate(tmp_path, cli):
+    code, out, err = cli("scenario", "check", _qs(tmp_path))
+    assert code == 0, err
+    line = out.splitlines()[1]
+    assert "qs: 10 frames x 5,000 Gaussians (6 objects): about" in line and "to encode (if not cached)" in line
+    assert "peak memory" in line and "stream up to" in line
+
+
+def test_check_loads_and_validates_the_device_profile(tmp_path, cli):
+    from vegasim.soc.profile import PROFILE_DIR
+
+    bad = tmp_path / "phone.toml"
+    bad.write_text((PROFILE_DIR / "galaxy-s24.toml").read_text().replace("idle_w = 0.25", "idle_w = inf"))
+    code, out, err = cli("scenario", "check", _qs(tmp_path, "[device]\nname = 'phone.toml'\n"))
+    assert code == 2 and err.count("\n") == 1, err
+    assert f"{bad}: processors.cpu.idle_w: Input should be a finite number (got inf)" in err
+    (tmp_path / "dir.toml").mkdir()
+    code, out, err = cli("scenario", "check", _qs(tmp_path), "--set", "device.name=dir.toml")
+    assert code == 2 and "device.name: dir.toml is a folder, expected a file" in err
+
+
+def test_check_reads_the_traces_it_names(tmp_path, cli):
+    (tmp_path / "vp.csv").write_text("time_s,px,py,pz,qw,qx,qy,qz\n0,0,0,3,1e-300,0,0,0\n")
+    code, out, err = cli("scenario", "check", _qs(tmp_path, "[viewpoint]\ntrace = 'vp.csv'\n"))
+    assert code == 2 and "vp.csv: line 2, columns qw..qz: quaternion length 1e-300" in err
+    (tmp_path / "bw.csv").write_text("time_s,mbps\n0,1e-9\n")
+    code, out, err = cli("scenario", "check", _qs(tmp_path, "[network]\ntrace = 'bw.csv'\n"))
+    assert code == 2 and "bw.csv:2: mbps 1e-09 is outside" in err
+
+
+def test_check_reads_a_ply_folder_and_its_cameras(tmp_path, cli):
+    import numpy as np
+
+    from vegasim.gaussians import Gaussians
+    from vegasim.scene.ply import write_ply
+
+    folder = tmp_path / "seq"
+    folder.mkdir()
+    rng = np.random.default_rng(0)
+    g = Gaussians(rng.normal(size=(50, 3)), np.tile([1.0, 0, 0, 0], (50, 1)), np.full((50, 3), 0.05),
+                  np.full(50, 0.8), rng.normal(size=(50, 1, 3)) * 0.2, np.repeat([0, 1], 25).astype(np.int32))
+    for i in range(2):
+        write_ply(folder / f"frame_{i:05d}.ply", g)
+    scen = tmp_path / "ply.toml"
+    scen.write_text("[scene]\nsource = 'ply-sequence'\npath = 'seq'\n[render]\nwidth = 64\nheight = 36\n")
+    code, out, err = cli("scenario", "check", scen)
+    assert code == 0, err
+    (folder / "cameras.json").write_text("[]")  # named no file before
+    code, out, err = cli("scenario", "check", scen)
+    assert code == 2 and f"{folder / 'cameras.json'}: no cameras" in err and err.count("\n") == 1, err
+
+
+def test_set_without_a_key_names_it(tmp_path, cli):
+    code, out, err = cli("scenario", "check", _qs(tmp_path), "--set", "=3")
+    assert code == 2 and "--set: no key before '=' in '=3'" in err
+
+
+def test_a_run_that_cannot_fit_is_refused_before_it_starts(tmp_path, cli, monkeypatch):
+    """The issue's hang: `--set scene.frames=100000000` printed nothing for minutes. The schema
+    bounds frames; within the bound, what needs more memory than the machine has is refused at
+    once, by `scenario check` and by `run` alike (nothing written)."""
+    import time
+
+    from vegasim import limits
+
+    monkeypatch.setattr(limits, "physical_memory_bytes", lambda: 8 * 10**9)
+    t = time.perf_counter()
+    code, out, err = cli("run", _qs(tmp_path), "--set", "scene.frames=100000000", "--out", tmp_path / "r")
+    assert code == 2 and "scene.frames: Input should be less than or equal to 10000000" in err
+    for cmd in (["scenario", "check", _qs(tmp_path)], ["run", _qs(tmp_path), "--out", tmp_path / "r"]):
+        code, out, err = cli(*cmd, "--set", "scene.frames=5000000")
+        assert code == 2 and err.count("\n") == 1, err
+        assert "5,000,000 frames x 5,000 Gaussians" in err and "of memory; this machine has 8.00 GB" in err
+    assert time.perf_counter() - t < 20 and not (tmp_path / "r").exists()
+
+
+def test_a_long_run_says_so_first(tmp_path, caplog):
+    import logging
+
+    from vegasim.preflight import announce, preflight
+    from vegasim.scenario import load_scenario
+
+    sc = load_scenario(_qs(tmp_path), {"player.loops": 2000})
+    est = preflight(sc)
+    assert est.long and est.shown_frames > 2000 * 10
+    with caplog.at_level(logging.WARNING, logger="vegasim.preflight"):
+        announce(est)
+    assert "qs: 10 frames x 2000 loops x 5,000 Gaussians" in caplog.text and "to play up to" in caplog.text
+    caplog.clear()
+    announce(preflight(load_scenario(_qs(tmp_path))))
+    assert caplog.text == ""
+
+
+def test_simulated_time_beyond_what_the_des_holds_is_refused(tmp_path):
+    import pytest
+
+    from vegasim.errors import UserError
+    from vegasim.preflight import preflight
+    from vegasim.scenario import load_scenario
+
+    sc = load_scenario(_qs(tmp_path), {"scene.frames": 10_000_000, "player.loops": 100_000})
+    with pytest.raises(UserError, match="simulated time is exact only up to 104.2 days"):
+        preflight(sc)

@@ -7,7 +7,8 @@ import pytest
 
 from vegasim.core import Environment
 from vegasim.errors import UserError
-from vegasim.network import NS, BandwidthTrace, Chunk, Link
+from vegasim.limits import MAX_SIM_NS
+from vegasim.network import NS, BandwidthTrace, Chunk, Link, give_up_message
 
 
 def test_constant_rate_transfer_is_bytes_over_rate():
@@ -45,6 +46,10 @@ def test_dead_trace_never_delivers():
     ("time_s,mbps\n0,-1\n", ">= 0"),
     ("time_s,mbps\n0,abc\n", "not numbers"),
     ("time_s,mbps\n", "no rows"),
+    ("time_s,mbps\n0,1e-9\n", "mbps 1e-09 is outside 0 or 1e-06"),  # the issue's trace: OverflowError in the DES
+    ("time_s,mbps\n0,1e9\n", "mbps 1e.09 is outside"),
+    ("time_s,mbps\n0,5\n1e7,5\n", "time_s 1e.07 is past"),
+    ("time_s,mbps\n0,inf\n", "finite"),
 ])
 def test_bad_trace_files_are_one_line_errors(tmp_path, text, msg):
     p = tmp_path / "bw.csv"
@@ -96,3 +101,31 @@ def test_dead_link_stops_without_arrivals():
     link = Link(env, _chunks(2, 1000), BandwidthTrace.from_rows([(0, 0)]), rtt_ms=10, buffer_s=10)
     env.run()
     assert link.arrivals == [] and not link.arrived[0].triggered
+
+
+def test_trace_that_is_a_folder_is_named(tmp_path):
+    with pytest.raises(UserError, match="is a folder") as e:
+        BandwidthTrace.from_csv(tmp_path)
+    assert str(tmp_path) in str(e.value)
+
+
+def test_a_link_too_slow_for_simulated_time_stops_instead_of_overflowing():
+    """A 1e-9 Mbps link built in code (the CSV reader refuses it): a 1 MB chunk would take
+    2.5e8 years; the link stops as a dead one does instead of raising OverflowError."""
+    env = Environment()
+    link = Link(env, _chunks(2, 1_000_000), BandwidthTrace.constant(1e-9), rtt_ms=10, buffer_s=10)
+    env.run()
+    assert link.arrivals == [] and link.stopped_at == 0 and env.now < MAX_SIM_NS
+
+
+def test_give_up_message_says_what_the_link_delivered():
+    s = {"simulated_ms": 30333.3, "frames_shown": 0, "video_frames": 10, "video_frames_shown": 0,
+         "bytes_downloaded": 0, "network_mean_mbps": 0.0, "stall_ms": 0.0}
+    msg = give_up_message(s, "traces/bw-zero.csv", 30.0)
+    assert "after 30.3 s simulated" in msg and "the link delivered nothing (trace traces/bw-zero.csv" in msg
+    assert "playback never started (0 of 10 video frames shown)" in msg and "stall_allowance_s = 30 s" in msg
+    assert "0 ms of stalls" not in msg and "\n" not in msg
+    s.update(frames_shown=40, video_frames_shown=7, bytes_downloaded=2_500_000, network_mean_mbps=2.0, stall_ms=1500.0)
+    msg = give_up_message(s, "slow.csv", 30.0)
+    assert "delivered 2.50 MB (trace slow.csv, mean 2 Mbps)" in msg and "40 frames shown (7 of 10 video frames)" in msg
+    assert "1500 ms of stalls" in msg

@@ -286,3 +286,71 @@ def test_round_trip_property(tmp_path_factory, n, degree, seed):
         assert getattr(h, name).tobytes() == getattr(g, name).tobytes(), name
     np.testing.assert_allclose(h.opacities, g.opacities, rtol=3e-7)
     np.testing.assert_allclose(h.scales, g.scales, rtol=3e-7)
+
+
+# -- values the code cannot represent -------------------------------------------------------
+@pytest.mark.parametrize("prop, value, needle", [
+    ("scale_1", 40.0, "a log-scale outside"),  # the issue's huge but finite log-scales: heap corruption
+    ("scale_2", 80.0, "a log-scale outside"),
+    ("scale_0", -100.0, "a log-scale outside"),
+    ("x", 1e9, "a position beyond"),
+    ("f_dc_1", 1e7, "an SH coefficient beyond"),
+    ("f_rest_3", -1e7, "an SH coefficient beyond"),
+])
+def test_absurd_values_name_property_and_row(tmp_path, prop, value, needle):
+    props = _standard_props(6, k1=3)
+    props[prop][4] = value
+    write_ply_raw(tmp_path / "a.ply", props)
+    msg = _err(tmp_path / "a.ply")
+    assert f"'{prop}'" in msg and "row 4" in msg and needle in msg and str(tmp_path / "a.ply") in msg
+
+
+def test_representable_extremes_still_read(tmp_path):
+    """A scale of 0 (written as log 1e-30) and one a kilometre wide are fine."""
+    props = _standard_props(3, k1=0)
+    props["scale_0"][0] = np.log(1e-30)
+    props["scale_1"][1] = np.log(1e3)
+    write_ply_raw(tmp_path / "a.ply", props)
+    g = read_ply(tmp_path / "a.ply")
+    assert np.isfinite(g.scales).all() and g.scales[1, 1] == pytest.approx(1e3, rel=1e-6)
+
+
+def _flip_base(tmp_path_factory) -> bytes:
+    path = tmp_path_factory.mktemp("flip") / "base.ply"
+    write_ply(path, _random_gaussians(4, degree=1, seed=3))
+    return path.read_bytes()
+
+
+def _flip_case(tmp_path_factory, base: bytes, flips: list[tuple[int, int]], cut: int | None) -> None:
+    data = bytearray(base)
+    for pos, byte in flips:
+        data[pos % len(data)] = byte
+    if cut is not None:
+        data = data[: cut % (len(data) + 1)]
+    path = tmp_path_factory.mktemp("flipped") / "a.ply"
+    path.write_bytes(bytes(data))
+    try:
+        pf = read_ply_file(path)
+    except UserError as e:
+        assert "\n" not in str(e) and str(path) in str(e)
+        return
+    g = pf.gaussians  # what the reader accepts is finite and within the representable ranges
+    for a in (g.means, g.scales, g.opacities, g.sh, g.quats):
+        assert np.isfinite(a).all()
+    assert np.abs(g.means).max(initial=0) <= 1e6 and g.scales.max(initial=0) <= 1e6 + 1
+
+
+_FLIPS = st.lists(st.tuples(st.integers(0, 10_000), st.integers(0, 255)), min_size=1, max_size=6)
+
+
+@settings(max_examples=50, deadline=None)
+@given(flips=_FLIPS, cut=st.one_of(st.none(), st.integers(0, 10_000)))
+def test_byte_flips_give_a_valid_file_or_one_line(tmp_path_factory, flips, cut):
+    _flip_case(tmp_path_factory, _flip_base(tmp_path_factory), flips, cut)
+
+
+@pytest.mark.slow
+@settings(max_examples=2000, deadline=None)
+@given(flips=_FLIPS, cut=st.one_of(st.none(), st.integers(0, 10_000)))
+def test_byte_flips_give_a_valid_file_or_one_line_long(tmp_path_factory, flips, cut):
+    _flip_case(tmp_path_factory, _flip_base(tmp_path_factory), flips, cut)

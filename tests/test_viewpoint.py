@@ -75,6 +75,11 @@ def test_clamped_at_the_ends_and_fov_interpolated():
     ("time_s,px,py,pz,qw,qx,qy,qz\n0,0,0,0,1,0,0\n", "line 2: expected 8 columns"),
     ("time_s,px,py,pz,qw,qx,qy,qz\n0,0,0,nan,1,0,0,0\n", "line 2, column pz: not finite"),
     ("time_s,px,py,pz,qw,qx,qy,qz,fov_deg\n0,0,0,0,1,0,0,0,400\n", "line 2, column fov_deg"),
+    # The quaternion: its norm underflows to 0 and the trace raised ValueError.
+    ("time_s,px,py,pz,qw,qx,qy,qz\n0,0,0,3,1e-300,0,0,0\n", "line 2, columns qw..qz: quaternion length 1e-300"),
+    ("time_s,px,py,pz,qw,qx,qy,qz\n0,0,0,3,1e300,0,0,0\n", "quaternion length 1e+300"),
+    ("time_s,px,py,pz,qw,qx,qy,qz\n0,1e9,0,0,1,0,0,0\n", "line 2, columns px..pz: a position beyond"),
+    ("time_s,px,py,pz,qw,qx,qy,qz\n1e9,0,0,0,1,0,0,0\n", "line 2, column time_s: 1e+09 is beyond"),
 ])
 def test_bad_csvs_name_file_line_and_column(tmp_path, text, needle):
     p = tmp_path / "bad.csv"
@@ -88,6 +93,15 @@ def test_bad_csvs_name_file_line_and_column(tmp_path, text, needle):
 def test_missing_file(tmp_path):
     with pytest.raises(UserError, match="not found"):
         ViewpointTrace.from_csv(tmp_path / "nope.csv")
+    with pytest.raises(UserError, match="is a folder, expected a viewpoint trace CSV"):
+        ViewpointTrace.from_csv(tmp_path)
+
+
+def test_unnormalised_quaternions_in_range_are_normalised(tmp_path):
+    p = tmp_path / "q.csv"
+    p.write_text("time_s,px,py,pz,qw,qx,qy,qz\n0,0,0,3,1e-5,0,0,0\n1,0,0,3,0,0,2e5,0\n")
+    tr = ViewpointTrace.from_csv(p)
+    np.testing.assert_allclose(tr.quats, [[1, 0, 0, 0], [0, 0, 1, 0]])
 
 
 def test_orbit_looks_at_the_centre():

@@ -83,3 +83,19 @@ def test_bad_input_is_one_line_exit_2(run_dir, tmp_path, cli):
     assert code == 2 and "was not shown" in err and "Traceback" not in err
     code, _, err = cli("viz", run_dir, "--animate", tmp_path / "x.avi")
     assert code == 2 and ".mp4 or .gif" in err
+
+
+@pytest.mark.parametrize("name, cut", [("frames.csv", 0.5), ("frames.csv", 7), ("frames.csv", 0), ("objects.csv", 0.3)])
+def test_a_truncated_table_is_one_line_not_a_traceback(run_dir, tmp_path, cli, name, cut):
+    """A run cut short (full disk, interrupted copy): viz used to raise KeyError, IndexError,
+    ValueError or TypeError depending on where the cut fell."""
+    import shutil
+
+    d = tmp_path / "cut"
+    shutil.copytree(run_dir, d)
+    data = (d / name).read_bytes()
+    (d / name).write_bytes(data[: int(len(data) * cut) if isinstance(cut, float) else cut])
+    for extra in ([], ["--timeline"]):
+        code, out, err = cli("viz", d, "--out", tmp_path / "v.png", "--size", "64x36", *extra)
+        assert code == 2 and err.count("\n") == 1 and "Traceback" not in err, err
+        assert str(d / name) in err and ("truncated" in err or "empty" in err), err

@@ -310,16 +310,19 @@ class Link:
             self.arrived[c.index].succeed(a)
 
 
-def give_up_message(summary: dict, trace: str, allowance_s: float) -> str:
+def give_up_message(summary: dict, trace: str, allowance_s: float, rtt_ms: float = 0.0) -> str:
     """One line saying why playback gave up (``summary`` is a run's summary.json): which
     trace, what the link delivered, how much of the video was shown and how long was
-    simulated, against the bound (the video's length plus ``network.stall_allowance_s``)."""
+    simulated, against the bound (the video's length plus ``network.stall_allowance_s``).
+    A round trip longer than the whole simulation is named as the reason nothing came."""
     sim_s = float(summary.get("simulated_ms") or 0.0) / 1e3
     shown, total = summary.get("frames_shown", 0), summary.get("video_frames", 0)
     got = int(summary.get("bytes_downloaded") or 0)
     mean = float(summary.get("network_mean_mbps") or 0.0)
     if got == 0:
         link = f"the link delivered nothing (trace {trace}, mean {mean:g} Mbps)"
+        if rtt_ms / 1e3 >= sim_s > 0:
+            link += f": each request waits network.rtt_ms = {rtt_ms:g} ms first"
     else:
         link = f"the link delivered {L.human_bytes(got)} (trace {trace}, mean {mean:g} Mbps)"
     stalls = float(summary.get("stall_ms") or 0.0)

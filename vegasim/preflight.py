@@ -248,7 +248,7 @@ def check_scenario(sc: Scenario) -> Estimate:
     """Everything ``vegasim scenario check`` asks of a scenario beyond its schema, so that it
     catches what a run would trip on: the names (policy, device profile loaded and validated,
     configuration, stream), the bandwidth and viewpoint traces read, a PLY scene read (its
-    frame 0, labels and motions), and :func:`preflight`. Returns the estimate."""
+    frame 0, labels, motions and training rig), and :func:`preflight`. Returns the estimate."""
     from .player import check_names
     from .viewpoint import ViewpointTrace
 
@@ -259,7 +259,7 @@ def check_scenario(sc: Scenario) -> Estimate:
     if sc.scene.source != "preset":
         from .scene import build_scene
 
-        build_scene(sc)
+        build_scene(sc).rig(sc.render.width, sc.render.height)  # reads a folder's cameras.json
     return est
 
 

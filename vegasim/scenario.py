@@ -207,6 +207,13 @@ class NetworkConfig(_Section):
     """Playback gives up when simulated time passes the video's length plus this many seconds
     (a dead or far too slow link ends the run, reporting its stalls, instead of hanging it)."""
 
+    @model_validator(mode="after")
+    def _startup_fits(self) -> "NetworkConfig":
+        if self.startup_s > self.buffer_s:
+            raise ValueError(f"startup_s ({self.startup_s:g} s) exceeds buffer_s ({self.buffer_s:g} s): playback "
+                             "would wait for more video than the buffer holds, and never start")
+        return self
+
 
 class EncoderConfig(_Section):
     """The Vega encoder (paper §5). Defaults reproduce the paper's table sizes."""

@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
         from ..run import resolve
 
         net = resolve(args.scenario, overrides).network
-        sys.stderr.write(f"vegasim run: error: {give_up_message(s, net.trace, net.stall_allowance_s)}\n")
+        sys.stderr.write(f"vegasim run: error: {give_up_message(s, net.trace, net.stall_allowance_s, net.rtt_ms)}\n")
         return 2
     return 0
 

@@ -304,6 +304,9 @@ class Engine:
                 break
             chunk = self.layout.gov_of(v_abs % self.layout.n_frames) + (v_abs // self.layout.n_frames) * self.layout.n_govs
             stall_ns = 0
+            # The link learns where the playhead is before the player waits on it: a buffer
+            # smaller than a GOV only frees room when the playhead reaches the chunk's end.
+            self.link.playhead_moved(env.now - t0 - self.stall_ns)
             if not self.link.arrived[chunk].triggered:
                 t_stall = env.now
                 self.stalls += 1
