@@ -76,7 +76,7 @@ def test_fp32_graph_matches_torch(activation: str) -> None:
 @pytest.mark.parametrize("case", list(CASES))
 def test_int8_graph_computes_the_exact_integer_result(case: str) -> None:
     """On a host whose integer GEMM saturates (AVX2 or AVX-512 without VNNI), full-range
-    int8 weights put 77-80 % of the outputs tens of steps off this reference."""
+    int8 weights put 77-80 % of the outputs off this reference, by up to 43 steps."""
     spec, params, emb, dsh, _, rng = CASES[case]()
     q = onnx_mlp.quantise(spec, params, rng)
     ref = onnx_mlp.int8_reference(q, emb, dsh)

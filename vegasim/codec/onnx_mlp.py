@@ -378,8 +378,8 @@ def reference_tolerance(m: Int8MLP) -> float:
     logits' requantisation that moves the logit one step; at a unit of the last hidden layer
     it moves a logit by ``s_x·|ŵ|``, so the quantised logit by ``floor(s_x·|ŵ| / s_logit) + 1``
     steps. Carried through the output activation (slope at most 1/4 for a sigmoid, 1 for a
-    ReLU), plus one output step for the final rounding. A saturating kernel is off by tens of
-    steps on most outputs."""
+    ReLU), plus one output step for the final rounding. A saturating kernel put most outputs
+    off, by up to 43 steps."""
     slope = 0.25 if m.activation == "sigmoid" else 1.0
     steps = 1
     if m.layers:
