@@ -76,8 +76,8 @@ def test_grid_file_with_zipped_axes(tmp_path):
     f.write_text('seeds = 2\n[set]\n"scene.frames" = 12\n[axes]\ndevice.name = ["galaxy-s24", "galaxy-s25"]\n'
                  '[[zip]]\n"player.policy" = ["vega", "critical"]\n'
                  '"player.policy_params" = [{}, {error_weight = 0.5}]\n')
-    axes, fixed, seeds = read_grid_file(f)
-    assert fixed == {"scene.frames": 12} and seeds == 2
+    axes, fixed, seeds, vary = read_grid_file(f)
+    assert fixed == {"scene.frames": 12} and seeds == 2 and vary is None
     g = build_grid("quickstart", axes=axes, overrides=fixed, seeds=seeds)
     assert g.keys == ("device.name", "player.policy", "player.policy_params", "seed") and len(g.cells) == 8
     pairs = {(s.player.policy, json.dumps(s.player.policy_params)) for s in g.scenarios}
@@ -389,3 +389,41 @@ def test_two_sweeps_building_one_stream_at_once(tmp_path):
     assert len(streams) == 1 and not streams[0].startswith("."), streams
     a, b = (pd.read_parquet(tmp_path / f"sw{i}" / "results.parquet") for i in range(2))
     assert (a.status == "ok").all() and comparable(a).equals(comparable(b))
+
+
+# -- seeds per stage ------------------------------------------------------------------------
+def test_seeds_per_stage():
+    from vegasim.codec.encoder import stream_key
+    from vegasim.report.grid import plan_grid
+    from vegasim.scenario import load_scenario
+    from vegasim.scene import build_scene
+    from vegasim.sweep.graph import stream_identity
+
+    old = load_scenario("quickstart", {**TINY, "seed": 7})  # an older file: one seed for all three
+    assert (old.seed, old.scene_seed, old.encoder_seed) == (7, 7, 7)
+    scene = build_scene(old)
+    pinned = old.with_overrides({"encoder.seed": 7, "scene.seed": 7})
+    assert stream_key(pinned, build_scene(pinned), "vega") == stream_key(old, scene, "vega")  # caches stay valid
+    run_only = pinned.with_overrides({"seed": 8})
+    assert stream_key(run_only, build_scene(run_only), "vega") == stream_key(old, scene, "vega")
+    enc = pinned.with_overrides({"encoder.seed": 8})
+    assert stream_key(enc, build_scene(enc), "vega") != stream_key(old, scene, "vega")
+    sc8 = pinned.with_overrides({"scene.seed": 8})
+    assert build_scene(sc8).content_hash() != scene.content_hash()
+    # --seeds varies the run alone by default: one stream for every replicate.
+    g = build_grid("quickstart", axes=[POLICIES], overrides=TINY, seeds=3)
+    assert g.keys == ("player.policy", "seed") and len({stream_identity(s, "vega") for s in g.scenarios}) == 1
+    assert {(s.scene_seed, s.encoder_seed) for s in g.scenarios} == {(0, 0)} and {s.seed for s in g.scenarios} == {0, 1, 2}
+    g = build_grid("quickstart", axes=[POLICIES], overrides=TINY, seeds=3, vary_seeds="stream")
+    assert g.keys == ("player.policy", "seed", "encoder.seed")
+    assert len({stream_identity(s, "vega") for s in g.scenarios}) == 3 and {s.scene_seed for s in g.scenarios} == {0}
+    g = build_grid("quickstart", axes=[POLICIES], overrides=TINY, seeds=2, vary_seeds="scene")
+    assert {(s.seed, s.encoder_seed, s.scene_seed) for s in g.scenarios} == {(0, 0, 0), (1, 1, 1)}
+    with pytest.raises(UserError, match="--vary-seeds: encoder.seed is a grid axis"):
+        build_grid("quickstart", axes=[parse_axis("encoder.seed=1,2")], seeds=2, vary_seeds="stream")
+    # vegasim compare --seeds follows the same rule.
+    plan = plan_grid("quickstart", policies=["vega"], seeds=3, overrides=dict(TINY))
+    assert {s.seed for s in plan.scenarios} == {0, 1, 2} and {s.encoder_seed for s in plan.scenarios} == {0}
+    from vegasim.report.compare import seeds_note
+
+    assert "vary the run's seed (0..2" in seeds_note(plan) and "encoder seed 0" in seeds_note(plan)

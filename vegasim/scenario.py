@@ -128,6 +128,9 @@ class SceneConfig(_Section):
     front: tuple[float, float, float] = (0.0, 0.0, 1.0)
     """Direction from a PLY scene's centre towards its training rig (the side the scene
     faces); unused when a PLY folder has a cameras.json, and by presets."""
+    seed: Annotated[int, Field(ge=0, le=(1 << 63) - 1)] | None = None
+    """Seed of the scene: a preset's generator, a PLY's clustering into objects. None: the
+    scenario's ``seed`` (an older file's single seed drives the scene, the encoder and the run)."""
 
     @field_validator("up", "front")
     @classmethod
@@ -283,6 +286,9 @@ class EncoderConfig(_Section):
     quality_views: Annotated[int, Field(gt=0, le=1000)] = 3
     """Cameras of the rig, at the display resolution and between the distortion views, that
     the encoder-only quality (PSNR/SSIM against ground truth) is measured from."""
+    seed: Annotated[int, Field(ge=0, le=(1 << 63) - 1)] | None = None
+    """Seed of the encoder (training batches and initialisation). None: the scenario's ``seed``.
+    A new encoder seed is a new stream; a new run seed alone replays the same one."""
 
     @model_validator(mode="after")
     def _resolutions(self) -> "EncoderConfig":
@@ -380,7 +386,8 @@ class Scenario(_Section):
     description: str = ""
     """One line saying what the scenario is for."""
     seed: Annotated[int, Field(ge=0, le=(1 << 63) - 1)] = 0
-    """Seed of every random stream of the run (jitter, random policy, generators)."""
+    """Seed of the run: latency jitter, the random policy, viewpoint generators; and of the
+    scene and the encoder where ``scene.seed`` and ``encoder.seed`` are not set."""
     scene: SceneConfig = SceneConfig()
     render: RenderConfig = RenderConfig()
     viewpoint: ViewpointConfig = ViewpointConfig()
@@ -393,6 +400,16 @@ class Scenario(_Section):
     """Where the scenario was read from (set by the loader)."""
 
     # -- derived ---------------------------------------------------------------------------
+    @property
+    def scene_seed(self) -> int:
+        """The seed the scene is built with (``scene.seed``, else ``seed``)."""
+        return self.seed if self.scene.seed is None else self.scene.seed
+
+    @property
+    def encoder_seed(self) -> int:
+        """The seed the stream is encoded with (``encoder.seed``, else ``seed``)."""
+        return self.seed if self.encoder.seed is None else self.encoder.seed
+
     def to_dict(self) -> dict[str, Any]:
         """The fully resolved scenario as plain data (defaults filled in)."""
         return self.model_dump(mode="json")

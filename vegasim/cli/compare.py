@@ -23,7 +23,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--devices", help="comma-separated device profiles; none given: the scenario's")
     p.add_argument("--configs", help="comma-separated processor configurations, e.g. cpu,cpu+gpu,cpu+gpu+npu "
                    "; none given: the scenario's")
-    p.add_argument("--seeds", type=int, default=1, help="replicates with seeds s, s+1, … (s: the scenario's seed)")
+    p.add_argument("--seeds", type=int, default=1, help="replicates of the run with seeds s, s+1, … (s: the scenario's seed) "
+                   "on one stream (scene.seed and encoder.seed stay fixed)")
     p.add_argument("--traces", help="comma-separated viewpoint traces (CSV files, or orbit/walk/seated) "
                    "as further replicates; none given: the scenario's")
     p.add_argument("--frames", type=int, help="use the first N video frames")

@@ -33,6 +33,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--grid-file", metavar="GRID.toml", help="axes, zipped axes, fixed keys and seeds from a file")
     p.add_argument("--seeds", type=int, help="replicates of every cell with seeds s, s+1, ... (s: the scenario's "
                    "seed); none given: the grid file's, else 1")
+    p.add_argument("--vary-seeds", choices=("run", "stream", "scene"), help="what --seeds varies: the run alone "
+                   "(replicates on one stream), the stream too (an encode per seed) or the scene as well; none "
+                   "given: the grid file's, else run")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario key for every run (repeatable)")
     p.add_argument("--frames", type=int, help="use the first N video frames")
@@ -66,7 +69,8 @@ def run(args: argparse.Namespace) -> int:
         w(f"running on {what}\n")
         sys.stdout.flush()
 
-    res = sweep(args.scenario, args.out, axes=axes, grid_file=args.grid_file, seeds=args.seeds, overrides=overrides,
+    res = sweep(args.scenario, args.out, axes=axes, grid_file=args.grid_file, seeds=args.seeds,
+                vary_seeds=args.vary_seeds, overrides=overrides,
                 scheduler=args.scheduler, workers=args.workers, in_process=args.in_process,
                 render=not args.no_render, force=args.force,
                 progress=not args.no_progress and sys.stderr.isatty(), on_start=started)

@@ -14,7 +14,7 @@
 
 Streams are cached under ``vegasim.cache.cache_dir("streams")`` by a hash of the scene's
 content, the encoder settings, the display size and background (the rig's aspect and the
-quality cameras depend on them), the seed, the codec and :data:`ENCODER_VERSION`; a second
+quality cameras depend on them), the encoder's seed, the codec and :data:`ENCODER_VERSION`; a second
 run with the same inputs encodes nothing. ``--out`` gets a copy of the cached stream.
 """
 
@@ -104,9 +104,9 @@ def stream_key(scenario: Any, scene: Any, codec: str, key_frames: Sequence[int] 
             "format_version": C.FORMAT_VERSION,
             "codec": codec,
             "scene": scene.content_hash(),
-            "encoder": scenario.encoder.model_dump(mode="json"),
+            "encoder": scenario.encoder.model_dump(mode="json", exclude={"seed"}),
             "render": _display(scenario),
-            "seed": scenario.seed,
+            "seed": scenario.encoder_seed,
             "key_frames": list(key_frames) if key_frames is not None else None,
         },
         sort_keys=True,
@@ -203,7 +203,7 @@ def _encode(scenario, scene, codec, key, path, progress, key_frames) -> tuple[C.
     bar = main_bar(f"encode {scene.name} ({codec})", scene.n_frames)
     job = Job(
         scene=scene, cfg=cfg, mode=mode, rig=rig, background=tuple(scenario.render.background),
-        seed=scenario.seed, aabb=padded_aabb(np.stack([lo, hi])),
+        seed=scenario.encoder_seed, aabb=padded_aabb(np.stack([lo, hi])),
         extent=float(np.linalg.norm(np.asarray(hi) - np.asarray(lo)) / 2), spec=spec,
         bar=bar, sub_bar=sub_bar,
     )  # fmt: skip
@@ -217,7 +217,7 @@ def _encode(scenario, scene, codec, key, path, progress, key_frames) -> tuple[C.
         t_enc = time.perf_counter() - t_start
         settings = {"encoder": cfg.model_dump(mode="json"), "codec": codec,
                     "colour_spec": spec.to_dict() if spec is not None else None,
-                    "render": _display(scenario), "seed": scenario.seed}
+                    "render": _display(scenario), "seed": scenario.encoder_seed}
         scene_info = {"name": scene.name, "content_hash": scene.content_hash(), "fps": scene.fps,
                       "n_frames": n, "sh_degree": int(coder.frame(0).sh_degree)}
         objects = [C.ObjectEntry(o.id, o.name, o.n_gaussians) for o in scene.objects]

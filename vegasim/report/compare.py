@@ -201,6 +201,17 @@ def _rel(p: Path, base: Path) -> str:
         return str(p)
 
 
+def seeds_note(plan: Any) -> str:
+    """Which seeds vary across the grid's replicates: the run's alone, the scene's and the
+    encoder's stay fixed (:func:`vegasim.report.grid.plan_grid`)."""
+    seeds = sorted({c.seed for c in plan.cells})
+    if len(seeds) < 2:
+        return ""
+    b = plan.scenarios[0]
+    return (f" Replicates vary the run's seed ({seeds[0]}..{seeds[-1]}: latency jitter, the random policy, "
+            f"viewpoint generators) on one stream: scene seed {b.scene_seed}, encoder seed {b.encoder_seed}.")
+
+
 def compare(scenario: str | Path, out: str | Path, *, policies: Sequence[str], devices: Sequence[str] = (),
             configs: Sequence[str] = (), seeds: int = 1, traces: Sequence[str] = (),
             overrides: dict[str, Any] | None = None, show_frames: Sequence[int] | None = None,
@@ -222,7 +233,7 @@ def compare(scenario: str | Path, out: str | Path, *, policies: Sequence[str], d
     outdir.prepare(out, outdir.REPORT)
     with outdir.writing(out, outdir.REPORT.label):
         res = run_grid(plan, out, progress=progress, force=force, render=render)
-    about = (f"{res.ran} run(s) simulated now, {res.reused} reused from {out / 'runs'}.")
+    about = (f"{res.ran} run(s) simulated now, {res.reused} reused from {out / 'runs'}.{seeds_note(plan)}")
     rep = build_report(res.run_dirs, out, labels=[c.labels() for c in plan.cells], about=about,
                        gantt_frames=gantt_frames, show_frames=plan.save_at, reference=reference)
     return ReportResult(rep.html, rep.markdown, rep.figures, rep.run_dirs, res.ran, res.reused,

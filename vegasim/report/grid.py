@@ -113,6 +113,10 @@ def plan_grid(scenario: str | Path, *, policies: Sequence[str], devices: Sequenc
 
     overrides = dict(overrides or {})
     base = load_scenario(scenario, overrides)
+    # Seeds are replicates of the run (jitter, the random policy, viewpoint generators) on one
+    # stream: the scene's and the encoder's seeds stay the scenario's unless --set varies them.
+    overrides.setdefault("scene.seed", base.scene_seed)
+    overrides.setdefault("encoder.seed", base.encoder_seed)
     pols = _split(policies)
     if not pols:
         raise UserError("name at least one policy", where="--policies")

@@ -58,11 +58,11 @@ def _write_failures(out: Path, failures: Sequence[tuple[str, str]]) -> None:
 
 
 def sweep(scenario: str | Path, out: str | Path, *, axes: Sequence[Axis] = (), grid_file: str | Path | None = None,
-          seeds: int | None = None, overrides: Mapping[str, Any] | None = None, scheduler: str | None = None,
+          seeds: int | None = None, vary_seeds: str | None = None, overrides: Mapping[str, Any] | None = None, scheduler: str | None = None,
           workers: int | None = None, in_process: bool = False, render: bool = True, force: bool = False,
           progress: bool = False, on_start: Callable[[str], None] | None = None) -> SweepResult:
-    """Run the grid (``axes``, a grid file's axes after them, ``seeds`` replicates) into
-    ``out`` and write its table; see the module docstring. ``on_start`` is told, once, what
+    """Run the grid (``axes``, a grid file's axes after them, ``seeds`` replicates varying
+    the stages ``vary_seeds`` names: ``run``, ``stream`` or ``scene``) into ``out`` and write its table; see the module docstring. ``on_start`` is told, once, what
     runs the sweep (the dashboard's address when there is one)."""
     from .. import outdir
     from ..errors import UserError
@@ -79,12 +79,12 @@ def sweep(scenario: str | Path, out: str | Path, *, axes: Sequence[Axis] = (), g
     axes = list(axes)
     fixed = dict(overrides or {})
     if grid_file is not None:
-        f_axes, f_fixed, f_seeds = read_grid_file(grid_file)
+        f_axes, f_fixed, f_seeds, f_vary = read_grid_file(grid_file)
         axes += f_axes
         fixed = {**f_fixed, **fixed}
-        if seeds is None and f_seeds is not None:
-            seeds = f_seeds
-    grid = build_grid(scenario, axes=axes, overrides=fixed, seeds=seeds or 1)
+        seeds = f_seeds if seeds is None else seeds
+        vary_seeds = f_vary if vary_seeds is None else vary_seeds
+    grid = build_grid(scenario, axes=axes, overrides=fixed, seeds=seeds or 1, vary_seeds=vary_seeds or "run")
     # Only an empty folder, an earlier sweep or a comparison is written into (a folder holding
     # anything else is refused before any run); it is marked as vegasim's.
     outdir.check(out, outdir.REPORT)

@@ -4,8 +4,8 @@ Two kinds of task:
 
 * a **stream task** encodes one stream into the cache (:func:`vegasim.codec.encoder.
   encode_scenario`), or finds it there. Cells share a stream when everything the encoder
-  reads is equal: the scene table, the seed, the encoder table, the display (width, height,
-  background) and ``player.stream``. An ablation rung's stream (``base``, ``big``, ``tiny``)
+  reads is equal: the scene table and its seed, the encoder table and its seed, the display
+  (width, height, background) and ``player.stream`` (the run's own seed is not among them). An ablation rung's stream (``base``, ``big``, ``tiny``)
   takes Vega's GOVs, so its task depends on the Vega stream's task of the same scene.
 * a **run task** plays one cell into ``DIR/runs/<cell>`` from the stream its stream task
   built (:func:`vegasim.run.run_scenario`) and returns its summary.
@@ -81,7 +81,10 @@ def stream_identity(sc: Scenario, codec: str) -> str:
         files["scene.path"] = str(sc.resolve_path(sc.scene.path, "scene.path").resolve())
     if sc.scene.labels:
         files["scene.labels"] = str(sc.resolve_path(sc.scene.labels, "scene.labels").resolve())
-    blob = json.dumps({"scene": d["scene"], "files": files, "seed": sc.seed, "encoder": d["encoder"],
+    scene = {k: v for k, v in d["scene"].items() if k != "seed"}
+    encoder = {k: v for k, v in d["encoder"].items() if k != "seed"}
+    blob = json.dumps({"scene": scene, "files": files, "scene_seed": sc.scene_seed, "encoder": encoder,
+                       "encoder_seed": sc.encoder_seed,
                        "display": [d["render"]["width"], d["render"]["height"], d["render"]["background"]],
                        "codec": codec}, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]

@@ -3,7 +3,10 @@
 An axis is one scenario key and its values (``--grid player.policy=vega,random``), or several
 keys that vary together (a grid file's ``[[zip]]``: ``player.policy`` with its
 ``player.policy_params``). The cells are the product of the axes in the order given, with the
-run's seed (``--seeds N``: the scenario's seed, +1, ...) as the last axis.
+seeds (``--seeds N``: the scenario's seed, +1, ...) as the last axis. The seeds are the run's
+alone by default (``--vary-seeds run``: every replicate plays one stream), and the scene's and
+the encoder's seeds are pinned to the scenario's unless an axis or ``--set`` varies them;
+``--vary-seeds stream`` varies the encoder's seed with the run's, ``scene`` all three.
 
 Every value is parsed as ``--set`` parses one (TOML when it parses, else a bare string) and
 checked with the key's own type by the scenario loader, then every cell's names (policy and
@@ -14,6 +17,7 @@ anything runs.
 A grid file (``--grid-file GRID.toml``)::
 
     seeds = 3                          # optional, as --seeds
+    vary_seeds = "run"                 # optional, as --vary-seeds: run, stream or scene
     [set]                              # fixed overrides, as --set
     "scene.frames" = 60
     [axes]                             # one axis per key
@@ -41,6 +45,9 @@ from ..errors import UserError
 from ..scenario import Scenario, find_scenario, load_scenario, parse_override
 
 SEED = "seed"
+SEED_STAGES = {"run": (SEED,), "stream": (SEED, "encoder.seed"), "scene": (SEED, "encoder.seed", "scene.seed")}
+"""What ``--seeds N`` varies: the run only (replicates on one stream, what a policy comparison
+needs), the stream too (a new encode per seed), or the scene as well."""
 
 
 @dataclass(frozen=True)
@@ -158,8 +165,8 @@ def _flatten(table: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def read_grid_file(path: str | Path) -> tuple[list[Axis], dict[str, Any], int | None]:
-    """A grid file's axes, fixed overrides and seed count (see the module docstring)."""
+def read_grid_file(path: str | Path) -> tuple[list[Axis], dict[str, Any], int | None, str | None]:
+    """A grid file's axes, fixed overrides, seed count and seed stage (module docstring)."""
     p = Path(path)
     try:
         data = tomllib.loads(p.read_text())
@@ -169,9 +176,13 @@ def read_grid_file(path: str | Path) -> tuple[list[Axis], dict[str, Any], int | 
         raise UserError(f"not valid TOML ({e})", where=str(p)) from None
     except (UnicodeDecodeError, IsADirectoryError):
         raise UserError("not a TOML text file", where=str(p)) from None
-    unknown = sorted(set(data) - {"seeds", "set", "axes", "zip"})
+    unknown = sorted(set(data) - {"seeds", "vary_seeds", "set", "axes", "zip"})
     if unknown:
-        raise UserError(f"unknown key {unknown[0]!r} (expected seeds, [set], [axes], [[zip]])", where=str(p))
+        raise UserError(f"unknown key {unknown[0]!r} (expected seeds, vary_seeds, [set], [axes], [[zip]])",
+                        where=str(p))
+    vary = data.get("vary_seeds")
+    if vary is not None and vary not in SEED_STAGES:
+        raise UserError(f"expected one of {', '.join(SEED_STAGES)} (got {vary!r})", where=f"{p}: vary_seeds")
     seeds = data.get("seeds")
     if seeds is not None and (not isinstance(seeds, int) or isinstance(seeds, bool) or seeds < 1):
         raise UserError(f"seeds must be a positive integer (got {seeds!r})", where=f"{p}: seeds")
@@ -202,7 +213,7 @@ def read_grid_file(path: str | Path) -> tuple[list[Axis], dict[str, Any], int | 
             raise UserError(f"zipped keys need as many values each ({desc})", where=where)
         keys = tuple(flat)
         axes.append(Axis(keys, tuple(zip(*(flat[k] for k in keys))), where))
-    return axes, fixed, seeds
+    return axes, fixed, seeds, vary
 
 
 # -- validation --------------------------------------------------------------------------
@@ -218,7 +229,7 @@ def _check_names(sc: Scenario) -> None:
 
 
 def build_grid(scenario: str | Path, *, axes: Sequence[Axis] = (), overrides: Mapping[str, Any] | None = None,
-               seeds: int = 1) -> Grid:
+               seeds: int = 1, vary_seeds: str = "run") -> Grid:
     """Validate the axes' values and every cell (module docstring); the cells in axis order."""
     path = find_scenario(scenario).resolve()
     fixed = dict(overrides or {})
@@ -232,10 +243,22 @@ def build_grid(scenario: str | Path, *, axes: Sequence[Axis] = (), overrides: Ma
             seen[k] = a.where
     if seeds < 1:
         raise UserError("must be at least 1", where="--seeds")
+    if vary_seeds not in SEED_STAGES:
+        raise UserError(f"expected one of {', '.join(SEED_STAGES)}, got {vary_seeds!r}", where="--vary-seeds")
     if SEED in seen and seeds > 1:
         raise UserError("seed is a grid axis: leave --seeds at 1", where="--seeds")
     if SEED not in seen:
-        axes.append(Axis((SEED,), tuple((base.seed + i,) for i in range(seeds)), "--seeds"))
+        keys = SEED_STAGES[vary_seeds]
+        clash = [k for k in keys if k in seen]
+        if clash:
+            raise UserError(f"{clash[0]} is a grid axis: --vary-seeds {vary_seeds} would vary it too",
+                            where="--vary-seeds")
+        axes.append(Axis(keys, tuple((base.seed + i,) * len(keys) for i in range(seeds)), "--seeds"))
+    # The scene's and the encoder's seeds stay what the base scenario says unless an axis or
+    # --set varies them: replicates of the run then share one stream.
+    varied = {k for a in axes for k in a.keys}
+    pins = {"scene.seed": base.scene_seed, "encoder.seed": base.encoder_seed}
+    fixed.update({k: v for k, v in pins.items() if k not in varied and k not in fixed})
     # Each value alone first, so that a bad one is named with its axis.
     checked: set[tuple] = set()
     for a in axes:
