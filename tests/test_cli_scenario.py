@@ -1,5 +1,9 @@
 import tomllib
 
+import pytest
+
+from vegasim.errors import UserError
+
 
 def test_show_prints_resolved_toml(tmp_path, cli):
     p = tmp_path / "a.toml"
@@ -158,3 +162,17 @@ def test_simulated_time_beyond_what_the_des_holds_is_refused(tmp_path):
     sc = load_scenario(_qs(tmp_path), {"scene.frames": 10_000_000, "player.loops": 100_000})
     with pytest.raises(UserError, match="simulated time is exact only up to 104.2 days"):
         preflight(sc)
+
+
+def test_the_preflight_knows_every_preset(tmp_path):
+    from vegasim.preflight import PRESETS, scene_size
+    from vegasim.scenario import load_scenario
+    from vegasim.scene.synth import build_preset
+    from vegasim.scene.synth.presets import PRESETS as REGISTRY
+
+    assert set(PRESETS) == set(REGISTRY)
+    built = build_preset("quickstart", scale=1.0)
+    frames, n, k = scene_size(load_scenario("quickstart"))
+    assert (frames, k) == (built.n_frames, len(built.objects)) and abs(n - built.n_gaussians) < 0.02 * n
+    with pytest.raises(UserError, match="unknown preset 'nope'"):
+        scene_size(load_scenario(_qs(tmp_path), {"scene.preset": "nope"}))

@@ -128,7 +128,9 @@ FORGED_AT_OPEN = [
     (lambda d: d["summary"].update(gaussians=10), "summary.gaussians: 10 does not match"),
     (lambda d: d["summary"].update(encoder_psnr_mean=math.inf), "summary.encoder_psnr_mean: inf is not a finite"),
     (lambda d: d["summary"].update(encoder_psnr_mean="high"), "summary.encoder_psnr_mean: expected a number"),
-    (lambda d: d.update(version=True), "stream format version True is not supported"),
+    (lambda d: d.update(version=True), "version: expected an integer (1, 2), got a boolean, true"),
+    (lambda d: d.update(version="1"), 'version: expected an integer (1, 2), got a string, "1"'),  # said "'1' is not supported (this vegasim reads 1)"
+    (lambda d: d.update(version=7), "stream format version 7 is not supported (this vegasim reads 1, 2)"),
     (lambda d: d.pop("govs"), "missing key 'govs'"),
     (lambda d: d["govs"][0].pop("sha256"), "govs[0]: missing key 'sha256'"),
     (lambda d: d.update(frames={}), "frames: expected a list, got an object"),

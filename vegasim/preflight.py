@@ -113,10 +113,13 @@ def scene_size(sc: Scenario) -> tuple[int, int, int]:
     estimated as ``scene.cluster_objects``."""
     s = sc.scene
     if s.source == "preset":
-        if s.preset not in PRESETS:
-            raise UserError(f"unknown preset {s.preset!r} (expected one of: {', '.join(sorted(PRESETS))})",
-                            where="scene.preset")
-        n, k, f = PRESETS[s.preset]
+        if s.preset in PRESETS:
+            n, k, f = PRESETS[s.preset]
+        else:  # a preset this table does not know yet: built small, its size scaled up (an overestimate)
+            from .scene.synth import build_preset
+
+            small = build_preset(s.preset, seed=sc.scene_seed, scale=0.01)
+            n, k, f = small.n_gaussians * 100, len(small.objects), small.n_frames
         gaussians = max(int(round(n * s.scale)), k * PRESET_MIN_PER_OBJECT)
         return (s.frames or f), gaussians, k
     from .scene.ply import read_header

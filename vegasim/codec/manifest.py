@@ -258,6 +258,9 @@ def format_version(data: Any, where: str) -> int:
     version = data.get("version")
     if type(version) is not int or version not in SUPPORTED_VERSIONS:
         known = ", ".join(map(str, SUPPORTED_VERSIONS))
+        if type(version) is not int:  # "1" or 1.0: the type is what is wrong, not the number
+            got = "no version key" if "version" not in data else f"{_kind(version)}, {json.dumps(version)}"
+            raise UserError(f"version: expected an integer ({known}), got {got}", where=where)
         raise UserError(
             f"stream format version {version!r} is not supported (this vegasim reads {known}); "
             "re-encode the stream or upgrade vegasim",
