@@ -140,7 +140,9 @@ def test_bad_camera_and_tensors_are_one_line_errors():
     g = huge_scene()
     cam = _camera()
     for bad in (float("nan"), float("inf")):
-        nan_cam = Camera(cam.width, cam.height, bad, cam.fy, cam.rotation, cam.position)
+        # Camera refuses these itself; the renderer checks again for a camera that got by.
+        nan_cam = Camera(cam.width, cam.height, cam.fx, cam.fy, cam.rotation, cam.position)
+        object.__setattr__(nan_cam, "fx", bad)
         for backend in ("fast", "torch", "oracle"):
             with pytest.raises(ValueError, match=r"^camera fx must be a finite positive number") as e:
                 render(g, nan_cam, backend=backend)
