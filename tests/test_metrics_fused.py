@@ -208,6 +208,26 @@ def test_lab_is_colour_sciences():
     np.testing.assert_allclose(ours, M._lab_colour_science(x), rtol=0, atol=1e-10)
 
 
+def test_kernel_building_blocks_match_libm():
+    """The pow-free decoding and cube root, and R_T's polynomial angle, exp and sin, against
+    libm over their whole ranges."""
+    rng = np.random.default_rng(6)
+    v = np.concatenate([rng.uniform(K.SRGB_THRESHOLD, 1.0, 1500), [np.nextafter(K.SRGB_THRESHOLD, 1), 1.0]])
+    ours = np.array([K._decode(x) for x in v])
+    assert np.abs(ours / ((v + 0.055) / 1.055) ** 2.4 - 1).max() < 4e-15
+    assert K._decode(0.02) == 0.02 / 12.92 and K._decode(0.0) == 0.0
+    t = np.concatenate([rng.uniform(1 / 512, 1.0002, 1500), [1 / 512, 1 / 64, 0.125, 1.0, 1.0002]])
+    assert np.abs(np.array([K._cbrt(x) for x in t]) / np.cbrt(t) - 1).max() < 2e-15
+    ang = rng.uniform(0, 2 * np.pi, 1500)
+    deg = np.array([K._angle_deg(math.cos(a), math.sin(a)) for a in ang])
+    want = np.degrees(np.arctan2(np.sin(ang), np.cos(ang))) % 360
+    assert np.abs(deg - want).max() < 1e-12 and deg.min() >= 0 and deg.max() < 360
+    y = rng.uniform(0, 40, 1500)
+    assert np.abs(np.array([K._exp_neg(x) for x in y]) / np.exp(-y) - 1).max() < 1e-13
+    x = rng.uniform(0, np.pi / 3, 1500)
+    assert np.abs(np.array([K._sin(a) for a in x]) - np.sin(x)).max() < 1e-15
+
+
 _unit = st.floats(0.0, 1.0, allow_nan=False)
 
 

@@ -27,10 +27,11 @@ rules pick), and T's four cosines from the mean hue's cosine and sine by the mul
 formulas. That needs one ``atan2``, one ``exp`` and one ``sin`` per pixel instead of two
 ``atan2`` and seven cosines and sines, and none where the mean hue is below 115 degrees (R_T
 is then below rounding). Colours whose bisector is poorly defined (hues within 1e-3 rad of
-opposite) take colour-science's own angle rules. sRGB decoding and the cube root of CIE Lab
-come from interpolation tables (errors below): libm's ``pow`` is what made Lab slow. Per
-pixel the result is within 1e-11 of colour-science's on random colours (the tests allow
-1e-9, tests/test_metrics_fused.py).
+opposite) take colour-science's own angle rules. Where libm would be called (``pow`` in sRGB decoding
+and Lab's cube root; R_T's ``atan2``, ``exp`` and ``sin``) the kernels use Newton's method
+or polynomials instead, accurate to a few ulp (below): a call costs 20-40 ns and keeps LLVM
+from vectorising the loop around it. Per pixel the result is within 1e-11 of
+colour-science's on random colours (the tests allow 1e-9, tests/test_metrics_fused.py).
 """
 
 from __future__ import annotations
@@ -66,53 +67,67 @@ _OPPOSITE = 1e-6
 _COS_NO_RT = math.cos(115.0 * _RAD)
 
 
-def _hermite_table(f, df, n: int) -> np.ndarray:
-    """[n + 3, 2]: f and h f' at the nodes k / n (h = 1 / n), for cubic Hermite
-    interpolation on [0, 1 + 2 h]."""
-    v = np.arange(n + 3, dtype=np.float64) / n
-    return np.ascontiguousarray(np.stack([f(v), df(v) / n], axis=-1))
-
-
-# sRGB decoding and the cube root without libm's pow (20-40 ns a call, never vectorised):
-# cubic Hermite interpolation of the exact functions, the cube root then refined by one
-# Newton step. Worst relative errors, measured against float64 pow over their whole ranges:
-# decoding 9e-14 (just above the threshold; 1e-16 near 1), cube root 7e-16; Lab to 1e-11.
-_DECODE_N = 4096
-_DECODE = _hermite_table(lambda v: ((v + 0.055) / 1.055) ** 2.4,
-                         lambda v: 2.4 / 1.055 * ((v + 0.055) / 1.055) ** 1.4, _DECODE_N)
-_CBRT_N = 2048
-_CBRT = _hermite_table(np.cbrt, lambda t: np.divide(1.0, 3.0 * np.cbrt(t) ** 2, out=np.zeros_like(t), where=t > 0),
-                       _CBRT_N)
+# sRGB decoding and the cube root without libm's pow (20-40 ns a call, and a call keeps a
+# loop from vectorising): Newton's method for x^(-1/5) and x^(-1/3), multiplications only,
+# from a polynomial first guess (Chebyshev interpolation, coefficients lowest power first)
+# on a range reduced by exact powers of two. Four and three steps take the guess's relative
+# error (2.4e-2, 4.7e-3) below 1e-17; what is left is rounding, a few ulp (decoding within
+# 4e-15 of float64 pow on its whole range, the cube root 2e-15, tests/test_metrics_fused.py).
+_INV_CBRT_C = (2.7987868607689044, -8.860647053263454, 22.93195748750401, -33.09656863353663,
+               24.29086083768184, -7.065834424342358)  # t^(-1/3) on [1/8, 1.0002]
+_INV_5TH_C = (2.204012419937259, -9.206834617867964, 40.39344302231424, -99.31309154753087,
+              133.27585067055918, -91.39852781114332, 25.047509226774896)  # a^(-1/5) on [1/32, 1]
 
 
 @njit(error_model="numpy")
-def _hermite(tab, n, v):
-    """Cubic Hermite interpolation of a :func:`_hermite_table` at ``v`` in [0, 1 + h]."""
-    s = v * n
-    k = min(int(s), tab.shape[0] - 2)
-    u = s - k
-    u2 = u * u
-    u3 = u2 * u
-    f0, d0, f1, d1 = tab[k, 0], tab[k, 1], tab[k + 1, 0], tab[k + 1, 1]
-    return f0 + (d0 * (u3 - 2.0 * u2 + u) + (f1 - f0) * (3.0 * u2 - 2.0 * u3) + d1 * (u3 - u2))
+def _fifth_root(a):
+    """a^(1/5) for a in [1/1024, 1]."""
+    small = a < 1.0 / 32.0
+    a = a * 32.0 if small else a
+    c = _INV_5TH_C
+    r = (((((c[6] * a + c[5]) * a + c[4]) * a + c[3]) * a + c[2]) * a + c[1]) * a + c[0]
+    for _ in range(4):
+        r2 = r * r
+        r = r * (6.0 - a * (r2 * r2 * r)) * 0.2
+    r2 = r * r
+    v = a * (r2 * r2)
+    return v * 0.5 if small else v
+
+
+@njit(error_model="numpy")
+def _cbrt(t):
+    """t^(1/3) for t in [1/512, 1.0002]."""
+    s1 = t < 0.125
+    t = t * 8.0 if s1 else t
+    s2 = t < 0.125
+    t = t * 8.0 if s2 else t
+    c = _INV_CBRT_C
+    r = ((((c[5] * t + c[4]) * t + c[3]) * t + c[2]) * t + c[1]) * t + c[0]
+    for _ in range(3):
+        r = r * (4.0 - t * (r * r * r)) * (1.0 / 3.0)
+    v = t * (r * r)
+    v = v * 0.5 if s2 else v
+    return v * 0.5 if s1 else v
 
 
 @njit(error_model="numpy")
 def _decode(v):
-    """sRGB decoding of ``v`` in [0, 1] (both branches computed: the loop stays branch-free)."""
-    p = _hermite(_DECODE, _DECODE_N, v)
+    """sRGB decoding of ``v`` in [0, 1]: ((v + 0.055) / 1.055)^2.4 = a a^(1/5) with a = u^2
+    above the threshold (both branches computed: the loop stays branch-free)."""
+    u = (v + 0.055) / 1.055
+    a = u * u
+    p = a * _fifth_root(a)
     return v / 12.92 if v <= SRGB_THRESHOLD else p
 
 
 @njit(error_model="numpy")
 def _f(t):
-    """CIE 1976 f(t) for t in [0, 1 + 1/2048] (XYZ over the white of a colour in [0, 1]^3)."""
-    y = _hermite(_CBRT, _CBRT_N, min(max(t, 0.0), 1.0 + 1.0 / _CBRT_N))
-    y = y - (y * y * y - t) / (3.0 * y * y)
+    """CIE 1976 f(t) for t in [0, 1.0002] (XYZ over the white of a colour in [0, 1]^3)."""
+    y = _cbrt(min(max(t, 1.0 / 512.0), 1.0002))
     return y if t > _LAB_EPS else _LAB_K * t + _LAB_OFF
 
 
-@njit(error_model="numpy")
+@njit(error_model="numpy", inline="always")
 def lab(r, g, b):
     """sRGB-encoded (r, g, b) in [0, 1] -> CIE Lab (D65), colour-science's chain."""
     lr, lg, lb = _decode(r), _decode(g), _decode(b)
@@ -120,6 +135,14 @@ def lab(r, g, b):
     fy = _f(M10 * lr + M11 * lg + M12 * lb)
     fz = _f((M20 * lr + M21 * lg + M22 * lb) / WHITE_Z)
     return 116.0 * fy - 16.0, 500.0 * (fx - fy), 200.0 * (fy - fz)
+
+
+@njit(error_model="numpy")
+def lab_row(x, l, a, b):
+    """Lab of the interleaved RGB row ``x`` (clipped to [0, 1] here) into planes l, a, b.
+    A function of its own: inlined into a kernel's row loop, LLVM no longer vectorises it."""
+    for j in range(l.shape[0]):
+        l[j], a[j], b[j] = lab(_c(x[3 * j]), _c(x[3 * j + 1]), _c(x[3 * j + 2]))
 
 
 @njit(error_model="numpy")
@@ -222,6 +245,127 @@ def ciede2000(l1, a1, b1, l2, a2, b2, c2):
     return math.sqrt(max(ql * ql + qc * qc + qh * qh + r_t * qc * qh, 0.0))
 
 
+# -- ΔE over a row, vectorised -------------------------------------------------------------
+# R_T's atan2, exp and sin as polynomials, so that LLVM vectorises the row loop (libm calls
+# stop it): the angle of a unit vector by an odd polynomial on [-tan(pi/8), tan(pi/8)]
+# (Chebyshev interpolation of atan(t)/t in t^2, within 7e-16 rad of math.atan); exp(-y) for
+# y in [0, 40] as exp(-y/64)^64 by Taylor to x^19/19!; sin on [0, pi/3] by Taylor to
+# x^19/19!. R_T to 1e-13, far below what it can move ΔE by.
+_ATAN_C = (1.0000000000000002, -0.3333333333329467, 0.1999999998647968, -0.14285713018650445,
+           0.11111056873805933, -0.0908963078261168, 0.0767426110692613, -0.06508854136539335,
+           0.05030155788624033, -0.025345761550124298)
+_TAN_PI_8 = math.tan(math.pi / 8.0)
+_ATAN_C = _ATAN_C[::-1]
+_EXP_C = tuple((-1.0) ** k / math.factorial(k) for k in range(19, -1, -1))  # two _poly10
+_SIN_C = tuple((-1.0) ** k / math.factorial(2 * k + 1) for k in range(9, -1, -1))
+
+
+@njit(error_model="numpy")
+def _poly10(c, x):
+    """sum c[k] x^(9 - k) by Horner's rule, written out: a loop here (even one numba unrolls
+    with a switch) would keep the row loop that calls it from vectorising."""
+    v = c[0] * x + c[1]
+    v = v * x + c[2]
+    v = v * x + c[3]
+    v = v * x + c[4]
+    v = v * x + c[5]
+    v = v * x + c[6]
+    v = v * x + c[7]
+    v = v * x + c[8]
+    return v * x + c[9]
+
+
+@njit(error_model="numpy")
+def _angle_deg(c, s):
+    """The angle of the unit vector (c, s) in degrees, in [0, 360) (``_hue_deg``'s range)."""
+    ax, ay = abs(c), abs(s)
+    t = min(ax, ay) / max(ax, ay)
+    big = t > _TAN_PI_8
+    t = (t - 1.0) / (t + 1.0) if big else t
+    a = t * _poly10(_ATAN_C, t * t) + (0.25 * math.pi if big else 0.0)
+    a = 0.5 * math.pi - a if ay > ax else a
+    a = math.pi - a if c < 0.0 else a
+    a = 2.0 * math.pi - a if s < 0.0 else a
+    return a * _DEG
+
+
+@njit(error_model="numpy")
+def _exp_neg(y):
+    """exp(-y) for y in [0, 40]."""
+    x = y * (1.0 / 64.0)
+    x10 = x * x
+    x10 = x10 * x10 * x
+    x10 = x10 * x10
+    p = _poly10(_EXP_C[:10], x) * x10 + _poly10(_EXP_C[10:], x)
+    p = p * p
+    p = p * p
+    p = p * p
+    p = p * p
+    p = p * p
+    return p * p
+
+
+@njit(error_model="numpy")
+def _sin(x):
+    """sin(x) for x in [0, pi/3]."""
+    return x * _poly10(_SIN_C, x * x)
+
+
+@njit(error_model="numpy")
+def ciede2000_row(l1, a1, b1, lab2, de, redo):
+    """:func:`ciede2000` of colours (l1, a1, b1)[j] and ``lab2[:, j]`` (L, a, b, chroma) into
+    ``de[j]``, branch-free so that the loop vectorises; ``redo[j]`` is set where the hues are
+    within 1e-3 rad of opposite, which the caller recomputes with :func:`ciede2000`."""
+    for j in range(de.shape[0]):
+        la, aa, ba = l1[j], a1[j], b1[j]
+        lb, ab, bb = lab2[0, j], lab2[1, j], lab2[2, j]
+        c1 = math.sqrt(aa * aa + ba * ba)
+        c7 = _pow7((c1 + lab2[3, j]) * 0.5)
+        g = 0.5 * (1.0 - math.sqrt(c7 / (c7 + _P25_7)))
+        ap1 = (1.0 + g) * aa
+        ap2 = (1.0 + g) * ab
+        cp1 = math.sqrt(ap1 * ap1 + ba * ba)
+        cp2 = math.sqrt(ap2 * ap2 + bb * bb)
+        cprod = cp1 * cp2
+        chromatic = cprod != 0.0
+        u1x, u1y = ap1 / cp1, ba / cp1
+        u2x, u2y = ap2 / cp2, bb / cp2
+        sx, sy = u1x + u2x, u1y + u2y
+        n2 = sx * sx + sy * sy
+        dx, dy = u1x - u2x, u1y - u2y
+        d_big_h = math.sqrt(cprod * (dx * dx + dy * dy))
+        d_big_h = -d_big_h if u1x * u2y - u1y * u2x < 0.0 else d_big_h
+        n = math.sqrt(n2)
+        # achromatic: the other colour's hue (or 0)
+        hx = ap1 if cp1 != 0.0 else ap2
+        hy = ba if cp1 != 0.0 else bb
+        na = math.sqrt(hx * hx + hy * hy)
+        ch = sx / n if chromatic else (hx / na if na != 0.0 else 1.0)
+        sh = sy / n if chromatic else (hy / na if na != 0.0 else 0.0)
+        d_big_h = d_big_h if chromatic else 0.0
+        redo[j] = chromatic & (n2 < _OPPOSITE)
+        c2h = ch * ch - sh * sh
+        s2h = 2.0 * sh * ch
+        c3h = ch * c2h - sh * s2h
+        s3h = sh * c2h + ch * s2h
+        c4h = c2h * c2h - s2h * s2h
+        s4h = 2.0 * s2h * c2h
+        t = (1.0 - 0.17 * (ch * _COS30 + sh * _SIN30) + 0.24 * c2h + 0.32 * (c3h * _COS6 - s3h * _SIN6)
+             - 0.20 * (c4h * _COS63 + s4h * _SIN63))
+        cp_bar = (cp1 + cp2) * 0.5
+        l50 = ((la + lb) * 0.5 - 50.0) ** 2
+        s_l = 1.0 + 0.015 * l50 / math.sqrt(20.0 + l50)
+        s_c = 1.0 + 0.045 * cp_bar
+        s_h = 1.0 + 0.015 * cp_bar * t
+        ql, qc, qh = (lb - la) / s_l, (cp2 - cp1) / s_c, d_big_h / s_h
+        q = (_angle_deg(ch, sh) - 275.0) / 25.0
+        d_theta = 30.0 * _exp_neg(min(q * q, 40.0))
+        cb7 = _pow7(cp_bar)
+        r_c = 2.0 * math.sqrt(cb7 / (cb7 + _P25_7))
+        r_t = 0.0 if (sh >= 0.0) & (ch > _COS_NO_RT) else -_sin(2.0 * d_theta * _RAD) * r_c
+        de[j] = math.sqrt(max(ql * ql + qc * qc + qh * qh + r_t * qc * qh, 0.0))
+
+
 @njit(error_model="numpy")
 def _sym(w, c, m5, p5, m4, p4, m3, p3, m2, p2, m1, p1):
     """SciPy's ``correlate1d`` at one point for a symmetric 11-tap kernel (``w``: its first
@@ -255,43 +399,84 @@ def _cols(v, w, t):
 # zero-division checks that kept it from vectorising a division).
 
 
+# The row passes are functions of their own, called once per row: written inline in a
+# kernel's parallel row loop, LLVM no longer vectorises their loops.
+@njit(error_model="numpy")
+def _moments_row(y, i, w, mean, var):
+    """Row ``i`` of the local means and variances of ``y`` [H, W*3] over the interior: down
+    the columns first (SciPy's axis 0), then along the row."""
+    w3 = y.shape[1]
+    yr = y[i]
+    ym5, ym4, ym3, ym2, ym1 = y[i - 5], y[i - 4], y[i - 3], y[i - 2], y[i - 1]
+    yp5, yp4, yp3, yp2, yp1 = y[i + 5], y[i + 4], y[i + 3], y[i + 2], y[i + 1]
+    vy = np.empty(w3)
+    vyy = np.empty(w3)
+    for t in range(w3):
+        bm5, bm4, bm3, bm2, bm1 = ym5[t], ym4[t], ym3[t], ym2[t], ym1[t]
+        bp5, bp4, bp3, bp2, bp1 = yp5[t], yp4[t], yp3[t], yp2[t], yp1[t]
+        b0 = yr[t]
+        vy[t] = _sym(w, b0, bm5, bp5, bm4, bp4, bm3, bp3, bm2, bp2, bm1, bp1)
+        vyy[t] = _sym(w, b0 * b0, bm5 * bm5, bp5 * bp5, bm4 * bm4, bp4 * bp4, bm3 * bm3, bp3 * bp3,
+                      bm2 * bm2, bp2 * bp2, bm1 * bm1, bp1 * bp1)
+    for to in range(w3 - 30):
+        uy = _cols(vy, w, to)
+        mean[to] = uy
+        var[to] = _cols(vyy, w, to) - uy * uy
+
+
+@njit(error_model="numpy")
+def _ssim_row(x, y, i, mu, va, w, c1, c2, s_map):
+    """Row ``i`` of the SSIM map of ``x`` against ``y`` (both [H, W*3]; x clipped here) over
+    the interior, given y's local means ``mu`` and variances ``va`` there."""
+    w3 = y.shape[1]
+    xr, yr = x[i], y[i]
+    xm5, xm4, xm3, xm2, xm1 = x[i - 5], x[i - 4], x[i - 3], x[i - 2], x[i - 1]
+    xp5, xp4, xp3, xp2, xp1 = x[i + 5], x[i + 4], x[i + 3], x[i + 2], x[i + 1]
+    ym5, ym4, ym3, ym2, ym1 = y[i - 5], y[i - 4], y[i - 3], y[i - 2], y[i - 1]
+    yp5, yp4, yp3, yp2, yp1 = y[i + 5], y[i + 4], y[i + 3], y[i + 2], y[i + 1]
+    vx = np.empty(w3)
+    vxx = np.empty(w3)
+    vxy = np.empty(w3)
+    for t in range(w3):
+        am5, am4, am3, am2, am1 = _c(xm5[t]), _c(xm4[t]), _c(xm3[t]), _c(xm2[t]), _c(xm1[t])
+        ap5, ap4, ap3, ap2, ap1 = _c(xp5[t]), _c(xp4[t]), _c(xp3[t]), _c(xp2[t]), _c(xp1[t])
+        a0 = _c(xr[t])
+        bm5, bm4, bm3, bm2, bm1 = ym5[t], ym4[t], ym3[t], ym2[t], ym1[t]
+        bp5, bp4, bp3, bp2, bp1 = yp5[t], yp4[t], yp3[t], yp2[t], yp1[t]
+        b0 = yr[t]
+        vx[t] = _sym(w, a0, am5, ap5, am4, ap4, am3, ap3, am2, ap2, am1, ap1)
+        vxx[t] = _sym(w, a0 * a0, am5 * am5, ap5 * ap5, am4 * am4, ap4 * ap4, am3 * am3, ap3 * ap3,
+                      am2 * am2, ap2 * ap2, am1 * am1, ap1 * ap1)
+        vxy[t] = _sym(w, a0 * b0, am5 * bm5, ap5 * bp5, am4 * bm4, ap4 * bp4, am3 * bm3, ap3 * bp3,
+                      am2 * bm2, ap2 * bp2, am1 * bm1, ap1 * bp1)
+    for to in range(w3 - 30):
+        ux = _cols(vx, w, to)
+        uy = mu[to]
+        # scikit-image's expressions, in its order of operations
+        a_1 = 2.0 * ux * uy + c1
+        a_2 = 2.0 * (_cols(vxy, w, to) - ux * uy) + c2
+        b_1 = ux * ux + uy * uy + c1
+        b_2 = (_cols(vxx, w, to) - ux * ux) + va[to] + c2
+        s_map[to] = (a_1 * a_2) / (b_1 * b_2)
+
+
 @njit(parallel=True, error_model="numpy")
 def reference_terms(y, w11, mean, var, lab_out):
     """A clipped float64 reference ``y`` [H, W*3] -> its SSIM local means and variances over
     the interior (``mean``, ``var`` [H - 10, (W - 10)*3], 11-tap window ``w11``) and its Lab
-    and chroma per pixel (``lab_out`` [H, W, 4]: L, a, b, hypot(a, b))."""
+    and chroma per pixel (``lab_out`` [H, 4, W]: L, a, b, hypot(a, b), planes per row, so
+    that the ΔE loop reads each contiguously and vectorises)."""
     h, w3 = y.shape
-    wo3 = w3 - 30
     w = (w11[0], w11[1], w11[2], w11[3], w11[4], w11[5])
     for i in prange(h):
         yr = y[i]
-        lo = lab_out[i]
+        lab_row(yr, lab_out[i, 0], lab_out[i, 1], lab_out[i, 2])
+        la, lb, lc = lab_out[i, 1], lab_out[i, 2], lab_out[i, 3]
         for j in range(w3 // 3):
-            lv, av, bv = lab(yr[3 * j], yr[3 * j + 1], yr[3 * j + 2])
-            lo[j, 0] = lv
-            lo[j, 1] = av
-            lo[j, 2] = bv
-            lo[j, 3] = math.sqrt(av * av + bv * bv)
+            lc[j] = math.sqrt(la[j] * la[j] + lb[j] * lb[j])
         if i < 5 or i >= h - 5:
             continue
-        # Down the columns first (SciPy's axis 0), then along the row.
-        ym5, ym4, ym3, ym2, ym1 = y[i - 5], y[i - 4], y[i - 3], y[i - 2], y[i - 1]
-        yp5, yp4, yp3, yp2, yp1 = y[i + 5], y[i + 4], y[i + 3], y[i + 2], y[i + 1]
-        vy = np.empty(w3)
-        vyy = np.empty(w3)
-        for t in range(w3):
-            bm5, bm4, bm3, bm2, bm1 = ym5[t], ym4[t], ym3[t], ym2[t], ym1[t]
-            bp5, bp4, bp3, bp2, bp1 = yp5[t], yp4[t], yp3[t], yp2[t], yp1[t]
-            b0 = yr[t]
-            vy[t] = _sym(w, b0, bm5, bp5, bm4, bp4, bm3, bp3, bm2, bp2, bm1, bp1)
-            vyy[t] = _sym(w, b0 * b0, bm5 * bm5, bp5 * bp5, bm4 * bm4, bp4 * bp4, bm3 * bm3, bp3 * bp3,
-                          bm2 * bm2, bp2 * bp2, bm1 * bm1, bp1 * bp1)
-        mu = mean[i - 5]
-        va = var[i - 5]
-        for to in range(wo3):
-            uy = _cols(vy, w, to)
-            mu[to] = uy
-            va[to] = _cols(vyy, w, to) - uy * uy
+        _moments_row(y, i, w, mean[i - 5], var[i - 5])
 
 
 @njit(parallel=True, error_model="numpy")
@@ -307,54 +492,34 @@ def score_rows(x, y, mean, var, lab_y, w11, c1, c2, sse, de_sum, ssim_sum, err_m
     maps = err_map.shape[0] > 0
     for i in prange(h):
         xr, yr, ly = x[i], y[i], lab_y[i]
+        wd = w3 // 3
+        l1, a1, b1 = np.empty(wd), np.empty(wd), np.empty(wd)
+        de = np.empty(wd)
+        redo = np.empty(wd, np.bool_)
+        lab_row(xr, l1, a1, b1)
+        ciede2000_row(l1, a1, b1, ly, de, redo)
         row_sse = 0.0
-        row_de = 0.0
-        for j in range(w3 // 3):
-            r, g, b = _c(xr[3 * j]), _c(xr[3 * j + 1]), _c(xr[3 * j + 2])
-            d0, d1, d2 = r - yr[3 * j], g - yr[3 * j + 1], b - yr[3 * j + 2]
+        for j in range(wd):
+            d0 = _c(xr[3 * j]) - yr[3 * j]
+            d1 = _c(xr[3 * j + 1]) - yr[3 * j + 1]
+            d2 = _c(xr[3 * j + 2]) - yr[3 * j + 2]
             e = d0 * d0 + d1 * d1 + d2 * d2
-            l1, a1, b1 = lab(r, g, b)
-            de = ciede2000(l1, a1, b1, ly[j, 0], ly[j, 1], ly[j, 2], ly[j, 3])
             row_sse += e
-            row_de += de
             if maps:
                 err_map[i, j] = e / 3.0
-                de_map[i, j] = de
+        row_de = 0.0
+        for j in range(wd):
+            if redo[j]:
+                de[j] = ciede2000(l1[j], a1[j], b1[j], ly[0, j], ly[1, j], ly[2, j], ly[3, j])
+            row_de += de[j]
+            if maps:
+                de_map[i, j] = de[j]
         sse[i] = row_sse
         de_sum[i] = row_de
         if i < 5 or i >= h - 5:
             continue
-        xm5, xm4, xm3, xm2, xm1 = x[i - 5], x[i - 4], x[i - 3], x[i - 2], x[i - 1]
-        xp5, xp4, xp3, xp2, xp1 = x[i + 5], x[i + 4], x[i + 3], x[i + 2], x[i + 1]
-        ym5, ym4, ym3, ym2, ym1 = y[i - 5], y[i - 4], y[i - 3], y[i - 2], y[i - 1]
-        yp5, yp4, yp3, yp2, yp1 = y[i + 5], y[i + 4], y[i + 3], y[i + 2], y[i + 1]
-        vx = np.empty(w3)
-        vxx = np.empty(w3)
-        vxy = np.empty(w3)
-        for t in range(w3):
-            am5, am4, am3, am2, am1 = _c(xm5[t]), _c(xm4[t]), _c(xm3[t]), _c(xm2[t]), _c(xm1[t])
-            ap5, ap4, ap3, ap2, ap1 = _c(xp5[t]), _c(xp4[t]), _c(xp3[t]), _c(xp2[t]), _c(xp1[t])
-            a0 = _c(xr[t])
-            bm5, bm4, bm3, bm2, bm1 = ym5[t], ym4[t], ym3[t], ym2[t], ym1[t]
-            bp5, bp4, bp3, bp2, bp1 = yp5[t], yp4[t], yp3[t], yp2[t], yp1[t]
-            b0 = yr[t]
-            vx[t] = _sym(w, a0, am5, ap5, am4, ap4, am3, ap3, am2, ap2, am1, ap1)
-            vxx[t] = _sym(w, a0 * a0, am5 * am5, ap5 * ap5, am4 * am4, ap4 * ap4, am3 * am3, ap3 * ap3,
-                          am2 * am2, ap2 * ap2, am1 * am1, ap1 * ap1)
-            vxy[t] = _sym(w, a0 * b0, am5 * bm5, ap5 * bp5, am4 * bm4, ap4 * bp4, am3 * bm3, ap3 * bp3,
-                          am2 * bm2, ap2 * bp2, am1 * bm1, ap1 * bp1)
-        mu = mean[i - 5]
-        va = var[i - 5]
         s_map = np.empty(wo3)
-        for to in range(wo3):
-            ux = _cols(vx, w, to)
-            uy = mu[to]
-            # scikit-image's expressions, in its order of operations
-            a_1 = 2.0 * ux * uy + c1
-            a_2 = 2.0 * (_cols(vxy, w, to) - ux * uy) + c2
-            b_1 = ux * ux + uy * uy + c1
-            b_2 = (_cols(vxx, w, to) - ux * ux) + va[to] + c2
-            s_map[to] = (a_1 * a_2) / (b_1 * b_2)
+        _ssim_row(x, y, i, mean[i - 5], var[i - 5], w, c1, c2, s_map)
         s0 = 0.0
         s1 = 0.0
         s2 = 0.0

@@ -255,7 +255,7 @@ class Reference:
         self._flat = self.image.reshape(h, wd * 3)
         self.mean = np.empty((h - 2 * r, (wd - 2 * r) * 3))
         self.var = np.empty_like(self.mean)
-        self.lab = np.empty((h, wd, 4))
+        self.lab = np.empty((h, 4, wd))
         K.reference_terms(self._flat, _SSIM_W, self.mean, self.var, self.lab)
 
 
