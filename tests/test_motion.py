@@ -138,6 +138,11 @@ def test_apply_rigid_moves_means_and_rotations():
         ("orbit", {"period_s": 1, "turn": "yes"}, r"turn: expected true or false"),
         ("sway", {"period_s": 1}, r"exactly one of amplitude"),
         ("sway", {"period_s": 1, "amplitude": 1, "amplitude_deg": 3}, r"exactly one of amplitude"),
+        # Finite but absurd: the frame's means overflowed float32 (ValueError from Gaussians).
+        ("bounce", {"height": 1e300, "period_s": 1}, r"height: expected a number within ±1e\+06"),
+        ("spin", {"period_s": 1, "axis": [0, 1e9, 0]}, r"axis: expected \[x, y, z\] of finite numbers within"),
+        ("path", {"waypoints": [[0, 0, 0], [1e7, 0, 0]], "times_s": [0, 1]}, r"waypoints\[1\]"),
+        ("path", {"waypoints": [[0, 0, 0], [1, 0, 0]], "times_s": [0, 1e9]}, r"times_s: expected finite"),
     ],
 )
 def test_parameter_errors_name_index_and_key(kind, params, match):

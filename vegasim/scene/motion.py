@@ -34,7 +34,9 @@ Kinds and parameters (vectors are ``[x, y, z]`` in world units; ``up`` is the sc
     ``axis``, default a horizontal axis, pivoting at the object's base, like a plant);
     ``phase_deg``. Sinusoidal.
 
-Bad parameters are one-line :class:`UserError` s naming the motion's index and key.
+Bad parameters are one-line :class:`UserError` s naming the motion's index and key; every
+number must be finite and within ±1e6 (metres, seconds, degrees: beyond it a frame's means
+overflow float32).
 """
 
 from __future__ import annotations
@@ -49,8 +51,10 @@ import numpy as np
 
 from ..camera import rotmat_to_quat
 from ..errors import UserError
+from ..limits import MAX_COORD_M
 
 Transform = tuple[np.ndarray, np.ndarray, np.ndarray]  # R [3, 3], pivot [3], d [3]
+MAX_PARAM = MAX_COORD_M  # the largest magnitude of any motion parameter
 
 
 # -- quaternion helpers ------------------------------------------------------------------
@@ -222,6 +226,8 @@ class _Params:
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
             raise self.fail(name, f"expected a finite number (got {v!r})")
         v = float(v)
+        if abs(v) > MAX_PARAM:
+            raise self.fail(name, f"expected a number within ±{MAX_PARAM:g} (got {v:g})")
         if lo is not None and (v < lo or (lo_open and v == lo)):
             op = ">" if lo_open else ">="
             raise self.fail(name, f"expected a number {op} {lo:g} (got {v:g})")
@@ -242,7 +248,7 @@ class _Params:
             got = self.params[name]
             v = _vec3(got)
             if v is None:
-                raise self.fail(name, f"expected [x, y, z] of finite numbers (got {got!r})")
+                raise self.fail(name, f"expected [x, y, z] of finite numbers within ±{MAX_PARAM:g} (got {got!r})")
         if unit:
             norm = float(np.linalg.norm(v))
             if norm == 0:
@@ -276,7 +282,7 @@ def _vec3(v: Any) -> np.ndarray | None:
     if any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in v):
         return None
     a = np.asarray(v, np.float64)
-    return a if np.isfinite(a).all() else None
+    return a if np.isfinite(a).all() and np.abs(a).max() <= MAX_PARAM else None
 
 
 def horizontal_axis(up: np.ndarray) -> np.ndarray:
@@ -298,7 +304,7 @@ def _path(p: _Params, oid: int) -> Motion:
     for j, v in enumerate(pts):
         a = _vec3(v)
         if a is None:
-            raise p.fail(f"waypoints[{j}]", f"expected [x, y, z] of finite numbers (got {v!r})")
+            raise p.fail(f"waypoints[{j}]", f"expected [x, y, z] of finite numbers within ±{MAX_PARAM:g} (got {v!r})")
         wp.append(a)
     ts = p.params.get("times_s")
     numbers = isinstance(ts, (list, tuple)) and all(
@@ -307,7 +313,7 @@ def _path(p: _Params, oid: int) -> Motion:
     if not numbers or len(ts) != len(wp):
         raise p.fail("times_s", f"required: a list of {len(wp)} numbers, one per waypoint")
     times = np.asarray(ts, np.float64)
-    if not np.isfinite(times).all() or times[0] < 0 or (np.diff(times) <= 0).any():
+    if not np.isfinite(times).all() or times[0] < 0 or (np.diff(times) <= 0).any() or times[-1] > MAX_PARAM:
         raise p.fail("times_s", f"expected finite, >= 0, strictly increasing times (got {list(ts)})")
     interp = p.choice("interp", "linear", ("linear", "catmull-rom"))
     loop = p.boolean("loop", False)
