@@ -314,7 +314,7 @@ def _path(p: _Params, oid: int) -> Motion:
         raise p.fail("times_s", f"required: a list of {len(wp)} numbers, one per waypoint")
     times = np.asarray(ts, np.float64)
     if not np.isfinite(times).all() or times[0] < 0 or (np.diff(times) <= 0).any() or times[-1] > MAX_PARAM:
-        raise p.fail("times_s", f"expected finite, >= 0, strictly increasing times (got {list(ts)})")
+        raise p.fail("times_s", f"expected finite, >= 0, strictly increasing times up to {MAX_PARAM:g} s (got {list(ts)})")
     interp = p.choice("interp", "linear", ("linear", "catmull-rom"))
     loop = p.boolean("loop", False)
     return PathMotion(oid, "path", np.stack(wp), times, interp, loop)
