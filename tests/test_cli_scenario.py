@@ -176,3 +176,19 @@ def test_the_preflight_knows_every_preset(tmp_path):
     assert (frames, k) == (built.n_frames, len(built.objects)) and abs(n - built.n_gaussians) < 0.02 * n
     with pytest.raises(UserError, match="unknown preset 'nope'"):
         scene_size(load_scenario(_qs(tmp_path), {"scene.preset": "nope"}))
+
+
+def test_scene_and_encode_refuse_what_cannot_fit_before_building(tmp_path, cli, monkeypatch):
+    import time
+
+    from vegasim import limits
+
+    monkeypatch.setattr(limits, "physical_memory_bytes", lambda: 8 * 10**9)
+    big = tmp_path / "big.toml"
+    big.write_text("[scene]\npreset = 'kitchen'\nscale = 100\n")
+    t = time.perf_counter()
+    code, out, err = cli("scene", big, "--out", tmp_path / "x")
+    assert code == 2 and "49,637,000 Gaussians per frame need about 37.08 GB of memory to build" in err, err
+    code, out, err = cli("encode", big)
+    assert code == 2 and "of memory; this machine has 8.00 GB" in err and err.count("\n") == 1, err
+    assert time.perf_counter() - t < 10 and not (tmp_path / "x").exists()

@@ -51,6 +51,7 @@ ENCODE_S_PER_SAMPLE = 1.25e-6
 ENCODE_FIXED_S = 10.0
 ENCODE_BYTES_PER_GAUSSIAN_FRAME = 240  # float32 attributes and degree-3 SH held per GOV frame
 BASE_BYTES = 600 * 10**6  # the interpreter, numpy, torch and numba
+SCENE_BYTES_PER_GAUSSIAN = 735  # a built scene, measured on court (peak while sampling)
 STREAM_BYTES_PER_GAUSSIAN_KEY = 44  # float32 non-colour attributes of a key frame
 STREAM_BYTES_PER_GAUSSIAN_RESIDUAL = 11  # int16 residual attributes of half the Gaussians
 PLAY_S_PER_OBJECT_FRAME = 1e-3  # DES, policy, CSV and trace rows per shown frame and object
@@ -204,7 +205,7 @@ def estimate(sc: Scenario, render: bool | None = None) -> Estimate:
     outputs = shown * (OUTPUT_BYTES_PER_FRAME + objects * OUTPUT_BYTES_PER_OBJECT_FRAME)
     if render:
         outputs += min(shown, frames * loops) * pixels * GROUND_TRUTH_BYTES_PER_PIXEL
-    memory = BASE_BYTES + gaussians * 735 + max(encode_mem, play_mem)  # the scene itself: 735 B per Gaussian
+    memory = BASE_BYTES + gaussians * SCENE_BYTES_PER_GAUSSIAN + max(encode_mem, play_mem)
     return Estimate(sc.name, frames, gaussians, objects, loops, shown, simulated_s, int(memory), int(stream),
                     int(outputs), encode_s, play_s)
 
@@ -232,6 +233,16 @@ def preflight(sc: Scenario, render: bool | None = None) -> Estimate:
         log.warning("%s: the stream (up to %s) and outputs (%s) may not fit the %s free in the cache's disk",
                     est.name, L.human_bytes(est.stream_bytes), L.human_bytes(est.output_bytes), L.human_bytes(free))
     return est
+
+
+def check_scene_fits(sc: Scenario) -> None:
+    """Refuse, in one line, a scene whose Gaussians alone would not fit in memory (what
+    ``vegasim scene`` builds before it writes anything)."""
+    frames, gaussians, _ = scene_size(sc)
+    need, have = BASE_BYTES + gaussians * SCENE_BYTES_PER_GAUSSIAN, L.physical_memory_bytes()
+    if have and need > have:
+        raise UserError(f"{gaussians:,} Gaussians per frame need about {L.human_bytes(need)} of memory to build; "
+                        f"this machine has {L.human_bytes(have)} (a smaller scene.scale)", where=sc.source_file or sc.name)
 
 
 def _free_bytes() -> int | None:

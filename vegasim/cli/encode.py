@@ -40,6 +40,9 @@ def run(args: argparse.Namespace) -> int:
 
     overrides = dict(parse_override(s) for s in args.set)
     scenario = load_scenario(args.scenario, overrides)
+    from ..preflight import announce, preflight
+
+    announce(preflight(scenario, render=False))  # refuses what cannot fit; says so when it is long
     progress = not args.no_progress
     if args.ablation:
         from ..codec.ablation import run_ablation

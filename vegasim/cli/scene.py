@@ -91,6 +91,9 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(msg, where=str(out))
 
     scenario = _scenario(args.scene)
+    from ..preflight import check_scene_fits
+
+    check_scene_fits(scenario)  # a preset scaled a hundredfold is refused before it is built
     scene = build_scene(scenario)
     frames = parse_frames(args.frames, scene.n_frames)
     first = scene.frame(frames[0])
