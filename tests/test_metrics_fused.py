@@ -119,6 +119,19 @@ def test_one_reference_serves_many_images():
         assert M.score(img, ref) == M.score(img, gt)
 
 
+def test_reused_reference_buffers_give_the_same_terms():
+    a, b = _smooth((40, 52, 3), seed=5), _smooth((40, 52, 3), seed=6)
+    img = np.clip(a + 0.05, 0, 1).astype(np.float32)
+    old = M.reference(a.astype(np.float32))
+    new = M.reference(b.astype(np.float32), reuse=old)
+    assert new.mean is old.mean  # overwritten, not allocated
+    fresh = M.reference(b.astype(np.float32))
+    assert all(np.array_equal(getattr(new, k), getattr(fresh, k)) for k in ("image", "mean", "var", "lab"))
+    assert M.score(img, new) == M.score(img, fresh)
+    other = M.reference(np.zeros((30, 30, 3)), reuse=fresh)  # another size: fresh arrays
+    assert other.mean is not fresh.mean and M.score(img, fresh) == M.score(img, b.astype(np.float32))
+
+
 def test_bad_inputs():
     a = np.zeros((20, 20, 3))
     with pytest.raises(ValueError, match="shapes differ"):

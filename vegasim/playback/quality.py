@@ -179,11 +179,14 @@ class FrameQuality:
     def _truth_terms(self, gt: np.ndarray) -> Reference:
         """The ground truth's own terms of the fused metrics, computed once per ground-truth
         image: the shown and the all-computed image share them, and so does the next frame when
-        it has the same truth (a still camera). Kept in memory, not beside the image in the
-        ground-truth cache: in float64, which keeps the scores exact, they are 10x the cached
-        uint16 image, for a few milliseconds a frame (docs/benchmarks/render.md)."""
-        if self._truth is None or not np.array_equal(self._truth[0], gt):
+        it has the same truth (a still camera); the next truth overwrites their arrays. Kept in
+        memory, not beside the image in the ground-truth cache: in float64, which keeps the
+        scores exact, they are 8x the cached uint16 image's bytes, and reading them back takes
+        about as long as computing them (docs/benchmarks/render.md)."""
+        if self._truth is None:
             self._truth = (gt, reference(gt))
+        elif not np.array_equal(self._truth[0], gt):
+            self._truth = (gt, reference(gt, reuse=self._truth[1]))
         return self._truth[1]
 
     def _wanted(self, v: int) -> bool:

@@ -235,12 +235,15 @@ class Reference:
     to [0, 1] in float64, its SSIM local means and variances per channel (Gaussian window,
     over the interior that the SSIM mean is taken on) and its CIE Lab and chroma per pixel.
 
-    About 4.5x the float32 image's bytes per term set: 24 MB at 640x360.
+    About 8x the float32 image's bytes: 18 MB at 640x360, 108 MB at 1352x1014. ``reuse``:
+    a Reference of the same size whose arrays are overwritten instead of allocating new ones
+    (fresh arrays of that size cost page faults: a third of the time at 1352x1014); it
+    then holds this image's terms.
     """
 
     __slots__ = ("image", "mean", "var", "lab", "shape", "_flat")
 
-    def __init__(self, ref: np.ndarray) -> None:
+    def __init__(self, ref: np.ndarray, *, reuse: Reference | None = None) -> None:
         from . import _metric_kernels as K
 
         b = np.asarray(ref)
@@ -251,11 +254,15 @@ class Reference:
         if min(h, wd) < 2 * r + 1:
             raise ValueError(f"SSIM's {2 * r + 1}x{2 * r + 1} window exceeds the image extent {h}x{wd}")
         self.shape = b.shape
-        self.image = np.clip(b, 0.0, 1.0).astype(np.float64)
+        if reuse is not None and reuse.shape == b.shape:
+            self.image, self.mean, self.var, self.lab = reuse.image, reuse.mean, reuse.var, reuse.lab
+            np.clip(b, 0.0, 1.0, out=self.image)
+        else:
+            self.image = np.clip(b, 0.0, 1.0).astype(np.float64)
+            self.mean = np.empty((h - 2 * r, (wd - 2 * r) * 3))
+            self.var = np.empty_like(self.mean)
+            self.lab = np.empty((h, 4, wd))
         self._flat = self.image.reshape(h, wd * 3)
-        self.mean = np.empty((h - 2 * r, (wd - 2 * r) * 3))
-        self.var = np.empty_like(self.mean)
-        self.lab = np.empty((h, 4, wd))
         K.reference_terms(self._flat, _SSIM_W, self.mean, self.var, self.lab)
 
 
@@ -269,9 +276,10 @@ class Scores(NamedTuple):
     delta_e_map: np.ndarray | None = None  # [H, W] CIEDE2000 ΔE
 
 
-def reference(ref: np.ndarray) -> Reference:
-    """The precomputed terms of ``ref`` (see :class:`Reference`)."""
-    return Reference(ref)
+def reference(ref: np.ndarray, *, reuse: Reference | None = None) -> Reference:
+    """The precomputed terms of ``ref`` (see :class:`Reference`; ``reuse``'s arrays are
+    overwritten where it has ref's size)."""
+    return Reference(ref, reuse=reuse)
 
 
 def score(img: np.ndarray, ref: Reference | np.ndarray, *, maps: bool = False) -> Scores:
