@@ -350,6 +350,33 @@ def test_a_worker_killed_mid_sweep_loses_nothing(tiny_stream, cli, tmp_path, das
 
 
 @pytest.mark.slow
+def test_a_killed_scheduler_stops_the_sweep_and_it_resumes(tiny_stream, tmp_path, dask_cluster):
+    addr, client, procs = dask_cluster
+    kw = dict(axes=[parse_axis("player.policy=vega,random,all,critical"), CONFIGS], overrides=TINY, render=False)
+    out = tmp_path / "sw"
+    box: dict = {}
+
+    def go():
+        try:
+            sweep("quickstart", out, scheduler=addr, **kw)
+        except UserError as e:
+            box["error"] = str(e)
+
+    th = threading.Thread(target=go)
+    th.start()
+    deadline = time.monotonic() + 180
+    while time.monotonic() < deadline and not list(out.glob("runs/*/run-key.txt")):
+        time.sleep(0.05)
+    procs["scheduler"].kill()
+    th.join(timeout=120)
+    assert not th.is_alive() and "lost the scheduler" in box.get("error", "") and addr in box["error"], box
+    done = len(list(out.glob("runs/*/run-key.txt")))
+    assert 1 <= done < 8 and not (out / "results.parquet").exists()
+    res = sweep("quickstart", out, in_process=True, **kw)  # started again: only the rest is run
+    assert (res.reused, res.ran, res.failed) == (done, 8 - done, 0)
+
+
+@pytest.mark.slow
 def test_no_scheduler_there_is_one_line(cli, tmp_path):
     code, _, err = cli("sweep", "quickstart", "--grid", "player.policy=vega", "--no-render",
                        "--scheduler", f"tcp://127.0.0.1:{_free_port()}", "--out", tmp_path / "sw")

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import logging
 import os
+import time
 from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any, Callable, Iterator, Mapping
@@ -167,7 +168,9 @@ class Cluster:
 
     def close(self) -> None:
         try:
-            self.client.close()
+            self.client.close(timeout=10)
+        except Exception:  # noqa: BLE001 - a lost scheduler cannot be said goodbye to
+            log.info("the client did not close cleanly", exc_info=True)
         finally:
             if self.local is not None:
                 self.local.close()
@@ -215,8 +218,14 @@ def _lost(e: BaseException) -> bool:
     return isinstance(e, (CommClosedError, OSError))
 
 
+def _lost_scheduler(cluster: Cluster, e: BaseException | None) -> UserError:
+    why = f" ({type(e).__name__})" if e is not None else ""
+    return UserError(f"lost the scheduler{why}; the finished cells are kept: run the same command again (with a "
+                     "scheduler) to do the rest", where=cluster.scheduler)
+
+
 def run_on_dask(graph: SweepGraph, cluster: Cluster, plan: Mapping[str, int], on_done: OnDone,
-                progress: Progress, poll_s: float = 0.5) -> None:
+                progress: Progress, poll_s: float = 0.5, lost_after_s: float = 30.0) -> None:
     """Submit the graph and collect the runs as they finish (failed ones as rows)."""
     from distributed import wait
 
@@ -232,6 +241,7 @@ def run_on_dask(graph: SweepGraph, cluster: Cluster, plan: Mapping[str, int], on
         by_future[f] = r
     pending = set(by_future)
     run_keys = {r.key for r in graph.runs}
+    lost_since: float | None = None
     try:
         while pending:
             try:
@@ -240,16 +250,28 @@ def run_on_dask(graph: SweepGraph, cluster: Cluster, plan: Mapping[str, int], on
                 done = set()
             except Exception as e:  # noqa: BLE001
                 if _lost(e):
-                    raise UserError(f"lost the scheduler ({type(e).__name__}); the finished cells are kept: run the "
-                                    "same command again to do the rest", where=cluster.scheduler) from None
+                    raise _lost_scheduler(cluster, e) from None
                 raise
+            # A scheduler that went away leaves the client reconnecting, and the futures pending.
+            if client.status != "running":
+                lost_since = lost_since or time.monotonic()
+                if client.status in ("closed", "failed") or time.monotonic() - lost_since > lost_after_s:
+                    raise _lost_scheduler(cluster, None)
+            else:
+                lost_since = None
             for f in sorted(done, key=lambda f: by_future[f].cell.index):
                 task = by_future[f]
                 if f.status == "finished":
-                    res = f.result()
+                    try:
+                        res = f.result()
+                    except Exception as e:  # noqa: BLE001
+                        if _lost(e):
+                            raise _lost_scheduler(cluster, e) from None
+                        raise
+                elif f.status == "cancelled":
+                    res = {"status": "failed", "error": "cancelled (the scheduler forgot the task)"}
                 else:
-                    err = f.exception()
-                    res = {"status": "failed", "error": _task_error(err)}
+                    res = {"status": "failed", "error": _task_error(f.exception())}
                 on_done(task, res)
                 f.release()
             try:
@@ -258,8 +280,8 @@ def run_on_dask(graph: SweepGraph, cluster: Cluster, plan: Mapping[str, int], on
             except Exception:  # noqa: BLE001 - the count is a convenience
                 pass
     finally:
-        for f in list(futures.values()) + list(pending):
-            f.cancel()
+        if client.status == "running":
+            client.cancel(list(futures.values()) + list(pending))
     progress.set_running(0)
 
 
