@@ -1,7 +1,7 @@
 """Image quality metrics: PSNR, SSIM, CIEDE2000 ΔE and (optionally) FLIP.
 
-Every metric first clips both images to [0, 1] (DESIGN.md "Ground truth"): the renderer's
-float output can leave that range and a display cannot. Images are [H, W, 3] RGB, read as
+Every metric first clips both images to [0, 1]: the renderer's float output can leave that
+range and a display cannot. Images are [H, W, 3] RGB, read as
 sRGB-encoded values, which is what a 3DGS rasterizer's output is trained to be.
 
 Choices, stated once:
@@ -17,6 +17,12 @@ Choices, stated once:
 - **ΔE (CIEDE2000)**: mean over pixels. ``delta_e2000`` is the oracle through colour-science
   (sRGB decoding, sRGB → XYZ with the sRGB matrix, XYZ → CIE Lab with the D65 white);
   ``delta_e2000_fast`` is the same chain in float32 numpy, tested against it.
+- **Fused** (:func:`score`): all three in one parallel numba pass over rows against a
+  :class:`Reference`, the ground truth's own terms computed once (its SSIM local means and
+  variances, its Lab), since every image of a frame is compared with the same truth. The
+  same definitions: SSIM equal to scikit-image's and ΔE (float64) to colour-science's to
+  rounding, PSNR to numpy's; the same bits for any thread count and numba target
+  (:mod:`vegasim.render._metric_kernels`). This is what the player uses.
 - **FLIP** (``flip``) uses NVIDIA's ``flip-evaluator`` package in LDR mode when it is
   installed (``pip install vegasim[flip]``); it is never required.
 - **LPIPS** is not offered: it needs network weights that cannot be fetched here.
