@@ -1,6 +1,6 @@
 """Scenario files: what to simulate, parsed into frozen, validated records.
 
-A scenario is a TOML file with one table per stage of the data flow (DESIGN.md): ``[scene]``,
+A scenario is a TOML file with one table per stage of the data flow (docs/architecture.md): ``[scene]``,
 ``[render]``, ``[viewpoint]``, ``[network]``, ``[encoder]``, ``[device]``, ``[player]``,
 ``[output]``. Every key has a default, so the smallest scenario names only its scene. Unknown
 keys, wrong types, out-of-range values and missing files are :class:`UserError` s naming the

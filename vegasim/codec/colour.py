@@ -3,7 +3,7 @@
 A key frame's colour is a big multi-resolution hash grid plus a small MLP; a residual frame's
 is a tiny hash grid whose embedding is *added* to the big one's (same level structure), with
 the MLP of its key frame. Colour is looked up at each Gaussian's key-frame (canonical) position
-(DESIGN.md "Hash positions"), so a residual frame passes the key-frame positions with its own
+(docs/architecture.md, "Hash positions"), so a residual frame passes the key-frame positions with its own
 target SH. Training updates the big table and the MLP for a key frame and only the tiny table
 for a residual frame. docs/codec-colour.md says how this differs from the paper.
 

@@ -6,8 +6,7 @@ RGB values in [0, 255]**, summed over every pixel, channel and view of the encod
 rig at its training resolution (Eq. 6 summed over the rig). λ is therefore bytes per unit of
 8-bit SSE.
 
-The greedy algorithm (the paper's, with its comparison the right way round; DESIGN.md
-"GOV planning"):
+The greedy algorithm (the paper's, with its comparison the right way round):
 
 1. frame 0 is a key frame and frame 1 a residual frame;
 2. every GOV's first residual frame is encoded and costed directly;

@@ -1,7 +1,7 @@
 """Reference renderer and image metrics.
 
 ``render(gaussians, camera, ...)`` rasterizes with the semantics of the original 3DGS CUDA
-rasterizer (DESIGN.md "Renderer") on one of three backends that agree with each other:
+rasterizer (docs/architecture.md, "Renderer semantics") on one of three backends that agree with each other:
 
 - ``"fast"``: numba on the CPU, parallel over tiles (:mod:`vegasim.render.fast`);
 - ``"torch"``: a differentiable pure-torch twin (:mod:`vegasim.render.torch_twin`);

@@ -3,7 +3,7 @@
 The twin's discrete decisions (tile lists, the alpha >= 1/255 test, the early stop) carry no
 gradient, so they are made here on detached values, quickly; the twin then recomputes alpha
 and transmittance on the listed pairs with autograd. Blending rules are the reference ones
-(DESIGN.md "Renderer"), evaluated directly (one ``exp`` per candidate pixel).
+(docs/architecture.md, "Renderer semantics"), evaluated directly (one ``exp`` per candidate pixel).
 """
 
 from __future__ import annotations

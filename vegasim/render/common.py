@@ -2,7 +2,7 @@
 input checking.
 
 The semantics are those of the original 3DGS rasterizer (graphdeco-inria
-diff-gaussian-rasterization, ``forward.cu``); DESIGN.md "Renderer" lists them. The constants
+diff-gaussian-rasterization, ``forward.cu``); docs/architecture.md, "Renderer semantics", lists them. The constants
 below are the rasterizer's own.
 """
 

@@ -1,6 +1,6 @@
 """A differentiable torch twin of the rasterizer.
 
-Same semantics as the fast path and the oracle (DESIGN.md "Renderer"), with the values that
+Same semantics as the fast path and the oracle (docs/architecture.md, "Renderer semantics"), with the values that
 carry gradients computed by torch tensor operations, so that autograd gives gradients with
 respect to means, scales, rotations, opacities and colours or SH coefficients. The
 encoder's dynamicity uses it at reduced resolution on scenes where most Gaussians are

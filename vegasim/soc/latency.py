@@ -3,7 +3,7 @@
 A model belongs to one (task, processor) pair of a device profile. Features are named
 quantities of the work (see :data:`FEATURES`); a model uses the subset it was calibrated on
 and treats the others as zero. Predictions that are negative or not finite are errors, not
-numbers (STYLE.md §6): a profile that predicts them is broken and must say so.
+numbers: a profile that predicts them is broken and must say so.
 
 Jitter is multiplicative and log-normal with mean 1: ``t · exp(σ·Z − σ²/2)``, Z ~ N(0, 1),
 so that the mean latency stays the calibrated one whatever σ is.

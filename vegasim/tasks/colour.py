@@ -2,7 +2,7 @@
 
 The real computation goes through the codec's :class:`vegasim.codec.decode.ColourDecoder`
 (numba hash lookup, onnxruntime MLP): the hash embeds each Gaussian at its **key-frame**
-position (the big table, plus the frame's tiny table in a residual frame; DESIGN.md "Hash
+position (the big table, plus the frame's tiny table in a residual frame; docs/architecture.md, "Hash
 positions"), the MLP maps the embedding and the **current** view direction (camera centre to
 the Gaussian's current mean) to RGB. Where the MLP runs on the NPU the player decodes with
 the int8 model, elsewhere with fp32, as the phone would.

@@ -2,7 +2,7 @@
 
 Keys are view-space depths (``z`` in OpenCV camera axes) of the object's *current* means,
 as float32; the order is ascending (front to back), stable. The sort needs geometry only,
-not colour, so it never waits for the MLP (DESIGN.md "Task semantics"). A reused object
+not colour, so it never waits for the MLP (docs/player.md, "A frame"). A reused object
 keeps the order and keys it was last sorted with; the raster merges every object's list by
 those keys (:func:`vegasim.tasks.raster.merge_order`).
 """
