@@ -2,6 +2,7 @@
 the paper's checks (docs/benchmarks/player.md has the figures and how they were taken).
 
     python benchmarks/player_bench.py timeline [--scenario court] [--repeats 7]
+    python benchmarks/player_bench.py lanes [--scenario court] [--repeats 7]
     python benchmarks/player_bench.py memory [--frames 300 3000]
     python benchmarks/player_bench.py full [--scenario court] [--policy vega]
     python benchmarks/player_bench.py paper [--seeds 3] [--render]
@@ -72,12 +73,14 @@ def _content(name: str, approx: bool, overrides: dict | None = None):
     return sc, layout, cams, stream, scene
 
 
-def _engine_once(sc, layout, cams, *, trace_path=None, csv_dir=None):
-    """One timeline run; returns (wall seconds of the DES run alone, engine)."""
+def _engine_once(sc, layout, cams, *, trace_path=None, csv_dir=None, sink=None):
+    """One timeline run; returns (wall seconds of the DES run alone, the run's RunStats)."""
     from vegasim.core import Environment
     from vegasim.network import BandwidthTrace
     from vegasim.playback.engine import Engine
     from vegasim.playback.outputs import CsvSink
+    from vegasim.playback.pipeline import record_processors
+    from vegasim.playback.records import FrameColumns
     from vegasim.playback.settings import PlayerSettings
     from vegasim.player import check_names
     from vegasim.soc import build_device
@@ -94,17 +97,19 @@ def _engine_once(sc, layout, cams, *, trace_path=None, csv_dir=None):
     bw = BandwidthTrace.from_csv(sc.resolve_path(sc.network.trace, "network.trace"))
     env = Environment()
     dev = build_device(env, profile, config, seed=sc.seed, jitter=sc.device.jitter)
-    sink = CsvSink(Path(csv_dir) / "frames.csv", Path(csv_dir) / "objects.csv") if csv_dir else NullSink()
+    cols = FrameColumns(*record_processors(profile))
+    if sink is None:
+        sink = CsvSink(Path(csv_dir) / "frames.csv", Path(csv_dir) / "objects.csv", cols) if csv_dir else NullSink()
     trace = TraceWriter(trace_path, process_name="bench") if trace_path else NullTrace()
     eng = Engine(env, dev, layout, policy, cams, PlayerSettings.from_scenario(sc), bw, seed=sc.seed,
                  sink=sink, trace=trace)
     t = time.perf_counter()
-    eng.run()
+    stats = eng.run()
     dt = time.perf_counter() - t
     trace.close()
     if csv_dir:
         sink.close()
-    return dt, eng
+    return dt, stats
 
 
 def cmd_timeline(a: argparse.Namespace) -> None:
@@ -121,13 +126,110 @@ def cmd_timeline(a: argparse.Namespace) -> None:
                 extra = {} if kw == {} else {"csv_dir": d}
                 if kw == "trace":
                     extra["trace_path"] = Path(d) / "trace.json"
-                dt, eng = _engine_once(sc, layout, cams, **extra)
+                dt, stats = _engine_once(sc, layout, cams, **extra)
                 ts.append(dt)
         med = statistics.median(ts)
         rows[label] = med
         print(f"{a.scenario} {a.policy} timeline ({label}): median {med * 1e3:.1f} ms over {a.repeats} "
-              f"(min {min(ts) * 1e3:.1f}) for {eng.frames_shown} shown frames of {video_s:.1f} s video: "
+              f"(min {min(ts) * 1e3:.1f}) for {stats.frames_shown} shown frames of {video_s:.1f} s video: "
               f"{video_s / med:.0f}x real time")
+
+
+class ResourceLanes:
+    """The player's lanes on the kernel's :class:`vegasim.core.PriorityResource`: one DES
+    process per task that requests its processor with the task's queue key, holds a lane
+    for the task's time and releases it (what ``Processor.execute`` did, with the same
+    accounting and trace as :class:`vegasim.playback.lanes.Lanes`). Only for ``lanes``: the
+    measurement behind docs/architecture.md's "One lane mechanism"."""
+
+    def __init__(self, env, device, trace, *, tracing=None):
+        from vegasim.resources import PriorityResource
+        from vegasim.trace import NullTrace
+
+        self.env, self.trace = env, trace
+        self.tracing = not isinstance(trace, NullTrace) if tracing is None else tracing
+        self.procs = device.processors
+        self.res = {n: PriorityResource(env, p.lanes) for n, p in self.procs.items()}
+        self.free = {n: list(range(p.lanes)) for n, p in self.procs.items()}
+        for n, p in self.procs.items():
+            for lane in range(p.lanes):
+                trace.track(n if p.lanes == 1 else f"{n}.{lane}")
+
+    def submit(self, t):
+        self.env.process(self._run(t))
+        return t
+
+    def _run(self, t):
+        env, name = self.env, t.proc
+        proc, free = self.procs[name], self.free[name]
+        with self.res[name].request(priority=t.key) as req:
+            yield req
+            lane = free.pop(0)
+            dur = proc.duration_ns(t.model, t.feats, t.est_ms)
+            t.start_ns = env.now
+            yield env.timeout(dur)
+            proc.busy_ns += dur
+            free.append(lane)
+            free.sort()
+        t.end_ns = env.now
+        t.track = name if proc.lanes == 1 else f"{name}.{lane}"
+        run = t.run
+        run.act_ns[name] = run.act_ns.get(name, 0) + dur
+        run.est_ns[name] = run.est_ns.get(name, 0) + t.est_ns
+        if self.tracing:
+            self.trace.slice(t.track, t.task, t.start_ns, t.end_ns,
+                             {"frame": t.frame, "object": t.obj, "gaussians": t.gaussians})
+        t.then(t)
+
+    def flush_counters(self):
+        pass
+
+
+def cmd_lanes(a: argparse.Namespace) -> None:
+    """The court timeline (DES only) on the lane heap and on :class:`ResourceLanes`,
+    alternating, with how many shown frames' times differ between the two."""
+    import vegasim.playback.engine as engine_mod
+    from vegasim.playback.lanes import Lanes
+
+    sc, layout, cams, _, _ = _content(a.scenario, a.approx, {"player.policy": a.policy})
+
+    class Keep:
+        def __init__(self):
+            self.rows = []
+
+        def frame(self, r):
+            self.rows.append((r.start_ns, r.decide_ns, r.end_ns, r.objects_computed))
+
+        def objects(self, rs):
+            pass
+
+    def once(lanes_cls, sink=None):
+        engine_mod.Lanes = lanes_cls
+        try:
+            t = time.process_time()
+            _, stats = _engine_once(sc, layout, cams, sink=sink)
+            return time.process_time() - t, stats
+        finally:
+            engine_mod.Lanes = Lanes
+
+    heap, res = Keep(), Keep()
+    once(Lanes, heap)
+    once(ResourceLanes, res)
+    differ = sum(x != y for x, y in zip(heap.rows, res.rows)) + abs(len(heap.rows) - len(res.rows))
+    ts = {"lane heap": [], "PriorityResource": []}
+    for _ in range(a.repeats):
+        ts["lane heap"].append(once(Lanes)[0])
+        ts["PriorityResource"].append(once(ResourceLanes)[0])
+    base = statistics.median(ts["lane heap"])
+    for label, xs in ts.items():
+        med = statistics.median(xs)
+        print(f"{a.scenario} {a.policy} timeline on {label}: CPU median {med * 1e3:.1f} ms over {a.repeats} "
+              f"(min {min(xs) * 1e3:.1f}), {med / base:.2f}x the lane heap")
+    first = next((i for i, (x, y) in enumerate(zip(heap.rows, res.rows)) if x != y), None)
+    lat = [statistics.mean((r[2] - r[0]) / 1e6 for r in k.rows) for k in (heap, res)]
+    print(f"shown frames: {len(heap.rows)} on the lane heap, {len(res.rows)} on PriorityResource; "
+          f"{differ} differ in start, decision or end time or objects computed (the first: frame {first}); "
+          f"mean latency {lat[0]:.3f} and {lat[1]:.3f} ms")
 
 
 def cmd_memory(a: argparse.Namespace) -> None:
@@ -292,6 +394,10 @@ def main() -> None:
     t.add_argument("--scenario", default="court")
     t.add_argument("--policy", default="vega")
     t.add_argument("--repeats", type=int, default=7)
+    ln = sub.add_parser("lanes")
+    ln.add_argument("--scenario", default="court")
+    ln.add_argument("--policy", default="vega")
+    ln.add_argument("--repeats", type=int, default=7)
     m = sub.add_parser("memory")
     m.add_argument("--scenario", default="court")
     m.add_argument("--frames", type=int, nargs="+", default=[300, 3000])
@@ -314,14 +420,14 @@ def main() -> None:
                    help="quality grid: the policies run once (seed 0) beside vega and random")
     tb = sub.add_parser("table")
     tb.add_argument("file")
-    for s in (t, m, c, f, q):
+    for s in (t, ln, m, c, f, q):
         s.add_argument("--approx", action="store_true", help="the scene's approximate layout, no encoded stream")
         s.add_argument("--stream", help="an encoded stream folder to play (instead of the encoder's cache)")
     a = p.parse_args()
     print(machine_line(), flush=True)
     global STREAM
     STREAM = getattr(a, "stream", None)
-    {"timeline": cmd_timeline, "memory": cmd_memory, "_mem": cmd_mem_child, "full": cmd_full,
+    {"timeline": cmd_timeline, "lanes": cmd_lanes, "memory": cmd_memory, "_mem": cmd_mem_child, "full": cmd_full,
      "paper": cmd_paper, "table": cmd_table}[a.cmd](a)
 
 

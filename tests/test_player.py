@@ -76,8 +76,7 @@ def run(layout, *, policy="all", profile=None, config="cpu+gpu+npu", bw=None, se
     eng = Engine(env, dev, layout, get_policy(policy), cams or FixedCams(), settings or PlayerSettings(rtt_ms=0.0),
                  bw or BandwidthTrace.constant(1e5), seed=seed, sink=rec, trace=rec, corrupt=corrupt,
                  on_corrupt=on_corrupt)
-    eng.run()
-    return eng, rec
+    return eng.run(), rec
 
 
 def small(**kw):
@@ -90,7 +89,7 @@ def small(**kw):
 
 
 def test_one_frame_schedule_by_hand():
-    eng, rec = run(small())
+    st, rec = run(small())
     f = rec.frames[1]
     # A frame in the same GOV with no dynamic object: only the cull (0.5 ms) on the CPU. Then
     # the GPU runs hash0, sort0, hash1, sort1 in rank order (2, 1, 2, 1 ms); each MLP (1 ms)
@@ -115,7 +114,7 @@ def test_one_frame_schedule_by_hand():
 
 
 def test_key_frame_reconstructs_everything_and_switches():
-    eng, rec = run(small(gov_length=30))
+    st, rec = run(small(gov_length=30))
     f30 = next(f for f in rec.frames if f.video_frame >= 30)
     names = [n for tr, n, a, b, args in rec.slices if args.get("frame") == f30.frame]
     assert f30.gov_switch and names.count("gov_switch") == 1 and names.count("reconstruct") == 2
@@ -124,24 +123,24 @@ def test_key_frame_reconstructs_everything_and_switches():
 
 
 def test_dynamic_objects_reconstruct_every_frame():
-    eng, rec = run(small(dyn=[0.9, 0.1]))
+    st, rec = run(small(dyn=[0.9, 0.1]))
     k = next(f.frame for f in rec.frames[1:] if f.video_frame != rec.frames[f.frame - 1].video_frame and f.video_frame % 30)
     names = [(n, args["object"]) for tr, n, a, b, args in rec.slices if args.get("frame") == k]
     assert ("reconstruct", 0) in names and ("reconstruct", 1) not in names
 
 
 def test_slow_frames_skip_video_frames():
-    eng, rec = run(small(), profile=flat_profile(raster_ms=60.0))  # ~66.5 ms per frame
-    t0 = eng.t0
+    st, rec = run(small(), profile=flat_profile(raster_ms=60.0))  # ~66.5 ms per frame
+    t0 = st.t0_ns
     vs = [f.video_frame for f in rec.frames]
     assert vs == [int((f.start_ns - t0) * 30 // NS) for f in rec.frames]
     assert all(b - a == 2 for a, b in zip(vs[1:-1], vs[2:-1]))  # every other video frame is skipped
     assert not any(f.deadline_met for f in rec.frames)
-    assert eng.frames_shown < 32
+    assert st.frames_shown < 32
 
 
 def test_fast_frames_repeat_the_video_frame_with_new_views():
-    eng, rec = run(small())  # 9.5 ms frames: about 3.5 frames per video frame
+    st, rec = run(small())  # 9.5 ms frames: about 3.5 frames per video frame
     vs = [f.video_frame for f in rec.frames]
     assert vs[0] == 0 and vs == sorted(vs) and len(vs) > 3 * 60
     # 9.5 ms, and 10.7 ms where a new GOV starts (its switch, 1 ms, and two reconstructs).
@@ -150,14 +149,14 @@ def test_fast_frames_repeat_the_video_frame_with_new_views():
 
 
 def test_frame_limiter_caps_the_rate():
-    eng, rec = run(small(), settings=PlayerSettings(rtt_ms=0.0, max_fps=30.0))
+    st, rec = run(small(), settings=PlayerSettings(rtt_ms=0.0, max_fps=30.0))
     starts = [f.start_ns for f in rec.frames]
     assert all(b - a >= NS // 30 for a, b in zip(starts, starts[1:]))
     assert [f.video_frame for f in rec.frames][:5] == [0, 1, 2, 3, 4]
 
 
 def test_vsync_shows_frames_at_refreshes():
-    eng, rec = run(small(), settings=PlayerSettings(rtt_ms=0.0, vsync_hz=60.0))
+    st, rec = run(small(), settings=PlayerSettings(rtt_ms=0.0, vsync_hz=60.0))
     p = NS / 60
     for f in rec.frames[:20]:
         k = f.display_ns / p
@@ -169,9 +168,9 @@ def test_startup_waits_for_the_startup_buffer():
     # Chunks of 3.75 MB at 300 Mbps: 0.1 s each, GOVs of 10 frames (1/3 s); 0.5 s of start-up
     # buffer needs GOV 1 (media to 0.667 s): t0 = 0.2 s (the pre-roll took 9.5 ms at 0.1 s).
     lay = small(gov_length=10, chunk_bytes=3_750_000)
-    eng, rec = run(lay, bw=BandwidthTrace.constant(300))
-    assert eng.t0 == 2 * NS // 10
-    assert rec.frames[0].start_ns == eng.t0 and rec.frames[0].video_frame == 0
+    st, rec = run(lay, bw=BandwidthTrace.constant(300))
+    assert st.t0_ns == 2 * NS // 10
+    assert rec.frames[0].start_ns == st.t0_ns and rec.frames[0].video_frame == 0
 
 
 def test_a_stall_pauses_media_time():
@@ -180,32 +179,32 @@ def test_a_stall_pauses_media_time():
     # since about 1.1 s, waits for it.
     lay = small(chunk_bytes=[2_500_000, 2_500_000])
     bw = BandwidthTrace(np.array([0.0, 0.1, 3.0]), np.array([200.0, 0.0, 200.0]), 100.0)
-    eng, rec = run(lay, bw=bw, settings=PlayerSettings(rtt_ms=0.0, startup_s=0.1))
-    assert eng.stalls == 1
+    st, rec = run(lay, bw=bw, settings=PlayerSettings(rtt_ms=0.0, startup_s=0.1))
+    assert st.stalls == 1
     after = next(f for f in rec.frames if f.stall_before_ms > 0)
     assert after.video_frame == 30  # media time paused at the GOV boundary
     assert after.start_ns == 3_100_000_000
     stall_ms = after.stall_before_ms
-    assert eng.stall_ns / 1e6 == stall_ms and 1900 < stall_ms < 2100
+    assert st.stall_ns / 1e6 == stall_ms and 1900 < stall_ms < 2100
     # After the stall, media time runs from where it stopped.
     nxt = rec.frames[after.frame + 5]
-    media = nxt.start_ns - eng.t0 - eng.stall_ns
+    media = nxt.start_ns - st.t0_ns - st.stall_ns
     assert nxt.video_frame == int(media * 30 // NS)
 
 
 def test_dead_link_gives_up_within_its_bound():
     lay = small()
-    eng, rec = run(lay, bw=BandwidthTrace.from_rows([(0, 0)]),
+    st, rec = run(lay, bw=BandwidthTrace.from_rows([(0, 0)]),
                    settings=PlayerSettings(rtt_ms=0.0, stall_allowance_s=5.0))
-    assert eng.gave_up and eng.t0 is None and rec.frames == []
-    assert eng.env.now == 7 * NS  # 2 s of video + 5 s allowance
+    assert st.gave_up and st.t0_ns is None and rec.frames == []
+    assert st.end_ns == 7 * NS  # 2 s of video + 5 s allowance
 
 
 def test_zero_bandwidth_midway_ends_with_stalls():
     lay = small(chunk_bytes=[2_500_000, 2_500_000])
     bw = BandwidthTrace(np.array([0.0, 0.1]), np.array([200.0, 0.0]), 1000.0)
-    eng, rec = run(lay, bw=bw, settings=PlayerSettings(rtt_ms=0.0, startup_s=0.1, stall_allowance_s=3.0))
-    assert eng.gave_up and eng.stalls == 1 and eng.env.now == 5 * NS
+    st, rec = run(lay, bw=bw, settings=PlayerSettings(rtt_ms=0.0, startup_s=0.1, stall_allowance_s=3.0))
+    assert st.gave_up and st.stalls == 1 and st.end_ns == 5 * NS
     assert max(f.video_frame for f in rec.frames) == 29
 
 
@@ -214,11 +213,11 @@ def test_vega_plans_within_budget_and_meets_deadlines_without_jitter():
     from vegasim.soc import load_profile
 
     prof = load_profile("galaxy-s24")
-    eng, rec = run(lay, policy="vega", profile=prof)
+    st, rec = run(lay, policy="vega", profile=prof)
     for f in rec.frames:
         for p in ("cpu", "gpu"):
-            assert getattr(f, f"planned_{p}_ms") <= getattr(f, f"budget_{p}_ms") + 1e-9
-    assert eng.deadlines_met / eng.frames_shown > 0.9
+            assert f.planned_ms[p] <= f.budget_ms[p] + 1e-9
+    assert st.deadlines_met / st.frames_shown > 0.9
     assert 0 < np.mean([f.objects_computed for f in rec.frames]) < 12
 
 
@@ -229,7 +228,7 @@ def test_objects_entering_view_are_fresh_and_go_first():
             return Camera.look_at((x, 0, 0), (x, 0, 4), width=64, height=36, fov_x_deg=40)
 
     lay = synthetic_layout(n_objects=6, n_frames=60, gaussians=2000, spacing=1.5)
-    eng, rec = run(lay, policy="vega", cams=Turning(), profile=flat_profile())
+    st, rec = run(lay, policy="vega", cams=Turning(), profile=flat_profile())
     states = {}
     for r in rec.objs:
         states.setdefault(r.object, []).append(r.state)
@@ -257,8 +256,8 @@ def test_corrupt_chunk_stops_or_is_concealed():
     msg = "gov_0001.safetensors: checksum mismatch"
     with pytest.raises(UserError, match="gov_0001.safetensors: checksum mismatch"):
         run(lay, corrupt={1: msg})
-    eng, rec = run(lay, corrupt={1: msg}, on_corrupt="conceal")
-    assert eng.concealed_govs == {1} and eng.frames_concealed > 0
+    st, rec = run(lay, corrupt={1: msg}, on_corrupt="conceal")
+    assert st.concealed_govs == {1} and st.frames_concealed > 0
     assert max(f.video_frame for f in rec.frames) == 29  # frozen on GOV 0's last frame
     with pytest.raises(UserError, match="no earlier good GOV"):
         run(lay, corrupt={0: "gov_0000: bad"}, on_corrupt="conceal")
@@ -266,8 +265,8 @@ def test_corrupt_chunk_stops_or_is_concealed():
 
 def test_loops_replay_the_stream():
     lay = small(n_frames=30)
-    eng, rec = run(lay, settings=PlayerSettings(rtt_ms=0.0, loops=3, max_fps=30.0))
-    assert eng.total_frames == 90 and rec.frames[-1].video_frame == 29
+    st, rec = run(lay, settings=PlayerSettings(rtt_ms=0.0, loops=3, max_fps=30.0))
+    assert st.video_frames == 90 and rec.frames[-1].video_frame == 29
     assert sum(1 for f in rec.frames if f.gov_switch) == 2  # re-entering GOV 0 twice
 
 
@@ -277,9 +276,9 @@ def test_without_early_culling_every_object_is_offered():
             return Camera.look_at((0, 0, 0), (0, 0, -4), width=64, height=36, fov_x_deg=60)
 
     lay = small()
-    eng, rec = run(lay, cams=Away())
+    st, rec = run(lay, cams=Away())
     assert all(f.objects_visible == 0 for f in rec.frames)
-    eng, rec = run(lay, cams=Away(), settings=PlayerSettings(rtt_ms=0.0, early_cull=False))
+    st, rec = run(lay, cams=Away(), settings=PlayerSettings(rtt_ms=0.0, early_cull=False))
     assert all(f.objects_visible == 2 and f.objects_computed == 2 for f in rec.frames)
     assert not any(n == "cull" for _, n, *_ in rec.slices)
     assert rec.frames[1].latency_ms == 9.0  # the 9.5 ms schedule less the 0.5 ms cull

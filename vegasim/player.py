@@ -103,6 +103,8 @@ def play(sc: Scenario, run_dir: RunDir, *, render: bool = True, progress: bool =
     policy class or instance, registered or not) plays instead of ``player.policy``."""
     from .core import Environment
     from .playback.engine import Engine
+    from .playback.pipeline import VEGA, record_processors
+    from .playback.records import FrameColumns
     from .playback.settings import PlayerSettings
     from .playback.summary import concealment_warning, summarize
     from .soc import build_device
@@ -155,7 +157,8 @@ def play(sc: Scenario, run_dir: RunDir, *, render: bool = True, progress: bool =
         )
     env = Environment()
     device = build_device(env, profile, config, seed=sc.seed, jitter=sc.device.jitter, thermal=sc.device.thermal)
-    sink = CsvSink(run_dir.path("frames.csv"), run_dir.path("objects.csv"))
+    sink = CsvSink(run_dir.path("frames.csv"), run_dir.path("objects.csv"),
+                   FrameColumns(*record_processors(profile, VEGA)))
     trace = (TraceWriter(run_dir.path("trace.json"), process_name=f"{profile.name} ({config.name})")
              if sc.output.trace else NullTrace())
     bar = None
@@ -175,16 +178,16 @@ def play(sc: Scenario, run_dir: RunDir, *, render: bool = True, progress: bool =
 
     engine = Engine(env, device, layout, policy, cameras, settings, bandwidth, seed=sc.seed, sink=sink,
                     trace=trace, quality=quality, progress=tick, corrupt=corrupt,
-                    on_corrupt=sc.network.on_corrupt)
+                    on_corrupt=sc.network.on_corrupt, pipeline=VEGA)
     wall1 = time.perf_counter()
     try:
-        engine.run()
+        stats = engine.run()
     finally:
         sink.close()
         if bar is not None:
             bar.close()
     wall2 = time.perf_counter()
-    summary = summarize(sc, engine, layout, device, quality, bandwidth,
+    summary = summarize(sc, stats, layout, device, quality, bandwidth,
                         wall={"setup_s": wall1 - wall0, "run_s": wall2 - wall1})
     note = concealment_warning(summary, layout)
     if note:

@@ -1,9 +1,8 @@
-"""The processors' queues and lane servers: the lean DES path the player runs tasks on.
+"""The processors' queues and lane servers: the one way the player holds a processor.
 
-DESIGN.md allows the player a leaner path than one generic process per task. Here each
-processor has one priority queue of ready tasks and one server process per lane: the server
-pops the task with the lowest key (ties: first submitted), holds the lane for the task's
-*actual* time (the latency model × jitter ÷ thermal speed, from
+Each processor has one priority queue of ready tasks and one server process per lane: the
+server pops the task with the lowest key (ties: first submitted), holds the lane for the
+task's *actual* time (the latency model × jitter ÷ thermal speed, from
 :meth:`vegasim.soc.Processor.duration_ns`), adds it to the processor's busy time, writes the
 slice to the trace and calls the task's continuation, which submits whatever depended on it
 (an MLP after its hash, the raster after the frame's last task). That is the queue
@@ -11,15 +10,40 @@ discipline of :class:`vegasim.core.PriorityResource` (non-preemptive, lower key 
 on ties) with one timeout per task and no process per task. One difference, deliberate:
 tasks submitted at the same instant are all in the queue before an idle lane picks one, so
 a batch the player dispatches at once is served in key order, not submission order.
+
+Why not the kernel's ``PriorityResource`` with one process per task: the court timeline ran
+1.4 times as long that way, and the same-instant difference changes every frame's schedule
+(docs/architecture.md, "One lane mechanism"; ``benchmarks/player_bench.py lanes``).
+tests/test_lanes.py checks these servers against that reference where the two agree.
 """
 
 from __future__ import annotations
 
 from heapq import heappop, heappush
 from itertools import count
-from typing import Any, Callable, Generator
+from typing import Any, Callable, Generator, Mapping, Protocol
 
-from ..core import Environment
+from ..core import Environment, Event
+from ..soc.latency import LatencyModel
+from ..soc.processor import Processor
+from ..trace import NullTrace
+
+QueueKey = tuple[int, ...]
+"""A task's place in its processor's queue: lower first."""
+
+
+class TaskBook(Protocol):
+    """Where a task's lane time is booked: actual and estimated ns by processor."""
+
+    act_ns: dict[str, int]
+    est_ns: dict[str, int]
+
+
+class HasProcessors(Protocol):
+    """A device: its processors by name (:class:`vegasim.soc.Device`)."""
+
+    @property
+    def processors(self) -> Mapping[str, Processor]: ...
 
 
 class Task:
@@ -28,8 +52,9 @@ class Task:
     __slots__ = ("task", "proc", "model", "feats", "key", "frame", "obj", "gaussians", "est_ms",
                  "est_ns", "then", "start_ns", "end_ns", "track", "run")
 
-    def __init__(self, task: str, proc: str, model: Any, feats: dict, key: tuple, frame: int, obj: int,
-                 gaussians: int, then: Callable[["Task"], None], run: Any, est_ms: float | None = None) -> None:
+    def __init__(self, task: str, proc: str, model: LatencyModel, feats: Mapping[str, float], key: QueueKey,
+                 frame: int, obj: int, gaussians: int, then: Callable[[Task], None], run: TaskBook,
+                 est_ms: float | None = None) -> None:
         self.task, self.proc, self.model, self.feats, self.key = task, proc, model, feats, key
         self.frame, self.obj, self.gaussians, self.then, self.run = frame, obj, gaussians, then, run
         # What a policy would expect (the model without jitter); callers that know it pass it.
@@ -42,19 +67,21 @@ class Task:
 class _Queue:
     __slots__ = ("name", "proc", "heap", "idle", "depth_ts", "depth")
 
-    def __init__(self, name: str, proc: Any) -> None:
+    def __init__(self, name: str, proc: Processor) -> None:
         self.name, self.proc = name, proc
-        self.heap: list[tuple[tuple, int, Task]] = []
-        self.idle: list[Any] = []  # events of idle lanes, lowest lane first
+        self.heap: list[tuple[QueueKey, int, Task]] = []
+        self.idle: list[Event] = []  # events of idle lanes, lowest lane first
         self.depth_ts, self.depth = -1, 0  # queue-depth counter sample waiting to be written
 
 
 class Lanes:
-    """Queues and lane servers of every processor of ``device`` on ``env``."""
+    """Queues and lane servers of every processor of ``device`` on ``env``. ``tracing``
+    (default: unless ``trace`` is a :class:`~vegasim.trace.NullTrace`) writes each task's
+    slice and the queue depths; off, nothing is formatted that nobody would write."""
 
-    def __init__(self, env: Environment, device: Any, trace: Any) -> None:
+    def __init__(self, env: Environment, device: HasProcessors, trace: Any, *, tracing: bool | None = None) -> None:
         self.env, self.trace = env, trace
-        self.tracing = type(trace).__name__ != "NullTrace"  # skip formatting what nobody writes
+        self.tracing = not isinstance(trace, NullTrace) if tracing is None else tracing
         self._seq = count()
         self.queues = {n: _Queue(n, p) for n, p in device.processors.items()}
         for n, p in device.processors.items():
@@ -73,7 +100,7 @@ class Lanes:
             q.idle.pop(0).succeed()
         return t
 
-    def _serve(self, q: _Queue, track: str) -> Generator:
+    def _serve(self, q: _Queue, track: str) -> Generator[Event, Any, None]:
         env, proc, heap, trace, tracing = self.env, q.proc, q.heap, self.trace, self.tracing
         while True:
             if not heap:

@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from ..outdir import RUN, StagedDir
-from .records import FRAME_COLUMNS, OBJECT_COLUMNS, FrameRecord, ObjectRecord
+from .records import OBJECT_COLUMNS, SHIPPED_COLUMNS, FrameColumns, FrameRecord, ObjectRecord
 
 
 def _cell(v: Any) -> Any:
@@ -46,19 +46,21 @@ class RunDir(StagedDir):
 
 
 class CsvSink:
-    """Streams frame and object rows to frames.csv and objects.csv."""
+    """Streams frame and object rows to frames.csv and objects.csv; ``columns`` are the
+    device's (:func:`vegasim.playback.pipeline.record_processors`)."""
 
-    def __init__(self, frames_path: Path, objects_path: Path) -> None:
+    def __init__(self, frames_path: Path, objects_path: Path, columns: FrameColumns = SHIPPED_COLUMNS) -> None:
         self._ff = open(frames_path, "w", newline="", encoding="utf-8")
         self._of = open(objects_path, "w", newline="", encoding="utf-8")
         self._fw = csv.writer(self._ff, lineterminator="\n")
         self._ow = csv.writer(self._of, lineterminator="\n")
-        self._fw.writerow(FRAME_COLUMNS)
+        self._columns = columns
+        self._fw.writerow(columns.names)
         self._ow.writerow(OBJECT_COLUMNS)
         self.n_frames = 0
 
     def frame(self, rec: FrameRecord) -> None:
-        self._fw.writerow([_cell(getattr(rec, c)) for c in FRAME_COLUMNS])
+        self._fw.writerow([_cell(v) for v in self._columns.row(rec)])
         self.n_frames += 1
 
     def objects(self, recs: list[ObjectRecord]) -> None:

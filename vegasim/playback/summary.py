@@ -1,4 +1,4 @@
-"""summary.json: one run's figures, keys carrying their units (STYLE.md §10).
+"""summary.json: one run's figures, keys carrying their units.
 
 Everything outside the ``wall`` table is a function of the scenario and seed alone (the same
 run gives the same bytes); ``wall`` holds host timings and cache hit counts.
@@ -29,6 +29,7 @@ import numpy as np
 
 from ..network import NS
 from .outputs import percentiles
+from .stats import RunStats
 
 
 def _mean(xs: list[float]) -> float | None:
@@ -50,19 +51,21 @@ def concealment_warning(summary: dict[str, Any], layout: Any) -> str | None:
             "(summary.json: frames_concealed, concealed_govs)")
 
 
-def summarize(sc: Any, eng: Any, layout: Any, device: Any, quality: Any, bandwidth: Any,
+def summarize(sc: Any, stats: RunStats, layout: Any, device: Any, quality: Any, bandwidth: Any,
               wall: dict[str, float]) -> dict[str, Any]:
-    """The summary of a finished :class:`~.engine.Engine` run."""
-    end = int(getattr(eng, "end_ns", eng.env.now))
-    n = eng.frames_shown
-    span_ns = eng.last_display_ns - eng.t0 if eng.t0 is not None else 0
+    """The summary of a finished run from its :class:`~.stats.RunStats` (what
+    :meth:`~.engine.Engine.run` returned), the device its processors' busy time and power."""
+    end = stats.end_ns
+    n = stats.frames_shown
+    t0 = stats.t0_ns
+    span_ns = stats.last_display_ns - t0 if t0 is not None else 0
     fps = n / (span_ns / NS) if n and span_ns > 0 else 0.0
-    lat = percentiles(eng.latencies_ms)
-    mtp = percentiles(eng.mtp_ms)
+    lat = percentiles(stats.latencies_ms)
+    mtp = percentiles(stats.mtp_ms)
     procs = device.processors
     energy = {p: pr.energy_j(end) for p, pr in procs.items()}
     util = {p: pr.utilisation(end) for p, pr in procs.items()}
-    q = eng.quality_rows
+    q = stats.quality_rows
     fresh_pairs = [(r.psnr_db, r.psnr_fresh_db) for r in q if r.psnr_fresh_db is not None]
     tile_ratio = None
     s: dict[str, Any] = {
@@ -72,7 +75,7 @@ def summarize(sc: Any, eng: Any, layout: Any, device: Any, quality: Any, bandwid
         "stream": layout.name,
         "stream_hash": layout.content_hash,
         "object_names": {str(int(i)): n for i, n in zip(layout.object_ids, layout.object_names) if n},
-        "policy": getattr(eng.policy, "name", sc.player.policy),
+        "policy": stats.policy if stats.policy is not None else sc.player.policy,
         "device": device.profile.name,
         "config": device.config.name,
         "seed": sc.seed,
@@ -81,30 +84,30 @@ def summarize(sc: Any, eng: Any, layout: Any, device: Any, quality: Any, bandwid
         "rendered": quality is not None,
         "fps": fps,
         "frames_shown": n,
-        "video_frames": layout.n_frames * eng.s.loops,
-        "video_frames_shown": len(eng.video_frames_shown),
-        "deadline_met_ratio": eng.deadlines_met / n if n else None,
-        "latency_mean_ms": _mean(eng.latencies_ms),
+        "video_frames": stats.video_frames,
+        "video_frames_shown": len(stats.video_frames_shown),
+        "deadline_met_ratio": stats.deadlines_met / n if n else None,
+        "latency_mean_ms": _mean(stats.latencies_ms),
         "latency_p50_ms": lat[0],
         "latency_p95_ms": lat[1],
         "latency_p99_ms": lat[2],
-        "motion_to_photon_mean_ms": _mean(eng.mtp_ms),
+        "motion_to_photon_mean_ms": _mean(stats.mtp_ms),
         "motion_to_photon_p50_ms": mtp[0],
         "motion_to_photon_p95_ms": mtp[1],
         "motion_to_photon_p99_ms": mtp[2],
         "objects": layout.n_objects,
         "gaussians": int(layout.gaussians.sum()),
-        "objects_computed_mean": eng.computed_sum / n if n else None,
-        "startup_ms": eng.t0 / 1e6 if eng.t0 is not None else None,
-        "stall_count": eng.stalls,
-        "stall_ms": eng.stall_ns / 1e6,
-        "gave_up": eng.gave_up,
+        "objects_computed_mean": stats.computed_sum / n if n else None,
+        "startup_ms": t0 / 1e6 if t0 is not None else None,
+        "stall_count": stats.stalls,
+        "stall_ms": stats.stall_ns / 1e6,
+        "gave_up": stats.gave_up,
         "simulated_ms": end / 1e6,
-        "concealed_govs": sorted(eng.concealed_govs),
-        "frames_concealed": eng.frames_concealed,
+        "concealed_govs": sorted(stats.concealed_govs),
+        "frames_concealed": stats.frames_concealed,
         "network_mean_mbps": bandwidth.mean_mbps(),
         "stream_bitrate_mbps": layout.bitrate_mbps(),
-        "bytes_downloaded": eng.link.bytes_done,
+        "bytes_downloaded": stats.bytes_downloaded,
         "utilisation": util,
         "energy_j": energy,
         "energy_per_frame_mj": sum(energy.values()) / n * 1e3 if n else None,
@@ -117,7 +120,7 @@ def summarize(sc: Any, eng: Any, layout: Any, device: Any, quality: Any, bandwid
         "scheduling_loss_psnr_db": _mean([b - a for a, b in fresh_pairs]) if fresh_pairs else None,
     }
     if q:
-        est = getattr(eng, "tile_pairs_est_sum", 0.0)
+        est = stats.tile_pairs_est_sum
         real = sum(r.tile_pairs_real for r in q)
         tile_ratio = est / real if real else None
     s["tile_pairs_est_over_real"] = tile_ratio

@@ -1,9 +1,13 @@
 """Processor configurations (paper Table 2): which processors each task may use.
 
-In every configuration the final raster runs on the GPU, and culling, reconstruction and GOV
-switches run on the CPU. Hash and sort go where the policy assigns them among the allowed
-processors. The MLP runs on the NPU where the configuration has one; otherwise on the
+In every shipped configuration the final raster runs on the GPU, and culling, reconstruction
+and GOV switches run on the CPU. Hash and sort go where the policy assigns them among the
+allowed processors. The MLP runs on the NPU where the configuration has one; otherwise on the
 processor that ran the object's hash (so a policy's CPU/GPU time estimate includes it).
+
+A configuration is data: :func:`processor_config` builds one for any processors a device
+profile has (a DSP beside the GPU, a device without an NPU), and the player routes every task
+through :meth:`ProcessorConfig.runs_on`, never through a processor's name.
 
 ``BASE_PLACEMENT`` is how "Vega (Base)" renders every Gaussian (Table 1): hash and sort on the
 GPU, MLP on the NPU, raster on the GPU.
@@ -20,7 +24,11 @@ from ..errors import UserError
 
 @dataclass(frozen=True)
 class ProcessorConfig:
-    """Allowed processors per task; ``mlp = ()`` means "on the processor that ran the hash"."""
+    """Allowed processors per task. A task whose allowed processors include the one a policy
+    placed the object on runs there (hash and sort: their allowed processors are the
+    placement set); a task with none (``mlp = ()``) runs where the object was placed too;
+    any other task runs on the first processor it names (the serial CPU part, the raster on
+    the GPU, the MLP on the NPU)."""
 
     name: str
     description: str
@@ -33,31 +41,50 @@ class ProcessorConfig:
 
     @property
     def mlp_on_npu(self) -> bool:
+        """Whether the MLP runs on the NPU (where the player decodes colours in int8)."""
         return self.allowed["mlp"] == ("npu",)
 
-    def mlp_processor(self, hash_processor: str) -> str:
-        """Where the MLP of an object whose hash ran on ``hash_processor`` runs."""
-        return "npu" if self.mlp_on_npu else hash_processor
+    def runs_on(self, task: str, placed: str | None = None) -> str:
+        """The processor that runs ``task`` of an object placed on ``placed`` (None: a task
+        of the whole frame)."""
+        allowed = self.allowed[task]
+        if placed is not None and (not allowed or placed in allowed):
+            return placed
+        if not allowed:
+            raise ValueError(f"configuration {self.name!r}: task {task!r} follows a placement, and has none")
+        return allowed[0]
+
+    def own_processor(self, task: str) -> str | None:
+        """The processor an object's ``task`` runs on whatever the placement (the NPU for the
+        MLP in ``cpu+gpu+npu``), or None where it follows the placement."""
+        allowed = self.allowed[task]
+        if not allowed or set(allowed) & set(self.compute_processors):
+            return None
+        return allowed[0]
 
 
-def _cfg(name: str, description: str, compute: tuple[str, ...], mlp: tuple[str, ...]) -> ProcessorConfig:
+def processor_config(name: str, description: str, compute: tuple[str, ...], mlp: tuple[str, ...] = (), *,
+                     serial: str = "cpu", raster: str = "gpu") -> ProcessorConfig:
+    """A configuration: hash and sort on ``compute`` (the policy picks one per object), the
+    MLP on ``mlp`` (empty: with the object's hash), the serial part (reconstruction, GOV
+    switch, culling) on ``serial`` and the raster on ``raster``."""
     allowed = {
-        "reconstruct": ("cpu",),
-        "gov_switch": ("cpu",),
-        "cull": ("cpu",),
-        "hash": compute,
-        "sort": compute,
-        "mlp": mlp,
-        "raster": ("gpu",),
+        "reconstruct": (serial,),
+        "gov_switch": (serial,),
+        "cull": (serial,),
+        "hash": tuple(compute),
+        "sort": tuple(compute),
+        "mlp": tuple(mlp),
+        "raster": (raster,),
     }
     return ProcessorConfig(name, description, MappingProxyType(allowed))
 
 
 CONFIGS: Mapping[str, ProcessorConfig] = MappingProxyType(
     {
-        "cpu": _cfg("cpu", "hash, MLP and sort on the CPU; raster on the GPU", ("cpu",), ()),
-        "cpu+gpu": _cfg("cpu+gpu", "hash, MLP and sort on CPU or GPU; raster on the GPU", ("cpu", "gpu"), ()),
-        "cpu+gpu+npu": _cfg(
+        "cpu": processor_config("cpu", "hash, MLP and sort on the CPU; raster on the GPU", ("cpu",)),
+        "cpu+gpu": processor_config("cpu+gpu", "hash, MLP and sort on CPU or GPU; raster on the GPU", ("cpu", "gpu")),
+        "cpu+gpu+npu": processor_config(
             "cpu+gpu+npu", "hash and sort on CPU or GPU, MLP on the NPU; raster on the GPU (Vega's target)",
             ("cpu", "gpu"), ("npu",),
         ),
@@ -72,4 +99,5 @@ def get_config(name: str) -> ProcessorConfig:
     try:
         return CONFIGS[name]
     except KeyError:
-        raise UserError(f"unknown configuration {name!r}; valid names: {', '.join(CONFIGS)}", where="device.config") from None
+        raise UserError(f"unknown configuration {name!r}; valid names: {', '.join(CONFIGS)}",
+                        where="device.config") from None

@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, Mapping
+from typing import Mapping
 
 from ..core import Environment
 from .configs import ProcessorConfig
 from .latency import Jitter, LatencyModel
-from .processor import Processor, TaskSlice
+from .processor import Processor
 from .profile import DeviceProfile
 
 
@@ -39,14 +39,13 @@ def build_device(
     seed: int,
     jitter: bool = True,
     thermal: bool = False,
-    on_slice: Callable[[TaskSlice], None] | None = None,
 ) -> Device:
     """Processors for ``profile`` on ``env``; every (task, processor) pair that ``config``
     may use must have a latency model (checked here, before anything runs)."""
     sigmas = {n: p.jitter_sigma for n, p in profile.processors.items()}
     jit = Jitter(sigmas, seed) if jitter else None
     procs = {
-        n: Processor(env, n, spec, jitter=jit, thermal=profile.thermal if thermal else None, on_slice=on_slice)
+        n: Processor(env, n, spec, jitter=jit, thermal=profile.thermal if thermal else None)
         for n, spec in profile.processors.items()
     }
     for task, allowed in config.allowed.items():

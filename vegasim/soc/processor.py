@@ -1,10 +1,10 @@
-"""Simulated processors: priority resources with a latency table, busy time and power.
+"""Simulated processors: lanes, a latency table, busy time, power and heat.
 
-A :class:`Processor` is a :class:`vegasim.core.PriorityResource` with ``lanes`` slots; its
-behaviour comes from data (the device profile), never from branches on its name. A task is
-run with :meth:`Processor.execute` (a generator: ``yield from cpu.execute(...)`` inside a DES
-process), which waits for a lane, holds it for the latency model's time (times jitter, over
-the thermal speed), and reports the slice to the run's ``on_slice`` callback.
+A :class:`Processor` has ``lanes`` slots; its behaviour comes from data (the device
+profile), never from branches on its name. It does not queue tasks itself: the player's lane
+servers (:mod:`vegasim.playback.lanes`) hold its lanes, ask :meth:`Processor.duration_ns` how
+long a task takes and add the time to ``busy_ns`` (docs/architecture.md, "One lane
+mechanism", says why that is not the kernel's ``PriorityResource``).
 
 Accounting:
 
@@ -21,38 +21,18 @@ Accounting:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Callable, Generator
+from typing import Mapping
 
 from ..core import Environment
-from ..resources import PriorityResource
 from .latency import Jitter, LatencyModel
 from .profile import ProcessorSpec, ThermalSpec
 
 
-@dataclass(frozen=True, slots=True)
-class TaskSlice:
-    """One task run on one processor lane (times in simulated ns)."""
+class Processor:
+    """A CPU, GPU, NPU (or any processor a profile names): ``lanes`` slots, busy time, power
+    and heat."""
 
-    processor: str
-    lane: int
-    task: str
-    start_ns: int
-    end_ns: int
-    frame: int
-    object: int  # -1 for per-frame tasks
-    gaussians: int
-    queued_ns: int  # time spent waiting for a lane
-
-    @property
-    def duration_ns(self) -> int:
-        return self.end_ns - self.start_ns
-
-
-class Processor(PriorityResource):
-    """A CPU, GPU or NPU: ``lanes`` slots served by priority (lower first), ties FIFO."""
-
-    __slots__ = ("name", "spec", "thermal", "busy_ns", "_free_lanes", "_jitter", "_heat", "_heat_t", "_heat_busy", "on_slice")
+    __slots__ = ("env", "name", "spec", "thermal", "busy_ns", "_jitter", "_heat", "_heat_t", "_heat_busy")
 
     def __init__(
         self,
@@ -62,19 +42,16 @@ class Processor(PriorityResource):
         *,
         jitter: Jitter | None = None,
         thermal: ThermalSpec | None = None,
-        on_slice: Callable[[TaskSlice], None] | None = None,
     ) -> None:
-        super().__init__(env, spec.lanes)
+        self.env = env
         self.name = name
         self.spec = spec
         self.thermal = thermal
         self.busy_ns = 0
-        self._free_lanes = list(range(spec.lanes))
         self._jitter = jitter
         self._heat = 0.0
         self._heat_t = 0
         self._heat_busy = 0
-        self.on_slice = on_slice
 
     @property
     def kind(self) -> str:
@@ -103,7 +80,7 @@ class Processor(PriorityResource):
         """The thermal heat state h in [0, 1] (0 when the thermal model is off)."""
         return self._heat
 
-    def duration_ns(self, model: LatencyModel, features: dict[str, float], base_ms: float | None = None) -> int:
+    def duration_ns(self, model: LatencyModel, features: Mapping[str, float], base_ms: float | None = None) -> int:
         """Actual time of a task here: the model's time × jitter ÷ thermal speed, in ns.
         ``base_ms`` is the model's prediction when the caller already has it (the player
         precomputes its per-object estimates once)."""
@@ -111,35 +88,6 @@ class Processor(PriorityResource):
         if self._jitter is not None:
             t_ms *= self._jitter.factor(self.name)
         return max(0, int(round(t_ms * 1e6 / self.speed())))
-
-    # -- running tasks -------------------------------------------------------------------
-    def execute(
-        self,
-        task: str,
-        model: LatencyModel,
-        features: dict[str, float],
-        *,
-        priority: int = 0,
-        frame: int = -1,
-        obj: int = -1,
-    ) -> Generator:
-        """Run one task (a DES sub-generator): wait for a lane, hold it, report the slice.
-        Returns the :class:`TaskSlice`."""
-        env = self.env
-        asked = env.now
-        with self.request(priority) as req:
-            yield req
-            lane = self._free_lanes.pop(0)
-            start = env.now
-            dur = self.duration_ns(model, features)
-            yield env.timeout(dur)
-            self.busy_ns += dur
-            self._free_lanes.append(lane)
-            self._free_lanes.sort()
-        s = TaskSlice(self.name, lane, task, start, start + dur, frame, obj, int(features.get("gaussians", 0)), start - asked)
-        if self.on_slice is not None:
-            self.on_slice(s)
-        return s
 
     # -- accounting ----------------------------------------------------------------------
     def utilisation(self, elapsed_ns: int) -> float:
