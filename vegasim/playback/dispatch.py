@@ -12,14 +12,16 @@ pipeline's slot order).
 from __future__ import annotations
 
 from itertools import count
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Mapping
+
+import numpy as np
 
 from ..core import Environment, Event
-from .lanes import Lanes, Task
+from .lanes import Lanes, QueueKey, Task
 from .pipeline import Estimates, ObjectTask, Routing
 from .steps import Plan, SerialPart
 
-FRAME_KEY = (-1,)
+FRAME_KEY: QueueKey = (-1,)
 """Queue key of the serial part and the raster."""
 
 
@@ -66,7 +68,7 @@ class Dispatcher:
         self.models = estimates.models
         self._flow = count(1)
 
-    def task(self, run: FrameTasks, name: str, proc: str, feats: Mapping[str, float], key: tuple, obj: int,
+    def task(self, run: FrameTasks, name: str, proc: str, feats: Mapping[str, float], key: QueueKey, obj: int,
              then: Callable[[Task], None], i: int = -1) -> Task:
         """A task of ``run``; per-object tasks (object index ``i``) take their estimate from
         the run's table."""
@@ -80,8 +82,11 @@ class Dispatcher:
         ms = 0.0
         tasks = part.tasks
         last = len(tasks) - 1
+        def end(_t: Task) -> None:
+            ended.succeed()
+
         for j, s in enumerate(tasks):
-            then = (lambda _t: ended.succeed()) if j == last else _noop
+            then = end if j == last else _noop
             t = self.lanes.submit(self.task(run, s.name, self.routing.serial_on[s.name], s.features, FRAME_KEY, s.obj,
                                             then, s.index))
             ms += t.est_ns / 1e6
@@ -124,8 +129,11 @@ class Dispatcher:
 
     def raster(self, run: FrameTasks, feats: Mapping[str, float]) -> None:
         """Submit the frame's raster; the frame is done when it ends."""
+        def shown(_r: Task) -> None:
+            run.done.succeed()
+
         run.raster = self.lanes.submit(self.task(run, self.routing.pipeline.raster, self.routing.raster_on, feats,
-                                                 FRAME_KEY, -1, lambda _r: run.done.succeed()))
+                                                 FRAME_KEY, -1, shown))
 
     def flows_into_raster(self, run: FrameTasks) -> None:
         """Trace arrows from each object's last task into the raster."""
@@ -141,6 +149,6 @@ def _noop(_t: Task) -> None:
     pass
 
 
-def index_map(object_ids: Sequence[int], visible: Sequence[int]) -> dict[int, int]:
+def index_map(object_ids: np.ndarray, visible: np.ndarray) -> dict[int, int]:
     """Object id -> index, for the visible objects."""
     return {int(object_ids[i]): int(i) for i in visible}

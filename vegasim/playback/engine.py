@@ -28,10 +28,10 @@ through :class:`Sink`; its totals come back from :meth:`Engine.run` as a
 from __future__ import annotations
 
 import math
-from typing import Any, Callable, Generator, Protocol, Sequence
+from typing import Any, Callable, Generator, Protocol, Sequence, TypeVar
 
 from ..camera import Camera
-from ..core import AnyOf, Environment
+from ..core import AnyOf, Environment, Event
 from ..errors import UserError
 from ..network import NS, BandwidthTrace, Chunk, Link
 from ..policies.base import View
@@ -61,6 +61,10 @@ from .steps import (
     rank,
     serial_part,
 )
+
+T = TypeVar("T")
+Proc = Generator[Event, Any, T]
+"""A DES process (or a part of one, run with ``yield from``) that returns a ``T``."""
 
 
 class CameraSource(Protocol):
@@ -162,7 +166,7 @@ class Engine:
         self.trace.slice("network", f"chunk {c.name}", a.request_ns, a.end_ns,
                          {"chunk": a.index, "bytes": a.nbytes}, cat="network")
 
-    def _await(self, chunk: int) -> Generator:
+    def _await(self, chunk: int) -> Proc[bool]:
         """Wait for ``chunk`` (or give up at the run's bound); returns whether it arrived."""
         ev = self.link.arrived[chunk]
         if ev.triggered:
@@ -207,7 +211,7 @@ class Engine:
         self.stats.frames_concealed += 1
         return lay.gov_frames(good[0])[1] - 1
 
-    def _start(self) -> Generator:
+    def _start(self) -> Proc[bool]:
         """Wait for the first chunk, pre-roll video frame 0, wait for the start-up buffer;
         returns whether playback can start."""
         ok = yield from self._await(0)
@@ -219,7 +223,7 @@ class Engine:
             ok = yield from self._await(need)
         return ok
 
-    def _stall(self, chunk: int) -> Generator:
+    def _stall(self, chunk: int) -> Proc[tuple[bool, int]]:
         """Wait for ``chunk`` if it has not arrived (a stall: media time pauses); returns
         (whether it arrived, the stall in ns)."""
         env, st = self.env, self.stats
@@ -233,7 +237,7 @@ class Engine:
         self.trace.slice("player", "stall", t_stall, env.now, {"chunk": chunk}, cat="stall")
         return ok, stall_ns
 
-    def _player(self) -> Generator:
+    def _player(self) -> Proc[None]:
         env, lay, st = self.env, self.layout, self.stats
         ok = yield from self._start()
         if not ok:
@@ -261,6 +265,7 @@ class Engine:
             cam = self.cameras.camera_at((env.now - t0) / NS)
             start = env.now
             rec = yield from self._frame(k, v_show, chunk, cam, stall_ms=stall_ns / 1e6, truth=v_abs % lay.n_frames)
+            assert rec is not None  # only the pre-roll has no record
             yield from self._pace(start, rec.display_ns)
             k += 1
             if self.progress is not None:
@@ -270,7 +275,7 @@ class Engine:
                 break
         st.end_ns = env.now
 
-    def _pace(self, start_ns: int, display_ns: int) -> Generator:
+    def _pace(self, start_ns: int, display_ns: int) -> Proc[None]:
         """Hold the next frame until this one is displayed and, with ``player.max_fps``, until
         the frame limiter allows it."""
         env = self.env
@@ -283,7 +288,7 @@ class Engine:
 
     # ---------------------------------------------------------------- one frame
     def _frame(self, k: int, v: int, chunk: int, cam: Camera, *, preroll: bool = False,
-               stall_ms: float = 0.0, truth: int | None = None) -> Generator:
+               stall_ms: float = 0.0, truth: int | None = None) -> Proc[FrameRecord | None]:
         """One frame showing video frame ``v``; ``truth`` is the media frame it stands for
         (``v`` itself unless ``v`` conceals a corrupt GOV), what its quality is scored on.
         Returns its record (None for the pre-roll)."""

@@ -94,7 +94,7 @@ def serial_part(layout: StreamLayout, held: Playhead, v: int, chunk: int, *, ear
             tasks.append(SerialTask(name, gov_switch_features(int(lay.colour_key_bytes[v]))))
         elif name == "reconstruct":
             tasks += [SerialTask(name, reconstruct_features[i], int(lay.object_ids[i]), int(i))
-                      for i in np.flatnonzero(changed)]
+                      for i in np.flatnonzero(changed).tolist()]
         elif name == "cull" and early_cull:
             tasks.append(SerialTask(name, cull_features(lay.n_objects)))
     return SerialPart(tuple(tasks), switch, Playhead(chunk, key, v))
@@ -188,7 +188,7 @@ class Plan:
     computed: tuple[ObjectView, ...]
 
 
-def decide(policy: Any, state: dict, view: View, *, name: str, preroll: bool = False) -> Plan:
+def decide(policy: Any, state: dict[str, Any], view: View, *, name: str, preroll: bool = False) -> Plan:
     """Ask the policy (the pre-roll places every visible object itself: :func:`balanced`),
     check the answer, and order the computed objects: the decision's own order, else Eq. 8's
     with fresh objects first."""
@@ -196,9 +196,10 @@ def decide(policy: Any, state: dict, view: View, *, name: str, preroll: bool = F
         decision = balanced(view)
     else:
         decision = validate_decision(policy.decide(view, state), view, name)
-    if decision.order is not None:
+    order: tuple[int, ...] | None = decision.order  # type: ignore[attr-defined]  # a slot
+    if order is not None:
         by_id = view.by_id()
-        computed = tuple(by_id[i] for i in decision.order)
+        computed = tuple(by_id[i] for i in order)
     else:
         computed = tuple(fresh_first([o for o in view.objects if decision[o.id] != REUSE], key=lambda o: o.prio))
     return Plan(decision, computed)

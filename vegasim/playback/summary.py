@@ -32,7 +32,7 @@ from .outputs import percentiles
 from .stats import RunStats
 
 
-def _mean(xs: list[float]) -> float | None:
+def _mean(xs: list[float] | list[float | None]) -> float | None:
     xs = [x for x in xs if x is not None and np.isfinite(x)]
     return float(np.mean(xs)) if xs else None
 
@@ -65,9 +65,6 @@ def summarize(sc: Any, stats: RunStats, layout: Any, device: Any, quality: Any, 
     procs = device.processors
     energy = {p: pr.energy_j(end) for p, pr in procs.items()}
     util = {p: pr.utilisation(end) for p, pr in procs.items()}
-    q = stats.quality_rows
-    fresh_pairs = [(r.psnr_db, r.psnr_fresh_db) for r in q if r.psnr_fresh_db is not None]
-    tile_ratio = None
     s: dict[str, Any] = {
         "scenario": sc.name,
         "scenario_hash": sc.content_hash(),
@@ -111,24 +108,40 @@ def summarize(sc: Any, stats: RunStats, layout: Any, device: Any, quality: Any, 
         "utilisation": util,
         "energy_j": energy,
         "energy_per_frame_mj": sum(energy.values()) / n * 1e3 if n else None,
+        **_quality_figures(stats),
+    }
+    if quality is not None:
+        s["objects_decoded"] = quality.decoded_objects
+    s["wall"] = _wall_figures(wall, quality)
+    return s
+
+
+def _quality_figures(stats: RunStats) -> dict[str, Any]:
+    """The image-quality means over the rendered frames (None on a timeline-only run)."""
+    q = stats.quality_rows
+    fresh_pairs = [(r.psnr_db, r.psnr_fresh_db) for r in q if r.psnr_fresh_db is not None]
+    tile_ratio = None
+    if q:
+        real = sum(r.tile_pairs_real for r in q)
+        tile_ratio = stats.tile_pairs_est_sum / real if real else None
+    return {
         "psnr_mean": _mean([r.psnr_db for r in q]) if q else None,
         "ssim_mean": _mean([r.ssim for r in q]) if q else None,
         "delta_e2000_mean": _mean([r.delta_e2000 for r in q]) if q else None,
         "psnr_fresh_mean": _mean([b for _, b in fresh_pairs]) if fresh_pairs else None,
         "ssim_fresh_mean": _mean([r.ssim_fresh for r in q if r.ssim_fresh is not None]) if q else None,
-        "delta_e2000_fresh_mean": _mean([r.delta_e2000_fresh for r in q if r.delta_e2000_fresh is not None]) if q else None,
+        "delta_e2000_fresh_mean": (_mean([r.delta_e2000_fresh for r in q if r.delta_e2000_fresh is not None])
+                                   if q else None),
         "scheduling_loss_psnr_db": _mean([b - a for a, b in fresh_pairs]) if fresh_pairs else None,
+        "tile_pairs_est_over_real": tile_ratio,
     }
-    if q:
-        est = stats.tile_pairs_est_sum
-        real = sum(r.tile_pairs_real for r in q)
-        tile_ratio = est / real if real else None
-    s["tile_pairs_est_over_real"] = tile_ratio
-    w = {k if "wall" in k else f"wall_{k}": v for k, v in wall.items()}
+
+
+def _wall_figures(wall: dict[str, float], quality: Any) -> dict[str, Any]:
+    """Host timings and cache counts (the only figures that differ between reruns)."""
+    w: dict[str, Any] = {k if "wall" in k else f"wall_{k}": v for k, v in wall.items()}
     if quality is not None:
         w.update({f"wall_quality_{k}": v for k, v in quality.wall.items()})
         w["wall_ground_truth_hits"] = quality.gt.hits
         w["wall_ground_truth_misses"] = quality.gt.misses
-        s["objects_decoded"] = quality.decoded_objects
-    s["wall"] = w
-    return s
+    return w

@@ -45,7 +45,7 @@ TASKS: Mapping[str, str] = MappingProxyType(
         "raster": "projection and alpha blending of every visible object",
     }
 )
-ProcessorKind = Literal["cpu", "gpu", "npu"]
+ProcessorKind = Literal["cpu", "gpu", "npu", "dsp"]
 
 
 MAX_FIXED_MS = 60_000.0
