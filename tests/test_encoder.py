@@ -285,6 +285,9 @@ def test_tiny_hash_tracks_a_colour_change(tiny, monkeypatch, tmp_path):
     m = r.manifest
     assert [f.kind for f in m.frames] == ["key", "residual", "residual", "residual"]
     assert all(set(f.parts) == {"tiny_hash"} for f in m.frames[1:])  # colour only, no geometry
+    # Every blob is static; the tiny table applies to the recoloured one alone, so the others
+    # decode to exactly their key-frame colours in every residual frame.
+    assert m.govs[0].dynamic_objects == () and all(f.stored_objects == (2,) for f in m.frames[1:])
     gd = C.StreamReader(r.path).load_gov(0)
     fd = FrameDecoder(gd)
     cam = scene.rig(64, 48)[0]
@@ -297,3 +300,5 @@ def test_tiny_hash_tracks_a_colour_change(tiny, monkeypatch, tmp_path):
     err_tiny = np.abs(np.clip(with_tiny, 0, 1) - truth).mean()
     err_key = np.abs(np.clip(key_only, 0, 1) - truth).mean()
     assert err_tiny < 0.5 * err_key, (err_tiny, err_key)
+    rest = np.flatnonzero(scene.g.object_ids != 2)
+    np.testing.assert_array_equal(fd.embedding(f)[rest], fd.embedding(0)[rest])

@@ -9,11 +9,15 @@ table (128 KiB) is converted per call, which is negligible.
 The two halves are the player's two simulated tasks and are callable apart, on any subset of
 Gaussians: :meth:`ColourDecoder.embed` (the "hash" task) and :meth:`ColourDecoder.mlp` (the
 "mlp" task); :meth:`ColourDecoder.colours` runs both.
+
+Which Gaussians a residual frame's tiny table applies to is the stream's rule, not the
+decoder's: :func:`tiny_applies` (an object the frame stores; every other object keeps the key
+frame's colours exactly, so recomputing a static object can never make it worse).
 """
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -25,6 +29,22 @@ from .onnx_mlp import OnnxMLP, build_fp32, build_int8
 
 MlpKind = Literal["fp32", "int8"]
 _DUMMY = np.zeros((1, 1), np.float32)  # the kernel's second table when there is none
+
+
+def tiny_applies(gov: Any, frame: int, obj: int) -> bool:
+    """Whether frame ``frame``'s tiny table adds to object ``obj``'s embedding.
+
+    Only for the objects the residual frame stores (``frames[f].stored_objects``): the Vega
+    encoder stores the GOV's dynamic objects and the objects whose colours it measured to
+    change (and trains the tiny table on those alone), so an object that changed in neither
+    decodes to exactly its key-frame colours. The tiny table is a hash over all space: applied
+    everywhere, it would add noise trained for other objects to a static wall's colours, and
+    a fresh decode of the wall would be worse than its reused key-frame result. False at a key
+    frame. Format-1 streams were encoded with the table added to every Gaussian, and are read
+    that way. ``gov``: a :class:`~vegasim.codec.container.GovData`."""
+    if frame == gov.key_frame:
+        return False
+    return gov.manifest.version < 2 or obj in gov.stored_objects(frame)
 
 
 class ColourDecoder:

@@ -42,7 +42,7 @@ from .stream import evaluate_quality, summarise
 
 log = logging.getLogger(__name__)
 
-ENCODER_VERSION = 3
+ENCODER_VERSION = 4
 """Bump when the same inputs would encode to different bytes (invalidates cached streams)."""
 
 
@@ -288,4 +288,5 @@ def _summary(m: C.Manifest, q: Any, plan: Plan, coder: GovCoder, cfg: Any, codec
     s["distortion_sse"] = [t["distortion_sse"] for t in coder.timings]
     s["dynamicity_method"] = "displacement" if codec == "3dgs" else cfg.dynamicity
     s["dynamicity_report"] = coder.dyn_report
+    s["key_quality"] = coder.key_report(q.psnr_db)
     return s

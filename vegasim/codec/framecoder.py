@@ -25,11 +25,14 @@ bitwise static, where a per-frame trained model moves every Gaussian a little: s
 per object would be dynamicity filtering by another name). Residual geometry is quantised
 as ``encoder.quantize`` says (not 3dgs).
 
-A residual frame's tiny hash is trained on every Gaussian's SH at its key-frame position
-(warm-started from the previous residual frame's); where no SH changed since the key frame,
-the tiny table would stay at zero, which is what training would converge to, and no time is
-spent: the frame then stores no tiny table at all (an all-zero one would be lossless to drop
-and costs 128 KiB per frame with the paper's sizes). The ``big`` rung's per-frame big hash is
+A residual frame's tiny hash applies to the frame's stored objects only (Vega: the GOV's
+dynamic objects and the static objects whose colours it measurably improves;
+:func:`~vegasim.codec.decode.tiny_applies`) and is trained on their Gaussians' SH at the
+key-frame positions (warm-started from the previous residual frame's). Every other object
+decodes to exactly its key-frame colours, so recomputing a static object in a residual frame
+gives what reusing it would. Where no colour it applies to changed since the key frame the
+frame stores no tiny table at all (it could only add noise; an all-zero one would cost
+128 KiB per frame with the paper's sizes). The ``big`` rung's per-frame big hash is
 the key's fine-tuned for ``residual_iters`` steps on the frame's SH (training one from scratch
 per frame would cost ``key_iters`` per frame and change nothing in what the rung shows).
 """
@@ -37,6 +40,7 @@ per frame would cost ``key_iters`` per frame and change nothing in what the rung
 from __future__ import annotations
 
 import logging
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
@@ -119,6 +123,20 @@ class _Gov:
 EVAL_POINTS = 2000
 """Gaussians the colour trainer samples for its (informational) colour PSNR: the encoder
 measures quality on images, so the trainer's own figure is kept cheap."""
+KEY_EVAL_POINTS = 20000
+"""Gaussians (an even stride, 4 fixed random directions each) of every key frame's colour
+fit in :meth:`GovCoder.key_report`."""
+KEY_TOLERANCE_DB = 0.5
+"""How far a key frame's image PSNR may fall below the first key frame's before the encoder
+records why (summary ``key_quality``)."""
+HELPS_POINTS = 8192
+"""Gaussians per object (an even stride) on which a static object's colours with and without
+the tiny table are compared."""
+TINY_TRAINING = "domain"
+"""What a tiny table is trained on: ``domain``, the Gaussians it applies to, or ``all``, every
+Gaussian (the static ones as anchors that the decoder then leaves out). Same bytes; on
+quickstart ``domain`` fitted the dynamic objects' colours with a quarter less error and gave
+0.6 dB more mean PSNR (docs/codec-colour.md)."""
 SMALL_PROBLEM = 100_000
 """Below this many Gaussians torch runs on one thread: the per-step work is too small to pay
 for a second one, and on a busy machine two spinning threads can be 100 times slower."""
@@ -152,6 +170,7 @@ class GovCoder:
         self._cpu = time.process_time()  # CPU seconds (all threads) at the end of the last frame
         self.dyn_report: list[dict[str, Any]] = []
         self._prev_key_colour: Any = None
+        self.key_quality: list[dict[str, Any]] = []  # per key frame: steps and colour fit
         self.threads = torch_threads_for(sum(self.counts))
 
     # -- frames ------------------------------------------------------------------------------
@@ -190,8 +209,14 @@ class GovCoder:
             from .colour import train_key
             from .decode import ColourDecoder
 
-            warm = self._prev_key_colour if cfg.key_warm_iters > 0 else None
-            iters = cfg.key_warm_iters if warm is not None else cfg.key_iters
+            from .colour import colour_psnr
+
+            # Every key frame after the first starts from the previous key's tables and, by
+            # default, trains as long as the first: a shorter warm run leaves the objects that
+            # moved since the previous key at their old cells' colours (quickstart: 50 warm
+            # steps were 10 dB short of the first key, 200 matched it; docs/codec-colour.md).
+            warm = self._prev_key_colour
+            iters = (cfg.key_warm_iters or cfg.key_iters) if warm is not None else cfg.key_iters
             bar = job.sub_bar(f"key {i}: big hash + MLP", iters) if job.sub_bar else None
             key = train_key(
                 job.spec, g.means, g.sh, aabb=job.aabb, iters=iters, lr=cfg.lr,
@@ -200,6 +225,9 @@ class GovCoder:
             )  # fmt: skip
             _close(bar)
             self._prev_key_colour = key
+            fit = colour_psnr(job.spec, key, g.means, g.sh, max_points=KEY_EVAL_POINTS, seed=0)
+            self.key_quality.append({"frame": i, "iters": iters, "warm": warm is not None,
+                                     "colour_psnr_db": _finite(fit)})
             gov.key_colour = key
             for k, v in key.tensors().items():
                 gov.tensors[C.colour_prefix(i, "key") + k] = v
@@ -248,11 +276,11 @@ class GovCoder:
                     gov.tensors[name + suffix] = arr
                 dec = C.decode_attr(attr, enc[""], enc.get(".range"))
                 rec[attr][s] = dec.reshape(rec[attr][s].shape)
-        gov.stored[i] = stored
         recon = Gaussians(rec["means"], rec["quats"], rec["scales"], rec["opacities"],
                           g.sh if mode.colour == "sh" else gov.key.sh[:, :1], gov.key.object_ids)
         t1 = time.perf_counter()
-        emb, decoder = self._residual_colour(gov, i, g)
+        emb, decoder, stored = self._residual_colour(gov, i, g, stored)
+        gov.stored[i] = stored
         t2 = time.perf_counter()
         self._boxes(i, recon)
         d = self._distortion(i, g, recon, emb, decoder)
@@ -272,6 +300,10 @@ class GovCoder:
             dynamicity=[float(x) for x in dyn.dyn], dynamic_objects=gov.dynamic,
         )  # fmt: skip
         self.gov = None
+
+    def key_report(self, image_psnr: Sequence[float]) -> list[dict[str, Any]]:
+        """:func:`key_report` of this encode's key frames."""
+        return key_report(self.key_quality, image_psnr, self.job.cfg.key_iters)
 
     # -- parts -------------------------------------------------------------------------------
     def _dynamicity(self, gov: _Gov, g: Gaussians) -> None:
@@ -305,52 +337,107 @@ class GovCoder:
             "spearman": None if other is None else _finite(spearman(dyn.dyn, disp.dyn)),
         })
 
-    def _residual_colour(self, gov: _Gov, i: int, g: Gaussians) -> tuple[np.ndarray | None, Any]:
-        """Encode the frame's colour; returns (embedding, decoder) for the distortion."""
+    def _residual_colour(
+        self, gov: _Gov, i: int, g: Gaussians, stored: list[int]
+    ) -> tuple[np.ndarray | None, Any, list[int]]:
+        """Encode the frame's colour; returns (embedding, decoder) for the distortion and the
+        objects the frame stores (``stored`` plus, in Vega, the objects whose colours the
+        tiny table changes: see :meth:`_tiny_colour`)."""
         job, cfg, mode = self.job, self.job.cfg, self.job.mode
         if mode.residual_colour == "sh":
             for o in self.ids:
                 gov.tensors[C.sh_key(i, o)] = np.ascontiguousarray(g.sh[self.slices[o]])
-            return None, None
-        from .colour import train_key, train_residual
+            return None, None, stored
+        if mode.residual_colour == "tiny":
+            return self._tiny_colour(gov, i, g, stored)
+        from .colour import train_key
+        from .decode import ColourDecoder
 
         pos = gov.key.means
-        if mode.residual_colour == "big":
-            from .decode import ColourDecoder
+        bar = job.sub_bar(f"frame {i}: big hash", cfg.residual_iters) if job.sub_bar else None
+        kc = train_key(
+            job.spec, pos, g.sh, aabb=gov.key_colour.aabb, iters=cfg.residual_iters, lr=cfg.lr,
+            batch=cfg.batch, seed=_seed(job.seed, i, 2), view_origins=job.rig.origins,
+            init=gov.key_colour, progress=_tick(bar), threads=self.threads, eval_points=EVAL_POINTS,
+        )  # fmt: skip
+        _close(bar)
+        for k, v in kc.tensors().items():
+            gov.tensors[C.colour_prefix(i, "key") + k] = v
+        dec = ColourDecoder(job.spec, kc, threads=self.threads)
+        return dec.embed(pos), dec, stored
 
-            bar = job.sub_bar(f"frame {i}: big hash", cfg.residual_iters) if job.sub_bar else None
-            kc = train_key(
-                job.spec, pos, g.sh, aabb=gov.key_colour.aabb, iters=cfg.residual_iters, lr=cfg.lr,
-                batch=cfg.batch, seed=_seed(job.seed, i, 2), view_origins=job.rig.origins,
-                init=gov.key_colour, progress=_tick(bar), threads=self.threads, eval_points=EVAL_POINTS,
-            )  # fmt: skip
-            _close(bar)
-            for k, v in kc.tensors().items():
-                gov.tensors[C.colour_prefix(i, "key") + k] = v
-            dec = ColourDecoder(job.spec, kc, threads=self.threads)
-            return dec.embed(pos), dec
-        changed = np.flatnonzero((g.sh != gov.key.sh).reshape(g.n, -1).any(axis=1))
-        if changed.size == 0:
-            # Colour unchanged since the key frame: the tiny table would be all zeros, so the
-            # frame stores none (lossless) and decodes with the key's colour alone.
-            return gov.emb_key, gov.decoder
-        else:
-            # Trained on every Gaussian, not only the changed ones: the tiny table is looked up
-            # everywhere, so entries trained for the changed Gaussians alone shift the colours
-            # of every Gaussian hashed onto them (on kitchen: 45 -> 35 dB at the first
-            # residual frame with the changed Gaussians plus as many anchors).
-            bar = job.sub_bar(f"frame {i}: tiny hash ({changed.size} changed)", cfg.residual_iters) if job.sub_bar else None
-            res = train_residual(
-                job.spec, gov.key_colour, pos, g.sh, iters=cfg.residual_iters, lr=cfg.lr,
-                batch=cfg.batch, seed=_seed(job.seed, i, 4), view_origins=job.rig.origins,
-                init=gov.prev_res, progress=_tick(bar), threads=self.threads, eval_points=EVAL_POINTS,
-            )  # fmt: skip
-            _close(bar)
-            emb = gov.decoder.embed(pos, res)
+    def _tiny_colour(
+        self, gov: _Gov, i: int, g: Gaussians, stored: list[int]
+    ) -> tuple[np.ndarray | None, Any, list[int]]:
+        """The frame's tiny hash, and the objects it applies to.
+
+        A tiny table adds to the embedding of the frame's stored objects only
+        (:func:`~vegasim.codec.decode.tiny_applies`). In Vega those are the GOV's dynamic
+        objects and the static objects whose SH changed since the key frame and whose colours
+        the trained table brings closer to this frame's (measured along the distortion
+        views); every other object keeps its key-frame colours exactly, so recomputing a
+        static object never makes it worse than reusing it. The table is trained on the
+        Gaussians it will apply to (:data:`TINY_TRAINING`). With no colour change in what it
+        applies to it would only add noise, and the frame stores none (an all-zero table
+        would be lossless to drop and costs 128 KiB per frame with the paper's sizes).
+        """
+        from .colour import train_residual
+
+        job, cfg, mode = self.job, self.job.cfg, self.job.mode
+        pos = gov.key.means
+        moved = (g.sh != gov.key.sh).reshape(g.n, -1).any(axis=1)
+        recoloured = [o for o in self.ids if moved[self.slices[o]].any()]
+        domain = sorted(set(stored) | set(recoloured)) if mode.filter else list(stored)
+        if not any(o in recoloured for o in domain):
+            return gov.emb_key, gov.decoder, stored
+        idx = self._indices(domain) if TINY_TRAINING == "domain" else np.arange(g.n)
+        bar = job.sub_bar(f"frame {i}: tiny hash ({len(recoloured)} recoloured)", cfg.residual_iters) if job.sub_bar else None
+        res = train_residual(
+            job.spec, gov.key_colour, pos[idx], g.sh[idx], iters=cfg.residual_iters, lr=cfg.lr,
+            batch=cfg.batch, seed=_seed(job.seed, i, 4), view_origins=job.rig.origins,
+            init=gov.prev_res, progress=_tick(bar), threads=self.threads, eval_points=EVAL_POINTS,
+        )  # fmt: skip
+        _close(bar)
+        emb = np.array(gov.emb_key)
+        tiny = {o: gov.decoder.embed(pos[self.slices[o]], res) for o in domain}
+        keep = set(stored)
+        for o in domain:
+            if o not in keep and self._tiny_helps(gov, g, o, tiny[o]):
+                keep.add(o)
+        if not any(o in recoloured for o in keep):
+            return gov.emb_key, gov.decoder, stored
+        for o in keep:
+            emb[self.slices[o]] = tiny[o]
         gov.prev_res = res
         for k, v in res.tensors().items():
             gov.tensors[C.colour_prefix(i, "residual") + k] = v
-        return emb, gov.decoder
+        return emb, gov.decoder, sorted(keep)
+
+    def _indices(self, objects: Sequence[int]) -> np.ndarray:
+        """Gaussian indices [n] of ``objects`` (canonical order)."""
+        parts = [np.arange(self.slices[o].start, self.slices[o].stop) for o in objects]
+        return np.concatenate(parts) if parts else np.zeros(0, np.int64)
+
+    def _tiny_helps(self, gov: _Gov, g: Gaussians, o: int, emb_tiny: np.ndarray) -> bool:
+        """Whether object ``o``'s colours with the tiny table (``emb_tiny``) are closer to frame
+        ``g``'s SH colours than its key-frame colours, per Gaussian along the distortion
+        views (both clipped to [0, 1], as displayed)."""
+        from ..render.common import eval_sh
+
+        s = self.slices[o]
+        pick = np.linspace(s.start, s.stop - 1, min(s.stop - s.start, HELPS_POINTS)).round().astype(np.int64)
+        rel = pick - s.start
+        err_tiny = err_key = 0.0
+        for cam in self.job.rig.rd:
+            dirs = unit_dirs(gov.key.means[pick], cam.position)
+            truth = np.clip(np.maximum(eval_sh(g.sh[pick], unit_dirs(g.means[pick], cam.position)) + 0.5, 0.0), 0, 1)
+            for emb, acc in ((emb_tiny[rel], "tiny"), (gov.emb_key[pick], "key")):
+                e = float(np.mean((np.clip(gov.decoder.mlp(emb, dirs), 0, 1) - truth) ** 2))
+                if acc == "tiny":
+                    err_tiny += e
+                else:
+                    err_key += e
+        return err_tiny < err_key
 
     def _distortion(self, i: int, truth: Gaussians, recon: Gaussians, emb: np.ndarray | None, decoder: Any) -> float:
         """D: 8-bit SSE of the reconstruction against the ground truth over the rd views."""
@@ -408,3 +495,40 @@ def _close(bar: Any) -> None:
 
 def _finite(x: float) -> float | None:
     return None if not np.isfinite(x) else round(float(x), 4)
+
+
+def key_report(key_quality: Sequence[dict[str, Any]], image_psnr: Sequence[float], key_iters: int) -> list[dict[str, Any]]:
+    """Each key frame's record (``frame``, training ``iters``, ``warm``, ``colour_psnr_db``:
+    per-Gaussian colour PSNR on the same stride of 20,000 Gaussians and directions for every
+    key) with its ``image_psnr_db`` (``image_psnr[frame]``, the encoder-only quality) and
+    ``short_db``, how far that falls below the first key frame's; where it is more than
+    :data:`KEY_TOLERANCE_DB`, a ``reason`` says why (the summary's ``key_quality``)."""
+    out: list[dict[str, Any]] = []
+    if not key_quality:
+        return out
+    first = key_quality[0]
+    img0 = float(image_psnr[first["frame"]])
+    for k in key_quality:
+        img = float(image_psnr[k["frame"]])
+        short = img0 - img if np.isfinite(img0) and np.isfinite(img) else 0.0
+        rec = {**k, "image_psnr_db": _finite(img), "short_db": round(max(0.0, short), 3)}
+        if k is not first and short > KEY_TOLERANCE_DB:
+            rec["reason"] = _key_reason(k, first, short, key_iters)
+        out.append(rec)
+    return out
+
+
+def _key_reason(k: dict[str, Any], first: dict[str, Any], short: float, key_iters: int) -> str:
+    """Why key frame ``k``'s image PSNR is ``short`` dB below the ``first`` key frame's."""
+    fit, fit0 = (math.inf if x is None else float(x) for x in (k["colour_psnr_db"], first["colour_psnr_db"]))
+    dc = fit0 - fit if math.isfinite(fit0) else 0.0
+    if dc > KEY_TOLERANCE_DB and k["iters"] < key_iters:
+        return (f"trained {k['iters']} warm steps, fewer than key_iters = {key_iters} "
+                f"(encoder.key_warm_iters): its colour fit is {dc:.2f} dB below the first key frame's")
+    if dc > KEY_TOLERANCE_DB:
+        return (f"trained as long as the first key frame ({k['iters']} steps) and its colour fit "
+                f"is still {dc:.2f} dB below the first's: this frame's colours are harder to fit "
+                "in that many steps")
+    return (f"its colour fit is within {KEY_TOLERANCE_DB} dB of the first key frame's "
+            f"({fit:.2f} against {fit0:.2f} dB per Gaussian): the {short:.2f} dB are in what the "
+            "quality cameras see at this frame, not in the key colour")

@@ -42,13 +42,17 @@ class FrameDecoder:
     """Reconstructs frames of one GOV: geometry, colours per camera, images.
 
     Holds the GOV's colour decoder and the key frame's embedding (static while no tiny hash
-    is added), so that each frame costs one lookup at most and one MLP pass per view.
+    is added), so that each frame costs one lookup at most and one MLP pass per view. A
+    residual frame's tiny table is added only to the objects it applies to
+    (:func:`~vegasim.codec.decode.tiny_applies`); the others keep the key embedding.
     """
 
     def __init__(self, gov: GovData, mlp: str = "fp32") -> None:
         self.gov = gov
         self.ids = gov.manifest.object_ids
         self.key_pos = np.concatenate([gov.key_positions(o) for o in self.ids]) if self.ids else np.zeros((0, 3), np.float32)
+        ends = np.cumsum([len(gov.key_positions(o)) for o in self.ids]).astype(np.int64)
+        self.slices = {o: slice(int(b - len(gov.key_positions(o))), int(b)) for o, b in zip(self.ids, ends)}
         self._mlp = mlp
         self._decoders: dict[int, Any] = {}
         self._emb_key: dict[int, np.ndarray] = {}
@@ -78,14 +82,22 @@ class FrameDecoder:
 
     def embedding(self, frame: int) -> np.ndarray:
         """Embeddings [N, L·F] of every Gaussian at ``frame`` (hash streams)."""
+        from .decode import tiny_applies
+
         dec = self._decoder(frame)
-        res = self.gov.residual_colour(frame)
-        if res is not None:
-            return dec.embed(self.key_pos, res)
         big_frame = frame if self.gov.colour_tensors(frame, "key") else self.gov.key_frame
         if big_frame not in self._emb_key:
             self._emb_key = {big_frame: dec.embed(self.key_pos)}
-        return self._emb_key[big_frame]
+        emb = self._emb_key[big_frame]
+        res = self.gov.residual_colour(frame)
+        if res is None:
+            return emb
+        emb = emb.copy()
+        for o in self.ids:
+            s = self.slices[o]
+            if s.stop > s.start and tiny_applies(self.gov, frame, o):
+                emb[s] = dec.embed(self.key_pos[s], res)
+        return emb
 
     def render(
         self,

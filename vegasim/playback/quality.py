@@ -108,11 +108,17 @@ class FrameQuality:
         if self.layout.colour == "sh":
             return sh_colours(gov.sh(v, obj), means, cam)
         cache = self._decoder(gov, v)
-        emb = cache.embed(obj, gov.key_positions(obj), self._residual(gov, v))
+        emb = cache.embed(obj, gov.key_positions(obj), self._residual(gov, v, obj))
         return cache.decoder.mlp(emb, view_dirs(means, cam))
 
-    def _residual(self, gov: Any, v: int) -> Any:
-        """Frame ``v``'s tiny hash (None at a key frame), parsed once per frame."""
+    def _residual(self, gov: Any, v: int, obj: int) -> Any:
+        """Frame ``v``'s tiny hash where it applies to ``obj``, parsed once per frame; None at
+        a key frame and for an object the frame does not store, which keeps its key-frame
+        colours exactly (:func:`vegasim.codec.decode.tiny_applies`)."""
+        from ..codec.decode import tiny_applies
+
+        if not tiny_applies(gov, v, obj):
+            return None
         if self._res_frame != (gov.index, v):
             self._res_frame, self._res = (gov.index, v), gov.residual_colour(v)
         return self._res
