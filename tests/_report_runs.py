@@ -50,6 +50,8 @@ def make_run(out: Path, *, policy: str = "vega", device: str = "galaxy-s24", see
     s = json.loads((out / "summary.json").read_text())
     s.update(psnr_mean=float(f.psnr_db.mean()), ssim_mean=float(f.ssim.mean()),
              delta_e2000_mean=float(f.delta_e2000.mean()))
+    # A stream's summary names its objects; the hand-made layout has none, the scene does.
+    s["object_names"] = s.get("object_names") or {str(o.id): o.name for o in scene.objects}
     (out / "summary.json").write_text(json.dumps(s))
     if images:
         from PIL import Image
@@ -81,3 +83,44 @@ def non_blank(png: Path, min_std: float = 8.0) -> bool:
 
     a = np.asarray(Image.open(png).convert("L"), np.float32)
     return a.size > 0 and float(a.std()) > min_std
+
+
+EIGHT_POLICIES = ("vega", "random", "all", "optimal", "dyn-only", "prox-only", "critical", "oracle")
+"""Every built-in policy and the oracle: the most a report is expected to hold."""
+
+
+def clone_run(src: Path, out: Path, policy: str, *, seed: int = 0, psnr: float = 30.0, ssim: float = 0.9) -> Path:
+    """A copy of run ``src`` relabelled as ``policy`` with its own seeded quality columns (PSNR
+    around ``psnr``, SSIM around ``ssim``) and, per object, its own share of computed frames:
+    a report's figures for many policies in milliseconds instead of a run each. The policy need
+    not be registered (the report reads files only)."""
+    import shutil
+
+    shutil.copytree(src, out)
+    rng = np.random.default_rng([seed, sum(map(ord, policy))])
+    f = pd.read_csv(out / "frames.csv")
+    f["psnr_db"] = psnr + rng.normal(0, 0.3, len(f))
+    # Below 1 as a real SSIM is, with a multiplicative spread of 1 − SSIM across replicates.
+    f["ssim"] = 1.0 - (1.0 - ssim) * np.exp(rng.normal(0, 0.3, len(f)))
+    f.to_csv(out / "frames.csv", index=False)
+    o = pd.read_csv(out / "objects.csv")
+    computed = o["state"].isin(["cpu", "gpu"])
+    keep = rng.uniform(size=o["object"].max() + 1)[o["object"]]  # each object's chance to stay computed
+    o.loc[computed & (rng.uniform(size=len(o)) > keep), "state"] = "reuse"
+    o.to_csv(out / "objects.csv", index=False)
+    s = json.loads((out / "summary.json").read_text())
+    s.update(policy=policy, psnr_mean=float(f.psnr_db.mean()), ssim_mean=float(f.ssim.mean()))
+    (out / "summary.json").write_text(json.dumps(s))
+    return out
+
+
+def make_policies(root: Path, policies=EIGHT_POLICIES, seeds=(0, 1), ssim: float = 0.9,
+                  device: str = "galaxy-s24") -> list[Path]:
+    """Runs of ``policies`` × ``seeds`` on one device: one real timeline-only run per seed,
+    cloned for each policy (:func:`clone_run`)."""
+    dirs = []
+    for seed in seeds:
+        base = make_run(root / f"base-s{seed}", device=device, seed=seed)
+        for i, pol in enumerate(policies):
+            dirs.append(clone_run(base, root / f"{pol}-s{seed}", pol, seed=seed, psnr=30.0 - 0.3 * i, ssim=ssim))
+    return dirs

@@ -447,7 +447,8 @@ def test_report_is_written_into_a_marked_folder_atomically(tmp_path, monkeypatch
     res = build_report(runs, out)
     assert (out / outdir.MARKER).is_file() and res.html == out / "report.html" and res.html.is_file()
     assert res.figures and all(f.parent == out / "figures" and f.is_file() for f in res.figures)
-    assert sorted(p.name for p in out.iterdir()) == [outdir.MARKER, "figures", "report.html", "report.md"]
+    assert sorted(p.name for p in out.iterdir()) == [outdir.MARKER, "figures", "object_choices.csv", "report.html",
+                                                     "report.md"]
     before = snapshot(out)
     from vegasim.report import write
 
@@ -459,7 +460,7 @@ def test_report_is_written_into_a_marked_folder_atomically(tmp_path, monkeypatch
                                         r"figures/\w+\.png\)"):
         build_report(runs, out)
     assert snapshot(out) == before and sorted(p.name for p in out.iterdir()) == sorted(
-        [outdir.MARKER, "figures", "report.html", "report.md"])
+        [outdir.MARKER, "figures", "object_choices.csv", "report.html", "report.md"])
 
 
 def make_report_run(folder: Path, policy: str) -> Path:

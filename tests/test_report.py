@@ -33,7 +33,8 @@ def test_report_files_and_sections(report):
     html = res.html.read_text()
     md = res.markdown.read_text()
     for section in ("Policies", "Headline", "Frame rate and deadlines", "Image quality over time", "Frame latency",
-                    "Processor utilisation", "Timeline", "Objects × frames", "Images", "Details", "Run directories"):
+                    "Processor utilisation", "Timeline", "Objects × frames", "Why each policy chose what it chose",
+                    "Images", "Details", "Run directories"):
         assert f"<h2>{section}</h2>" in html and f"## {section}" in md
     assert GROUND_TRUTH_NOTE in html and GROUND_TRUTH_NOTE in md  # the paper-vs-vegasim caveat
     # The headline has Table 1's shape: a row per policy and device, an FPS column per device.
@@ -83,3 +84,23 @@ def test_bad_run_dir_is_a_user_error(tmp_path, grid):
         build_report([dirs[0], tmp_path], tmp_path / "out")
     with pytest.raises(UserError, match="not in the grid"):
         build_report(dirs[:1], tmp_path / "out", reference="optimal")
+
+
+def test_per_object_figure_per_policy_and_its_table(report):
+    """Why a policy chose what it chose: one figure per policy in report.html and report.md, and
+    the same numbers in object_choices.csv beside them (one row per policy, cell and object)."""
+    import pandas as pd
+
+    from vegasim.report.objects import COLUMNS, CSV_NAME
+
+    res, _ = report
+    html, md = res.html.read_text(), res.markdown.read_text()
+    sec = md.split("## Why each policy chose what it chose")[1].split("\n## ")[0]
+    for i, pol in enumerate(("vega", "random", "all")):
+        assert f'<figure id="object_choices_{i}">' in html
+        assert f"figures/object_choices_{i}.png" in sec and f"What {pol} computed, object by object" in sec
+    assert CSV_NAME in sec
+    t = pd.read_csv(res.html.parent / CSV_NAME)
+    assert list(t.columns) == list(COLUMNS)
+    assert len(t) == 3 * 2 * 6 and (t["replicates"] == 2).all()  # 3 policies × 2 devices × 6 objects
+    assert {"person", "ball", "flame"} <= set(t["name"])

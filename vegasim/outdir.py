@@ -107,7 +107,7 @@ STREAM = Kind("stream", "stream", files=r"manifest\.json|manifest\.sha256|timing
               needs=("manifest.json",))
 # A comparison or a sweep (vegasim sweep, docs/sweep.md): its runs, its table and its report.
 REPORT = Kind("report", "comparison report",
-              files=r"report\.html|report\.md|results\.parquet|results\.csv|sweep\.json",
+              files=r"report\.html|report\.md|object_choices\.csv|results\.parquet|results\.csv|sweep\.json",
               folders={"figures": r"[\w.+-]+\.png", "runs": None, "failed": r"[\w.+=-]+\.txt"}, needs=("runs",))
 SCENE = Kind("scene", "scene export", files=r"frame_\d+\.ply|cameras\.json|labels\.json",
              needs=("cameras.json+labels.json",))

@@ -93,6 +93,8 @@ def _write_report(out: Path, stage: Path, runs: list[Run], groups: list[Group], 
                   t0: float) -> ReportResult:
     """Write report.html, report.md and figures/ into ``stage``, then move them into ``out``."""
     from .images import fig_image_grid, wanted_video_frames
+    from .objects import CSV_NAME
+    from .objects import section as objects_section
     from .plots import (fig_fps_deadlines, fig_latency, fig_object_states, fig_quality_over_time,
                         fig_utilisation)
     from .tables import details, headline, policy_gaps
@@ -161,6 +163,7 @@ def _write_report(out: Path, stage: Path, runs: list[Run], groups: list[Group], 
         "For each shown frame (x) and object (y): computed on the CPU or the GPU, reused from its last "
         "computation, visible but not drawn yet, or culled (outside the view). First replicate of each cell.",
         lambda: fig_object_states(groups))))
+    secs.append(objects_section(groups, stage, fig))
     grids: list[Figure] = []
     n_video = int(runs[0].summary.get("video_frames") or 0)
     targets = list(show_frames) if show_frames else wanted_video_frames(n_video)
@@ -186,9 +189,9 @@ def _write_report(out: Path, stage: Path, runs: list[Run], groups: list[Group], 
     write_html(stage / "report.html", title, intro, GROUND_TRUTH_NOTE, secs)
     write_markdown(stage / "report.md", title, intro, GROUND_TRUTH_NOTE, secs)
     # Figures of an earlier, different grid must not linger beside report.md: figures/ is
-    # replaced as a whole, then report.md and report.html (each one rename).
+    # replaced as a whole, then object_choices.csv, report.md and report.html (each one rename).
     outdir.replace_dir(figdir, out / "figures")
-    for name in ("report.md", "report.html"):
+    for name in (CSV_NAME, "report.md", "report.html"):
         os.replace(stage / name, out / name)
     return ReportResult(out / "report.html", out / "report.md", tuple(out / "figures" / p.name for p in figures),
                         tuple(r.path for r in runs), seconds=time.perf_counter() - t0)

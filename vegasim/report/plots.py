@@ -9,16 +9,23 @@ Per-frame series are put on a common axis of *video time* (``video_frame / fps``
 policy skips video frames, and each replicate shows different ones, so every replicate's
 series is interpolated linearly onto the video frames between its first and last shown
 frame before the band is taken.
+
+Intervals stay inside their metric's range (:func:`~.stats.space_of`): per-frame SSIM,
+ΔE and latency bands are computed in a log space and mapped back, bars of shares and frame
+rates are clipped to their range. Figures are checked with 2 and with 8 policies (the
+built-ins and the oracle): titles wrap to the figure's width, legends take as many columns as
+fit, crowded bar labels turn upright.
 """
 
 from __future__ import annotations
 
+import textwrap
 from typing import Any, Callable, Sequence
 
 import numpy as np
 
 from .runs import Group, Run, cell_label, cells_of, policies_of
-from .stats import band, estimate
+from .stats import band_in, estimate_in, space_of
 from .style import (PROCESSOR_COLOURS, STATE_COLOURS, STATE_LABELS, STATE_ORDER, policy_colour,
                     setup_matplotlib)
 
@@ -31,37 +38,72 @@ def _grid(n_cells: int, rows: int = 1, width: float = 5.2, height: float = 3.2, 
 
 
 def _legend_below(fig: Any, handles: list, labels: list, ncol: int | None = None) -> None:
-    """One legend for the whole figure, under the plots (never over the data)."""
-    fig.legend(handles, labels, loc="outside lower center", ncol=ncol or min(len(labels), 6), frameon=False)
+    """One legend for the whole figure, under the plots (never over the data), in as many
+    columns as fit the figure's width (a legend wider than the figure is cut at both ends)."""
+    if ncol is None:
+        width_in = float(fig.get_size_inches()[0])
+        # An entry is its handle (about 0.55 in with padding) and its text (about 0.065 in a character).
+        entry_in = 0.55 + 0.065 * max((len(str(x)) for x in labels), default=1)
+        ncol = max(1, min(len(labels), 6, int(0.95 * width_in / entry_in)))
+    fig.legend(handles, labels, loc="outside lower center", ncol=ncol, frameon=False)
+
+
+def _suptitle(fig: Any, text: str, fontsize: float = 10.5, **kw: Any) -> Any:
+    """A figure title wrapped to the figure's width (a long one is cut at both edges)."""
+    chars = max(20, int(float(fig.get_size_inches()[0]) * 72 / (0.56 * fontsize)))
+    return fig.suptitle(textwrap.fill(text, chars), fontsize=fontsize, **kw)
+
+
+def _tick_labels(ax: Any, positions: Sequence[float], labels: Sequence[str], room_in: float) -> None:
+    """x tick labels, turned 30° when they would run into each other (``room_in``: inches
+    of axis per label)."""
+    longest = max((len(x) for x in labels), default=0)
+    turn = longest * 0.075 + 0.15 > room_in * 0.8  # the axis is about 80% of its share of the figure
+    ax.set_xticks(list(positions), list(labels), rotation=30 if turn else 0, ha="right" if turn else "center",
+                  rotation_mode="anchor" if turn else "default")
 
 
 # -- bars ------------------------------------------------------------------------------------
+def _error_kw() -> dict:
+    """Error bars with a white halo: readable on a dark bar (the oracle's is black) too."""
+    from matplotlib import patheffects
+
+    return {"elinewidth": 0.9, "path_effects": [patheffects.withStroke(linewidth=2.4, foreground="white")]}
+
+
 def _bars(ax: Any, groups: Sequence[Group], cells: Sequence[tuple[str, str]], key: str,
           scale: float = 1.0, fmt: str = "{:.1f}") -> list:
     """Grouped bars: x = cells, one bar per policy; error bars = 95% intervals. Returns handles."""
     policies = policies_of(groups)
     by = {(g.policy, g.cell): g for g in groups}
     width = 0.8 / max(1, len(policies))
+    crowded = len(policies) * len(cells)  # bars on the axis
     handles = []
     for i, pol in enumerate(policies):
-        xs, ms, hs = [], [], []
+        xs, ms, lo, hi = [], [], [], []
         for j, cell in enumerate(cells):
             g = by.get((pol, cell))
             if g is None:
                 continue
-            e = estimate(g.values(key))
-            if e.mean is None:
+            vals = g.values(key)
+            e = estimate_in(vals, space_of(key))
+            if e.centre is None:
                 continue
+            mean = float(np.mean([float(v) for v in vals if v is not None and np.isfinite(float(v))]))
             xs.append(j + (i - (len(policies) - 1) / 2) * width)
-            ms.append(e.mean * scale)
-            hs.append((e.half or 0.0) * scale)
+            ms.append(mean * scale)
+            # Asymmetric where the range clips it (a share of 100% has no room above).
+            lo.append((mean - e.lo) * scale if e.lo is not None else 0.0)
+            hi.append((e.hi - mean) * scale if e.hi is not None else 0.0)
         if not xs:
             continue
-        b = ax.bar(xs, ms, width * 0.92, yerr=hs if any(hs) else None, capsize=3, color=policy_colour(pol),
-                   edgecolor="black", linewidth=0.4, label=pol, error_kw={"elinewidth": 0.9})
-        for x, m, h in zip(xs, ms, hs):
+        err = np.array([lo, hi]) if any(lo) or any(hi) else None
+        b = ax.bar(xs, ms, width * 0.92, yerr=err, capsize=3 if crowded < 8 else 1.5, color=policy_colour(pol),
+                   edgecolor="black", linewidth=0.4, label=pol, error_kw=_error_kw())
+        for x, m, h in zip(xs, ms, hi):
+            # Upright when bars are too narrow for the number: side by side they run together.
             ax.annotate(fmt.format(m), (x, m + h), xytext=(0, 2), textcoords="offset points",
-                        ha="center", va="bottom", fontsize=7.5,
+                        ha="center", va="bottom", fontsize=7.5 if crowded < 8 else 7, rotation=0 if crowded < 8 else 90,
                         bbox={"boxstyle": "square,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.85})
         handles.append(b)
     ax.set_xticks(range(len(cells)), [cell_label(c, cells) for c in cells])
@@ -83,7 +125,7 @@ def fig_fps_deadlines(groups: Sequence[Group]) -> Any:
     a.set_title("Frames shown per second")
     _bars(b, groups, cells, "deadline_met_ratio", scale=100.0, fmt="{:.0f}")
     b.set_ylabel("deadlines met (% of shown frames)")
-    b.set_ylim(0, 112)
+    b.set_ylim(0, 112 if len(policies_of(groups)) * len(cells) < 8 else 122)  # room for upright labels
     b.set_title(f"Frames finished within 1/{target:g} s" if target else "Frames finished within the deadline")
     _legend_below(fig, handles, [h.get_label() for h in handles])
     return fig
@@ -101,19 +143,22 @@ def fig_utilisation(groups: Sequence[Group]) -> Any:
         gs = [g for g in groups if g.cell == cell]
         for i, p in enumerate(procs):
             for j, g in enumerate(gs):
-                e = estimate(g.values(f"utilisation.{p}"))
-                if e.mean is None:
+                key = f"utilisation.{p}"
+                e = estimate_in(g.values(key), space_of(key))
+                if e.centre is None:
                     continue
                 x = j + (i - (len(procs) - 1) / 2) * width
-                h = ax.bar(x, e.mean * 100, width * 0.92, yerr=(e.half * 100) if e.half else None, capsize=2,
-                           color=PROCESSOR_COLOURS[p], edgecolor="black", linewidth=0.4)
+                err = None if e.lo is None or e.hi is None else [[(e.centre - e.lo) * 100], [(e.hi - e.centre) * 100]]
+                h = ax.bar(x, e.centre * 100, width * 0.92, yerr=err, capsize=2,
+                           color=PROCESSOR_COLOURS[p], edgecolor="black", linewidth=0.4, error_kw=_error_kw())
                 handles[p] = h
-        ax.set_xticks(range(len(gs)), [g.policy for g in gs])
+        _tick_labels(ax, range(len(gs)), [g.policy for g in gs],
+                     float(fig.get_size_inches()[0]) / max(1, len(cells)) / max(1, len(gs)))
         ax.grid(axis="x", visible=False)
         ax.set_ylim(0, 105)
         ax.set_title(cell_label(cell, cells))
         ax.set_xlabel("policy")
-    axes[0][0].set_ylabel("utilisation (% of simulated time busy)")
+    axes[0][0].set_ylabel("busy (% of simulated time)")
     _legend_below(fig, list(handles.values()), [p.upper() for p in handles])
     return fig
 
@@ -140,20 +185,28 @@ def _n_video(groups: Sequence[Group]) -> int:
 
 # Policies that make the same decisions draw the same curve: a line style per policy keeps the
 # lower ones visible under the upper ones.
-LINESTYLES = ("-", (0, (5, 2)), (0, (1.5, 1.5)), (0, (6, 2, 1.5, 2)), (0, (3, 1)), (0, (1, 3)))
+LINESTYLES = ("-", (0, (5, 2)), (0, (1.5, 1.5)), (0, (6, 2, 1.5, 2)), (0, (3, 1)), (0, (1, 3)),
+              (0, (8, 2, 1.5, 2, 1.5, 2)), (0, (2, 2, 6, 2)))
+
+
+def _band_alpha(n_policies: int) -> float:
+    """Bands of many policies stack into one grey: lighter each, the more there are."""
+    return 0.2 if n_policies <= 3 else 0.12
 
 
 def _line(ax: Any, g: Group, column: str, n_video: int, scale: float = 1.0, label: str | None = None,
-          index: int = 0) -> Any:
-    series = [_series(r, column, n_video) * scale for r in g.runs]
-    mean, half = band(series)
+          index: int = 0, alpha: float = 0.2) -> Any:
+    """The replicates' centre line and its band, computed in the column's space (SSIM in
+    log(1 − SSIM), latency in log latency: :func:`~.stats.space_of`)."""
+    series = [_series(r, column, n_video) for r in g.runs]
+    centre, lo, hi = band_in(series, space_of(column))
     fps = g.runs[0].fps_video
     t = np.arange(n_video) / fps
     c = policy_colour(g.policy)
-    (line,) = ax.plot(t, mean, color=c, linewidth=1.6 if index == 0 else 1.4,
+    (line,) = ax.plot(t, centre * scale, color=c, linewidth=1.6 if index == 0 else 1.4,
                       linestyle=LINESTYLES[index % len(LINESTYLES)], label=label or g.policy)
-    if half is not None:
-        ax.fill_between(t, mean - half, mean + half, color=c, alpha=0.2, linewidth=0)
+    if lo is not None and hi is not None:
+        ax.fill_between(t, lo * scale, hi * scale, color=c, alpha=alpha, linewidth=0)
     return line
 
 
@@ -169,21 +222,45 @@ def fig_quality_over_time(groups: Sequence[Group]) -> Any | None:
     cells = cells_of(groups)
     fig, axes = _grid(len(cells), rows=2, width=5.0, height=2.9)
     n = _n_video(groups)
+    pols = policies_of(groups)
+    alpha = _band_alpha(len(pols))
     handles: dict[str, Any] = {}
     for j, cell in enumerate(cells):
         for g in (g for g in groups if g.cell == cell):
-            i = policies_of(groups).index(g.policy)
-            handles[g.policy] = _line(axes[0][j], g, "psnr_db", n, index=i)
-            _line(axes[1][j], g, "ssim", n, index=i)
+            i = pols.index(g.policy)
+            handles[g.policy] = _line(axes[0][j], g, "psnr_db", n, index=i, alpha=alpha)
+            _line(axes[1][j], g, "ssim", n, index=i, alpha=alpha)
         axes[0][j].set_title(cell_label(cell, cells))
         axes[1][j].set_xlabel("video time (s)")
+        _limit_to_lines(axes[0][j])
+        _limit_to_lines(axes[1][j], hi=1.0)
     axes[0][0].set_ylabel("PSNR (dB)")
     axes[1][0].set_ylabel("SSIM")
     reps = max(len(g.runs) for g in groups)
-    note = f"  (bands: 95% interval over {reps} replicates)" if reps > 1 else ""
-    fig.suptitle("Image quality per frame against the uncompressed Gaussians" + note, fontsize=10.5)
+    note = f" (bands: 95% interval over {reps} replicates)" if reps > 1 else ""
+    _suptitle(fig, "Image quality per frame against the uncompressed Gaussians" + note)
     _legend_below(fig, list(handles.values()), list(handles))
     return fig
+
+
+def _limit_to_lines(ax: Any, hi: float | None = None, pad: float = 0.6) -> None:
+    """y limits around the lines, with ``pad`` of their spread to spare for the bands: with two
+    replicates (t = 12.7) a band can be many times wider than every line, and scaling the axis
+    to it would flatten the lines that the figure is for. Bands then run off the axis, which
+    reads as what it is (an interval too wide to tell anything by). ``hi``: the metric's bound."""
+    ys = [np.asarray(ln.get_ydata(), float) for ln in ax.get_lines()]
+    ys = [y[np.isfinite(y)] for y in ys]
+    ys = [y for y in ys if y.size]
+    if not ys:
+        return
+    a, b = min(float(y.min()) for y in ys), max(float(y.max()) for y in ys)
+    lo0, hi0 = ax.get_ylim()
+    span = max(b - a, 1e-6 * max(1.0, abs(b)))
+    lo, up = max(lo0, a - pad * span), min(hi0, b + pad * span)
+    if hi is not None:
+        up = min(up, hi + 0.02 * span) if b < hi else up
+    if up > lo:
+        ax.set_ylim(lo, up)
 
 
 def fig_latency(groups: Sequence[Group]) -> Any:
@@ -192,26 +269,33 @@ def fig_latency(groups: Sequence[Group]) -> Any:
     cells = cells_of(groups)
     fig, axes = _grid(len(cells), rows=2, width=5.0, height=2.9, sharey=False)
     n = _n_video(groups)
+    alpha = _band_alpha(len(policies_of(groups)))
     handles: dict[str, Any] = {}
     for j, cell in enumerate(cells):
         gs = [g for g in groups if g.cell == cell]
         top, bottom = axes[0][j], axes[1][j]
         deadline = gs[0].runs[0].period_ms
+        lowest = deadline
         for g in gs:
             i = policies_of(groups).index(g.policy)
-            handles[g.policy] = _line(top, g, "latency_ms", n, index=i)
+            handles[g.policy] = _line(top, g, "latency_ms", n, index=i, alpha=alpha)
             lat = np.sort(np.concatenate([r.frames["latency_ms"].to_numpy(float) for r in g.runs]))
+            lat = lat[np.isfinite(lat)]
             if lat.size:
+                lowest = min(lowest, float(lat[0]))
                 bottom.step(lat, np.arange(1, lat.size + 1) / lat.size * 100, where="post",
                             color=policy_colour(g.policy), linewidth=1.4, linestyle=LINESTYLES[i % len(LINESTYLES)])
         for ax in (top,):
             ax.axhline(deadline, color="black", linestyle="--", linewidth=1)
             ax.annotate(f"deadline {deadline:.1f} ms", (0.0, deadline), xycoords=("axes fraction", "data"),
                         xytext=(2, 3), textcoords="offset points", fontsize=8)
+            _limit_to_lines(ax)  # the deadline is one of the lines: it stays in view
             ax.set_ylim(bottom=0)
         bottom.axvline(deadline, color="black", linestyle="--", linewidth=1)
         bottom.set_ylim(0, 101)
-        bottom.set_xlim(left=0)
+        # From 0 unless every frame took more than half the deadline: latencies bunched near the
+        # deadline would otherwise draw as one vertical line at the right edge.
+        bottom.set_xlim(left=0.0 if lowest < 0.5 * deadline else 0.9 * lowest)
         top.set_title(cell_label(cell, cells))
         top.set_xlabel("video time (s)")
         bottom.set_xlabel("frame latency (ms)")

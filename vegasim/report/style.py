@@ -20,6 +20,7 @@ POLICY_COLOURS: dict[str, str] = {
     "dyn-only": "#56B4E9",  # sky blue
     "prox-only": "#D55E00",  # vermillion
     "critical": "#6A3D9A",  # purple
+    "oracle": "#000000",  # black: the reference the others are measured against
 }
 _SPARE = ("#8C564B", "#7F7F7F", "#BCBD22", "#17BECF", "#393B79", "#637939", "#8C6D31", "#843C39")
 
