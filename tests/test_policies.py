@@ -343,3 +343,17 @@ def test_run_help_lists_the_registry_entry_points_included(monkeypatch, capsys):
         main(["run", "--help"])
     out = capsys.readouterr().out
     assert "third-party" in out and "critical" in out
+
+
+@pytest.mark.parametrize("name, knobs, message", [
+    ("optimal", {"resolution": 10**12}, "resolution must be an integer from 10 to 2000"),
+    ("optimal", {"resolution": 3}, "resolution must be an integer from 10 to 2000"),
+    ("critical", {"window": 10**12}, "warmup <= window <= 10000"),
+    ("critical", {"warmup": 40, "window": 30}, "warmup <= window"),
+])
+def test_knobs_out_of_range_are_one_line_errors(name, knobs, message, cli, tmp_path):
+    with pytest.raises(UserError, match=message):
+        get_policy(name, knobs)
+    sets = [a for k, v in knobs.items() for a in ("--set", f"player.policy_params.{k}={v}")]
+    code, _, err = cli("scenario", "check", "quickstart", "--set", f"player.policy={name}", *sets)
+    assert code == 2 and message.split(" must")[0] in err and "Traceback" not in err

@@ -58,8 +58,8 @@ class CriticalPathPolicy(PolicyBase):
     def __post_init__(self) -> None:
         if not 0.5 <= self.quantile <= 1.0:
             raise ValueError("quantile must lie in [0.5, 1]")
-        if self.window < 1 or self.warmup < 1:
-            raise ValueError("window and warmup must be >= 1")
+        if not 1 <= self.warmup <= self.window <= 10_000:
+            raise ValueError("window and warmup must satisfy 1 <= warmup <= window <= 10000")
         if not 0.0 <= self.floor_margin < 1.0:
             raise ValueError("floor_margin must lie in [0, 1)")
         if self.error_weight < 0:

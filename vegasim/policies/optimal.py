@@ -33,7 +33,12 @@ class OptimalPolicy(PolicyBase):
 
     name: ClassVar[str] = "optimal"
     resolution: int = 200
-    """Grid steps per budget (the larger budget is split into this many steps)."""
+    """Grid steps per budget (the larger budget is split into this many steps), 10 to 2000:
+    the DP holds ``resolution²`` cells per object."""
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.resolution, int) and 10 <= self.resolution <= 2000):
+            raise ValueError(f"resolution must be an integer from 10 to 2000, not {self.resolution!r}")
 
     def decide(self, view: View, state: dict) -> Decision:
         objs = sorted(view.objects, key=lambda o: o.id)
