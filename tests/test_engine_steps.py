@@ -260,6 +260,10 @@ def test_a_pipeline_is_checked_when_built():
         Pipeline(serial=(), objects=(ObjectTask("mlp", slot=0, after="hash"),))
     with pytest.raises(ValueError, match="share a queue slot"):
         Pipeline(serial=(), objects=(ObjectTask("a", slot=0), ObjectTask("b", slot=0)))
+    with pytest.raises(ValueError, match=r"serial task\(s\) \['decode'\]"):
+        Pipeline(serial=("decode",), objects=())
+    with pytest.raises(ValueError, match=r"configuration 'cpu' says nothing of task\(s\) \['denoise'\]"):
+        route(Pipeline(serial=("cull",), objects=(ObjectTask("denoise", slot=0),)), get_config("cpu"), True)
 
 
 def test_frame_tasks_start_the_raster_when_the_last_task_ends():

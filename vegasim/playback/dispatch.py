@@ -17,23 +17,28 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from ..core import Environment, Event
+from ..soc.latency import LatencyModel
 from .lanes import Lanes, QueueKey, Task
 from .pipeline import Estimates, ObjectTask, Routing
 from .steps import Plan, SerialPart
 
 FRAME_KEY: QueueKey = (-1,)
+
+_Fixed = tuple[str, str, LatencyModel, Mapping[str, float], int, float, int, tuple[ObjectTask, ...], str]
+"""An object task's parts that are the same every frame (see :meth:`Dispatcher._fix`)."""
 """Queue key of the serial part and the raster."""
 
 
 class FrameTasks:
     """Book-keeping of one frame's tasks (the lanes add each task's actual and estimated ns
-    to ``act_ns`` and ``est_ns`` by processor as it ends)."""
+    to ``act_ns`` and ``est_ns`` by processor as it ends). ``tracing``: keep each object's
+    last task (``last_end``), which only the trace's arrows into the raster need."""
 
-    __slots__ = ("k", "v", "truth", "preroll", "outstanding", "done", "act_ns", "est_ns", "last_end", "raster",
-                 "raster_cb")
+    __slots__ = ("k", "v", "truth", "preroll", "tracing", "outstanding", "done", "act_ns", "est_ns", "last_end",
+                 "raster", "raster_cb")
 
-    def __init__(self, k: int, v: int, env: Environment, preroll: bool, truth: int) -> None:
-        self.k, self.v, self.truth, self.preroll = k, v, truth, preroll
+    def __init__(self, k: int, v: int, env: Environment, preroll: bool, truth: int, *, tracing: bool = True) -> None:
+        self.k, self.v, self.truth, self.preroll, self.tracing = k, v, truth, preroll, tracing
         self.outstanding = 0
         self.done = env.event()
         self.act_ns: dict[str, int] = {}
@@ -45,9 +50,10 @@ class FrameTasks:
     def finished(self, t: Task) -> None:
         """An object task ended: the frame's raster goes once none is left (the pre-roll,
         which has no raster, ends then)."""
-        prev = self.last_end.get(t.obj)
-        if prev is None or t.end_ns >= prev.end_ns:
-            self.last_end[t.obj] = t
+        if self.tracing:
+            prev = self.last_end.get(t.obj)
+            if prev is None or t.end_ns >= prev.end_ns:
+                self.last_end[t.obj] = t
         self.outstanding -= 1
         if self.outstanding == 0:
             if self.raster_cb is not None:
@@ -67,6 +73,7 @@ class Dispatcher:
         self.lanes, self.routing, self.est, self.trace, self.tracing = lanes, routing, estimates, trace, tracing
         self.models = estimates.models
         self._flow = count(1)
+        self._fixed: dict[tuple[str, int, str], _Fixed] = {}
 
     def task(self, run: FrameTasks, name: str, proc: str, feats: Mapping[str, float], key: QueueKey, obj: int,
              then: Callable[[Task], None], i: int = -1) -> Task:
@@ -109,23 +116,37 @@ class Dispatcher:
         """Object ``oid``'s (index ``i``) task ``spec``, released by ``parent`` (None: at
         dispatch); its continuation traces the dependency and releases the task's own
         dependents before counting it finished."""
-        children = self.routing.children[spec.name]
+        fixed = self._fixed.get((spec.name, i, placed))
+        if fixed is None:
+            fixed = self._fix(spec, i, placed)
+        name, proc, model, feats, gaussians, est_ms, est_ns, children, arrow = fixed
         if parent is None and not children:
             then: Callable[[Task], None] = run.finished
         else:
             def then(t: Task) -> None:
                 if parent is not None and self.tracing:
-                    self.trace.flow(next(self._flow), parent.track, parent.start_ns, t.track, t.start_ns,
-                                    f"{parent.task}->{t.task}")
+                    self.trace.flow(next(self._flow), parent.track, parent.start_ns, t.track, t.start_ns, arrow)
                 for c in children:
                     self.lanes.submit(self._task(run, c, i, rank, oid, placed, t))
                 run.finished(t)
-        own = self.routing.own[spec.name]
-        proc = placed if own is None else own
+        return Task(name, proc, model, feats, (rank, spec.slot), run.k, oid, gaussians, then, run, est_ms, est_ns)
+
+    def _fix(self, spec: ObjectTask, i: int, placed: str) -> _Fixed:
+        """What task ``spec`` of object index ``i`` placed on ``placed`` is in every frame:
+        its processor, model, features, Gaussians, estimate (ms, ns), dependents and the
+        name of the trace's arrow from the task that releases it."""
         name = spec.name
+        own = self.routing.own[name]
+        proc = placed if own is None else own
         feats = self.est.features[name][i]
-        return Task(name, proc, self.models[(name, proc)], feats, (rank, spec.slot), run.k, oid,
-                    int(feats.get("gaussians", 0)), then, run, self.est.table.get((name, proc, i)))
+        model = self.models[(name, proc)]
+        est = self.est.table.get((name, proc, i))
+        if est is None:
+            est = model.predict_ms(**feats)
+        fixed = (name, proc, model, feats, int(feats.get("gaussians", 0)), est, int(round(est * 1e6)),
+                 self.routing.children[name], f"{spec.after}->{name}")
+        self._fixed[(name, i, placed)] = fixed
+        return fixed
 
     def raster(self, run: FrameTasks, feats: Mapping[str, float]) -> None:
         """Submit the frame's raster; the frame is done when it ends."""

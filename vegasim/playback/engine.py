@@ -293,7 +293,7 @@ class Engine:
         (``v`` itself unless ``v`` conceals a corrupt GOV), what its quality is scored on.
         Returns its record (None for the pre-roll)."""
         env = self.env
-        run = FrameTasks(k, v, env, preroll, v if truth is None else truth)
+        run = FrameTasks(k, v, env, preroll, v if truth is None else truth, tracing=self.tracing)
         start = env.now
         part = serial_part(self.layout, self.held, v, chunk, early_cull=self.s.early_cull,
                            reconstruct_features=self.est.features[self.routing.pipeline.reconstruct],

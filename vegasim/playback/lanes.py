@@ -54,12 +54,23 @@ class Task:
 
     def __init__(self, task: str, proc: str, model: LatencyModel, feats: Mapping[str, float], key: QueueKey,
                  frame: int, obj: int, gaussians: int, then: Callable[[Task], None], run: TaskBook,
-                 est_ms: float | None = None) -> None:
-        self.task, self.proc, self.model, self.feats, self.key = task, proc, model, feats, key
-        self.frame, self.obj, self.gaussians, self.then, self.run = frame, obj, gaussians, then, run
-        # What a policy would expect (the model without jitter); callers that know it pass it.
-        self.est_ms = model.predict_ms(**feats) if est_ms is None else est_ms
-        self.est_ns = int(round(self.est_ms * 1e6))
+                 est_ms: float | None = None, est_ns: int | None = None) -> None:
+        self.task = task
+        self.proc = proc
+        self.model = model
+        self.feats = feats
+        self.key = key
+        self.frame = frame
+        self.obj = obj
+        self.gaussians = gaussians
+        self.then = then
+        self.run = run
+        # What a policy would expect (the model without jitter); callers that know it pass it
+        # (and its ns, ``int(round(est_ms * 1e6))``).
+        if est_ms is None:
+            est_ms = model.predict_ms(**feats)
+        self.est_ms = est_ms
+        self.est_ns = int(round(est_ms * 1e6)) if est_ns is None else est_ns
         self.start_ns = self.end_ns = 0
         self.track = ""
 

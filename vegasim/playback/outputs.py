@@ -54,13 +54,13 @@ class CsvSink:
         self._of = open(objects_path, "w", newline="", encoding="utf-8")
         self._fw = csv.writer(self._ff, lineterminator="\n")
         self._ow = csv.writer(self._of, lineterminator="\n")
-        self._columns = columns
+        self._get = columns.getters
         self._fw.writerow(columns.names)
         self._ow.writerow(OBJECT_COLUMNS)
         self.n_frames = 0
 
     def frame(self, rec: FrameRecord) -> None:
-        self._fw.writerow([_cell(v) for v in self._columns.row(rec)])
+        self._fw.writerow([_cell(g(rec)) for g in self._get])
         self.n_frames += 1
 
     def objects(self, recs: list[ObjectRecord]) -> None:

@@ -30,6 +30,10 @@ from ..soc.profile import DeviceProfile
 from ..tasks.reconstruct import reconstruct_features
 from ..tasks.sort import sort_features
 
+SERIAL_TASKS = ("gov_switch", "reconstruct", "cull")
+"""The serial tasks the player knows the rules of (:func:`vegasim.playback.steps.serial_part`):
+a GOV switch when the key colour changes, a reconstruction per changed object, the cull."""
+
 Features = Callable[[int], dict[str, float]]
 """An object's cost features (what a latency model reads) from its Gaussian count."""
 
@@ -71,6 +75,9 @@ class Pipeline:
     reconstruct_features: Features = reconstruct_features
 
     def __post_init__(self) -> None:
+        unknown = [n for n in self.serial if n not in SERIAL_TASKS]
+        if unknown:
+            raise ValueError(f"pipeline: serial task(s) {unknown}; known: {', '.join(SERIAL_TASKS)}")
         names = [t.name for t in self.objects]
         if len(set(names)) != len(names):
             raise ValueError(f"pipeline: object tasks named twice in {names}")
@@ -114,8 +121,9 @@ class Routing:
     """Whether some object task of the pipeline has a processor of its own under this
     configuration (the MLP on the NPU), whatever the stream: what :attr:`View.mlp_on_npu`
     says."""
-    all_models: Mapping[str, Features] = field(default_factory=dict)
-    """Every per-object task (the reconstruction too) -> its features, for the estimate table."""
+    features: Mapping[str, Features] = field(default_factory=dict)
+    """Every per-object task (the reconstruction too) -> its cost features, for the
+    estimate table."""
 
     def processor(self, task: ObjectTask, placed: str) -> str:
         """Where ``task`` of an object placed on ``placed`` runs."""
@@ -134,6 +142,10 @@ class Routing:
 def route(pipeline: Pipeline, config: ProcessorConfig, hash_colour: bool) -> Routing:
     """``pipeline`` under processor configuration ``config`` for a stream with hash-coded
     colour or not."""
+    missing = [n for n in (*pipeline.serial, *(t.name for t in pipeline.objects), pipeline.raster)
+               if n not in config.allowed]
+    if missing:
+        raise ValueError(f"configuration {config.name!r} says nothing of task(s) {missing}")
     tasks = tuple(t for t in pipeline.objects if hash_colour or not t.hash_colour)
     names = {t.name for t in tasks}
     own = {t.name: (None if t.placed else config.own_processor(t.name)) for t in pipeline.objects}
@@ -151,7 +163,7 @@ def route(pipeline: Pipeline, config: ProcessorConfig, hash_colour: bool) -> Rou
         serial_on=MappingProxyType({n: config.runs_on(n) for n in pipeline.serial}),
         raster_on=config.runs_on(pipeline.raster),
         offload=any(v is not None for v in own.values()),
-        all_models=MappingProxyType(feats),
+        features=MappingProxyType(feats),
     )
 
 
@@ -175,7 +187,7 @@ class Estimates:
     def __init__(self, device: Device, routing: Routing, gaussians: np.ndarray) -> None:
         self.models: dict[tuple[str, str], LatencyModel] = {key: device.model(*key) for key in device.profile.models}
         self.features: dict[str, list[dict[str, float]]] = {
-            name: [f(int(n)) for n in gaussians] for name, f in routing.all_models.items()}
+            name: [f(int(n)) for n in gaussians] for name, f in routing.features.items()}
         # Every per-object task on every processor it has a model for, in ms.
         self.table: dict[tuple[str, str, int], float] = {}
         for name, feats in self.features.items():

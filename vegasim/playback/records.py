@@ -125,7 +125,7 @@ class FrameColumns:
     :func:`vegasim.playback.pipeline.record_processors`). The shipped profiles give today's
     names (:data:`FRAME_COLUMNS`): objects_cpu, budget_gpu_ms, busy_npu_ms and so on."""
 
-    __slots__ = ("names", "_get")
+    __slots__ = ("names", "getters")
 
     def __init__(self, placed: Sequence[str], processors: Sequence[str]) -> None:
         names: list[str] = []
@@ -143,15 +143,16 @@ class FrameColumns:
         if dup:
             raise UserError(f"processor names give frames.csv the column {dup[0]!r} twice", where="device profile")
         self.names: tuple[str, ...] = tuple(names)
-        self._get = tuple(get)
+        self.getters: tuple[Callable[[FrameRecord], Any], ...] = tuple(get)
+        """One function per column: a record's value there."""
 
     def row(self, rec: FrameRecord) -> list[Any]:
         """``rec``'s values in column order."""
-        return [g(rec) for g in self._get]
+        return [g(rec) for g in self.getters]
 
     def value(self, rec: FrameRecord, column: str) -> Any:
         """One column's value of ``rec``."""
-        return self._get[self.names.index(column)](rec)
+        return self.getters[self.names.index(column)](rec)
 
 
 def _per_processor(attr: str, proc: str) -> Callable[[FrameRecord], Any]:

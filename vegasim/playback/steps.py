@@ -23,7 +23,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping, NamedTuple, Sequence
 
 import numpy as np
 
@@ -34,11 +34,8 @@ from ..tasks.priority import DELTA, box_distance, priority, proximity
 from ..tasks.raster import estimate_tile_pairs
 from ..tasks.reconstruct import gov_switch_features
 from .layout import StreamLayout
+from .pipeline import SERIAL_TASKS
 from .records import FrameRecord, ObjectRecord, Quality
-
-SERIAL_TASKS = ("gov_switch", "reconstruct", "cull")
-"""The serial tasks :func:`serial_part` knows the rules of."""
-
 
 @dataclass(frozen=True, slots=True)
 class Playhead:
@@ -50,10 +47,9 @@ class Playhead:
     video_frame: int = -1
 
 
-@dataclass(frozen=True, slots=True)
-class SerialTask:
+class SerialTask(NamedTuple):
     """One task of the serial part: its features, and the object it concerns (id and index;
-    -1 for a task of the whole frame)."""
+    -1 for a task of the whole frame). A named tuple: a frame has one per changed object."""
 
     name: str
     features: Mapping[str, float]
@@ -272,8 +268,12 @@ def frame_record(*, k: int, v: int, gov: int, timing: FrameTiming, period_ns: in
     t, d, q = timing, plan.decision, quality
     computed = plan.computed
     planned = {p: 0.0 for p in view.processors}
+    placed = {p: 0 for p in placeable}
     for o in computed:
-        planned[d[o.id]] += o.est_ms[d[o.id]]
+        p = d[o.id]
+        planned[p] += o.est_ms[p]
+        if p in placed:
+            placed[p] += 1
     n_vis = len(view.objects)
     return FrameRecord(
         frame=k, video_frame=v, gov=gov, start_ns=t.start_ns, decide_ns=t.decide_ns, end_ns=t.end_ns,
@@ -283,7 +283,7 @@ def frame_record(*, k: int, v: int, gov: int, timing: FrameTiming, period_ns: in
         objects_reused=len(drawn.ids) - len(computed), objects_culled=n_objects - n_vis,
         objects_undrawn=n_vis - len(drawn.ids), gov_switch=bool(switch), fixed_ms=view.fixed_ms,
         gaussians_drawn=drawn.gaussians, tile_pairs_est=round(drawn.tile_pairs, 3), buffer_s=buffer_s,
-        objects_on=MappingProxyType({p: sum(1 for o in computed if d[o.id] == p) for p in placeable}),
+        objects_on=MappingProxyType(placed),
         budget_ms=MappingProxyType({p: view.budgets_ms.get(p) for p in placeable}),
         planned_ms=MappingProxyType({p: planned.get(p) for p in placeable}),
         busy_ms=MappingProxyType({p: busy_ns.get(p, 0) / 1e6 for p in processors}),
