@@ -213,9 +213,14 @@ def connect(scheduler: str | None = None, workers: int | None = None, *, wait_s:
 
 
 def _lost(e: BaseException) -> bool:
+    """Whether ``e`` says the scheduler went away: a closed comm, or the futures it held
+    cancelled under the client (depending on where in the loop the loss is noticed)."""
+    from asyncio import CancelledError
+
+    from distributed.client import FuturesCancelledError
     from distributed.comm.core import CommClosedError
 
-    return isinstance(e, (CommClosedError, OSError))
+    return isinstance(e, (CommClosedError, OSError, CancelledError, FuturesCancelledError))
 
 
 def _lost_scheduler(cluster: Cluster, e: BaseException | None) -> UserError:
@@ -248,8 +253,8 @@ def run_on_dask(graph: SweepGraph, cluster: Cluster, plan: Mapping[str, int], on
                 done, pending = wait(pending, timeout=poll_s, return_when="FIRST_COMPLETED")
             except TimeoutError:
                 done = set()
-            except Exception as e:  # noqa: BLE001
-                if _lost(e):
+            except BaseException as e:  # noqa: BLE001  (asyncio's CancelledError is a BaseException)
+                if _lost(e) or (not isinstance(e, KeyboardInterrupt) and client.status != "running"):
                     raise _lost_scheduler(cluster, e) from None
                 raise
             # A scheduler that went away leaves the client reconnecting, and the futures pending.
@@ -264,14 +269,22 @@ def run_on_dask(graph: SweepGraph, cluster: Cluster, plan: Mapping[str, int], on
                 if f.status == "finished":
                     try:
                         res = f.result()
-                    except Exception as e:  # noqa: BLE001
-                        if _lost(e):
+                    except BaseException as e:  # noqa: BLE001
+                        if _lost(e) or (not isinstance(e, KeyboardInterrupt) and client.status != "running"):
                             raise _lost_scheduler(cluster, e) from None
                         raise
                 elif f.status == "cancelled":
+                    if client.status != "running":
+                        raise _lost_scheduler(cluster, None)
                     res = {"status": "failed", "error": "cancelled (the scheduler forgot the task)"}
                 else:
-                    res = {"status": "failed", "error": _task_error(f.exception())}
+                    try:
+                        err = f.exception()
+                    except BaseException as e:  # noqa: BLE001
+                        if _lost(e) or client.status != "running":
+                            raise _lost_scheduler(cluster, e) from None
+                        raise
+                    res = {"status": "failed", "error": _task_error(err)}
                 on_done(task, res)
                 f.release()
             try:
