@@ -200,3 +200,77 @@ def test_viewpoint_for_a_scenario(tmp_path):
         assert z > 0 and 0 <= u <= 64 and 0 <= v <= 48, gen
     default = viewpoint_for(sc.with_overrides({"viewpoint.trace": ""}), scene, 3.0)
     np.testing.assert_array_equal(default.positions, default_viewpoint(scene, 3.0, 0).positions)
+
+
+# -- the paper's protocol: a fixed, held-out test camera per preset ----------------------------
+TESTCAM_PRESETS = ("court", "kitchen", "quickstart")
+
+
+@pytest.mark.parametrize("preset", TESTCAM_PRESETS)
+def test_test_camera_is_fixed_held_out_and_sees_the_moving_objects(preset):
+    """traces/<preset>-testcam.csv: one pose held for the whole run, on none of the training rig's
+    cameras, whose view keeps most of the preset's moving objects through the player's own cull
+    test (boxes against the frustum), frame after frame."""
+    from vegasim.scenario import load_scenario
+    from vegasim.tasks.cull import visible_boxes
+
+    sc = load_scenario(f"{preset}-testcam")
+    tr = viewpoint_for(sc, build_preset(preset, scale=0.02, frames=1), 10.0)
+    assert tr.source.endswith(f"traces/{preset}-testcam.csv") and len(tr) == 1
+    r = sc.render
+    first = tr.camera_at(0.0, r.width, r.height, r.fov_deg)
+    for t in (0.0, 1.7, 1e4):  # fixed: the same camera at any time
+        c = tr.camera_at(t, r.width, r.height, r.fov_deg)
+        np.testing.assert_array_equal(c.position, first.position)
+        np.testing.assert_array_equal(c.rotation, first.rotation)
+    scene = build_preset(preset, scale=0.05)
+    rig = scene.rig(r.width, r.height)
+    gaps = [np.linalg.norm(c.position - first.position) for c in rig]
+    assert min(gaps) > 0.1  # held out: at least 10 cm from every camera the encoder trained with
+    dyn = [o.id for o in scene.objects if o.role == "dynamic"]
+    frames = range(0, scene.n_frames, 5)
+    seen = np.zeros((len(frames), len(dyn)), bool)
+    planes = first.frustum_planes()
+    for f, v in enumerate(frames):
+        g = scene.frame(v)
+        ix = g.object_index
+        boxes = np.array([[g.means[ix[k]].min(0), g.means[ix[k]].max(0)] for k in dyn], np.float64)
+        seen[f] = visible_boxes(boxes, planes)
+    share = seen.mean(axis=0)  # per moving object, the share of frames it is in view
+    assert (share >= 0.9).mean() >= 0.8, dict(zip((scene.objects[k].name for k in dyn), share.round(2)))
+    assert share.min() >= 0.5
+
+
+@pytest.mark.parametrize("preset", TESTCAM_PRESETS)
+def test_test_camera_scenario_checks_and_plays_the_preset_stream(cli, preset):
+    """scenarios/<preset>-testcam.toml passes `vegasim scenario check` and is <preset>.toml with
+    the test camera for viewer: the same scene, encoder, display and network (one stream for
+    both), the S24 at 30 FPS."""
+    from vegasim.scenario import load_scenario
+
+    code, out, err = cli("scenario", "check", f"{preset}-testcam")
+    assert code == 0 and f"{preset}-testcam: ok" in out, err
+    base, cam = load_scenario(preset).to_dict(), load_scenario(f"{preset}-testcam").to_dict()
+    assert cam["viewpoint"] == {**base["viewpoint"], "trace": f"traces/{preset}-testcam.csv"}
+    assert (cam["device"]["name"], cam["device"]["config"], cam["player"]["target_fps"]) == (
+        "galaxy-s24", "cpu+gpu+npu", 30.0)
+    for d in (base, cam):
+        for k in ("name", "description", "viewpoint", "source_file"):
+            d.pop(k, None)
+    assert cam == base
+
+
+@pytest.mark.slow
+def test_make_traces_gives_the_shipped_test_cameras(tmp_path):
+    """traces/make_traces.py chooses the same test cameras again, byte for byte."""
+    import importlib.util
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("make_traces", root / "traces" / "make_traces.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    for preset in mod.TEST_CAMERA_PRESETS:
+        tr, why = mod.test_camera(preset)
+        tr.to_csv(tmp_path / "t.csv")
+        assert (tmp_path / "t.csv").read_bytes() == (root / "traces" / f"{preset}-testcam.csv").read_bytes(), why
