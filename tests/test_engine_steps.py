@@ -174,7 +174,7 @@ def _frame_fixture():
     view = make_view(1, 1, lay, r, Budget(4.0, MappingProxyType({"cpu": 20.0, "gpu": 20.0})), est_ms=est,
                      own_ms=None, reuse_error=lambda i: None, placement=("cpu", "gpu"), offload=False, period_ms=33.0,
                      safety_margin=0.1, observed={})
-    plan = Plan(Decision({0: "gpu", 1: "reuse", 2: "reuse"}), (view.objects[0],))
+    plan = Plan.of(Decision({0: "gpu", 1: "reuse", 2: "reuse"}), (view.objects[0],))
     res.computed([0], 1)
     return lay, res, r, view, plan
 

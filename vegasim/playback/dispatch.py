@@ -86,16 +86,16 @@ class Dispatcher:
     def serial(self, run: FrameTasks, part: SerialPart, ended: Event) -> float:
         """Submit the serial part (``ended`` succeeds when its last task ends, at once when
         it has none); returns its estimate in ms."""
-        ms = 0.0
-        tasks = part.tasks
-        last = len(tasks) - 1
         def end(_t: Task) -> None:
             ended.succeed()
 
+        ms = 0.0
+        tasks = part.tasks
+        last = len(tasks) - 1
         for j, s in enumerate(tasks):
             then = end if j == last else _noop
             t = self.lanes.submit(self.task(run, s.name, self.routing.serial_on[s.name], s.features, FRAME_KEY, s.obj,
-                                            then, s.index))
+                                            then, s.obj_index))
             ms += t.est_ns / 1e6
         if not tasks:
             ended.succeed()
@@ -105,8 +105,8 @@ class Dispatcher:
         """Submit the task graph of every computed object, ranks in the plan's order."""
         roots, submit = self.routing.roots, self.lanes.submit
         n_tasks = len(self.routing.tasks)
-        for rank, o in enumerate(plan.computed):
-            i, p = index_of[o.id], plan.decision[o.id]
+        for rank, (o, p) in enumerate(zip(plan.computed, plan.placed_on)):
+            i = index_of[o.id]
             run.outstanding += n_tasks
             for spec in roots:
                 submit(self._task(run, spec, i, rank, o.id, p, None))

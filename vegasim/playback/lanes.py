@@ -106,7 +106,7 @@ class Lanes:
         q = self.queues[t.proc]
         heappush(q.heap, (t.key, next(self._seq), t))
         if self.tracing:
-            self._depth(q)
+            self._depth(q, self.env.now)
         if q.idle:
             q.idle.pop(0).succeed()
         return t
@@ -120,13 +120,14 @@ class Lanes:
                 yield ev
                 continue
             t: Task = heappop(heap)[2]
+            start = env.now
             if tracing:
-                self._depth(q)
+                self._depth(q, start)
             dur = proc.duration_ns(t.model, t.feats, t.est_ms)
-            t.start_ns = env.now
+            t.start_ns = start
             yield env.timeout(dur)
             proc.busy_ns += dur
-            t.end_ns = env.now
+            t.end_ns = start + dur  # now
             t.track = track
             run = t.run
             run.act_ns[q.name] = run.act_ns.get(q.name, 0) + dur
@@ -136,9 +137,8 @@ class Lanes:
                             {"frame": t.frame, "object": t.obj, "gaussians": t.gaussians})
             t.then(t)
 
-    def _depth(self, q: _Queue, flush: bool = False) -> None:
+    def _depth(self, q: _Queue, now: int, flush: bool = False) -> None:
         """Queue-depth counter: one sample per queue and instant (the last depth at it)."""
-        now = self.env.now
         if q.depth_ts != now or flush:
             if q.depth_ts >= 0:
                 self.trace.counter(f"queue {q.name}", q.depth_ts, {"tasks": q.depth})
@@ -149,4 +149,4 @@ class Lanes:
         """Write the queue-depth samples still pending (at the end of the run)."""
         for q in self.queues.values():
             if q.depth_ts >= 0:
-                self._depth(q, flush=True)
+                self._depth(q, self.env.now, flush=True)

@@ -37,6 +37,7 @@ from .layout import StreamLayout
 from .pipeline import SERIAL_TASKS
 from .records import FrameRecord, ObjectRecord, Quality
 
+
 @dataclass(frozen=True, slots=True)
 class Playhead:
     """What the player holds from its last frame: the chunk it entered (GOV and loop), the
@@ -54,7 +55,7 @@ class SerialTask(NamedTuple):
     name: str
     features: Mapping[str, float]
     obj: int = -1
-    index: int = -1
+    obj_index: int = -1
 
 
 @dataclass(frozen=True, slots=True)
@@ -178,10 +179,17 @@ def make_view(k: int, v: int, layout: StreamLayout, ranked: Ranked, budget: Budg
 
 @dataclass(frozen=True, slots=True)
 class Plan:
-    """The checked decision and the computed objects in the order their tasks queue."""
+    """The checked decision, the computed objects in the order their tasks queue, and the
+    processor each of them is placed on (``decision`` of each, in that order)."""
 
     decision: Decision
     computed: tuple[ObjectView, ...]
+    placed_on: tuple[str, ...]
+
+    @staticmethod
+    def of(decision: Decision, computed: Sequence[ObjectView]) -> Plan:
+        """The plan of ``decision`` with ``computed`` in queue order."""
+        return Plan(decision, tuple(computed), tuple([decision[o.id] for o in computed]))
 
 
 def decide(policy: Any, state: dict[str, Any], view: View, *, name: str, preroll: bool = False) -> Plan:
@@ -198,7 +206,7 @@ def decide(policy: Any, state: dict[str, Any], view: View, *, name: str, preroll
         computed = tuple(by_id[i] for i in order)
     else:
         computed = tuple(fresh_first([o for o in view.objects if decision[o.id] != REUSE], key=lambda o: o.prio))
-    return Plan(decision, computed)
+    return Plan.of(decision, computed)
 
 
 def balanced(view: View) -> Decision:
@@ -265,12 +273,11 @@ def frame_record(*, k: int, v: int, gov: int, timing: FrameTiming, period_ns: in
                  quality: Quality | None) -> FrameRecord:
     """frames.csv's row of a shown frame; per-processor figures for ``placeable`` (objects,
     budgets, plans) and every processor (busy time)."""
-    t, d, q = timing, plan.decision, quality
+    t, q = timing, quality
     computed = plan.computed
     planned = {p: 0.0 for p in view.processors}
     placed = {p: 0 for p in placeable}
-    for o in computed:
-        p = d[o.id]
+    for o, p in zip(computed, plan.placed_on):
         planned[p] += o.est_ms[p]
         if p in placed:
             placed[p] += 1
