@@ -105,7 +105,7 @@ class Dispatcher:
         """Submit the task graph of every computed object, ranks in the plan's order."""
         roots, submit = self.routing.roots, self.lanes.submit
         n_tasks = len(self.routing.tasks)
-        for rank, (o, p) in enumerate(zip(plan.computed, plan.placed_on)):
+        for rank, (o, p) in enumerate(zip(plan.computed, plan.placed_on, strict=True)):
             i = index_of[o.id]
             run.outstanding += n_tasks
             for spec in roots:

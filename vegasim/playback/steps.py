@@ -277,7 +277,7 @@ def frame_record(*, k: int, v: int, gov: int, timing: FrameTiming, period_ns: in
     computed = plan.computed
     planned = {p: 0.0 for p in view.processors}
     placed = {p: 0 for p in placeable}
-    for o, p in zip(computed, plan.placed_on):
+    for o, p in zip(computed, plan.placed_on, strict=True):
         planned[p] += o.est_ms[p]
         if p in placed:
             placed[p] += 1
