@@ -7,6 +7,8 @@
 - :mod:`.stats`: means and Student-t 95% confidence intervals over replicates.
 - :mod:`.style`: one colour per policy, processor, task and object state, everywhere.
 - :mod:`.plots`, :mod:`.timeline`, :mod:`.images`: the figures (matplotlib, Agg).
+- :mod:`.objects`: why a policy chose what it chose (per object: computed share against
+  dyn, prox, age), its figure and object_choices.csv.
 - :mod:`.tables`: the headline table (paper Table 1's shape) and the detail table.
 - :mod:`.write`: report.html (self-contained) and report.md with its PNGs.
 - :mod:`.compare`: :func:`~.compare.compare` (run the grid, then report) and
