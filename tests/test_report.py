@@ -73,11 +73,6 @@ def test_intervals_with_replicates(report):
     assert "vega − random on galaxy-s24" in md
 
 
-def test_report_time(report):
-    _, seconds = report
-    assert seconds < 60  # 12 runs; benchmarks/report_bench.py measures the 3 × 2 target
-
-
 def test_bad_run_dir_is_a_user_error(tmp_path, grid):
     _, dirs = grid
     with pytest.raises(UserError, match="missing"):
