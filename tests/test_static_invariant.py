@@ -154,6 +154,10 @@ def test_every_key_frame_trains_as_long_as_the_first_and_reports_its_quality(sma
         assert k["colour_psnr_db"] >= first["colour_psnr_db"] - KEY_TOLERANCE_DB
         assert k["image_psnr_db"] == pytest.approx(res.summary["encoder_psnr_db"][k["frame"]], abs=1e-3)
         assert k["short_db"] <= KEY_TOLERANCE_DB or "reason" in k
+    from vegasim.cli.encode import format_summary  # what `vegasim encode` prints
+
+    rows = format_summary(res.summary, res.manifest, path="s").splitlines()
+    assert any(r.startswith("key frames") and f"{kq[1]['image_psnr_db']:.2f}" in r for r in rows)
 
 
 def test_key_report_says_why_a_key_frame_falls_short():

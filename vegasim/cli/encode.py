@@ -94,6 +94,14 @@ def format_summary(s: dict[str, Any], m: Any, *, path: str, cached: bool | None 
         ("", f"(encoder only: every object decoded, {s.get('quality_cameras')} cameras, against "
              "the uncompressed frame)"),
     ]
+    kq = s.get("key_quality") or []
+    if kq:
+        # Each key frame against the first (the encoder says why one falls 0.5 dB short).
+        def col(name: str) -> str:
+            return _short([f"{k[name]:.2f}" for k in kq if k.get(name) is not None])
+
+        rows.append(("key frames", f"PSNR {col('image_psnr_db')} dB; colour fit {col('colour_psnr_db')} dB per Gaussian"))
+        rows += [("", f"frame {k['frame']}: {k['short_db']:.2f} dB below the first; {k['reason']}") for k in kq if k.get("reason")]
     if timings:
         import numpy as np
 
