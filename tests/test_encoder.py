@@ -302,3 +302,24 @@ def test_tiny_hash_tracks_a_colour_change(tiny, monkeypatch, tmp_path):
     assert err_tiny < 0.5 * err_key, (err_tiny, err_key)
     rest = np.flatnonzero(scene.g.object_ids != 2)
     np.testing.assert_array_equal(fd.embedding(f)[rest], fd.embedding(0)[rest])
+
+
+def test_a_tiny_table_that_does_not_help_a_static_object_is_not_applied_to_it(tiny, monkeypatch, tmp_path):
+    """The encoder measures whether the trained table brings a static, recoloured object
+    closer to the frame's colours; a table that would not (here: noise) is not applied to it,
+    and with nothing else to apply to, the frame stores none and decodes to the key frame."""
+    import vegasim.codec.colour as colour
+    import vegasim.scene
+
+    scene = FadingBlobs()
+    monkeypatch.setattr(vegasim.scene, "build_scene", lambda sc: scene)
+
+    def noise(spec, key, positions, sh, **kw):
+        rng = np.random.default_rng(0)
+        return colour.ResidualColour(rng.normal(scale=2.0, size=(spec.tiny.n_entries, spec.tiny.features)).astype(np.float16))
+
+    monkeypatch.setattr(colour, "train_residual", noise)
+    sc = load(tiny, dynamicity="displacement", gov="fixed", tiny_log2_table=8)
+    m = encode_scenario(sc, out=tmp_path / "n.vega", progress=False).manifest
+    assert [f.kind for f in m.frames] == ["key", "residual", "residual", "residual"]
+    assert all(f.stored_objects == () and f.nbytes == 0 for f in m.frames[1:])

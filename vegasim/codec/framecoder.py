@@ -426,17 +426,17 @@ class GovCoder:
 
         s = self.slices[o]
         pick = np.linspace(s.start, s.stop - 1, min(s.stop - s.start, HELPS_POINTS)).round().astype(np.int64)
-        rel = pick - s.start
+        with_tiny, key_only = emb_tiny[pick - s.start], gov.emb_key[pick]
         err_tiny = err_key = 0.0
         for cam in self.job.rig.rd:
             dirs = unit_dirs(gov.key.means[pick], cam.position)
-            truth = np.clip(np.maximum(eval_sh(g.sh[pick], unit_dirs(g.means[pick], cam.position)) + 0.5, 0.0), 0, 1)
-            for emb, acc in ((emb_tiny[rel], "tiny"), (gov.emb_key[pick], "key")):
-                e = float(np.mean((np.clip(gov.decoder.mlp(emb, dirs), 0, 1) - truth) ** 2))
-                if acc == "tiny":
-                    err_tiny += e
-                else:
-                    err_key += e
+            truth = np.clip(eval_sh(g.sh[pick], unit_dirs(g.means[pick], cam.position)) + 0.5, 0.0, 1.0)
+
+            def err(emb: np.ndarray) -> float:
+                return float(np.mean((np.clip(gov.decoder.mlp(emb, dirs), 0.0, 1.0) - truth) ** 2))
+
+            err_tiny += err(with_tiny)
+            err_key += err(key_only)
         return err_tiny < err_key
 
     def _distortion(self, i: int, truth: Gaussians, recon: Gaussians, emb: np.ndarray | None, decoder: Any) -> float:
