@@ -3,6 +3,7 @@ the paper's checks (docs/benchmarks/player.md has the figures and how they were 
 
     python benchmarks/player_bench.py timeline [--scenario court] [--repeats 7]
     python benchmarks/player_bench.py lanes [--scenario court] [--repeats 7]
+    python benchmarks/player_bench.py ab --old TREE [--scenario court] [--pairs 30]
     python benchmarks/player_bench.py memory [--frames 300 3000]
     python benchmarks/player_bench.py full [--scenario court] [--policy vega]
     python benchmarks/player_bench.py paper [--seeds 3] [--render]
@@ -232,6 +233,78 @@ def cmd_lanes(a: argparse.Namespace) -> None:
           f"mean latency {lat[0]:.3f} and {lat[1]:.3f} ms")
 
 
+def cmd_ab(a: argparse.Namespace) -> None:
+    """Paired A/B of the timeline against another checkout ``--old`` (a ``git worktree`` of an
+    earlier commit): one long-lived worker per tree, taking turns run by run (ABBA), so both
+    see the same load; DES only and with frames.csv, objects.csv and trace.json. Prints the
+    medians and the median of the per-pair ratios (CPU time of the worker process)."""
+    import subprocess
+
+    here = str(ROOT)
+    workers = {}
+    for label, tree in (("old", str(Path(a.old).resolve())), ("new", here)):
+        cmd = [sys.executable, __file__, "_ab", "--tree", tree, "--scenario", a.scenario, "--policy", a.policy]
+        cmd += ["--approx"] if a.approx else []
+        w = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                             env={**os.environ, "PYTHONPATH": tree})
+        line = w.stdout.readline().strip()
+        if not line.startswith("ready"):
+            sys.exit(f"{label} worker ({tree}) did not start")
+        print(f"{label}: {tree} ({line[6:]})", flush=True)
+        workers[label] = w
+
+    def once(label, mode):
+        w = workers[label]
+        w.stdin.write(mode + "\n")
+        w.stdin.flush()
+        return json.loads(w.stdout.readline())
+
+    res = {m: {"old": [], "new": []} for m in ("des only", "with csv + trace")}
+    loads = []
+    for i in range(a.pairs):
+        for mode in res:
+            for label in ("old", "new") if i % 2 == 0 else ("new", "old"):
+                res[mode][label].append(once(label, mode))
+        loads.append(os.getloadavg()[0])
+    for w in workers.values():
+        w.stdin.close()
+        w.wait()
+    print(f"{a.pairs} pairs per mode; load average {min(loads):.1f} to {max(loads):.1f}")
+    for mode, r in res.items():
+        for clock in ("cpu", "wall"):
+            o, n = [x[clock] for x in r["old"]], [x[clock] for x in r["new"]]
+            ratio = statistics.median(b / x for x, b in zip(o, n, strict=True))
+            print(f"{a.scenario} {a.policy} timeline ({mode}, {clock}): old median {statistics.median(o) * 1e3:.1f} ms "
+                  f"(min {min(o) * 1e3:.1f}), new {statistics.median(n) * 1e3:.1f} ms (min {min(n) * 1e3:.1f}); "
+                  f"new/old {ratio:.3f} (median of the paired ratios)")
+
+
+def cmd_ab_worker(a: argparse.Namespace) -> None:
+    """One side of ``ab``: the timeline of checkout ``--tree`` (its own player_bench), one
+    run per line read ("des only" or "with csv + trace"), one JSON line of times back."""
+    import importlib.util
+    import tempfile
+
+    import vegasim
+
+    if not str(Path(vegasim.__file__).resolve()).startswith(a.tree):
+        sys.exit(f"vegasim comes from {vegasim.__file__}, not {a.tree}")
+    spec = importlib.util.spec_from_file_location("tree_bench", Path(a.tree) / "benchmarks" / "player_bench.py")
+    tb = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tb)
+    sc, layout, cams, _, _ = tb._content(a.scenario, a.approx, {"player.policy": a.policy})
+    for _ in range(2):
+        tb._engine_once(sc, layout, cams)
+    print(f"ready {machine_line()}", flush=True)
+    for line in sys.stdin:
+        with tempfile.TemporaryDirectory() as d:
+            kw = {} if line.strip() == "des only" else {"csv_dir": d, "trace_path": Path(d) / "trace.json"}
+            c = time.process_time()
+            dt, _ = tb._engine_once(sc, layout, cams, **kw)
+            cpu = time.process_time() - c
+        print(json.dumps({"cpu": cpu, "wall": dt}), flush=True)
+
+
 def cmd_memory(a: argparse.Namespace) -> None:
     for n in a.frames:
         out = subprocess.run([sys.executable, __file__, "_mem", "--scenario", a.scenario, "--frames", str(n)]
@@ -398,6 +471,15 @@ def main() -> None:
     ln.add_argument("--scenario", default="court")
     ln.add_argument("--policy", default="vega")
     ln.add_argument("--repeats", type=int, default=7)
+    ab = sub.add_parser("ab")
+    ab.add_argument("--old", required=True, help="the other checkout (e.g. `git worktree add /tmp/old HEAD~3`)")
+    ab.add_argument("--scenario", default="court")
+    ab.add_argument("--policy", default="vega")
+    ab.add_argument("--pairs", type=int, default=30)
+    abw = sub.add_parser("_ab")
+    abw.add_argument("--tree", required=True)
+    abw.add_argument("--scenario", default="court")
+    abw.add_argument("--policy", default="vega")
     m = sub.add_parser("memory")
     m.add_argument("--scenario", default="court")
     m.add_argument("--frames", type=int, nargs="+", default=[300, 3000])
@@ -420,14 +502,15 @@ def main() -> None:
                    help="quality grid: the policies run once (seed 0) beside vega and random")
     tb = sub.add_parser("table")
     tb.add_argument("file")
-    for s in (t, ln, m, c, f, q):
+    for s in (t, ln, ab, abw, m, c, f, q):
         s.add_argument("--approx", action="store_true", help="the scene's approximate layout, no encoded stream")
         s.add_argument("--stream", help="an encoded stream folder to play (instead of the encoder's cache)")
     a = p.parse_args()
-    print(machine_line(), flush=True)
+    if a.cmd != "_ab":  # a worker's first line is its "ready"
+        print(machine_line(), flush=True)
     global STREAM
     STREAM = getattr(a, "stream", None)
-    {"timeline": cmd_timeline, "lanes": cmd_lanes, "memory": cmd_memory, "_mem": cmd_mem_child, "full": cmd_full,
+    {"timeline": cmd_timeline, "lanes": cmd_lanes, "ab": cmd_ab, "_ab": cmd_ab_worker, "memory": cmd_memory, "_mem": cmd_mem_child, "full": cmd_full,
      "paper": cmd_paper, "table": cmd_table}[a.cmd](a)
 
 

@@ -11,8 +11,8 @@ on ties) with one timeout per task and no process per task. One difference, deli
 tasks submitted at the same instant are all in the queue before an idle lane picks one, so
 a batch the player dispatches at once is served in key order, not submission order.
 
-Why not the kernel's ``PriorityResource`` with one process per task: the court timeline ran
-1.4 times as long that way, and the same-instant difference changes every frame's schedule
+Why not the kernel's ``PriorityResource`` with one process per task: the court timeline took
+1.3 times the CPU time that way, and the same-instant difference changes every frame's schedule
 (docs/architecture.md, "One lane mechanism"; ``benchmarks/player_bench.py lanes``).
 tests/test_lanes.py checks these servers against that reference where the two agree.
 """
