@@ -204,13 +204,6 @@ def synthetic_5g(kind: str, duration_s: float, *, step_s: float = 0.5, seed: int
     return BandwidthTrace.from_rows(rows, f"5g-{kind}")
 
 
-def write_trace_csv(trace: BandwidthTrace, path: str | Path, comment: str = "") -> None:
-    """Write a trace as ``time_s,mbps`` (``#`` comment lines first)."""
-    lines = [f"# {c}" for c in comment.splitlines() if c] + ["time_s,mbps"]
-    lines += [f"{t:g},{r:g}" for t, r in zip(trace.times_s, trace.mbps)]
-    Path(path).write_text("\n".join(lines) + "\n")
-
-
 @dataclass(frozen=True)
 class Chunk:
     """One GOV as the network sees it: its bytes and the media interval it covers."""

@@ -49,12 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress details")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name, modname in COMMANDS.items():
-        try:
-            mod = importlib.import_module(f"vegasim.cli.{modname}")
-        except ModuleNotFoundError as e:
-            if e.name == f"vegasim.cli.{modname}":
-                continue  # a subcommand not built yet
-            raise
+        mod = importlib.import_module(f"vegasim.cli.{modname}")
         p = sub.add_parser(
             name,
             help=mod.HELP,

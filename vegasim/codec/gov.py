@@ -162,11 +162,6 @@ def plan_fixed(n_frames: int, oracle: CostOracle, *, length: int, lam: float = 0
     return Plan(tuple(govs), tuple(decisions))
 
 
-def fixed_key_frames(n_frames: int, length: int) -> tuple[int, ...]:
-    """Key frames of fixed-length GOVs (no encoding)."""
-    return tuple(range(0, n_frames, length))
-
-
 def govs_from_keys(n_frames: int, keys: tuple[int, ...] | list[int]) -> tuple[GovPlan, ...]:
     """GOVs from a sorted list of key frames starting at 0 (e.g. to reuse another plan)."""
     ks = list(keys)

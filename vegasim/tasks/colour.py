@@ -20,16 +20,6 @@ import numpy as np
 from ..camera import Camera
 
 
-def hash_features(n_gaussians: int) -> dict[str, float]:
-    """Cost features of one object's hash lookup."""
-    return {"gaussians": float(n_gaussians)}
-
-
-def mlp_features(n_gaussians: int) -> dict[str, float]:
-    """Cost features of one object's MLP inference."""
-    return {"gaussians": float(n_gaussians)}
-
-
 def view_dirs(means: np.ndarray, camera: Camera) -> np.ndarray:
     """Unit directions [N, 3] float32 from the camera centre to each mean [N, 3]."""
     d = np.asarray(means, np.float64) - camera.position
