@@ -151,3 +151,43 @@ def test_real_scene_full_size_is_finite():
     out = render(g, cam, depth=True, alpha=True, object_map=True)
     assert np.isfinite(out.image).all() and np.isfinite(out.depth).all()
     assert 0.0 <= out.image.min() and out.image.max() < 2.0
+
+
+def test_flat_splat_at_the_alpha_threshold_matches_the_oracle():
+    """A huge splat whose opacity is float32(1/255), a hair above ALPHA_MIN: alpha equals the
+    threshold to within float32 rounding over the whole image, and only the pixel at its
+    centre passes in float64. Deciding the test on the float32 alpha drew every pixel (found
+    by tests/test_render_robust.py's extreme inputs); the fast path decides it on the power."""
+    cam = Camera(1, 3, 1.0, 6.0, np.eye(3), np.zeros(3))
+    g = Gaussians(np.array([[0.0, 0.0, 1.0]]), np.array([[1.0, 0.0, 0.0, 0.0]]),
+                  np.exp(np.array([[0.0, 6.0, 6.0]])), np.array([1 / 255]), np.zeros((1, 1, 3)),
+                  np.zeros(1, np.int32))
+    colors = np.array([[0.9, 0.2, 0.1]], np.float32)
+    kw = dict(colors=colors, background=(0.25, 0.5, 1.0), alpha=True)
+    a, b = render(g, cam, **kw), render_oracle(g, cam, **kw)
+    assert b.stats["blends"] == 1 and a.stats["blends"] == 1
+    np.testing.assert_allclose(a.image, b.image, atol=1e-6)
+    np.testing.assert_array_equal(a.alpha > 0, b.alpha > 0)
+
+
+def test_offscreen_splats_whose_rectangle_reaches_the_view_are_drawn():
+    """The preprocess culls a splat before its covariance only where a bound of its radius
+    keeps the tile rectangle outside the grid: large splats centred beside or above the view
+    still get the oracle's rectangles (and small ones there are culled alike)."""
+    cam = _cam(64, 48)
+    rng = np.random.default_rng(5)
+    n = 400
+    view = rng.uniform(-1.0, 1.0, (n, 3)) * [8.0, 8.0, 2.0] + [0.0, 0.0, 5.0]  # distinct depths
+    means = cam.position + view @ cam.rotation.T  # view space -> world
+    q = rng.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    scales = np.exp(rng.uniform(-5.0, 0.5, (n, 3)))
+    g = Gaussians(means, q, scales, rng.uniform(0.05, 1.0, n), rng.normal(size=(n, 1, 3)) * 0.3,
+                  np.zeros(n, np.int32))
+    a, b = render(g, cam), render_oracle(g, cam)
+    proj = cam.project(g.means)
+    outside = (proj[:, 0] < 0) | (proj[:, 0] > 64) | (proj[:, 1] < 0) | (proj[:, 1] > 48)
+    assert outside.sum() > n // 2  # most centres lie outside the view ...
+    assert a.stats["n_drawn"] == b.stats["n_drawn"] > n - outside.sum()  # ... some still drawn
+    assert a.stats["tile_pairs"] == b.stats["tile_pairs"]
+    assert_matches(a.image, b.image)

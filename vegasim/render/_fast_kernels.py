@@ -1,11 +1,17 @@
 """numba kernels of the fast CPU rasterizer (see :mod:`vegasim.render.fast`).
 
-All geometry is computed in float64 so that the fast path agrees with the float64 oracle to
-rounding; only the output is float32. Blending is parallel over tiles, preprocessing over
+Geometry (projection, covariance, conic, tile rectangle, colour) is computed per Gaussian in
+float64, as the float64 oracle computes it, so that the drawing decisions and tile
+rectangles are the oracle's; the pixels are blended in float32, in loops written so that
+LLVM vectorises them for whatever vector width the CPU has (8 pixels per AVX2 register,
+16 per AVX-512 one) without reassociating anything, so that every target gives the same
+bits (tests/test_host_independence.py). Blending is parallel over tiles, preprocessing over
 Gaussians, binning over chunks of the depth-sorted sequence.
 
-Per drawn Gaussian the preprocessing packs one row of ``PACK`` float64 (see the ``P_*``
-column names) so that blending reads one contiguous record per splat.
+Per splat the preprocessing packs one 64-byte record (the ``R_*`` words) that the blend
+reads once per tile; the exponent is written with its square completed in x (``R_A2``,
+``R_SH``, ``R_IC2``), a sum of two terms <= 0 that float32 evaluates without
+cancellation, and the ``alpha >= 1/255`` test is made on it against ``ln(o / ALPHA_MIN)``.
 """
 
 from __future__ import annotations
@@ -31,16 +37,48 @@ from .common import (
     TILE,
 )
 
-# Columns of the packed per-Gaussian record.
-P_MX, P_MY, P_A, P_B, P_C, P_O, P_R, P_G, P_B_, P_Z, P_EX, P_EY, P_LVL, P_HX, P_HY, P_HB = range(16)
+# The per-splat record: 16 float32 words, one 64-byte cache line. Words 0-3 hold the 2D mean
+# in float64 (the ``rec64`` view's slots 0 and 1: pixel coordinates need more than float32's
+# 24 bits for the blend's precision), word 15 the object id (the ``rec_i32`` view).
+R_MX, R_MY = 0, 1  # float64 slots
+R_EX, R_EY = 4, 5  # half-extents of the alpha >= 1/255 box, pixels
+R_A2 = 6  # A / 2: A = conic[0, 0] (the exponent's x curvature)
+R_SH = 7  # cov_xy / cov_yy: the shear that completes the square in x
+R_IC2 = 8  # 1 / (2 cov_yy)
+R_LVL = 9  # ln(o / ALPHA_MIN): {alpha >= 1/255} = {power >= -lvl}
+R_O, R_R, R_G, R_B, R_Z = 10, 11, 12, 13, 14
+R_OBJ = 15  # int32
 PACK = 16
 
 # Slack on the exact alpha >= 1/255 test when it is used as a pre-filter (a pixel is only
 # skipped when it is certainly below the threshold; the exact test still decides the rest).
 _POWER_SLACK = 1e-7
-_SPAN_SLACK = 1e-6  # pixels
 _C2_0, _C2_1, _C2_2, _C2_3, _C2_4 = SH_C2
 _C3_0, _C3_1, _C3_2, _C3_3, _C3_4, _C3_5, _C3_6 = SH_C3
+
+# float32 constants of the blend (numba types a Python float as float64; these keep every
+# operation of the pixel loops in float32).
+_F0 = np.float32(0.0)
+_F1 = np.float32(1.0)
+_AMAX = np.float32(ALPHA_MAX)
+_TSTOP = np.float32(T_STOP)
+_COLS = np.arange(TILE, dtype=np.float32)  # pixel column offsets 0..15
+# exp(p) for p in [-6, 0] as q(v)^4, v = p/4 + 3/4 in [-3/4, 3/4]: q is the degree-7
+# polynomial closest (Chebyshev, relative error 2e-8) to exp(v - 3/4) = exp(p/4). Rounded
+# in float32 the result is within 8e-7 of exp(p) (median 1e-7). Below p = -6 the value is
+# clamped to exp(-6), which is below ALPHA_MIN for any opacity: such pixels never blend.
+_VMIN = np.float32(-0.75)
+_QUARTER = np.float32(0.25)
+_THREE_QUARTERS = np.float32(0.75)
+_E0, _E1, _E2, _E3, _E4, _E5, _E6, _E7 = (np.float32(c) for c in (
+    0.4723665416240692, 0.472366601228714, 0.23618371784687042, 0.07872698456048965,
+    0.01967763714492321, 0.00393888633698225, 0.0006689000292681158, 9.208884875988588e-05,
+))  # fmt: skip
+# The blend's per-tile state: per pixel row, TILE transmittances then the R, G, B sums, the
+# blend counts, the depth and best-weight sums (TILE each). A pixel that has stopped keeps
+# its transmittance negated.
+_S_C0, _S_C1, _S_C2, _S_N, _S_D, _S_W = 16, 32, 48, 64, 80, 96
+ROW = 112
 
 
 @njit(inline="always")
@@ -54,12 +92,6 @@ def _clamp_int(v, lo, hi):
     if v > lo:
         return int(v)
     return lo
-
-
-@njit(inline="always")
-def _power(ca, cb, cc, dx, dy):
-    """The rasterizer's exponent: -0.5 (A dx^2 + C dy^2) - B dx dy."""
-    return -0.5 * (ca * dx * dx + cc * dy * dy) - cb * dx * dy
 
 
 @njit(inline="always")
@@ -95,13 +127,17 @@ def _sh_channel(sh, i, c, k, x, y, z):  # sh [N, K, 3]
 
 @njit(parallel=True)
 def preprocess(
-    means, quats, scales, opac, sh, colors, use_colors, idx,  # [N,3] [N,4] [N,3] [N] [N,K,3] [N,3] bool [M]
+    means, quats, scales, opac, sh, colors, use_colors, obj_ids, idx,  # [N,3] [N,4] [N,3] [N] [N,K,3] [N,3] bool [N] [M]
     wv, tv, campos, fx, fy, width, height, tanfx, tanfy,  # [3,3] [3] [3]
-    packed, rect, depth32,  # out: [M, PACK] f64, [M, 4] i32, [M] f32
+    rec32, rec64, rec_i32, rect, brect, depth32,  # out: [M,16] f32 (+ views), [M,4] [M,4] i32, [M] f32
 ):
     """preprocessCUDA for the Gaussians ``idx``; rows that are not drawn get an empty rect.
-    Linear scales are capped at ``cap * tz`` (:func:`vegasim.render.common.scale_cap`, the
-    same expression), so every rect lies inside the tile grid whatever the input."""
+    ``rect`` is the CUDA rasterizer's tile rectangle (getRect of the 3-sigma radius), the
+    drawing decision and the stats' tile pairs; ``brect`` is the part of it whose tiles the
+    splat's ``alpha >= 1/255`` box reaches, the tiles it is binned to (the others get alpha
+    below 1/255 at every pixel: leaving them out changes no pixel). Linear scales are capped
+    at ``cap * tz`` (:func:`vegasim.render.common.scale_cap`, the same expression), so every
+    rect lies inside the tile grid whatever the input."""
     m = idx.shape[0]
     gx = (width + TILE - 1) // TILE
     gy = (height + TILE - 1) // TILE
@@ -112,10 +148,9 @@ def preprocess(
     cap = SCALE_PX_MAX / math.sqrt(fx * fx + hx * hx + fy * fy + hy * hy)
     k = sh.shape[1]
     for j in prange(m):
-        rect[j, 0] = 0
-        rect[j, 1] = 0
-        rect[j, 2] = 0
-        rect[j, 3] = 0
+        for q in range(4):
+            rect[j, q] = 0
+            brect[j, q] = 0
         i = idx[j]
         px, py, pz = np.float64(means[i, 0]), np.float64(means[i, 1]), np.float64(means[i, 2])
         tx = wv[0, 0] * px + wv[0, 1] * py + wv[0, 2] * pz + tv[0]
@@ -123,6 +158,29 @@ def preprocess(
         tz = wv[2, 0] * px + wv[2, 1] * py + wv[2, 2] * pz + tv[2]
         depth32[j] = np.float32(tz)
         if tz <= NEAR_Z:
+            continue
+        smax = cap * tz
+        s0 = min(np.float64(scales[i, 0]), smax)
+        s1 = min(np.float64(scales[i, 1]), smax)
+        s2 = min(np.float64(scales[i, 2]), smax)
+        # EWA: J evaluated at the clamped view position; T = J W.
+        cx = min(limx, max(-limx, tx / tz)) * tz
+        cy = min(limy, max(-limy, ty / tz)) * tz
+        j00 = fx / tz
+        j02 = -fx * cx / (tz * tz)
+        j11 = fy / tz
+        j12 = -fy * cy / (tz * tz)
+        mx = fx * tx / tz + width / 2.0 - 0.5
+        my = fy * ty / tz + height / 2.0 - 0.5
+        # Off-screen splats are culled before their covariance is built, where a bound of
+        # the radius already puts the rectangle outside the grid: lam <= a + c + 0.32 (see
+        # below) and a + c <= s_max^2 |J|^2 + 0.6, since W is a rotation and Sigma's largest
+        # eigenvalue is s_max^2. With 0.1% and 2 px to spare for rounding, only splats that
+        # getRect gives an empty rectangle are skipped.
+        sm = max(s0, max(s1, s2))
+        rb = 3.0 * math.sqrt((sm * sm * (j00 * j00 + j02 * j02 + j11 * j11 + j12 * j12)
+                              + 2.0 * COV2D_BLUR + 0.32) * 1.001) + 2.0
+        if mx + rb < 0.0 or my + rb < 0.0 or mx - rb > TILE * gx or my - rb > TILE * gy:
             continue
         # Sigma = R S S^T R^T from the normalised quaternion.
         qw, qx, qy, qz = (np.float64(quats[i, 0]), np.float64(quats[i, 1]),
@@ -138,10 +196,6 @@ def preprocess(
         r20 = 2.0 * (qx * qz - qw * qy)
         r21 = 2.0 * (qy * qz + qw * qx)
         r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
-        smax = cap * tz
-        s0 = min(np.float64(scales[i, 0]), smax)
-        s1 = min(np.float64(scales[i, 1]), smax)
-        s2 = min(np.float64(scales[i, 2]), smax)
         m00, m01, m02 = r00 * s0, r01 * s1, r02 * s2
         m10, m11, m12 = r10 * s0, r11 * s1, r12 * s2
         m20, m21, m22 = r20 * s0, r21 * s1, r22 * s2
@@ -151,13 +205,6 @@ def preprocess(
         v11 = m10 * m10 + m11 * m11 + m12 * m12
         v12 = m10 * m20 + m11 * m21 + m12 * m22
         v22 = m20 * m20 + m21 * m21 + m22 * m22
-        # EWA: J evaluated at the clamped view position; T = J W.
-        cx = min(limx, max(-limx, tx / tz)) * tz
-        cy = min(limy, max(-limy, ty / tz)) * tz
-        j00 = fx / tz
-        j02 = -fx * cx / (tz * tz)
-        j11 = fy / tz
-        j12 = -fy * cy / (tz * tz)
         t00 = j00 * wv[0, 0] + j02 * wv[2, 0]
         t01 = j00 * wv[0, 1] + j02 * wv[2, 1]
         t02 = j00 * wv[0, 2] + j02 * wv[2, 2]
@@ -181,8 +228,6 @@ def preprocess(
         mid = 0.5 * (a + c)
         lam = mid + math.sqrt(max(LAMBDA_FLOOR, mid * mid - det))
         radius = np.ceil(3.0 * math.sqrt(lam))  # a float: math.ceil would give an int64
-        mx = fx * tx / tz + width / 2.0 - 0.5
-        my = fy * ty / tz + height / 2.0 - 0.5
         # getRect, clamped to the grid in float before the conversion (C's (int) truncates
         # towards zero; both ends are clamped at 0 after it).
         x0 = _clamp_int((mx - radius) / TILE, 0, gx)
@@ -196,103 +241,145 @@ def preprocess(
         rect[j, 2] = x1
         rect[j, 3] = y1
         o = np.float64(opac[i])
-        row = packed[j]
-        row[P_MX] = mx
-        row[P_MY] = my
-        row[P_A] = ca
-        row[P_B] = cb
-        row[P_C] = cc
-        row[P_O] = o
-        row[P_Z] = tz
-        if use_colors:
-            for ch in range(3):
-                row[P_R + ch] = max(np.float64(colors[i, ch]), 0.0)
-        else:
-            dx, dy, dz = px - campos[0], py - campos[1], pz - campos[2]
-            dn = math.sqrt(dx * dx + dy * dy + dz * dz)
-            dx, dy, dz = dx / dn, dy / dn, dz / dn
-            for ch in range(3):
-                row[P_R + ch] = max(_sh_channel(sh, i, ch, k, dx, dy, dz) + 0.5, 0.0)
+        if o < ALPHA_MIN:  # alpha <= o everywhere: it never blends
+            continue
         # Tight pixel box of {alpha >= 1/255}: power >= -L with L = ln(255 o), i.e. the
         # ellipse d^T conic d <= 2L, whose half-extents are sqrt(2L cov_xx), sqrt(2L cov_yy)
         # (cov = conic^-1 = [[a, b], [b, c]], taken directly: inverting the conic back
         # cancels badly for long thin splats). It only saves work: the exact per-pixel
         # tests still decide.
-        if o < ALPHA_MIN:  # alpha <= o everywhere: it never blends
-            row[P_EX] = -1.0
-            row[P_EY] = -1.0
-            row[P_LVL] = 0.0
+        lvl0 = math.log(o / ALPHA_MIN)
+        lvl = lvl0 + _POWER_SLACK
+        ex = math.sqrt(2.0 * lvl * a) * (1.0 + 1e-6) + 1e-6
+        ey = math.sqrt(2.0 * lvl * c) * (1.0 + 1e-6) + 1e-6
+        # Tiles whose pixels the box reaches: pixel columns ceil(mx - ex)..floor(mx + ex).
+        bx0 = max(x0, _clamp_int(np.ceil(mx - ex) / TILE, 0, gx))
+        by0 = max(y0, _clamp_int(np.ceil(my - ey) / TILE, 0, gy))
+        bx1 = min(x1, _clamp_int(np.floor(mx + ex) / TILE + 1.0, 0, gx))
+        by1 = min(y1, _clamp_int(np.floor(my + ey) / TILE + 1.0, 0, gy))
+        if bx1 <= bx0 or by1 <= by0:
+            continue
+        brect[j, 0] = bx0
+        brect[j, 1] = by0
+        brect[j, 2] = bx1
+        brect[j, 3] = by1
+        rec64[j, R_MX] = mx
+        rec64[j, R_MY] = my
+        r = rec32[j]
+        r[R_EX] = ex
+        r[R_EY] = ey
+        # power = -A/2 (dx - (b/c) dy)^2 - dy^2 / (2c): the square completed in x, a sum of
+        # two terms <= 0 (no cancellation for long thin splats); A = c / det.
+        r[R_A2] = ca * 0.5
+        r[R_SH] = b / c
+        r[R_IC2] = 0.5 / c
+        r[R_LVL] = lvl0
+        r[R_O] = o
+        r[R_Z] = tz
+        if use_colors:
+            for ch in range(3):
+                r[R_R + ch] = max(np.float64(colors[i, ch]), 0.0)
         else:
-            lvl = math.log(o / ALPHA_MIN) + _POWER_SLACK
-            row[P_EX] = math.sqrt(2.0 * lvl * a) * (1.0 + 1e-6) + 1e-6
-            row[P_EY] = math.sqrt(2.0 * lvl * c) * (1.0 + 1e-6) + 1e-6
-            row[P_LVL] = lvl
-        row[P_HX] = math.exp(-ca)
-        row[P_HY] = math.exp(-cc)
-        row[P_HB] = math.exp(-cb)
+            dx, dy, dz = px - campos[0], py - campos[1], pz - campos[2]
+            dn = math.sqrt(dx * dx + dy * dy + dz * dz)
+            dx, dy, dz = dx / dn, dy / dn, dz / dn
+            for ch in range(3):
+                r[R_R + ch] = max(_sh_channel(sh, i, ch, k, dx, dy, dz) + 0.5, 0.0)
+        rec_i32[j, R_OBJ] = obj_ids[i]
 
 
 @njit
 def radix_argsort_f32(keys):  # [M] float32, all > 0
     """Stable argsort of positive float32 keys (their bit patterns sort like the values):
     an LSD radix sort in three 11-bit passes, as the CUDA rasterizer's radix sort orders
-    equal depths by index."""
+    equal depths by index. The keys travel with the indices, so every pass reads its
+    input in sequence; one read fills all three histograms."""
     n = keys.shape[0]
-    bits = keys.view(np.uint32)
+    k = keys.view(np.uint32).copy()
     idx = np.arange(n).astype(np.int64)
-    tmp = np.empty(n, np.int64)
-    count = np.empty(2048, np.int64)
-    for shift in (0, 11, 22):
-        count[:] = 0
-        for j in range(n):
-            count[(bits[idx[j]] >> shift) & 2047] += 1
+    k2 = np.empty(n, np.uint32)
+    idx2 = np.empty(n, np.int64)
+    count = np.zeros((3, 2048), np.int64)
+    for j in range(n):
+        v = k[j]
+        count[0, v & 2047] += 1
+        count[1, (v >> 11) & 2047] += 1
+        count[2, v >> 22] += 1
+    for p in range(3):
+        c = count[p]
         total = 0
         for d in range(2048):
-            c = count[d]
-            count[d] = total
-            total += c
+            t = c[d]
+            c[d] = total
+            total += t
+        shift = np.uint32(11 * p)
         for j in range(n):
-            i = idx[j]
-            d = (bits[i] >> shift) & 2047
-            tmp[count[d]] = i
-            count[d] += 1
-        idx, tmp = tmp, idx
+            v = k[j]
+            d = (v >> shift) & np.uint32(2047)
+            q = c[d]
+            c[d] = q + 1
+            k2[q] = v
+            idx2[q] = idx[j]
+        k, k2 = k2, k
+        idx, idx2 = idx2, idx
     return idx
 
 
 @njit
-def tile_major_layout(rect, n_tiles, gx):  # rect [V, 4] in drawing order
-    """Memory position [V] of each splat when splats are stored grouped by the tile of their
-    rectangle's corner (drawing order within a group). Tile lists stay in drawing order but
-    then read neighbouring memory, which keeps the blend's per-splat loads in cache."""
-    v = rect.shape[0]
+def draw_layout(brect, depth32, by_depth, n_tiles, gx):  # [M, 4] i32, [M] f32
+    """The splats to blend and where their records go, in one pass over small arrays.
+
+    Drawing order: the rows with a non-empty ``brect``, by float32 view depth (stably) when
+    ``by_depth``, else in row order (a supplied order). Records are stored grouped by the
+    tile of their rectangle's corner (drawing order within a group): tile lists stay in
+    drawing order but read neighbouring memory, which keeps the blend's loads in cache.
+    Returns ``(rect [V, 4] in drawing order, pos [V]: the memory position of the j-th splat,
+    src [V]: the preprocess row whose record goes to each memory position)``."""
+    m = brect.shape[0]
+    v = 0
+    for j in range(m):
+        v += brect[j, 2] > brect[j, 0]
+    seq = np.empty(v, np.int64)
+    q = 0
+    for j in range(m):
+        if brect[j, 2] > brect[j, 0]:
+            seq[q] = j
+            q += 1
+    if by_depth and v:
+        keys = np.empty(v, np.float32)
+        for j in range(v):
+            keys[j] = depth32[seq[j]]
+        seq = seq[radix_argsort_f32(keys)]
+    rect = np.empty((v, 4), np.int32)
     start = np.zeros(n_tiles + 1, np.int64)
     for j in range(v):
+        r = seq[j]
+        for c in range(4):
+            rect[j, c] = brect[r, c]
         start[rect[j, 1] * gx + rect[j, 0] + 1] += 1
     for t in range(n_tiles):
         start[t + 1] += start[t]
     pos = np.empty(v, np.int64)
+    src = np.empty(v, np.int64)
     for j in range(v):
         key = rect[j, 1] * gx + rect[j, 0]
-        pos[j] = start[key]
-        start[key] += 1
-    return pos
+        p = start[key]
+        start[key] = p + 1
+        pos[j] = p
+        src[p] = seq[j]
+    return rect, pos, src
 
 
 @njit(parallel=True)
-def gather_layout(packed, rows, pos, obj_ids, idx):  # [M, PACK], [V], [V], [N], [M]
-    """``out[pos[j]] = packed[rows[j]]`` and the matching object ids."""
-    v = rows.shape[0]
-    out = np.empty((v, packed.shape[1]), packed.dtype)
-    obj = np.empty(v, np.int32)
-    ncol = packed.shape[1]
-    for j in prange(v):
-        p = pos[j]
-        r = rows[j]
-        for c in range(ncol):
-            out[p, c] = packed[r, c]
-        obj[p] = obj_ids[idx[r]]
-    return out, obj
+def gather_layout(rec_i32, src):  # [M, PACK] int32 view, [V]
+    """``out[p] = rec[src[p]]``, moved as int32 words (bit for bit), written in sequence."""
+    v = src.shape[0]
+    out = np.empty((v, PACK), np.int32)
+    for p in prange(v):
+        r = src[p]
+        for c in range(PACK):
+            out[p, c] = rec_i32[r, c]
+    return out
 
 
 @njit(parallel=True)
@@ -330,84 +417,168 @@ def bin_tiles(rect, pos, n_tiles, gx, n_chunks):  # rect [V, 4] in drawing order
 
 
 @njit(inline="always")
-def _blend_row(
-    pa, pb, base, ev, gxr, hx, o, cr, cg, cbl, z, oid,
-    want_depth, want_obj, tr, col, done, dep, bw, bo,  # tile state [256], [256, 3], ...
-):
-    """Blend one splat into pixels ``pa..pb`` of a tile row (``base + px`` indexes the tile
-    arrays), ``ev`` being exp(power) at ``pa`` and ``gxr`` its ratio to the next pixel.
-    Returns how many pixels stopped and how many blends were made."""
-    stopped = 0
-    blended = 0
-    for px in range(pa, pb + 1):
-        i = base + px
-        al = min(ALPHA_MAX, o * ev)
-        ev *= gxr
-        gxr *= hx
-        if done[i] or al < ALPHA_MIN:
-            continue
-        ti = tr[i]
-        test_t = ti * (1.0 - al)
-        if test_t < T_STOP:
-            done[i] = True
-            stopped += 1
-            continue
-        wgt = al * ti
-        col[i, 0] += cr * wgt
-        col[i, 1] += cg * wgt
-        col[i, 2] += cbl * wgt
-        if want_depth:
-            dep[i] += z * wgt
-        if want_obj and wgt > bw[i]:
-            bw[i] = wgt
-            bo[i] = oid
-        tr[i] = test_t
-        blended += 1
-    return stopped, blended
+def _alpha(u, rp, sp):
+    """``(alpha, alpha >= 1/255)`` of a pixel in float32: power = rp - (A/2) u^2 (``rp`` the
+    row's term, ``u`` the pixel's completed-square x offset, ``sp = (A/2, -lvl, o)``), alpha
+    = min(ALPHA_MAX, o exp(power)). The threshold is decided on the power, power >= -lvl
+    with lvl = ln(o / ALPHA_MIN) rounded from float64: deciding on the float32 alpha would
+    flip it where alpha stays within float32 rounding of 1/255 over a whole flat splat. The
+    polynomial (see ``_E*``) is evaluated in Estrin's scheme: the same operations as
+    Horner's plus two, but a dependency chain half as long (the pixel loop is latency-bound)."""
+    a2, nlvl, o = sp
+    pw = rp - a2 * (u * u)
+    v = pw * _QUARTER + _THREE_QUARTERS
+    v = v if v > _VMIN else _VMIN
+    v2 = v * v
+    q01 = _E1 * v + _E0
+    q23 = _E3 * v + _E2
+    q45 = _E5 * v + _E4
+    q67 = _E7 * v + _E6
+    q03 = q23 * v2 + q01
+    q47 = q67 * v2 + q45
+    q = q47 * (v2 * v2) + q03
+    q = q * q
+    al = o * (q * q)
+    return (al if al < _AMAX else _AMAX), pw >= nlvl
+
+
+@njit(inline="always")
+def _blend_px(row, i, al, ok, col):
+    """One pixel's front-to-back step with alpha ``al`` (``ok``: alpha >= 1/255), the
+    reference tests as selects, no branches. ``row[i]`` is its transmittance, negated once
+    it has stopped; ``row[i + 16]``... its colour sums and blend count; ``col`` the splat's
+    RGB. Returns whether it stopped now."""
+    ti = row[i]
+    tt = ti * (_F1 - al)
+    hit = (ti > _F0) & ok
+    keep = hit & (tt >= _TSTOP)
+    stop = hit & (tt < _TSTOP)
+    w = al * ti if keep else _F0
+    row[i + _S_C0] += w * col[0]
+    row[i + _S_C1] += w * col[1]
+    row[i + _S_C2] += w * col[2]
+    row[i] = tt if keep else (-ti if stop else ti)
+    row[i + _S_N] += _F1 if keep else _F0
+    return stop
+
+
+@njit(inline="always")
+def _blend_px_full(row, oid, i, j, al, ok, col, z, gid):
+    """:func:`_blend_px` that also sums depth and keeps the object of the largest weight
+    (``oid[j]``; the front-most one on ties)."""
+    ti = row[i]
+    tt = ti * (_F1 - al)
+    hit = (ti > _F0) & ok
+    keep = hit & (tt >= _TSTOP)
+    stop = hit & (tt < _TSTOP)
+    w = al * ti if keep else _F0
+    row[i + _S_C0] += w * col[0]
+    row[i + _S_C1] += w * col[1]
+    row[i + _S_C2] += w * col[2]
+    row[i + _S_D] += w * z
+    best = w > row[i + _S_W]
+    row[i + _S_W] = w if best else row[i + _S_W]
+    oid[j] = gid if best else oid[j]
+    row[i] = tt if keep else (-ti if stop else ti)
+    row[i + _S_N] += _F1 if keep else _F0
+    return stop
+
+
+# The splat loops below work on ``n`` (8 or 16) neighbouring pixels of one tile row, or of
+# two rows at once (``row[c]`` and ``row[ROW + c]``: two independent dependency chains per
+# vector step, which the latency-bound pixel math needs). ``row`` (and ``oid``) start at the
+# first pixel; pixel c of a row has the completed-square x offset ``u0 - c`` and the row
+# term ``rp`` (see ``_alpha``). Every pixel takes the same branch-free float32 path, so
+# LLVM turns each loop into vector code of whatever width the CPU has, and every width
+# computes the same bits: nothing is reassociated. Blends are counted per pixel (a float32
+# sum of ones, exact) rather than in an integer reduction: numba widens integers to 64
+# bits, which would halve the vector width. Each returns whether any pixel stopped.
+@njit(inline="always")
+def _splat_row(row, n, u0, rp, sp, col):
+    stopped = False
+    for c in range(n):
+        al, ok = _alpha(u0 - _COLS[c], rp, sp)
+        stopped = stopped | _blend_px(row, c, al, ok, col)
+    return stopped
+
+
+@njit(inline="always")
+def _splat_rows2(row, n, ua, rpa, ub, rpb, sp, col):
+    stopped = False
+    for c in range(n):
+        ala, oka = _alpha(ua - _COLS[c], rpa, sp)
+        alb, okb = _alpha(ub - _COLS[c], rpb, sp)
+        sa = _blend_px(row, c, ala, oka, col)
+        sb = _blend_px(row, ROW + c, alb, okb, col)
+        stopped = stopped | sa | sb
+    return stopped
+
+
+@njit(inline="always")
+def _splat_row_full(row, oid, n, u0, rp, sp, col, z, gid):
+    stopped = False
+    for c in range(n):
+        al, ok = _alpha(u0 - _COLS[c], rp, sp)
+        stopped = stopped | _blend_px_full(row, oid, c, c, al, ok, col, z, gid)
+    return stopped
+
+
+@njit(inline="always")
+def _splat_rows2_full(row, oid, n, ua, rpa, ub, rpb, sp, col, z, gid):
+    stopped = False
+    for c in range(n):
+        ala, oka = _alpha(ua - _COLS[c], rpa, sp)
+        alb, okb = _alpha(ub - _COLS[c], rpb, sp)
+        sa = _blend_px_full(row, oid, c, c, ala, oka, col, z, gid)
+        sb = _blend_px_full(row, oid, ROW + c, TILE + c, alb, okb, col, z, gid)
+        stopped = stopped | sa | sb
+    return stopped
 
 
 @njit(parallel=True)
 def blend(
-    packed, obj, tile_start, tile_list,  # [V, PACK] f64 drawing order, [V] i32, [T+1], [pairs]
+    rec32, rec64, rec_i32, tile_start, tile_list,  # [V, PACK] records (3 views), [T+1], [pairs]
     width, height, bg, n_work, want_depth, want_alpha, want_obj,  # bg [3]
     image, out_depth, out_alpha, out_obj,  # out: [H,W,3] f32, [H,W] f32, [H,W] f32, [H,W] i32
     n_blends,  # out: [n_work] int64, blends made by each work item
 ):
     """renderCUDA on the CPU: each work item takes every ``n_work``-th tile (interleaved so
-    that the two cores get similar loads) and blends its list front to back."""
+    that the two cores get similar loads) and blends its list front to back.
+
+    Per splat only the rows of its ``alpha >= 1/255`` box inside the tile are visited, and
+    of each row the 8-pixel half (or the whole 16) that the box reaches; geometry per row in
+    float64, the pixels in float32 (:func:`_splat_row`). A tile stops when all its pixels
+    have."""
     gx = (width + TILE - 1) // TILE
     gy = (height + TILE - 1) // TILE
     n_tiles = gx * gy
-    npx = TILE * TILE
+    full = want_depth or want_obj
     for wk in prange(n_work):
-        tr = np.empty(npx)
-        col = np.empty((npx, 3))
-        dep = np.empty(npx)
-        bw = np.empty(npx)
-        bo = np.empty(npx, np.int32)
-        done = np.empty(npx, np.bool_)
+        st = np.empty(TILE * ROW, np.float32)
+        oid = np.empty(TILE * TILE, np.int32)
+        rowalive = np.empty(TILE, np.int64)
         blends = 0
         for t in range(wk, n_tiles, n_work):
             x0 = (t % gx) * TILE
             y0 = (t // gx) * TILE
             tw = min(TILE, width - x0)
             th = min(TILE, height - y0)
-            tr[:] = 1.0
-            col[:] = 0.0
-            dep[:] = 0.0
-            bw[:] = 0.0
-            bo[:] = -1
-            done[:] = False
+            for r in range(TILE):
+                for c in range(TILE):
+                    # Pixels beyond the image start stopped (negative) and are never written.
+                    st[r * ROW + c] = _F1 if (r < th and c < tw) else -_F1
+                for c in range(TILE, ROW):
+                    st[r * ROW + c] = _F0
+            oid[:] = -1
+            for r in range(TILE):
+                rowalive[r] = tw if r < th else 0
             alive = tw * th
             for e in range(tile_start[t], tile_start[t + 1]):
                 g = tile_list[e]
-                row = packed[g]
-                ex = row[P_EX]
-                if ex < 0.0:
-                    continue
-                mx = row[P_MX]
-                my = row[P_MY]
-                ey = row[P_EY]
+                mx = rec64[g, R_MX]
+                my = rec64[g, R_MY]
+                ex = np.float64(rec32[g, R_EX])
+                ey = np.float64(rec32[g, R_EY])
                 # The splat's box inside the tile (empty when xa > xb or ya > yb).
                 xa = _clamp_int(np.ceil(mx - ex), x0, x0 + tw)
                 xb = _clamp_int(np.floor(mx + ex), x0 - 1, x0 + tw - 1)
@@ -415,83 +586,72 @@ def blend(
                 yb = _clamp_int(np.floor(my + ey), y0 - 1, y0 + th - 1)
                 if xa > xb or ya > yb:
                     continue
-                ca = row[P_A]
-                cb = row[P_B]
-                cc = row[P_C]
-                o = row[P_O]
-                lvl = row[P_LVL]
-                cr = row[P_R]
-                cg = row[P_G]
-                cbl = row[P_B_]
-                z = row[P_Z]
-                hx = row[P_HX]
-                # exp(power) by recurrence: power is a quadratic in (px, py), so along a row
-                # e(px+1) = e(px) gx with gx(px+1) = gx(px) exp(-A), and likewise down a
-                # column. Exact to ~1e-14 relative; the reference tests run on the result.
-                # power is concave, so its minimum over the box is at a corner: when that
-                # is above -600 nothing underflows and one recurrence covers the box.
-                dxa, dxb, dya, dyb = mx - xa, mx - xb, my - ya, my - yb
-                pmin = min(
-                    min(_power(ca, cb, cc, dxa, dya), _power(ca, cb, cc, dxb, dya)),
-                    min(_power(ca, cb, cc, dxa, dyb), _power(ca, cb, cc, dxb, dyb)),
-                )
-                if pmin > -600.0:
-                    erow = math.exp(_power(ca, cb, cc, dxa, dya))
-                    gxrow = math.exp(ca * dxa - 0.5 * ca + cb * dya)
-                    gyv = math.exp(cc * dya - 0.5 * cc + cb * dxa)
-                    hy = row[P_HY]
-                    hb = row[P_HB]
-                    for py in range(ya, yb + 1):
-                        ev = erow
-                        gxr = gxrow
-                        erow *= gyv
-                        gyv *= hy
-                        gxrow *= hb
-                        base = (py - y0) * TILE - x0
-                        ns, nb = _blend_row(
-                            xa, xb, base, ev, gxr, hx, o, cr, cg, cbl, z, obj[g],
-                            want_depth, want_obj, tr, col, done, dep, bw, bo,
-                        )
-                        alive -= ns
-                        blends += nb
-                else:
-                    # Long thin splats: per row, only the span of {power >= -lvl}
-                    # (0.5 A dx^2 + B dy dx + 0.5 C dy^2 - lvl <= 0, widened).
-                    inv_a = 1.0 / ca
-                    for py in range(ya, yb + 1):
-                        dy = my - py
-                        bq = cb * dy
-                        disc = bq * bq - ca * (cc * dy * dy - 2.0 * lvl)
-                        if disc < 0.0:
-                            continue
-                        sq = math.sqrt(disc)
-                        pa = _clamp_int(np.ceil(mx - (sq - bq) * inv_a - _SPAN_SLACK), xa, xb + 1)
-                        pb = _clamp_int(np.floor(mx + (sq + bq) * inv_a + _SPAN_SLACK), xa - 1, xb)
-                        if pa > pb:
-                            continue
-                        dx = mx - pa
-                        ev = math.exp(_power(ca, cb, cc, dx, dy))
-                        gxr = math.exp(ca * dx - 0.5 * ca + bq)
-                        base = (py - y0) * TILE - x0
-                        ns, nb = _blend_row(
-                            pa, pb, base, ev, gxr, hx, o, cr, cg, cbl, z, obj[g],
-                            want_depth, want_obj, tr, col, done, dep, bw, bo,
-                        )
-                        alive -= ns
-                        blends += nb
+                sp = (rec32[g, R_A2], -rec32[g, R_LVL], rec32[g, R_O])
+                col = (rec32[g, R_R], rec32[g, R_G], rec32[g, R_B])
+                shr = np.float64(rec32[g, R_SH])
+                ic2 = np.float64(rec32[g, R_IC2])
+                z = rec32[g, R_Z]
+                gid = rec_i32[g, R_OBJ]
+                fx0 = mx - x0
+                # Both halves of the row, or the one the box lies in.
+                n = TILE if (xa - x0) >> 3 != (xb - x0) >> 3 else 8
+                off = 0 if n == TILE else (xa - x0) & 8
+                fx0 -= off
+                py = ya
+                while py <= yb:
+                    two = py < yb
+                    dy = my - py
+                    ua = np.float32(fx0 - shr * dy)
+                    rpa = np.float32(-ic2 * dy * dy)
+                    dy -= 1.0
+                    ub = np.float32(fx0 - shr * dy)
+                    rpb = np.float32(-ic2 * dy * dy)
+                    ry = py - y0
+                    rs = ry * ROW + off
+                    row = st[rs:rs + 2 * ROW]
+                    if full:
+                        ri = ry * TILE + off
+                        ob = oid[ri:ri + 2 * TILE]
+                        if two:
+                            if n == TILE:
+                                stop = _splat_rows2_full(row, ob, TILE, ua, rpa, ub, rpb, sp, col, z, gid)
+                            else:
+                                stop = _splat_rows2_full(row, ob, 8, ua, rpa, ub, rpb, sp, col, z, gid)
+                        elif n == TILE:
+                            stop = _splat_row_full(row, ob, TILE, ua, rpa, sp, col, z, gid)
+                        else:
+                            stop = _splat_row_full(row, ob, 8, ua, rpa, sp, col, z, gid)
+                    elif two:
+                        if n == TILE:
+                            stop = _splat_rows2(row, TILE, ua, rpa, ub, rpb, sp, col)
+                        else:
+                            stop = _splat_rows2(row, 8, ua, rpa, ub, rpb, sp, col)
+                    elif n == TILE:
+                        stop = _splat_row(row, TILE, ua, rpa, sp, col)
+                    else:
+                        stop = _splat_row(row, 8, ua, rpa, sp, col)
+                    if stop:  # rare: recount the rows
+                        for r in range(ry, ry + 2 if two else ry + 1):
+                            na = 0
+                            for c in range(tw):
+                                na += st[r * ROW + c] > _F0
+                            alive += na - rowalive[r]
+                            rowalive[r] = na
+                    py += 2 if two else 1
                 if alive == 0:
                     break
             for yy in range(th):
                 for xx in range(tw):
-                    i = yy * TILE + xx
-                    ti = tr[i]
-                    image[y0 + yy, x0 + xx, 0] = col[i, 0] + ti * bg[0]
-                    image[y0 + yy, x0 + xx, 1] = col[i, 1] + ti * bg[1]
-                    image[y0 + yy, x0 + xx, 2] = col[i, 2] + ti * bg[2]
+                    i = yy * ROW + xx
+                    blends += int(st[i + _S_N])
+                    ti = abs(st[i])
+                    image[y0 + yy, x0 + xx, 0] = st[i + _S_C0] + ti * bg[0]
+                    image[y0 + yy, x0 + xx, 1] = st[i + _S_C1] + ti * bg[1]
+                    image[y0 + yy, x0 + xx, 2] = st[i + _S_C2] + ti * bg[2]
                     if want_depth:
-                        out_depth[y0 + yy, x0 + xx] = dep[i]
+                        out_depth[y0 + yy, x0 + xx] = st[i + _S_D]
                     if want_alpha:
-                        out_alpha[y0 + yy, x0 + xx] = 1.0 - ti
+                        out_alpha[y0 + yy, x0 + xx] = _F1 - ti
                     if want_obj:
-                        out_obj[y0 + yy, x0 + xx] = bo[i]
+                        out_obj[y0 + yy, x0 + xx] = oid[yy * TILE + xx]
         n_blends[wk] = blends

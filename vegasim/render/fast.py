@@ -3,17 +3,20 @@
 Pipeline (as the CUDA rasterizer's, on the CPU):
 
 1. *preprocess* (parallel over Gaussians): cull, project, EWA covariance, conic, radius,
-   tile rectangle, colour; one packed float64 record per Gaussian.
-2. *binning*: a stable radix argsort of the float32 view depths of the drawn Gaussians (or
-   the supplied order, filtered to the drawn ones), then a counting-sort fill of per-tile
-   lists in that sequence, so every tile's list is already front to back.
+   tile rectangle, colour, in float64; one 64-byte record per drawn Gaussian, and the part
+   of its tile rectangle that its ``alpha >= 1/255`` box reaches (the tiles it is binned to).
+2. *binning*: a stable radix argsort of the float32 view depths of the binned Gaussians (or
+   the supplied order, filtered to them), the records gathered grouped by the tile of their
+   rectangle's corner, then a counting-sort fill of per-tile lists in drawing order, so
+   every tile's list is already front to back.
 3. *blend* (parallel over tiles): front-to-back alpha compositing with the reference
-   thresholds. Each splat only visits the pixels of its tight ``alpha >= 1/255`` box inside
-   the tile (the exact tests still decide every pixel), and a tile stops once every pixel
-   in it has stopped.
+   thresholds, in float32 vector code. Each splat only visits the rows of its tight
+   ``alpha >= 1/255`` box inside the tile, and of each row the 8-pixel half or the whole
+   16 that the box reaches (the exact per-pixel tests still decide every pixel); a tile
+   stops once every pixel in it has stopped.
 
-Geometry and blending run in float64, so the result agrees with the float64 oracle to
-rounding; the image is returned in float32.
+The image agrees with the float64 oracle to float32 rounding (tests/test_render_fast.py
+holds it to that); the stats (drawn Gaussians, tile pairs) are the oracle's exactly.
 """
 
 from __future__ import annotations
@@ -56,30 +59,28 @@ def _render(
     t0 = time.perf_counter()
     idx = np.arange(g.n, dtype=np.int64) if order is None else order
     m = idx.shape[0]
-    packed = np.empty((m, k.PACK), np.float64)
+    rec = np.empty((m, k.PACK), np.float32)
     rect = np.empty((m, 4), np.int32)
+    brect = np.empty((m, 4), np.int32)
     depth32 = np.empty(m, np.float32)
     use_colors = colors is not None
     k.preprocess(
         g.means, g.quats, g.scales, g.opacities, g.sh,
-        colors if use_colors else np.zeros((1, 3), np.float32), use_colors, idx,
+        colors if use_colors else np.zeros((1, 3), np.float32), use_colors, g.object_ids, idx,
         cam.world_to_view, cam.translation, cam.campos, cam.fx, cam.fy,
         cam.width, cam.height, cam.tan_fovx, cam.tan_fovy,
-        packed, rect, depth32,
+        rec, rec.view(np.float64), rec.view(np.int32), rect, brect, depth32,
     )
     area = (rect[:, 2] - rect[:, 0]).astype(np.int64) * (rect[:, 3] - rect[:, 1])
-    drawn = np.flatnonzero(area > 0)
+    n_drawn = int(np.count_nonzero(area))
     t1 = time.perf_counter()
 
-    if order is None and drawn.size:
-        seq = drawn[k.radix_argsort_f32(np.ascontiguousarray(depth32[drawn]))]
-    else:
-        seq = drawn  # the supplied sequence, less what the rasterizer culls
-    rect_s = np.ascontiguousarray(rect[seq])
+    # Splats whose alpha >= 1/255 box reaches a tile of their rectangle, by depth (or in the
+    # supplied order), their records gathered grouped by tile.
     gx, gy = cam.grid
-    pos = k.tile_major_layout(rect_s, gx * gy, gx)
-    packed_s, obj_s = k.gather_layout(packed, seq, pos, g.object_ids, idx)
-    n_chunks = max(1, min(4 * num_threads(), seq.size // 4096 + 1))
+    rect_s, pos, src = k.draw_layout(brect, depth32, order is None, gx * gy, gx)
+    rec_s = k.gather_layout(rec.view(np.int32), src)
+    n_chunks = max(1, min(4 * num_threads(), pos.size // 4096 + 1))
     tile_start, tile_list = k.bin_tiles(rect_s, pos, gx * gy, gx, n_chunks)
     t2 = time.perf_counter()
 
@@ -91,7 +92,7 @@ def _render(
     n_work = min(gx * gy, 16 * num_threads())
     n_blends = np.zeros(n_work, np.int64)
     k.blend(
-        packed_s, obj_s, tile_start, tile_list, w, h, bg, n_work,
+        rec_s.view(np.float32), rec_s.view(np.float64), rec_s, tile_start, tile_list, w, h, bg, n_work,
         depth, alpha, object_map, image, out_depth, out_alpha, out_obj, n_blends,
     )
     t3 = time.perf_counter()
@@ -101,8 +102,8 @@ def _render(
         alpha=out_alpha if alpha else None,
         object_map=out_obj if object_map else None,
         stats={
-            "n_drawn": int(seq.size),
-            "tile_pairs": int(tile_list.size),
+            "n_drawn": n_drawn,
+            "tile_pairs": int(area.sum()),
             "blends": int(n_blends.sum()),
             "timings_ms": {
                 "preprocess": (t1 - t0) * 1e3,
