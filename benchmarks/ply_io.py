@@ -1,7 +1,8 @@
 """Benchmark 3DGS PLY reading and writing, and the PLY scene sources' per-frame cost.
 
 Usage: ``python benchmarks/ply_io.py [--n 250000] [--repeats 7]``. Prints the median (and
-min) over repeats; the machine is shared, so medians are what to quote.
+min) over repeats, and the full read's time over the raw one (both alternate, after one read
+that loads the decode kernel); the machine is shared, so medians are what to quote.
 """
 
 from __future__ import annotations
@@ -52,13 +53,21 @@ def main() -> None:
         write_ply(path, g)
         size = path.stat().st_size
         print(f"{a.n:,} Gaussians, SH degree 3 + object_id: {size / 1e6:.1f} MB per file")
-        for label, fn in [
-            ("write_ply", lambda: write_ply(path, g)),
-            ("read_ply", lambda: read_ply(path)),
-            ("read_ply_raw", lambda: read_ply_raw(path)),
-        ]:
-            med, best = _timeit(fn, a.repeats)
+        med, best = _timeit(lambda: write_ply(path, g), a.repeats)
+        print(f"{'write_ply':<28} median {med:8.1f} ms   min {best:8.1f} ms   {size / 1e6 / (med / 1e3):6.0f} MB/s")
+        read_ply(path)  # loads the decode kernel (numba) once, as any process does
+        # Full and raw reads alternate, so that the machine's load hits both alike.
+        times: dict[str, list[float]] = {"read_ply": [], "read_ply_raw": []}
+        for _ in range(a.repeats):
+            for label, fn in (("read_ply", read_ply), ("read_ply_raw", read_ply_raw)):
+                t = time.perf_counter()
+                fn(path)
+                times[label].append(time.perf_counter() - t)
+        for label, ts in times.items():
+            med, best = statistics.median(ts) * 1e3, min(ts) * 1e3
             print(f"{label:<28} median {med:8.1f} ms   min {best:8.1f} ms   {size / 1e6 / (med / 1e3):6.0f} MB/s")
+        ratio = statistics.median(times["read_ply"]) / statistics.median(times["read_ply_raw"])
+        print(f"{'read_ply / read_ply_raw':<28} {ratio:.2f}")
         for k in range(1, 4):
             write_ply(Path(d) / f"frame_{k:05d}.ply", g)
         seq = PlySequence(d)

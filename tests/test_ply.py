@@ -354,3 +354,51 @@ def test_byte_flips_give_a_valid_file_or_one_line(tmp_path_factory, flips, cut):
 @given(flips=_FLIPS, cut=st.one_of(st.none(), st.integers(0, 10_000)))
 def test_byte_flips_give_a_valid_file_or_one_line_long(tmp_path_factory, flips, cut):
     _flip_case(tmp_path_factory, _flip_base(tmp_path_factory), flips, cut)
+
+
+def test_decode_gives_the_numpy_formulas_bits(tmp_path):
+    """The one-pass decode kernel computes the activations as the float64 numpy formulas
+    rounded to float32, bit for bit: sigmoid exp(-logaddexp(0, -x)), exp of the log-scales,
+    and quaternions normalised in float64 unless already unit to 2^-22 (logits far beyond
+    the float32 sigmoid's range included)."""
+    rng = np.random.default_rng(3)
+    n = 20_000
+    props = _standard_props(n, k1=0)
+    props["opacity"] = np.concatenate([rng.normal(0, 4, n // 2), rng.uniform(-200, 200, n // 2 - 4),
+                                       [-3e38, 3e38, -104.0, 17.0]]).astype(np.float32)
+    for i in range(3):
+        props[f"scale_{i}"] = rng.uniform(-80.0, 13.8, n).astype(np.float32)
+    props["rot_0"][:100] = 1.0
+    for i in (1, 2, 3):
+        props[f"rot_{i}"][:100] = 0.0  # unit: kept as stored
+    write_ply_raw(tmp_path / "a.ply", props)
+    g = read_ply(tmp_path / "a.ply")
+    logit = props["opacity"].astype(np.float64)
+    with np.errstate(over="ignore"):
+        np.testing.assert_array_equal(g.opacities, np.exp(-np.logaddexp(0.0, -logit)).astype(np.float32))
+    ls = np.stack([props[f"scale_{i}"] for i in range(3)], 1).astype(np.float64)
+    np.testing.assert_array_equal(g.scales, np.exp(ls).astype(np.float32))
+    q = np.stack([props[f"rot_{i}"] for i in range(4)], 1).astype(np.float64)
+    qn = np.linalg.norm(q, axis=1)
+    want = np.where((np.abs(qn - 1.0) <= 2.0**-22)[:, None], q, q / qn[:, None]).astype(np.float32)
+    np.testing.assert_array_equal(g.quats, want)
+    np.testing.assert_array_equal(g.quats[:100], np.tile(np.float32([1, 0, 0, 0]), (100, 1)))
+
+
+def test_properties_in_any_order_read_alike(tmp_path):
+    """The decode kernel's fast path assumes f_dc_* and f_rest_* each in a run of columns (the
+    3DGS layout); a file with its properties shuffled takes the general path, to the same
+    Gaussians, and its bad values are still named."""
+    props = _standard_props(300)
+    write_ply_raw(tmp_path / "std.ply", props)
+    names = list(props)
+    order = [names[i] for i in np.random.default_rng(0).permutation(len(names))]
+    write_ply_raw(tmp_path / "shuf.ply", {k: props[k] for k in order})
+    a, b = read_ply(tmp_path / "std.ply"), read_ply(tmp_path / "shuf.ply")
+    for name in ("means", "quats", "scales", "opacities", "sh"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    bad = {k: props[k].copy() for k in order}
+    bad["f_rest_20"][17] = np.inf
+    write_ply_raw(tmp_path / "bad.ply", bad)
+    with pytest.raises(UserError, match=r"'f_rest_20' is inf at row 17"):
+        read_ply(tmp_path / "bad.ply")

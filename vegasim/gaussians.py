@@ -52,6 +52,21 @@ class Gaussians:
     sh: np.ndarray  # [N, K, 3]
     object_ids: np.ndarray  # [N] int32
 
+    @classmethod
+    def _prechecked(
+        cls, means: np.ndarray, quats: np.ndarray, scales: np.ndarray, opacities: np.ndarray,
+        sh: np.ndarray, object_ids: np.ndarray,
+    ) -> "Gaussians":
+        """The record without ``__post_init__``'s checks, for a reader that has made them all
+        itself (vegasim.scene.ply's decode kernel: shapes, finite values, unit quaternions,
+        scales >= 0, opacities in [0, 1]); they cost a 250K-Gaussian PLY read a quarter of its
+        time. The arrays must already have their dtypes; they are made read-only here."""
+        g = object.__new__(cls)
+        for name, a in (("means", means), ("quats", quats), ("scales", scales),
+                        ("opacities", opacities), ("sh", sh), ("object_ids", object_ids)):
+            object.__setattr__(g, name, _ro(a, a.dtype))
+        return g
+
     def __post_init__(self) -> None:
         f32 = np.float32
         object.__setattr__(self, "means", _ro(self.means, f32))

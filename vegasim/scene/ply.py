@@ -38,7 +38,10 @@ Gaussian is far inside; beyond it the renderer's projected covariances overflow 
 coefficients within ±:data:`~vegasim.limits.MAX_SH`; no all-zero rotation.
 
 Speed: the header is parsed here and the body is read with a single ``np.fromfile`` into a
-structured dtype, then gathered into columns; 250K Gaussians load in tens of milliseconds
+structured dtype; one numba pass over its rows (:mod:`vegasim.scene._ply_kernels`) then
+makes every check above and writes the activated columns, so a row is read once whatever the
+number of checks, and only a file that fails is examined again (in numpy) to name the first
+bad property and row. 250K Gaussians load in about 3 times the raw read
 (docs/benchmarks/ply.md). ``plyfile`` is not used (without its memory map it takes seconds).
 """
 
@@ -347,56 +350,27 @@ def read_ply_file(path: str | Path) -> PlyFile:
                 f"vertex property {p!r} is {_ply_type(dtypes[p])}; expected float", where=where
             )
 
-    # The float columns as one float32 block [N, W] (a single copy) and each name's column.
+    # The float columns as one float32 matrix [N, W] (a view of the table in the 3DGS layout),
+    # checked and decoded in one pass; a bad row is then named by the exact checks.
     block, col = _float_block(table, float_names)
-    if n and not np.isfinite(block).all():  # fast check first; find the culprit only on failure
-        colbad = ~np.isfinite(block).all(axis=0)  # [W]
-        badnames = [p for p in float_names if colbad[col[p]]]
-        if badnames:
-            rows = [int(np.argmax(~np.isfinite(block[:, col[p]]))) for p in badnames]
-            row = min(rows)
-            p = badnames[rows.index(row)]
-            raise UserError(
-                f"vertex property {p!r} is {block[row, col[p]]} at row {row} (NaN/inf values)",
-                where=where,
-            )
-
-    _check_range(block, col, ["x", "y", "z"], -L.MAX_COORD_M, L.MAX_COORD_M,
-                 f"a position beyond ±{L.MAX_COORD_M:g} m", where)
-    _check_range(block, col, ["scale_0", "scale_1", "scale_2"], L.LOG_SCALE_MIN, L.LOG_SCALE_MAX,
-                 f"a log-scale outside {L.LOG_SCALE_MIN:g}..{L.LOG_SCALE_MAX:.1f} "
-                 f"(scales of e^{L.LOG_SCALE_MIN:g}..{math.exp(L.LOG_SCALE_MAX):g} m)", where)
-    _check_range(block, col, ["f_dc_0", "f_dc_1", "f_dc_2"] + rest_names, -L.MAX_SH, L.MAX_SH,
-                 f"an SH coefficient beyond ±{L.MAX_SH:g}", where)
-
-    def cols(names: list[str]) -> np.ndarray:  # [N, len(names)], a view when adjacent
-        c = [col[k] for k in names]
-        if c == list(range(c[0], c[0] + len(c))):
-            return block[:, c[0] : c[0] + len(c)]
-        return block[:, c]
-
-    means = cols(["x", "y", "z"])
-    logit = block[:, col["opacity"]].astype(np.float64)
-    log_scale = cols(["scale_0", "scale_1", "scale_2"]).astype(np.float64)
-    rot = cols(["rot_0", "rot_1", "rot_2", "rot_3"])
     k1 = len(rest_names) // 3
+    means = np.empty((n, 3), np.float32)
+    quats = np.empty((n, 4), np.float32)
+    scales = np.empty((n, 3), np.float32)
+    opac = np.empty(n, np.float32)
     sh = np.empty((n, 1 + k1, 3), np.float32)
-    sh[:, 0] = cols(["f_dc_0", "f_dc_1", "f_dc_2"])
-    if k1:
-        # Channel-major [N, 3, K-1] -> [N, K-1, 3].
-        sh[:, 1:] = cols(rest_names).reshape(n, 3, k1).transpose(0, 2, 1)
+    if n:
+        from ._ply_kernels import decode_rows  # numba: loaded on the first read only
 
-    qn = np.linalg.norm(rot.astype(np.float64), axis=1)
-    if n and (qn == 0).any():
-        row = int(np.argmax(qn == 0))
-        raise UserError(f"zero rotation quaternion (rot_0..3) at row {row}", where=where)
-    # Normalise in float64; quaternions already unit to float32 precision are kept as they
-    # are, so that writing a record and reading it back gives the same quaternions exactly.
-    unit = np.abs(qn - 1.0) <= 2.0**-22
-    quats = np.where(unit[:, None], rot, rot / qn[:, None]).astype(np.float32)
-    scales = np.exp(log_scale).astype(np.float32)  # finite and normal: log-scales are in range
-    # Stable sigmoid in float64: exp(-log(1 + exp(-x))).
-    opac = np.exp(-np.logaddexp(0.0, -logit)).astype(np.float32)
+        c_sh = np.array([[col[f"f_dc_{c}"]] + [col[rest_names[c * k1 + j]] for j in range(k1)]
+                         for c in range(3)], np.int64)
+        bad = decode_rows(
+            block, _cols(col, ["x", "y", "z"]), c_sh, col["opacity"],
+            _cols(col, ["scale_0", "scale_1", "scale_2"]), _cols(col, ["rot_0", "rot_1", "rot_2", "rot_3"]),
+            _BOUNDS, means, quats, scales, opac, sh,
+        )
+        if bad:
+            _raise_first_error(block, col, float_names, rest_names, where)
 
     has_ids = "object_id" in dtypes
     if has_ids:
@@ -409,10 +383,9 @@ def read_ply_file(path: str | Path) -> PlyFile:
         for k in dtypes
         if k not in consumed and not _STANDARD_RE.match(k)
     }
-    try:
-        g = Gaussians(means, quats, scales, opac, sh, ids)
-    except ValueError as e:  # should not happen after the checks above; name the file anyway
-        raise UserError(str(e), where=where) from None
+    # decode_rows checked everything Gaussians' constructor would (finite values, unit
+    # quaternions; exp and the sigmoid give scales >= 0 and opacities in [0, 1]).
+    g = Gaussians._prechecked(means, quats, scales, opac, sh, ids)
     return PlyFile(path, g, has_ids, extra)
 
 
@@ -483,22 +456,63 @@ def write_ply(
 
 
 # -- helpers -----------------------------------------------------------------------------
+_F32_MAX = float(np.finfo(np.float32).max)
+# Per row of decode_rows' checks, [lo, hi] as float32 (numpy compares a float32 column with a
+# Python bound in float32, and so did the checks these replace): means, log-scales, SH, then
+# opacity and rotation, which need only be finite.
+_BOUNDS = np.array(
+    [[-L.MAX_COORD_M, L.MAX_COORD_M], [L.LOG_SCALE_MIN, L.LOG_SCALE_MAX], [-L.MAX_SH, L.MAX_SH],
+     [-_F32_MAX, _F32_MAX], [-_F32_MAX, _F32_MAX]],
+    np.float32,
+)  # fmt: skip
+
+
+def _cols(col: Mapping[str, int], names: list[str]) -> np.ndarray:
+    return np.array([col[k] for k in names], np.int64)
+
+
+def _raise_first_error(block: np.ndarray, col: Mapping[str, int], float_names: list[str],
+                       rest_names: list[str], where: str) -> None:
+    """The one-line error for a table that failed ``decode_rows``' checks, in their order of
+    precedence: a NaN/inf value, a position, a log-scale, an SH coefficient out of range,
+    then a zero rotation; each names the property and the first row."""
+    if not np.isfinite(block[:, [col[p] for p in float_names]]).all():
+        colbad = [p for p in float_names if not np.isfinite(block[:, col[p]]).all()]
+        rows = [int(np.argmax(~np.isfinite(block[:, col[p]]))) for p in colbad]
+        row = min(rows)
+        p = colbad[rows.index(row)]
+        raise UserError(
+            f"vertex property {p!r} is {block[row, col[p]]} at row {row} (NaN/inf values)",
+            where=where,
+        )
+    _check_range(block, col, ["x", "y", "z"], -L.MAX_COORD_M, L.MAX_COORD_M,
+                 f"a position beyond ±{L.MAX_COORD_M:g} m", where)
+    _check_range(block, col, ["scale_0", "scale_1", "scale_2"], L.LOG_SCALE_MIN, L.LOG_SCALE_MAX,
+                 f"a log-scale outside {L.LOG_SCALE_MIN:g}..{L.LOG_SCALE_MAX:.1f} "
+                 f"(scales of e^{L.LOG_SCALE_MIN:g}..{math.exp(L.LOG_SCALE_MAX):g} m)", where)
+    _check_range(block, col, ["f_dc_0", "f_dc_1", "f_dc_2"] + rest_names, -L.MAX_SH, L.MAX_SH,
+                 f"an SH coefficient beyond ±{L.MAX_SH:g}", where)
+    rot = block[:, [col[k] for k in ("rot_0", "rot_1", "rot_2", "rot_3")]].astype(np.float64)
+    qn = np.sqrt((rot * rot).sum(axis=1))
+    if (qn == 0).any():
+        row = int(np.argmax(qn == 0))
+        raise UserError(f"zero rotation quaternion (rot_0..3) at row {row}", where=where)
+    raise UserError("vertex values out of range", where=where)  # not reached: a check above fails
+
+
 def _float_block(table: np.ndarray, names: list[str]) -> tuple[np.ndarray, dict[str, int]]:
-    """The columns ``names`` of a structured array as a float32 block [N, W] and the column
-    of each name in it. When every wanted column is an aligned float32 (the 3DGS case) the
-    block is one contiguous copy of the row span that holds them; otherwise a gathered copy."""
+    """The columns ``names`` of a structured array as a float32 matrix [N, W] and the column
+    of each name in it. When every wanted column is an aligned float32 (the 3DGS case) it is a
+    view of the table's rows (columns we do not want may read as garbage floats; they are
+    never used); otherwise a gathered copy."""
     n = table.shape[0]
     dt = table.dtype
     offsets = {k: dt.fields[k][1] for k in names}
     if dt.itemsize % 4 == 0 and all(
         dt[k] == np.dtype("<f4") and o % 4 == 0 for k, o in offsets.items()
     ):
-        # View each row as float32 words (columns we do not want may read as garbage floats;
-        # they are never used) and copy the span from the first to the last wanted word.
         full = table.view(np.float32).reshape(n, dt.itemsize // 4)
-        lo = min(offsets.values()) // 4
-        hi = max(offsets.values()) // 4 + 1
-        return np.ascontiguousarray(full[:, lo:hi]), {k: o // 4 - lo for k, o in offsets.items()}
+        return full, {k: o // 4 for k, o in offsets.items()}
     out = np.empty((n, len(names)), np.float32)
     for j, k in enumerate(names):
         out[:, j] = table[k]
