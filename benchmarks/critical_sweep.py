@@ -24,14 +24,26 @@ def main() -> None:
     for q, fm in SETTINGS:
         for dev in ("galaxy-s24", "galaxy-s25"):
             for seed in (0, 1):
-                ov = {"network.trace": "traces/bw-constant-2000.csv", "device.name": dev, "seed": seed,
-                      "player.policy": "vega" if q is None else "critical"}
+                ov = {
+                    "network.trace": "traces/bw-constant-2000.csv",
+                    "device.name": dev,
+                    "seed": seed,
+                    "player.policy": "vega" if q is None else "critical",
+                }
                 if q is not None:
                     ov["player.policy_params"] = {"quantile": q, "floor_margin": fm}
                 sc, layout, cams, _, _ = pb._content("kitchen", False, ov)
                 _, eng = pb._engine_once(sc, layout, cams)
                 n = eng.frames_shown
-                print(q, fm, dev, seed, round(eng.deadlines_met / n, 3), round(eng.computed_sum / n, 1), flush=True)
+                print(
+                    q,
+                    fm,
+                    dev,
+                    seed,
+                    round(eng.deadlines_met / n, 3),
+                    round(eng.computed_sum / n, 1),
+                    flush=True,
+                )
 
 
 if __name__ == "__main__":

@@ -68,8 +68,10 @@ def bench_decode(args, spec, g) -> None:
     res = train_residual(
         spec, key, pos, sh, iters=5, lr=args.lr, batch=args.batch, seed=0, threads=args.threads
     )
-    print(f"trained key ({args.key_iters} iters) in {time.perf_counter() - t0:.1f} s, "
-          f"colour PSNR {key.stats.psnr_db:.2f} dB")
+    print(
+        f"trained key ({args.key_iters} iters) in {time.perf_counter() - t0:.1f} s, "
+        f"colour PSNR {key.stats.psnr_db:.2f} dB"
+    )
     numba.set_num_threads(args.threads)
     rng = np.random.default_rng(0)
     cam = np.array([0.0, 1.7, 9.0], np.float32)
@@ -84,24 +86,28 @@ def bench_decode(args, spec, g) -> None:
         t_hash = Timing(lambda: dec.embed(pos), args.repeats)
         t_hash_res = Timing(lambda: dec.embed(pos, res), args.repeats)
         t_mlp = Timing(lambda: dec.mlp(emb, dirs), args.repeats)
-        print(f"[{kind}] N={n}: decoder build {build_ms:.0f} ms; hash {t_hash}; "
-              f"hash big+tiny {t_hash_res}; mlp {t_mlp}; "
-              f"hash+mlp {t_hash.wall + t_mlp.wall:.1f} ms (cpu {t_hash.cpu + t_mlp.cpu:.1f})")
+        print(
+            f"[{kind}] N={n}: decoder build {build_ms:.0f} ms; hash {t_hash}; "
+            f"hash big+tiny {t_hash_res}; mlp {t_mlp}; "
+            f"hash+mlp {t_hash.wall + t_mlp.wall:.1f} ms (cpu {t_hash.cpu + t_mlp.cpu:.1f})"
+        )
     f32 = ColourDecoder(spec, key, "fp32").colours(pos, dirs)
     i8 = ColourDecoder(spec, key, "int8").colours(pos, dirs)
     sel = rng.choice(n, min(n, 50000), replace=False)
-    from vegasim.codec.colour import predict
     import torch
 
     from vegasim.codec import mlp as mlpmod
+    from vegasim.codec.colour import predict
 
     basis = mlpmod.sh_basis_torch(torch.from_numpy(dirs[sel]))
     target = mlpmod.sh_colour_torch(torch.from_numpy(np.ascontiguousarray(sh[sel])), basis).numpy()
     ref = predict(spec, key, pos[sel], dirs[sel], backend="torch")
     print(f"decoder fp32 vs torch max |diff| {np.abs(f32[sel] - ref).max():.2e}")
     print(f"int8 vs fp32: PSNR {psnr(i8, f32):.2f} dB, max |diff| {np.abs(i8 - f32).max():.4f}")
-    print(f"vs SH target (one view, 50K Gaussians): fp32 {psnr(f32[sel], target):.2f} dB, "
-          f"int8 {psnr(i8[sel], target):.2f} dB")
+    print(
+        f"vs SH target (one view, 50K Gaussians): fp32 {psnr(f32[sel], target):.2f} dB, "
+        f"int8 {psnr(i8[sel], target):.2f} dB"
+    )
 
 
 def bench_train(args, spec, scene, g) -> None:
@@ -125,10 +131,12 @@ def bench_train(args, spec, scene, g) -> None:
         keys.append((time.perf_counter() - t0, key))
     for sec, key in keys:
         st = key.stats
-        print(f"key: {st.iters} iters x {st.gaussians_per_step} Gaussians in {st.seconds:.1f} s "
-              f"(cpu {st.cpu_seconds:.1f} s; call {sec:.1f} s), "
-              f"loss {st.loss_first:.4f} -> {st.loss_last:.5f}, "
-              f"colour PSNR {st.psnr_db:.2f} dB")
+        print(
+            f"key: {st.iters} iters x {st.gaussians_per_step} Gaussians in {st.seconds:.1f} s "
+            f"(cpu {st.cpu_seconds:.1f} s; call {sec:.1f} s), "
+            f"loss {st.loss_first:.4f} -> {st.loss_last:.5f}, "
+            f"colour PSNR {st.psnr_db:.2f} dB"
+        )
     key = keys[0][1]
     before = colour_psnr(spec, key, pos, changed)
     for name, target in (("changed colour", changed), ("unchanged colour", sh)):
@@ -144,9 +152,11 @@ def bench_train(args, spec, scene, g) -> None:
         loop = statistics.median(s for _, s, _ in times)
         cpu = statistics.median(c for _, _, c in times)
         ref = before if target is changed else key.stats.psnr_db
-        print(f"residual ({name}): {args.res_iters} iters in {loop:.2f} s (cpu {cpu:.2f} s; "
-              f"call {call:.2f} s), "
-              f"PSNR key alone {ref:.2f} dB -> key+tiny {res.stats.psnr_db:.2f} dB")
+        print(
+            f"residual ({name}): {args.res_iters} iters in {loop:.2f} s (cpu {cpu:.2f} s; "
+            f"call {call:.2f} s), "
+            f"PSNR key alone {ref:.2f} dB -> key+tiny {res.stats.psnr_db:.2f} dB"
+        )
 
 
 def main() -> None:
@@ -179,8 +189,10 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     spec = ColourSpec.from_config(cfg)
     scene, g = court_frame(args.scale)
-    print(f"court frame 0: {g.n} Gaussians, SH degree {g.sh_degree}; threads {args.threads}; "
-          f"load average {os.getloadavg()[0]:.1f}")
+    print(
+        f"court frame 0: {g.n} Gaussians, SH degree {g.sh_degree}; threads {args.threads}; "
+        f"load average {os.getloadavg()[0]:.1f}"
+    )
     if args.train:
         bench_train(args, spec, scene, g)
     else:

@@ -32,7 +32,8 @@ import random
 import statistics
 import sys
 import time
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import simpy
 
@@ -45,8 +46,8 @@ NS = 1e9  # vegasim time unit per SimPy time unit (SimPy's floats read as second
 def ci95(waits: list[float]) -> float:
     """95% half-width from 20 batch means, as the anchor computes it."""
     b = len(waits) // 20
-    bm = [statistics.fmean(waits[i * b:(i + 1) * b]) for i in range(20)]
-    return 2.093 * statistics.stdev(bm) / 20 ** 0.5
+    bm = [statistics.fmean(waits[i * b : (i + 1) * b]) for i in range(20)]
+    return 2.093 * statistics.stdev(bm) / 20**0.5
 
 
 # ------------------------------------------------------------------- (a) timeout throughput
@@ -61,7 +62,9 @@ def throughput_simpy(seed: int, n_procs: int = 1000, total: int = 1_000_000) -> 
 
     for _ in range(n_procs):
         env.process(proc(env))
-    t0 = time.perf_counter(); env.run(); dt = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    env.run()
+    dt = time.perf_counter() - t0
     return {"wall_s": dt, "rate": n_procs * per / dt, "sim_end_s": env.now}
 
 
@@ -74,15 +77,18 @@ def throughput_vegasim(seed: int, n_procs: int = 1000, total: int = 1_000_000) -
 
     for _ in range(n_procs):
         env.process(proc(env))
-    t0 = time.perf_counter(); env.run(); dt = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    env.run()
+    dt = time.perf_counter() - t0
     return {"wall_s": dt, "rate": n_procs * per / dt, "sim_end_s": env.now / NS}
 
 
 # ------------------------------------------------------------------ (b), (c) queueing models
 
 
-def queue_simpy(seed: int, n_jobs: int, n_res: int, lam: float, mu: float,
-                warmup: int = 0) -> dict[str, Any]:
+def queue_simpy(
+    seed: int, n_jobs: int, n_res: int, lam: float, mu: float, warmup: int = 0
+) -> dict[str, Any]:
     rng, env = random.Random(seed), simpy.Environment()
     res = [simpy.Resource(env, capacity=1) for _ in range(n_res)]
     waits: list[float] = []
@@ -100,12 +106,15 @@ def queue_simpy(seed: int, n_jobs: int, n_res: int, lam: float, mu: float,
             env.process(job(env, res[rng.randrange(n_res)], rng.expovariate(mu)))
 
     env.process(source(env))
-    t0 = time.perf_counter(); env.run(); dt = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    env.run()
+    dt = time.perf_counter() - t0
     return _queue_stats(dt, n_jobs, waits, warmup)
 
 
-def queue_vegasim(seed: int, n_jobs: int, n_res: int, lam: float, mu: float,
-                  warmup: int = 0) -> dict[str, Any]:
+def queue_vegasim(
+    seed: int, n_jobs: int, n_res: int, lam: float, mu: float, warmup: int = 0
+) -> dict[str, Any]:
     rng, env = random.Random(seed), core.Environment()
     res = [resources.Resource(env, capacity=1) for _ in range(n_res)]
     waits: list[int] = []
@@ -123,21 +132,29 @@ def queue_vegasim(seed: int, n_jobs: int, n_res: int, lam: float, mu: float,
             env.process(job(env, res[rng.randrange(n_res)], int(rng.expovariate(mu) * 1e9)))
 
     env.process(source(env))
-    t0 = time.perf_counter(); env.run(); dt = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    env.run()
+    dt = time.perf_counter() - t0
     return _queue_stats(dt, n_jobs, [w / NS for w in waits], warmup)
 
 
 def _queue_stats(dt: float, n_jobs: int, waits: list[float], warmup: int) -> dict[str, Any]:
     w = waits[warmup:]
-    return {"wall_s": dt, "rate": n_jobs / dt, "mean_wait": statistics.fmean(w),
-            "ci95": ci95(w), "n_waits": len(w)}
+    return {
+        "wall_s": dt,
+        "rate": n_jobs / dt,
+        "mean_wait": statistics.fmean(w),
+        "ci95": ci95(w),
+        "n_waits": len(w),
+    }
 
 
 # ------------------------------------------------------------------------- heapq floor
 
 
-def heapq_floor(seed: int, n_streams: int = 1000, total: int = 1_000_000,
-                int_ns: bool = False) -> dict[str, Any]:
+def heapq_floor(
+    seed: int, n_streams: int = 1000, total: int = 1_000_000, int_ns: bool = False
+) -> dict[str, Any]:
     """The anchor's floor: heap of (time, seq, callback), workload (a); float times, or with
     *int_ns* the same draws as int nanoseconds, to show what integer time costs by itself."""
     rng, heap, seq, left = random.Random(seed), [], 0, [total]
@@ -146,13 +163,15 @@ def heapq_floor(seed: int, n_streams: int = 1000, total: int = 1_000_000,
         nonlocal seq
         left[0] -= 1
         if left[0] >= n_streams:
-            seq += 1; heapq.heappush(heap, (now + rng.random(), seq, cb))
+            seq += 1
+            heapq.heappush(heap, (now + rng.random(), seq, cb))
 
     def cb_ns(now):
         nonlocal seq
         left[0] -= 1
         if left[0] >= n_streams:
-            seq += 1; heapq.heappush(heap, (now + int(rng.random() * 1e9), seq, cb_ns))
+            seq += 1
+            heapq.heappush(heap, (now + int(rng.random() * 1e9), seq, cb_ns))
 
     for _ in range(n_streams):
         seq += 1
@@ -160,7 +179,8 @@ def heapq_floor(seed: int, n_streams: int = 1000, total: int = 1_000_000,
     heapq.heapify(heap)
     t0 = time.perf_counter()
     while heap:
-        now, _, f = heapq.heappop(heap); f(now)
+        now, _, f = heapq.heappop(heap)
+        f(now)
     dt = time.perf_counter() - t0
     return {"wall_s": dt, "rate": total / dt}
 
@@ -172,35 +192,55 @@ def models(scale: float) -> dict[str, tuple[str, Callable[[int], dict], Callable
     """name -> (unit, simpy run, vegasim run); sizes scaled by *scale* (1.0: the anchor's)."""
     n = lambda k: max(1000, int(k * scale))  # noqa: E731
     return {
-        "a_throughput": ("events/s", lambda s: throughput_simpy(s, total=n(1_000_000)),
-                         lambda s: throughput_vegasim(s, total=n(1_000_000))),
-        "b_contention_3res": ("jobs/s",
-                              lambda s: queue_simpy(s, n(100_000), 3, 2.4, 1.0, n(10_000)),
-                              lambda s: queue_vegasim(s, n(100_000), 3, 2.4, 1.0, n(10_000))),
-        "c_mm1": ("jobs/s", lambda s: queue_simpy(s, n(200_000), 1, 0.8, 1.0, n(10_000)),
-                  lambda s: queue_vegasim(s, n(200_000), 1, 0.8, 1.0, n(10_000))),
+        "a_throughput": (
+            "events/s",
+            lambda s: throughput_simpy(s, total=n(1_000_000)),
+            lambda s: throughput_vegasim(s, total=n(1_000_000)),
+        ),
+        "b_contention_3res": (
+            "jobs/s",
+            lambda s: queue_simpy(s, n(100_000), 3, 2.4, 1.0, n(10_000)),
+            lambda s: queue_vegasim(s, n(100_000), 3, 2.4, 1.0, n(10_000)),
+        ),
+        "c_mm1": (
+            "jobs/s",
+            lambda s: queue_simpy(s, n(200_000), 1, 0.8, 1.0, n(10_000)),
+            lambda s: queue_vegasim(s, n(200_000), 1, 0.8, 1.0, n(10_000)),
+        ),
     }
 
 
 def run_all(reps: int, scale: float) -> dict[str, Any]:
-    out: dict[str, Any] = {"python": sys.version.split()[0], "simpy": simpy.__version__,
-                           "platform": platform.platform(), "reps": reps, "scale": scale,
-                           "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"), "models": {}}
+    out: dict[str, Any] = {
+        "python": sys.version.split()[0],
+        "simpy": simpy.__version__,
+        "platform": platform.platform(),
+        "reps": reps,
+        "scale": scale,
+        "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
+        "models": {},
+    }
     seeds = [12345 + r for r in range(reps)]
     for name, (unit, run_simpy, run_vega) in models(scale).items():
         runs: dict[str, list[dict]] = {"simpy": [], "vegasim": []}
         for r, seed in enumerate(seeds):
             order = [("simpy", run_simpy), ("vegasim", run_vega)]
-            for kernel, fn in (order if r % 2 == 0 else order[::-1]):
+            for kernel, fn in order if r % 2 == 0 else order[::-1]:
                 runs[kernel].append(fn(seed))
         med = {k: statistics.median(x["rate"] for x in v) for k, v in runs.items()}
-        entry: dict[str, Any] = {"unit": unit, "runs": runs, "median_rate": med,
-                                 "ratio": med["vegasim"] / med["simpy"],
-                                 "ratio_per_rep": [v["rate"] / s["rate"] for s, v in
-                                                   zip(runs["simpy"], runs["vegasim"])]}
+        entry: dict[str, Any] = {
+            "unit": unit,
+            "runs": runs,
+            "median_rate": med,
+            "ratio": med["vegasim"] / med["simpy"],
+            "ratio_per_rep": [
+                v["rate"] / s["rate"] for s, v in zip(runs["simpy"], runs["vegasim"])
+            ],
+        }
         if "mean_wait" in runs["simpy"][0]:
-            entry["mean_wait"] = {k: statistics.median(x["mean_wait"] for x in v)
-                                  for k, v in runs.items()}
+            entry["mean_wait"] = {
+                k: statistics.median(x["mean_wait"] for x in v) for k, v in runs.items()
+            }
             entry["ci95"] = {k: statistics.median(x["ci95"] for x in v) for k, v in runs.items()}
         out["models"][name] = entry
     total = max(1000, int(1_000_000 * scale))
@@ -211,26 +251,33 @@ def run_all(reps: int, scale: float) -> dict[str, Any]:
 
 
 def table(out: dict[str, Any]) -> str:
-    lines = [f"python {out['python']}, simpy {out['simpy']}, reps {out['reps']}, "
-             f"scale {out['scale']}, {out['platform']}",
-             f"{'model':<20} {'unit':<9} {'SimPy':>12} {'vegasim':>12} {'ratio':>6}  "
-             f"{'per-rep ratios':<20} mean wait s (SimPy | vegasim, 95% CI)"]
+    lines = [
+        f"python {out['python']}, simpy {out['simpy']}, reps {out['reps']}, "
+        f"scale {out['scale']}, {out['platform']}",
+        f"{'model':<20} {'unit':<9} {'SimPy':>12} {'vegasim':>12} {'ratio':>6}  "
+        f"{'per-rep ratios':<20} mean wait s (SimPy | vegasim, 95% CI)",
+    ]
     for name, e in out["models"].items():
         per = " ".join(f"{x:.2f}" for x in e["ratio_per_rep"])
         wait = ""
         if "mean_wait" in e:
             m, h = e["mean_wait"], e["ci95"]
-            wait = (f"{m['simpy']:.4f} ± {h['simpy']:.3f} | "
-                    f"{m['vegasim']:.4f} ± {h['vegasim']:.3f}")
-        lines.append(f"{name:<20} {e['unit']:<9} {e['median_rate']['simpy']:>12,.0f} "
-                     f"{e['median_rate']['vegasim']:>12,.0f} {e['ratio']:>5.2f}x  {per:<20} "
-                     f"{wait}")
+            wait = f"{m['simpy']:.4f} ± {h['simpy']:.3f} | {m['vegasim']:.4f} ± {h['vegasim']:.3f}"
+        lines.append(
+            f"{name:<20} {e['unit']:<9} {e['median_rate']['simpy']:>12,.0f} "
+            f"{e['median_rate']['vegasim']:>12,.0f} {e['ratio']:>5.2f}x  {per:<20} "
+            f"{wait}"
+        )
     a = out["models"]["a_throughput"]["median_rate"]
-    for key, label in (("floor_heapq_callbacks", "floor (heapq)"),
-                       ("floor_heapq_int_ns", "floor (heapq, int ns)")):
+    for key, label in (
+        ("floor_heapq_callbacks", "floor (heapq)"),
+        ("floor_heapq_int_ns", "floor (heapq, int ns)"),
+    ):
         f = out[key]["median_rate"]
-        lines.append(f"{label:<21} {'events/s':<8} {f:>12,.0f}   = {f / a['simpy']:.2f}x SimPy, "
-                     f"{f / a['vegasim']:.2f}x vegasim on (a)")
+        lines.append(
+            f"{label:<21} {'events/s':<8} {f:>12,.0f}   = {f / a['simpy']:.2f}x SimPy, "
+            f"{f / a['vegasim']:.2f}x vegasim on (a)"
+        )
     return "\n".join(lines)
 
 
@@ -247,8 +294,9 @@ class _FloatDelays(core.Environment):
         return ev
 
 
-def throughput_vegasim_floats(seed: int, n_procs: int = 1000,
-                              total: int = 1_000_000) -> dict[str, Any]:
+def throughput_vegasim_floats(
+    seed: int, n_procs: int = 1000, total: int = 1_000_000
+) -> dict[str, Any]:
     rng, env, per = random.Random(seed), _FloatDelays(), total // n_procs
 
     def proc(env):
@@ -257,7 +305,9 @@ def throughput_vegasim_floats(seed: int, n_procs: int = 1000,
 
     for _ in range(n_procs):
         env.process(proc(env))
-    t0 = time.perf_counter(); env.run(); dt = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    env.run()
+    dt = time.perf_counter() - t0
     return {"wall_s": dt, "rate": n_procs * per / dt, "sim_end_s": env.now}
 
 
@@ -273,7 +323,7 @@ def analysis(reps: int, scale: float) -> dict[str, float]:
     }
     rates: dict[str, list[float]] = {k: [] for k in runs}
     for r in range(reps):
-        for k in (list(runs) if r % 2 == 0 else list(runs)[::-1]):
+        for k in list(runs) if r % 2 == 0 else list(runs)[::-1]:
             rates[k].append(runs[k](12345 + r)["rate"])
     return {k: statistics.median(v) for k, v in rates.items()}
 
@@ -281,8 +331,10 @@ def analysis(reps: int, scale: float) -> dict[str, float]:
 def profile(model: str, scale: float) -> None:
     import cProfile
     import pstats
-    run_vega = models(scale)[{"a": "a_throughput", "b": "b_contention_3res",
-                              "c": "c_mm1"}[model]][2]
+
+    run_vega = models(scale)[{"a": "a_throughput", "b": "b_contention_3res", "c": "c_mm1"}[model]][
+        2
+    ]
     prof = cProfile.Profile()
     prof.runcall(run_vega, 12345)
     pstats.Stats(prof).sort_stats("tottime").print_stats(12)
@@ -294,8 +346,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scale", type=float, default=1.0, help="model size factor (1: anchor's)")
     ap.add_argument("--json", metavar="PATH", help="also write the results as JSON ('-': stdout)")
     ap.add_argument("--profile", choices=["a", "b", "c"], help="cProfile vegasim on one model")
-    ap.add_argument("--analysis", action="store_true",
-                    help="model (a) also with float delays and against both heapq floors")
+    ap.add_argument(
+        "--analysis",
+        action="store_true",
+        help="model (a) also with float delays and against both heapq floors",
+    )
     args = ap.parse_args(argv)
     print(machine_line(), flush=True)
     if args.profile:

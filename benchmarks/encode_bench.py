@@ -32,8 +32,20 @@ from vegasim.machine import machine_line
 
 def run_once(preset: str, sets: list[str], codec: str) -> dict:
     out = Path(tempfile.mkdtemp(prefix="encbench-")) / "s.vega"
-    cmd = [sys.executable, "-m", "vegasim", "encode", preset,  # the preset's shipped scenario
-           "--out", str(out), "--force", "--no-progress", "--json", "--codec", codec]
+    cmd = [
+        sys.executable,
+        "-m",
+        "vegasim",
+        "encode",
+        preset,  # the preset's shipped scenario
+        "--out",
+        str(out),
+        "--force",
+        "--no-progress",
+        "--json",
+        "--codec",
+        codec,
+    ]
     for s in sets:
         cmd += ["--set", s]
     # Output to files, not pipes: a child whose output outgrows the pipe buffer would block
@@ -52,25 +64,40 @@ def run_once(preset: str, sets: list[str], codec: str) -> dict:
     res = [f["seconds"] for f in frames if f["kind"] == "residual"]
     enc = sum(f["seconds"] for f in frames)
     return {
-        "preset": preset, "codec": codec, "set": sets, "frames": s["frames"], "gaussians": s["gaussians"],
-        "total_s": t["total_s"], "encode_s": round(enc, 1),
+        "preset": preset,
+        "codec": codec,
+        "set": sets,
+        "frames": s["frames"],
+        "gaussians": s["gaussians"],
+        "total_s": t["total_s"],
+        "encode_s": round(enc, 1),
         "s_per_frame": round(t["total_s"] / s["frames"], 2),
         "s_per_frame_encode": round(enc / s["frames"], 2),
         "key_s_mean": round(statistics.mean(key), 1) if key else None,
         "residual_s_mean": round(statistics.mean(res), 2) if res else None,
         "dyn_s_total": round(sum(f.get("dyn_s", 0) for f in frames), 1),
         "cpu_s_per_frame": round(sum(f.get("cpu_s", 0) for f in frames) / s["frames"], 2),
-        "cpu_key_s_mean": round(statistics.mean([f["cpu_s"] for f in frames if f["kind"] == "key"]), 1) if key else None,
-        "cpu_residual_s_mean": round(statistics.mean([f["cpu_s"] for f in frames if f["kind"] == "residual"]), 2) if res else None,
+        "cpu_key_s_mean": round(
+            statistics.mean([f["cpu_s"] for f in frames if f["kind"] == "key"]), 1
+        )
+        if key
+        else None,
+        "cpu_residual_s_mean": round(
+            statistics.mean([f["cpu_s"] for f in frames if f["kind"] == "residual"]), 2
+        )
+        if res
+        else None,
         "user_sys_s": round(ru.ru_utime + ru.ru_stime, 1),
         "peak_rss_mb": round(ru.ru_maxrss / 1024, 0),
         "mb_per_frame": round(s["bytes_per_frame_mean"] / 1e6, 3),
         "mb_key": round(s["bytes_per_key_frame"] / 1e6, 3),
         "mb_residual": round(s["bytes_per_residual_frame"] / 1e6, 3),
         "compression_rate": round(s["compression_rate"], 4),
-        "psnr_mean": round(s["encoder_psnr_mean"], 2), "psnr_min": round(s["encoder_psnr_min"], 2),
+        "psnr_mean": round(s["encoder_psnr_mean"], 2),
+        "psnr_min": round(s["encoder_psnr_min"], 2),
         "ssim_mean": round(s["encoder_ssim_mean"], 4),
-        "key_frames": s["key_frames"], "gov_lengths": s["gov_lengths"],
+        "key_frames": s["key_frames"],
+        "gov_lengths": s["gov_lengths"],
         "dynamic_share": s["dynamic_share"],
         "dynamicity_report": s["dynamicity_report"],
         "bytes_by_part": s["bytes_by_part"],
@@ -99,7 +126,11 @@ def replan(stream: Path, lambdas: list[float], window: int, max_len: int) -> Non
 
     for lam in lambdas:
         p = plan_rd(m.n_frames, Replay(), lam=lam, window=window, max_len=max_len)
-        print(json.dumps({"lambda": lam, "gov_lengths": list(p.lengths), "key_frames": list(p.key_frames)}))
+        print(
+            json.dumps(
+                {"lambda": lam, "gov_lengths": list(p.lengths), "key_frames": list(p.key_frames)}
+            )
+        )
 
 
 def quant_sizes(stream: Path) -> None:
@@ -137,13 +168,24 @@ def quant_sizes(stream: Path) -> None:
     for mode, per, extra in (("none", 4, 0), ("fp16", 2, 0), ("int16", 2, ranges)):
         total = header + other + geom_elems * per + extra
         mean = total / m.n_frames
-        print(json.dumps({"quantize": mode, "mb_per_frame": round(mean / 1e6, 3),
-                          "residual_geometry_mb_per_frame": round((geom_elems * per + extra) / 1e6 / m.n_frames, 3),
-                          "compression_rate": round(1 - mean / ref, 4)}))
+        print(
+            json.dumps(
+                {
+                    "quantize": mode,
+                    "mb_per_frame": round(mean / 1e6, 3),
+                    "residual_geometry_mb_per_frame": round(
+                        (geom_elems * per + extra) / 1e6 / m.n_frames, 3
+                    ),
+                    "compression_rate": round(1 - mean / ref, 4),
+                }
+            )
+        )
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("presets", nargs="*", default=["court"])
     ap.add_argument("--set", action="append", default=[])
     ap.add_argument("--codec", default="vega")
@@ -164,7 +206,14 @@ def main() -> None:
     for preset in a.presets:
         runs = [run_once(preset, a.set, a.codec) for _ in range(a.repeats)]
         r = runs[-1]
-        for k in ("total_s", "s_per_frame", "s_per_frame_encode", "key_s_mean", "residual_s_mean", "peak_rss_mb"):
+        for k in (
+            "total_s",
+            "s_per_frame",
+            "s_per_frame_encode",
+            "key_s_mean",
+            "residual_s_mean",
+            "peak_rss_mb",
+        ):
             vals = [x[k] for x in runs if x[k] is not None]
             r[k] = statistics.median(vals) if vals else None
         r["repeats"] = a.repeats

@@ -92,8 +92,13 @@ def main() -> None:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     ap.add_argument("scenarios", nargs="*", default=["quickstart", "court", "kitchen"])
-    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                    help="scenario override for every scenario (e.g. scene.scale=0.5)")
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="scenario override for every scenario (e.g. scene.scale=0.5)",
+    )
     ap.add_argument("--threads", type=int, default=None)
     args = ap.parse_args()
     print(machine_line(), flush=True)
@@ -105,15 +110,19 @@ def main() -> None:
         r = measure(name, overrides, args.threads)
         print(r, flush=True)
         rows.append(r)
-    print("| preset | Gaussians | int8 vs fp32 (7-bit w) | max abs | 8-bit w | max abs | "
-          "fp32 vs SH | int8 vs SH (7-bit) | (8-bit) | ORT vs ref |")
+    print(
+        "| preset | Gaussians | int8 vs fp32 (7-bit w) | max abs | 8-bit w | max abs | "
+        "fp32 vs SH | int8 vs SH (7-bit) | (8-bit) | ORT vs ref |"
+    )
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in rows:
-        print(f"| {r['preset']} | {r['gaussians']:,} | {r['int8_vs_fp32_db']:.2f} dB | "
-              f"{r['int8_max_abs']:.3f} | {r['int8_8bit_vs_fp32_db']:.2f} dB | "
-              f"{r['int8_8bit_max_abs']:.3f} | {r['fp32_vs_sh_db']:.2f} dB | "
-              f"{r['int8_vs_sh_db']:.2f} dB | {r['int8_8bit_vs_sh_db']:.2f} dB | "
-              f"{r['ort_vs_reference_steps']:.0f} steps |")
+        print(
+            f"| {r['preset']} | {r['gaussians']:,} | {r['int8_vs_fp32_db']:.2f} dB | "
+            f"{r['int8_max_abs']:.3f} | {r['int8_8bit_vs_fp32_db']:.2f} dB | "
+            f"{r['int8_8bit_max_abs']:.3f} | {r['fp32_vs_sh_db']:.2f} dB | "
+            f"{r['int8_vs_sh_db']:.2f} dB | {r['int8_8bit_vs_sh_db']:.2f} dB | "
+            f"{r['ort_vs_reference_steps']:.0f} steps |"
+        )
 
 
 if __name__ == "__main__":

@@ -68,7 +68,7 @@ def _images(w: int, h: int, sigma: float):
     cam = Camera.look_at((0, 0, 0), (0, 0, 1), width=w, height=h, fov_x_deg=60, up=(0, -1, 0))
     g = surface_scene(GAUSSIANS, cam, seed=1, sigma_px=sigma)
     gt = render(g, cam).image
-    gt = (np.round(np.clip(gt, 0, 1) * 65535.0).astype(np.uint16).astype(np.float32) / 65535.0)
+    gt = np.round(np.clip(gt, 0, 1) * 65535.0).astype(np.uint16).astype(np.float32) / 65535.0
     img = render(g.take(np.flatnonzero(np.arange(g.n) % 3 != 0)), cam).image
     return g, cam, gt, img
 
@@ -111,10 +111,14 @@ def bench(w: int, h: int, sigma: float, repeats: int) -> dict:
     _timed(res, "reference_alloc", lambda: M.reference(gt), repeats)
     res["reference_load_ms"], res["reference_mb"] = _load_terms_ms(ref, repeats)
     res["fused_over_render"] = res["fused_ms"] / res["render_ms"]
-    res["fused_plus_reference_over_render"] = (res["fused_ms"] + res["reference_ms"]) / res["render_ms"]
+    res["fused_plus_reference_over_render"] = (res["fused_ms"] + res["reference_ms"]) / res[
+        "render_ms"
+    ]
     res["separate_over_fused"] = res["separate_ms"] / res["fused_ms"]
     res["cpu_fused_over_render"] = res["fused_cpu_ms"] / res["render_cpu_ms"]
-    res["cpu_fused_plus_reference_over_render"] = (res["fused_cpu_ms"] + res["reference_cpu_ms"]) / res["render_cpu_ms"]
+    res["cpu_fused_plus_reference_over_render"] = (
+        res["fused_cpu_ms"] + res["reference_cpu_ms"]
+    ) / res["render_cpu_ms"]
     res["psnr_db"], res["ssim"], res["delta_e"] = fused[:3]
     res["diff_vs_separate"] = [abs(a - b) for a, b in zip(fused[:3], old)]
     res["load_after"] = round(os.getloadavg()[0], 2)
@@ -122,30 +126,46 @@ def bench(w: int, h: int, sigma: float, repeats: int) -> dict:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--quick", action="store_true", help="3 repeats instead of 7")
     args = ap.parse_args()
     print(machine_line(), flush=True)
     from vegasim._jit import num_threads
 
-    print(f"numba threads {num_threads()}, NUMBA_CACHE_DIR {os.environ.get('NUMBA_CACHE_DIR')}", flush=True)
+    print(
+        f"numba threads {num_threads()}, NUMBA_CACHE_DIR {os.environ.get('NUMBA_CACHE_DIR')}",
+        flush=True,
+    )
     repeats = 3 if args.quick else 7
     for (w, h), sigma in SIZES.items():
         r = bench(w, h, sigma, repeats)
-        print(f"{r['size']} ({r['gaussians']} Gaussians), load {r['load_before']} -> {r['load_after']}")
-        print(f"  render {r['render_ms']:.1f} ms | separate {r['separate_ms']:.1f} ms (PSNR {r['psnr_ms']:.1f}, "
-              f"SSIM {r['ssim_ms']:.1f}, ΔE fast {r['delta_e_fast_ms']:.1f}) | fused {r['fused_ms']:.1f} ms "
-              f"({r['fused_maps_ms']:.1f} with maps) | reference {r['reference_ms']:.1f} ms "
-              f"({r['reference_alloc_ms']:.1f} in fresh arrays; read back {r['reference_load_ms']:.1f} ms, "
-              f"{r['reference_mb']:.1f} MB)")
-        print(f"  fused / render {r['fused_over_render']:.2f}, (fused + reference) / render "
-              f"{r['fused_plus_reference_over_render']:.2f}, separate / fused {r['separate_over_fused']:.1f}x")
-        print(f"  CPU ms (all threads): render {r['render_cpu_ms']:.1f} | separate {r['separate_cpu_ms']:.1f} | "
-              f"fused {r['fused_cpu_ms']:.1f} | reference {r['reference_cpu_ms']:.1f}; fused / render "
-              f"{r['cpu_fused_over_render']:.2f}, (fused + reference) / render "
-              f"{r['cpu_fused_plus_reference_over_render']:.2f}")
-        print(f"  PSNR {r['psnr_db']:.4f} dB, SSIM {r['ssim']:.6f}, ΔE {r['delta_e']:.5f}; |fused - separate| "
-              + ", ".join(f"{d:.1e}" for d in r["diff_vs_separate"]), flush=True)
+        print(
+            f"{r['size']} ({r['gaussians']} Gaussians), load {r['load_before']} -> {r['load_after']}"
+        )
+        print(
+            f"  render {r['render_ms']:.1f} ms | separate {r['separate_ms']:.1f} ms (PSNR {r['psnr_ms']:.1f}, "
+            f"SSIM {r['ssim_ms']:.1f}, ΔE fast {r['delta_e_fast_ms']:.1f}) | fused {r['fused_ms']:.1f} ms "
+            f"({r['fused_maps_ms']:.1f} with maps) | reference {r['reference_ms']:.1f} ms "
+            f"({r['reference_alloc_ms']:.1f} in fresh arrays; read back {r['reference_load_ms']:.1f} ms, "
+            f"{r['reference_mb']:.1f} MB)"
+        )
+        print(
+            f"  fused / render {r['fused_over_render']:.2f}, (fused + reference) / render "
+            f"{r['fused_plus_reference_over_render']:.2f}, separate / fused {r['separate_over_fused']:.1f}x"
+        )
+        print(
+            f"  CPU ms (all threads): render {r['render_cpu_ms']:.1f} | separate {r['separate_cpu_ms']:.1f} | "
+            f"fused {r['fused_cpu_ms']:.1f} | reference {r['reference_cpu_ms']:.1f}; fused / render "
+            f"{r['cpu_fused_over_render']:.2f}, (fused + reference) / render "
+            f"{r['cpu_fused_plus_reference_over_render']:.2f}"
+        )
+        print(
+            f"  PSNR {r['psnr_db']:.4f} dB, SSIM {r['ssim']:.6f}, ΔE {r['delta_e']:.5f}; |fused - separate| "
+            + ", ".join(f"{d:.1e}" for d in r["diff_vs_separate"]),
+            flush=True,
+        )
         print(f"  exact: {r['psnr_db']!r} {r['ssim']!r} {r['delta_e']!r}", flush=True)
 
 

@@ -45,8 +45,8 @@ STREAM: str | None = None  # --stream: play this encoded stream folder instead o
 
 def _content(name: str, approx: bool, overrides: dict | None = None):
     """(scenario, layout, cameras, stream, scene) for a scenario."""
-    from vegasim.player import Cameras, open_stream, viewpoint_of
     from vegasim.playback.content import layout_from_reader, layout_from_scene
+    from vegasim.player import Cameras, open_stream, viewpoint_of
     from vegasim.scenario import load_scenario
     from vegasim.scene import build_scene
 
@@ -56,7 +56,10 @@ def _content(name: str, approx: bool, overrides: dict | None = None):
     if approx:
         import pickle
 
-        cache = Path(os.environ.get("TMPDIR", "/tmp")) / f"vegasim-approx-{name}-{scene.content_hash()}.pkl"
+        cache = (
+            Path(os.environ.get("TMPDIR", "/tmp"))
+            / f"vegasim-approx-{name}-{scene.content_hash()}.pkl"
+        )
         if cache.exists():
             layout = pickle.loads(cache.read_bytes())
         else:
@@ -100,10 +103,24 @@ def _engine_once(sc, layout, cams, *, trace_path=None, csv_dir=None, sink=None):
     dev = build_device(env, profile, config, seed=sc.seed, jitter=sc.device.jitter)
     cols = FrameColumns(*record_processors(profile))
     if sink is None:
-        sink = CsvSink(Path(csv_dir) / "frames.csv", Path(csv_dir) / "objects.csv", cols) if csv_dir else NullSink()
+        sink = (
+            CsvSink(Path(csv_dir) / "frames.csv", Path(csv_dir) / "objects.csv", cols)
+            if csv_dir
+            else NullSink()
+        )
     trace = TraceWriter(trace_path, process_name="bench") if trace_path else NullTrace()
-    eng = Engine(env, dev, layout, policy, cams, PlayerSettings.from_scenario(sc), bw, seed=sc.seed,
-                 sink=sink, trace=trace)
+    eng = Engine(
+        env,
+        dev,
+        layout,
+        policy,
+        cams,
+        PlayerSettings.from_scenario(sc),
+        bw,
+        seed=sc.seed,
+        sink=sink,
+        trace=trace,
+    )
     t = time.perf_counter()
     stats = eng.run()
     dt = time.perf_counter() - t
@@ -131,9 +148,11 @@ def cmd_timeline(a: argparse.Namespace) -> None:
                 ts.append(dt)
         med = statistics.median(ts)
         rows[label] = med
-        print(f"{a.scenario} {a.policy} timeline ({label}): median {med * 1e3:.1f} ms over {a.repeats} "
-              f"(min {min(ts) * 1e3:.1f}) for {stats.frames_shown} shown frames of {video_s:.1f} s video: "
-              f"{video_s / med:.0f}x real time")
+        print(
+            f"{a.scenario} {a.policy} timeline ({label}): median {med * 1e3:.1f} ms over {a.repeats} "
+            f"(min {min(ts) * 1e3:.1f}) for {stats.frames_shown} shown frames of {video_s:.1f} s video: "
+            f"{video_s / med:.0f}x real time"
+        )
 
 
 class ResourceLanes:
@@ -178,8 +197,13 @@ class ResourceLanes:
         run.act_ns[name] = run.act_ns.get(name, 0) + dur
         run.est_ns[name] = run.est_ns.get(name, 0) + t.est_ns
         if self.tracing:
-            self.trace.slice(t.track, t.task, t.start_ns, t.end_ns,
-                             {"frame": t.frame, "object": t.obj, "gaussians": t.gaussians})
+            self.trace.slice(
+                t.track,
+                t.task,
+                t.start_ns,
+                t.end_ns,
+                {"frame": t.frame, "object": t.obj, "gaussians": t.gaussians},
+            )
         t.then(t)
 
     def flush_counters(self):
@@ -224,13 +248,17 @@ def cmd_lanes(a: argparse.Namespace) -> None:
     base = statistics.median(ts["lane heap"])
     for label, xs in ts.items():
         med = statistics.median(xs)
-        print(f"{a.scenario} {a.policy} timeline on {label}: CPU median {med * 1e3:.1f} ms over {a.repeats} "
-              f"(min {min(xs) * 1e3:.1f}), {med / base:.2f}x the lane heap")
+        print(
+            f"{a.scenario} {a.policy} timeline on {label}: CPU median {med * 1e3:.1f} ms over {a.repeats} "
+            f"(min {min(xs) * 1e3:.1f}), {med / base:.2f}x the lane heap"
+        )
     first = next((i for i, (x, y) in enumerate(zip(heap.rows, res.rows)) if x != y), None)
     lat = [statistics.mean((r[2] - r[0]) / 1e6 for r in k.rows) for k in (heap, res)]
-    print(f"shown frames: {len(heap.rows)} on the lane heap, {len(res.rows)} on PriorityResource; "
-          f"{differ} differ in start, decision or end time or objects computed (the first: frame {first}); "
-          f"mean latency {lat[0]:.3f} and {lat[1]:.3f} ms")
+    print(
+        f"shown frames: {len(heap.rows)} on the lane heap, {len(res.rows)} on PriorityResource; "
+        f"{differ} differ in start, decision or end time or objects computed (the first: frame {first}); "
+        f"mean latency {lat[0]:.3f} and {lat[1]:.3f} ms"
+    )
 
 
 def cmd_ab(a: argparse.Namespace) -> None:
@@ -243,10 +271,25 @@ def cmd_ab(a: argparse.Namespace) -> None:
     here = str(ROOT)
     workers = {}
     for label, tree in (("old", str(Path(a.old).resolve())), ("new", here)):
-        cmd = [sys.executable, __file__, "_ab", "--tree", tree, "--scenario", a.scenario, "--policy", a.policy]
+        cmd = [
+            sys.executable,
+            __file__,
+            "_ab",
+            "--tree",
+            tree,
+            "--scenario",
+            a.scenario,
+            "--policy",
+            a.policy,
+        ]
         cmd += ["--approx"] if a.approx else []
-        w = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
-                             env={**os.environ, "PYTHONPATH": tree})
+        w = subprocess.Popen(
+            cmd,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+            env={**os.environ, "PYTHONPATH": tree},
+        )
         line = w.stdout.readline().strip()
         if not line.startswith("ready"):
             sys.exit(f"{label} worker ({tree}) did not start")
@@ -274,9 +317,11 @@ def cmd_ab(a: argparse.Namespace) -> None:
         for clock in ("cpu", "wall"):
             o, n = [x[clock] for x in r["old"]], [x[clock] for x in r["new"]]
             ratio = statistics.median(b / x for x, b in zip(o, n, strict=True))
-            print(f"{a.scenario} {a.policy} timeline ({mode}, {clock}): old median {statistics.median(o) * 1e3:.1f} ms "
-                  f"(min {min(o) * 1e3:.1f}), new {statistics.median(n) * 1e3:.1f} ms (min {min(n) * 1e3:.1f}); "
-                  f"new/old {ratio:.3f} (median of the paired ratios)")
+            print(
+                f"{a.scenario} {a.policy} timeline ({mode}, {clock}): old median {statistics.median(o) * 1e3:.1f} ms "
+                f"(min {min(o) * 1e3:.1f}), new {statistics.median(n) * 1e3:.1f} ms (min {min(n) * 1e3:.1f}); "
+                f"new/old {ratio:.3f} (median of the paired ratios)"
+            )
 
 
 def cmd_ab_worker(a: argparse.Namespace) -> None:
@@ -289,7 +334,9 @@ def cmd_ab_worker(a: argparse.Namespace) -> None:
 
     if not str(Path(vegasim.__file__).resolve()).startswith(a.tree):
         sys.exit(f"vegasim comes from {vegasim.__file__}, not {a.tree}")
-    spec = importlib.util.spec_from_file_location("tree_bench", Path(a.tree) / "benchmarks" / "player_bench.py")
+    spec = importlib.util.spec_from_file_location(
+        "tree_bench", Path(a.tree) / "benchmarks" / "player_bench.py"
+    )
     tb = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(tb)
     sc, layout, cams, _, _ = tb._content(a.scenario, a.approx, {"player.policy": a.policy})
@@ -298,7 +345,11 @@ def cmd_ab_worker(a: argparse.Namespace) -> None:
     print(f"ready {machine_line()}", flush=True)
     for line in sys.stdin:
         with tempfile.TemporaryDirectory() as d:
-            kw = {} if line.strip() == "des only" else {"csv_dir": d, "trace_path": Path(d) / "trace.json"}
+            kw = (
+                {}
+                if line.strip() == "des only"
+                else {"csv_dir": d, "trace_path": Path(d) / "trace.json"}
+            )
             c = time.process_time()
             dt, _ = tb._engine_once(sc, layout, cams, **kw)
             cpu = time.process_time() - c
@@ -307,9 +358,14 @@ def cmd_ab_worker(a: argparse.Namespace) -> None:
 
 def cmd_memory(a: argparse.Namespace) -> None:
     for n in a.frames:
-        out = subprocess.run([sys.executable, __file__, "_mem", "--scenario", a.scenario, "--frames", str(n)]
-                             + (["--approx"] if a.approx else []) + (["--stream", a.stream] if a.stream else []),
-                             capture_output=True, text=True, check=True)
+        out = subprocess.run(
+            [sys.executable, __file__, "_mem", "--scenario", a.scenario, "--frames", str(n)]
+            + (["--approx"] if a.approx else [])
+            + (["--stream", a.stream] if a.stream else []),
+            capture_output=True,
+            text=True,
+            check=True,
+        )
         print(out.stdout.strip())
 
 
@@ -323,8 +379,14 @@ def cmd_mem_child(a: argparse.Namespace) -> None:
     loops = -(-a.frames // layout.n_frames)
     fast = Path(os.environ.get("TMPDIR", "/tmp")) / "vegasim-bw-fast.csv"
     fast.write_text("time_s,mbps\n0,100000\n")  # the link is not what this measures
-    sc = sc.with_overrides({"player.loops": loops, "player.max_fps": layout.fps, "player.policy": "vega",
-                            "network.trace": str(fast)})
+    sc = sc.with_overrides(
+        {
+            "player.loops": loops,
+            "player.max_fps": layout.fps,
+            "player.policy": "vega",
+            "network.trace": str(fast),
+        }
+    )
     samples = {}
     shown = [0]
 
@@ -340,9 +402,11 @@ def cmd_mem_child(a: argparse.Namespace) -> None:
         s = play(sc, rd, render=False, layout=layout, cameras=cams, on_frame=on_frame)
         dt = time.perf_counter() - t
         size = sum(p.stat().st_size for p in rd.tmp.iterdir()) / 2**20
-    print(f"{a.scenario}: {s['frames_shown']} shown frames ({loops} loops) in {dt:.1f} s; RSS before {before:.0f} MB, "
-          + ", ".join(f"at frame {k}: {v:.0f} MB" for k, v in sorted(samples.items()))
-          + f"; peak {_peak_mb():.0f} MB; run directory {size:.0f} MB")
+    print(
+        f"{a.scenario}: {s['frames_shown']} shown frames ({loops} loops) in {dt:.1f} s; RSS before {before:.0f} MB, "
+        + ", ".join(f"at frame {k}: {v:.0f} MB" for k, v in sorted(samples.items()))
+        + f"; peak {_peak_mb():.0f} MB; run directory {size:.0f} MB"
+    )
 
 
 def cmd_full(a: argparse.Namespace) -> None:
@@ -357,19 +421,42 @@ def cmd_full(a: argparse.Namespace) -> None:
             if label is None:
                 continue
             t = time.perf_counter()
-            r = run_scenario(sc, out=Path(d) / "run", render=True, stream=stream, scene=scene, layout=layout,
-                             cameras=cams)
+            r = run_scenario(
+                sc,
+                out=Path(d) / "run",
+                render=True,
+                stream=stream,
+                scene=scene,
+                layout=layout,
+                cameras=cams,
+            )
             dt = time.perf_counter() - t
             s = r.summary
             w = s["wall"]
-            print(f"{a.scenario} {a.policy} full run ({label}): {dt:.1f} s wall, {s['frames_shown']} frames, "
-                  f"PSNR {s['psnr_mean']:.2f} dB; peak RSS {_peak_mb():.0f} MB")
-            print("  where the time goes: " + ", ".join(f"{k[5:]} {v:.1f}" for k, v in w.items() if k.endswith("_s")))
+            print(
+                f"{a.scenario} {a.policy} full run ({label}): {dt:.1f} s wall, {s['frames_shown']} frames, "
+                f"PSNR {s['psnr_mean']:.2f} dB; peak RSS {_peak_mb():.0f} MB"
+            )
+            print(
+                "  where the time goes: "
+                + ", ".join(f"{k[5:]} {v:.1f}" for k, v in w.items() if k.endswith("_s"))
+            )
 
 
-PAPER_KEYS = ("fps", "deadline_met_ratio", "latency_p50_ms", "latency_p95_ms", "objects_computed_mean", "psnr_mean",
-              "ssim_mean", "delta_e2000_mean", "psnr_fresh_mean", "scheduling_loss_psnr_db", "stall_count",
-              "energy_per_frame_mj")
+PAPER_KEYS = (
+    "fps",
+    "deadline_met_ratio",
+    "latency_p50_ms",
+    "latency_p95_ms",
+    "objects_computed_mean",
+    "psnr_mean",
+    "ssim_mean",
+    "delta_e2000_mean",
+    "psnr_fresh_mean",
+    "scheduling_loss_psnr_db",
+    "stall_count",
+    "energy_per_frame_mj",
+)
 
 
 def cmd_paper(a: argparse.Namespace) -> None:
@@ -387,15 +474,27 @@ def cmd_paper(a: argparse.Namespace) -> None:
     out = open(a.out, "a") if a.out else None
     over0 = dict(json.loads(a.set)) if a.set else {}
     with tempfile.TemporaryDirectory() as d:
+
         def go(name, content, **over):
             sc, layout, cams, stream, scene = content
             over = {**over0, **over}
             s2 = sc.with_overrides({**over, "output.trace": False})
             t = time.perf_counter()
-            r = run_scenario(s2, out=Path(d) / "r", render=a.quality, stream=stream, scene=scene, layout=layout,
-                             cameras=None if any(k.startswith("viewpoint.") for k in over) else cams)
-            row = {"scenario": name, **over, **{k: r.summary.get(k) for k in PAPER_KEYS},
-                   "wall_s": round(time.perf_counter() - t, 1)}
+            r = run_scenario(
+                s2,
+                out=Path(d) / "r",
+                render=a.quality,
+                stream=stream,
+                scene=scene,
+                layout=layout,
+                cameras=None if any(k.startswith("viewpoint.") for k in over) else cams,
+            )
+            row = {
+                "scenario": name,
+                **over,
+                **{k: r.summary.get(k) for k in PAPER_KEYS},
+                "wall_s": round(time.perf_counter() - t, 1),
+            }
             print(json.dumps(row), flush=True)
             if out:
                 out.write(json.dumps(row) + "\n")
@@ -407,25 +506,66 @@ def cmd_paper(a: argparse.Namespace) -> None:
             if not a.quality:
                 for dev in devices:
                     for cull in (True, False):
-                        go(name, content, **{"player.policy": "all", "device.name": dev, "player.early_cull": cull})
+                        go(
+                            name,
+                            content,
+                            **{
+                                "player.policy": "all",
+                                "device.name": dev,
+                                "player.early_cull": cull,
+                            },
+                        )
                     for cfg in ("cpu", "cpu+gpu", "cpu+gpu+npu"):
-                        for pol in ("vega", "random", "critical", "optimal", "dyn-only", "prox-only"):
-                            go(name, content, **{"player.policy": pol, "device.name": dev, "device.config": cfg})
+                        for pol in (
+                            "vega",
+                            "random",
+                            "critical",
+                            "optimal",
+                            "dyn-only",
+                            "prox-only",
+                        ):
+                            go(
+                                name,
+                                content,
+                                **{"player.policy": pol, "device.name": dev, "device.config": cfg},
+                            )
                 continue
             q = {"player.vsync_hz": 60.0}
             for dev in devices:
                 for trace in a.traces or [None]:
-                    if trace and trace.startswith("gen:"):  # a generated viewpoint (orbit, walk, seated)
+                    if trace and trace.startswith(
+                        "gen:"
+                    ):  # a generated viewpoint (orbit, walk, seated)
                         vt = {"viewpoint.trace": "", "viewpoint.generator": trace[4:]}
                     else:
                         vt = {"viewpoint.trace": trace} if trace else {}
                     for seed in range(a.seeds):
                         for pol in ("vega", "random"):
-                            go(name, content, **{**q, **vt, "player.policy": pol, "device.name": dev, "seed": seed})
+                            go(
+                                name,
+                                content,
+                                **{
+                                    **q,
+                                    **vt,
+                                    "player.policy": pol,
+                                    "device.name": dev,
+                                    "seed": seed,
+                                },
+                            )
                 for pol in a.policies:
                     go(name, content, **{**q, "player.policy": pol, "device.name": dev, "seed": 0})
                 for cfg in ("cpu", "cpu+gpu"):
-                    go(name, content, **{**q, "player.policy": "vega", "device.name": dev, "device.config": cfg, "seed": 0})
+                    go(
+                        name,
+                        content,
+                        **{
+                            **q,
+                            "player.policy": "vega",
+                            "device.name": dev,
+                            "device.config": cfg,
+                            "seed": 0,
+                        },
+                    )
     if out:
         out.close()
 
@@ -446,22 +586,40 @@ def cmd_table(a: argparse.Namespace) -> None:
         print(f"| {r['scenario']} | " + " | ".join(cells) + " |")
     pairs: dict = {}
     for r in rows:
-        if r.get("player.policy") in ("vega", "random") and r.get("psnr_mean") is not None and "device.config" not in r:
-            k = (r["scenario"], r.get("device.name"), r.get("viewpoint.trace") or r.get("viewpoint.generator", "default"),
-                 r.get("seed", 0))
+        if (
+            r.get("player.policy") in ("vega", "random")
+            and r.get("psnr_mean") is not None
+            and "device.config" not in r
+        ):
+            k = (
+                r["scenario"],
+                r.get("device.name"),
+                r.get("viewpoint.trace") or r.get("viewpoint.generator", "default"),
+                r.get("seed", 0),
+            )
             pairs.setdefault(k, {})[r["player.policy"]] = r["psnr_mean"]
-    gaps = [(k, v["vega"] - v["random"]) for k, v in sorted(pairs.items()) if {"vega", "random"} <= set(v)]
+    gaps = [
+        (k, v["vega"] - v["random"])
+        for k, v in sorted(pairs.items())
+        if {"vega", "random"} <= set(v)
+    ]
     if gaps:
-        print("\n| scenario | device | viewpoint | seed | vega − random PSNR (dB) |\n|---|---|---|---|---:|")
+        print(
+            "\n| scenario | device | viewpoint | seed | vega − random PSNR (dB) |\n|---|---|---|---|---:|"
+        )
         for (sc_, dev, tr, seed), g in gaps:
             print(f"| {sc_} | {dev} | {Path(str(tr)).stem} | {seed} | {g:+.3f} |")
         vals = [g for _, g in gaps]
-        print(f"\nmean {statistics.mean(vals):+.3f} dB, min {min(vals):+.3f}, max {max(vals):+.3f}, "
-              f"vega ahead in {sum(g > 0 for g in vals)} of {len(vals)}")
+        print(
+            f"\nmean {statistics.mean(vals):+.3f} dB, min {min(vals):+.3f}, max {max(vals):+.3f}, "
+            f"vega ahead in {sum(g > 0 for g in vals)} of {len(vals)}"
+        )
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     sub = p.add_subparsers(dest="cmd", required=True)
     t = sub.add_parser("timeline")
     t.add_argument("--scenario", default="court")
@@ -472,7 +630,9 @@ def main() -> None:
     ln.add_argument("--policy", default="vega")
     ln.add_argument("--repeats", type=int, default=7)
     ab = sub.add_parser("ab")
-    ab.add_argument("--old", required=True, help="the other checkout (e.g. `git worktree add /tmp/old HEAD~3`)")
+    ab.add_argument(
+        "--old", required=True, help="the other checkout (e.g. `git worktree add /tmp/old HEAD~3`)"
+    )
     ab.add_argument("--scenario", default="court")
     ab.add_argument("--policy", default="vega")
     ab.add_argument("--pairs", type=int, default=30)
@@ -489,29 +649,54 @@ def main() -> None:
     f = sub.add_parser("full")
     f.add_argument("--scenario", default="court")
     f.add_argument("--policy", default="vega")
-    f.add_argument("--cold", action="store_true", help="also time a run with an empty ground-truth cache first")
+    f.add_argument(
+        "--cold", action="store_true", help="also time a run with an empty ground-truth cache first"
+    )
     q = sub.add_parser("paper")
     q.add_argument("--scenarios", nargs="+", default=["kitchen", "court"])
     q.add_argument("--seeds", type=int, default=3)
-    q.add_argument("--quality", action="store_true", help="the rendering grid (else the timeline grid)")
+    q.add_argument(
+        "--quality", action="store_true", help="the rendering grid (else the timeline grid)"
+    )
     q.add_argument("--traces", nargs="*", help="viewpoint traces for the vega/random comparison")
-    q.add_argument("--set", help="scenario overrides as a JSON object, e.g. the fast-encode settings")
+    q.add_argument(
+        "--set", help="scenario overrides as a JSON object, e.g. the fast-encode settings"
+    )
     q.add_argument("--out", help="append the rows (JSON lines) to this file")
     q.add_argument("--devices", nargs="+", default=["galaxy-s24", "galaxy-s25"])
-    q.add_argument("--policies", nargs="+", default=["critical", "optimal", "dyn-only", "prox-only"],
-                   help="quality grid: the policies run once (seed 0) beside vega and random")
+    q.add_argument(
+        "--policies",
+        nargs="+",
+        default=["critical", "optimal", "dyn-only", "prox-only"],
+        help="quality grid: the policies run once (seed 0) beside vega and random",
+    )
     tb = sub.add_parser("table")
     tb.add_argument("file")
     for s in (t, ln, ab, abw, m, c, f, q):
-        s.add_argument("--approx", action="store_true", help="the scene's approximate layout, no encoded stream")
-        s.add_argument("--stream", help="an encoded stream folder to play (instead of the encoder's cache)")
+        s.add_argument(
+            "--approx",
+            action="store_true",
+            help="the scene's approximate layout, no encoded stream",
+        )
+        s.add_argument(
+            "--stream", help="an encoded stream folder to play (instead of the encoder's cache)"
+        )
     a = p.parse_args()
     if a.cmd != "_ab":  # a worker's first line is its "ready"
         print(machine_line(), flush=True)
     global STREAM
     STREAM = getattr(a, "stream", None)
-    {"timeline": cmd_timeline, "lanes": cmd_lanes, "ab": cmd_ab, "_ab": cmd_ab_worker, "memory": cmd_memory, "_mem": cmd_mem_child, "full": cmd_full,
-     "paper": cmd_paper, "table": cmd_table}[a.cmd](a)
+    {
+        "timeline": cmd_timeline,
+        "lanes": cmd_lanes,
+        "ab": cmd_ab,
+        "_ab": cmd_ab_worker,
+        "memory": cmd_memory,
+        "_mem": cmd_mem_child,
+        "full": cmd_full,
+        "paper": cmd_paper,
+        "table": cmd_table,
+    }[a.cmd](a)
 
 
 if __name__ == "__main__":

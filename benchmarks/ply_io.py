@@ -54,7 +54,9 @@ def main() -> None:
         size = path.stat().st_size
         print(f"{a.n:,} Gaussians, SH degree 3 + object_id: {size / 1e6:.1f} MB per file")
         med, best = _timeit(lambda: write_ply(path, g), a.repeats)
-        print(f"{'write_ply':<28} median {med:8.1f} ms   min {best:8.1f} ms   {size / 1e6 / (med / 1e3):6.0f} MB/s")
+        print(
+            f"{'write_ply':<28} median {med:8.1f} ms   min {best:8.1f} ms   {size / 1e6 / (med / 1e3):6.0f} MB/s"
+        )
         read_ply(path)  # loads the decode kernel (numba) once, as any process does
         # Full and raw reads alternate, so that the machine's load hits both alike.
         times: dict[str, list[float]] = {"read_ply": [], "read_ply_raw": []}
@@ -65,7 +67,9 @@ def main() -> None:
                 times[label].append(time.perf_counter() - t)
         for label, ts in times.items():
             med, best = statistics.median(ts) * 1e3, min(ts) * 1e3
-            print(f"{label:<28} median {med:8.1f} ms   min {best:8.1f} ms   {size / 1e6 / (med / 1e3):6.0f} MB/s")
+            print(
+                f"{label:<28} median {med:8.1f} ms   min {best:8.1f} ms   {size / 1e6 / (med / 1e3):6.0f} MB/s"
+            )
         ratio = statistics.median(times["read_ply"]) / statistics.median(times["read_ply_raw"])
         print(f"{'read_ply / read_ply_raw':<28} {ratio:.2f}")
         for k in range(1, 4):

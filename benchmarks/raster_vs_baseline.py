@@ -81,7 +81,19 @@ def _baseline_arrays(base, ply: Path):
     for j, k in enumerate(names):
         raw[:, j] = props[k]
     col = {k: j for j, k in enumerate(names)}
-    keys = ["x", "y", "z", "opacity", "scale_0", "scale_1", "scale_2", "rot_0", "rot_1", "rot_2", "rot_3"]
+    keys = [
+        "x",
+        "y",
+        "z",
+        "opacity",
+        "scale_0",
+        "scale_1",
+        "scale_2",
+        "rot_0",
+        "rot_1",
+        "rot_2",
+        "rot_3",
+    ]
     k1 = sum(k.startswith("f_rest_") for k in names) // 3
     sh = [[col[f"f_dc_{c}"]] + [col[f"f_rest_{c * k1 + j}"] for j in range(k1)] for c in range(3)]
     return raw, np.array([col[k] for k in keys], np.int64), np.array(sh, np.int64)
@@ -125,7 +137,9 @@ def run_case(base, name: str, repeats: int, tmp: Path) -> dict:
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--repeats", type=int, default=11)
     ap.add_argument("--only", help="run the cases whose name contains this")
     a = ap.parse_args()

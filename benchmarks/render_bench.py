@@ -25,9 +25,9 @@ import sys
 import tempfile
 import time
 
-from vegasim.machine import machine_line
-
 import numpy as np
+
+from vegasim.machine import machine_line
 
 CASES = {
     # name: (Gaussians, width, height, median sigma in px)
@@ -76,13 +76,20 @@ def case_fast(name: str, repeats: int) -> dict:
         for k, v in out.stats["timings_ms"].items():
             stages[k].append(v)
     res = {
-        "case": name, "gaussians": n, "size": f"{w}x{h}", "sigma_px": sigma,
-        "n_drawn": out.stats["n_drawn"], "tile_pairs": out.stats["tile_pairs"],
-        "blends": out.stats["blends"], "blends_per_pixel": out.stats["blends"] / (w * h),
-        "total_ms": float(np.median(totals)), "total_min_ms": float(np.min(totals)),
+        "case": name,
+        "gaussians": n,
+        "size": f"{w}x{h}",
+        "sigma_px": sigma,
+        "n_drawn": out.stats["n_drawn"],
+        "tile_pairs": out.stats["tile_pairs"],
+        "blends": out.stats["blends"],
+        "blends_per_pixel": out.stats["blends"] / (w * h),
+        "total_ms": float(np.median(totals)),
+        "total_min_ms": float(np.min(totals)),
         "cpu_ms": float(np.median(cpu)),
         **{f"{k}_ms": float(np.median(v)) for k, v in stages.items()},
-        "rss_scene_mb": rss_scene, "peak_rss_fast_mb": _peak_mb(),
+        "rss_scene_mb": rss_scene,
+        "peak_rss_fast_mb": _peak_mb(),
     }
     res["blends_per_s"] = res["blends"] / (res["blend_ms"] / 1e3)
     if w * h <= 640 * 360:
@@ -122,8 +129,10 @@ def case_twin_grad(repeats: int) -> dict:
         cam = _camera(1280, 720).with_size(320, 180)
         fwd, bwd = [], []
         for _ in range(repeats + 1):
-            ps = [torch.tensor(np.array(a), requires_grad=True)
-                  for a in (g.means, g.quats, g.scales, g.opacities, g.sh)]
+            ps = [
+                torch.tensor(np.array(a), requires_grad=True)
+                for a in (g.means, g.quats, g.scales, g.opacities, g.sh)
+            ]
             t0 = time.perf_counter()
             out = rasterize_torch(*ps, cam)
             t1 = time.perf_counter()
@@ -132,8 +141,10 @@ def case_twin_grad(repeats: int) -> dict:
             fwd.append((t1 - t0) * 1e3)
             bwd.append((t2 - t1) * 1e3)
         res[f"{n // 1000}k"] = {
-            "forward_ms": float(np.median(fwd[1:])), "backward_ms": float(np.median(bwd[1:])),
-            "n_drawn": out["stats"]["n_drawn"], "blends": out["stats"]["blends"],
+            "forward_ms": float(np.median(fwd[1:])),
+            "backward_ms": float(np.median(bwd[1:])),
+            "n_drawn": out["stats"]["n_drawn"],
+            "blends": out["stats"]["blends"],
         }
     res["peak_rss_mb"] = _peak_mb()
     return res
@@ -176,7 +187,9 @@ def case_jit() -> dict:
         env = {**os.environ, "VEGASIM_CACHE": tmp}
         env.pop("NUMBA_CACHE_DIR", None)
         for label in ("cold", "cached"):
-            out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+            out = subprocess.run(
+                [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+            )
             imp, first = (float(x) for x in out.stdout.split())
             res[f"{label}_first_render_ms"] = first
             res[f"{label}_import_ms"] = imp
@@ -184,7 +197,9 @@ def case_jit() -> dict:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--quick", action="store_true", help="fewer repeats")
     ap.add_argument("--only", help="run one case (substring of its name)")
     ap.add_argument("--child", help=argparse.SUPPRESS)

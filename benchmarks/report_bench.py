@@ -69,10 +69,14 @@ def main() -> int:
         res = build_report(dirs, out)
         times.append(time.perf_counter() - t)
         cpu.append(time.process_time() - c)
-    print(f"{len(dirs)} runs, {len(res.figures)} figures, report.html {res.html.stat().st_size / 1e6:.1f} MB")
-    print(f"build_report: median {statistics.median(times):.2f} s over {args.repeats} (min {min(times):.2f}, "
-          f"max {max(times):.2f}); CPU time median {statistics.median(cpu):.2f} s "
-          "(wall ≈ CPU on an idle machine: the report is single-threaded)")
+    print(
+        f"{len(dirs)} runs, {len(res.figures)} figures, report.html {res.html.stat().st_size / 1e6:.1f} MB"
+    )
+    print(
+        f"build_report: median {statistics.median(times):.2f} s over {args.repeats} (min {min(times):.2f}, "
+        f"max {max(times):.2f}); CPU time median {statistics.median(cpu):.2f} s "
+        "(wall ≈ CPU on an idle machine: the report is single-threaded)"
+    )
     for name, ts in h.times.items():
         print(f"  {name:20s} {statistics.median(ts):6.2f} s")
     return 0

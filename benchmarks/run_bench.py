@@ -64,8 +64,11 @@ print("RESULT " + json.dumps({"wall": r.summary["wall"], "psnr_mean": r.summary.
 
 def _worktree(rev: str, parent: Path) -> Path:
     tree = parent / f"tree-{rev}"
-    p = subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(tree), rev],
-                       capture_output=True, text=True)
+    p = subprocess.run(
+        ["git", "-C", str(ROOT), "worktree", "add", "--detach", str(tree), rev],
+        capture_output=True,
+        text=True,
+    )
     if p.returncode != 0:
         raise SystemExit(f"git worktree add {rev} failed: {p.stderr.strip()}")
     return tree
@@ -73,20 +76,31 @@ def _worktree(rev: str, parent: Path) -> Path:
 
 def _run(tree: Path, case: str, caches: Path, target: str, out: Path) -> dict:
     name, over = CASES[case]
-    env = dict(os.environ, PYTHONPATH=str(tree), VEGASIM_CACHE=str(caches / "vegasim"),
-               NUMBA_CACHE_DIR=str(caches / f"numba-{target}"))
+    env = dict(
+        os.environ,
+        PYTHONPATH=str(tree),
+        VEGASIM_CACHE=str(caches / "vegasim"),
+        NUMBA_CACHE_DIR=str(caches / f"numba-{target}"),
+    )
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    p = subprocess.run([sys.executable, "-c", CHILD, name, json.dumps(over), str(out)], cwd=tree, env=env,
-                       capture_output=True, text=True)
+    p = subprocess.run(
+        [sys.executable, "-c", CHILD, name, json.dumps(over), str(out)],
+        cwd=tree,
+        env=env,
+        capture_output=True,
+        text=True,
+    )
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if p.returncode != 0:
         raise SystemExit(f"{tree.name} {case}: the run failed:\n{p.stderr[-3000:]}")
     line = next(ln for ln in p.stdout.splitlines() if ln.startswith("RESULT "))
-    res = json.loads(line[len("RESULT "):])
+    res = json.loads(line[len("RESULT ") :])
     if not Path(res.pop("package")).resolve().is_relative_to(tree.resolve()):
-        raise SystemExit(f"{tree}: the child imported vegasim from elsewhere; is PYTHONPATH honoured?")
+        raise SystemExit(
+            f"{tree}: the child imported vegasim from elsewhere; is PYTHONPATH honoured?"
+        )
     res["cpu_s"] = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     res["process_wall_s"] = wall
     return res
@@ -94,14 +108,17 @@ def _run(tree: Path, case: str, caches: Path, target: str, out: Path) -> dict:
 
 def _table(case: str, runs: dict[str, list[dict]]) -> None:
     keys = ["cpu_s", "process_wall_s"] + sorted(
-        k for k, v in runs["today"][0]["wall"].items() if isinstance(v, float) and k.endswith("_s"))
+        k for k, v in runs["today"][0]["wall"].items() if isinstance(v, float) and k.endswith("_s")
+    )
 
     def med(tree: str, k: str) -> float:
         vals = [r[k] if k in r else r["wall"].get(k, float("nan")) for r in runs[tree]]
         return statistics.median(vals)
 
-    print(f"\n{case}: {runs['today'][0]['frames_shown']} frames shown; PSNR today "
-          f"{runs['today'][0]['psnr_mean']:.2f} dB, baseline {runs['baseline'][0]['psnr_mean']:.2f} dB")
+    print(
+        f"\n{case}: {runs['today'][0]['frames_shown']} frames shown; PSNR today "
+        f"{runs['today'][0]['psnr_mean']:.2f} dB, baseline {runs['baseline'][0]['psnr_mean']:.2f} dB"
+    )
     print(f"{'phase':34s} {'baseline':>10s} {'today':>10s} {'ratio':>7s}")
     for k in keys:
         b, t = med("baseline", k), med("today", k)
@@ -111,10 +128,14 @@ def _table(case: str, runs: dict[str, list[dict]]) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--cases", default="quickstart,court", help=f"comma-separated: {', '.join(CASES)}")
+    ap.add_argument(
+        "--cases", default="quickstart,court", help=f"comma-separated: {', '.join(CASES)}"
+    )
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--baseline", default=BASELINE, help="the commit to compare with")
-    ap.add_argument("--scratch", help="folder for the caches and runs, kept (default: a temporary one)")
+    ap.add_argument(
+        "--scratch", help="folder for the caches and runs, kept (default: a temporary one)"
+    )
     a = ap.parse_args()
     print(machine_line(), flush=True)
     for case in a.cases.split(","):
@@ -134,12 +155,20 @@ def main() -> None:
                 _run(tree, case, caches[k], target, scratch / f"{case}-{k}-{tag}-warm")
             runs: dict[str, list[dict]] = {k: [] for k in trees}
             for i in range(a.repeats):
-                for k, tree in (trees.items() if i % 2 == 0 else reversed(list(trees.items()))):
-                    runs[k].append(_run(tree, case, caches[k], target, scratch / f"{case}-{k}-{tag}-{i}"))
-                print(f"{case}: repeat {i + 1} of {a.repeats} done, load {os.getloadavg()[0]:.1f}", flush=True)
+                for k, tree in trees.items() if i % 2 == 0 else reversed(list(trees.items())):
+                    runs[k].append(
+                        _run(tree, case, caches[k], target, scratch / f"{case}-{k}-{tag}-{i}")
+                    )
+                print(
+                    f"{case}: repeat {i + 1} of {a.repeats} done, load {os.getloadavg()[0]:.1f}",
+                    flush=True,
+                )
             _table(case, runs)
     finally:
-        subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(base)], capture_output=True)
+        subprocess.run(
+            ["git", "-C", str(ROOT), "worktree", "remove", "--force", str(base)],
+            capture_output=True,
+        )
         shutil.rmtree(base.parent, ignore_errors=True)
         if not a.scratch:
             shutil.rmtree(scratch, ignore_errors=True)

@@ -16,8 +16,8 @@ import sys
 import time
 import tracemalloc
 
-from vegasim.scene.synth import build_preset
 from vegasim.machine import machine_line
+from vegasim.scene.synth import build_preset
 
 
 def bench(name: str, frames: int, repeats: int) -> dict:
@@ -56,13 +56,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeats", type=int, default=3, help="builds timed per preset")
     args = ap.parse_args(argv)
     print(machine_line(), flush=True)
-    cols = ("preset", "objects", "gaussians", "build_s", "frame_ms_median", "frame_ms_p90",
-            "canonical_mb", "frame_peak_mb")
+    cols = (
+        "preset",
+        "objects",
+        "gaussians",
+        "build_s",
+        "frame_ms_median",
+        "frame_ms_p90",
+        "canonical_mb",
+        "frame_peak_mb",
+    )
     sys.stdout.write(" | ".join(cols) + "\n")
     for name in args.presets.split(","):
         r = bench(name, args.frames, args.repeats)
-        sys.stdout.write(" | ".join(f"{r[c]:.2f}" if isinstance(r[c], float) else str(r[c])
-                                    for c in cols) + "\n")
+        sys.stdout.write(
+            " | ".join(f"{r[c]:.2f}" if isinstance(r[c], float) else str(r[c]) for c in cols) + "\n"
+        )
     return 0
 
 

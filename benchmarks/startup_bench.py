@@ -40,17 +40,22 @@ cam = Camera.look_at((0, 0, 0), (0, 0, 1), width={w}, height={h}, fov_x_deg=60, 
 g = surface_scene({n}, cam, seed=1)
 """
 
-RENDER = """
+RENDER = (
+    """
 import time, json
 t0 = time.perf_counter()
 from vegasim.render import render
 t1 = time.perf_counter()
-""" + SCENE + """
+"""
+    + SCENE
+    + """
 t2 = time.perf_counter(); render(g, cam); t3 = time.perf_counter(); render(g, cam); t4 = time.perf_counter()
 print(json.dumps({{"import": t1 - t0, "first": t3 - t2, "second": t4 - t3}}))
 """
+)
 
-STEPS = """
+STEPS = (
+    """
 import time, json
 t0 = time.perf_counter()
 import numpy as np
@@ -63,11 +68,14 @@ t2 = time.perf_counter()
 import vegasim.render.fast
 from vegasim.render import render
 t3 = time.perf_counter()
-""" + SCENE + """
+"""
+    + SCENE
+    + """
 t4 = time.perf_counter(); render(g, cam); t5 = time.perf_counter(); render(g, cam); t6 = time.perf_counter()
 print(json.dumps({{"import numba": t1 - t0, "numba set-up": t2 - t1, "import kernels": t3 - t2,
                   "first": t5 - t4, "second": t6 - t5}}))
 """
+)
 
 
 def _child(code: str) -> dict:
@@ -82,7 +90,9 @@ def _timed(cmd: list[str]) -> float:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--runs", type=int, default=7, help="fresh processes per case")
     ap.add_argument("--n", type=int, default=20_000, help="Gaussians in the scene")
     ap.add_argument("--size", default="640x360", help="image size WxH")
@@ -95,21 +105,43 @@ def main() -> None:
     render_code, steps_code = RENDER.format(**fmt), STEPS.format(**fmt)
     with tempfile.TemporaryDirectory() as d:
         ply, cams, out = Path(d) / "scene.ply", Path(d) / "cameras.json", Path(d) / "view"
-        subprocess.run([sys.executable, "-c", SCENE.format(**fmt) + f"""
+        subprocess.run(
+            [
+                sys.executable,
+                "-c",
+                SCENE.format(**fmt)
+                + f"""
 from vegasim.scene.ply import write_ply
 from vegasim.camera import write_cameras_json
 write_ply({str(ply)!r}, g)
 write_cameras_json({str(cams)!r}, [cam])
-"""], check=True)
-        cli = [sys.executable, "-m", "vegasim", "render", str(ply), "--cameras", str(cams), "--out", str(out)]
+""",
+            ],
+            check=True,
+        )
+        cli = [
+            sys.executable,
+            "-m",
+            "vegasim",
+            "render",
+            str(ply),
+            "--cameras",
+            str(cams),
+            "--out",
+            str(out),
+        ]
         _child(render_code)  # fills the kernel cache if it is cold
         _timed(cli)
         res: dict[str, list[dict]] = {"render": [], "steps": [], "cli": []}
         for _ in range(a.runs):
             res["render"].append(_child(render_code))
             res["steps"].append(_child(steps_code))
-            res["cli"].append({"vegasim render": _timed(cli),
-                               "python -c pass": _timed([sys.executable, "-c", "pass"])})
+            res["cli"].append(
+                {
+                    "vegasim render": _timed(cli),
+                    "python -c pass": _timed([sys.executable, "-c", "pass"]),
+                }
+            )
     print(f"{a.n:,} Gaussians at {w}x{h}; medians of {a.runs} fresh processes, ms:")
     for case, rows in res.items():
         med = {k: statistics.median(r[k] for r in rows) * 1e3 for k in rows[0]}

@@ -39,16 +39,28 @@ def synthetic(path: Path, n_govs: int, total: float) -> Path:
     objects = [C.ObjectEntry(0, "blob", n)]
     with C.StreamWriter(path) as w:
         for g in range(n_govs):
-            t = {C.geom_key(g, 0, "means"): rng.normal(size=(n, 3)).astype(np.float32),
-                 C.geom_key(g, 0, "quats"): np.tile(np.float32([1, 0, 0, 0]), (n, 1)),
-                 C.geom_key(g, 0, "scales"): np.full((n, 3), 0.01, np.float32),
-                 C.geom_key(g, 0, "opacities"): np.full(n, 0.5, np.float32),
-                 C.sh_key(g, 0): rng.normal(size=(n, 16, 3)).astype(np.float32)}
+            t = {
+                C.geom_key(g, 0, "means"): rng.normal(size=(n, 3)).astype(np.float32),
+                C.geom_key(g, 0, "quats"): np.tile(np.float32([1, 0, 0, 0]), (n, 1)),
+                C.geom_key(g, 0, "scales"): np.full((n, 3), 0.01, np.float32),
+                C.geom_key(g, 0, "opacities"): np.full(n, 0.5, np.float32),
+                C.sh_key(g, 0): rng.normal(size=(n, 16, 3)).astype(np.float32),
+            }
             w.write_gov(g, key_frame=g, residual_frames=[], tensors=t, stored_objects={g: [0]})
         boxes = np.zeros((n_govs, 1, 2, 3), np.float32)
         boxes[:, :, 1] = 1.0
-        w.write_manifest(C.build_manifest(codec="3dgs", colour="sh", settings={}, scene={"name": "synthetic"},
-                                          objects=objects, govs=w.govs, frames=w.frames, bboxes=boxes))
+        w.write_manifest(
+            C.build_manifest(
+                codec="3dgs",
+                colour="sh",
+                settings={},
+                scene={"name": "synthetic"},
+                objects=objects,
+                govs=w.govs,
+                frames=w.frames,
+                bboxes=boxes,
+            )
+        )
         w.commit()
     return path
 
@@ -69,13 +81,17 @@ def measure(name: str, path: Path) -> None:
     t_head = timed(lambda: C.StreamReader(path).check_headers())
     t_full = timed(lambda: C.StreamReader(path).verify())
     rate = size / t_full / 1e9
-    print(f"| {name} | {len(r.manifest.govs)} | {size / 1e6:,.1f} MB | {1e3 * t_open:.1f} ms | "
-          f"{1e3 * t_head:.1f} ms | {1e3 * t_full:,.0f} ms | {rate:.2f} GB/s |")
+    print(
+        f"| {name} | {len(r.manifest.govs)} | {size / 1e6:,.1f} MB | {1e3 * t_open:.1f} ms | "
+        f"{1e3 * t_head:.1f} ms | {1e3 * t_full:,.0f} ms | {rate:.2f} GB/s |"
+    )
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--stream", action="append", default=[], help="a real stream folder to measure too")
+    ap.add_argument(
+        "--stream", action="append", default=[], help="a real stream folder to measure too"
+    )
     ap.add_argument("--presets", default=",".join(PRESETS), help="synthetic sizes to build")
     args = ap.parse_args()
     print(machine_line())

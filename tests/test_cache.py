@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from test_container import _write, edit_manifest
+
 from vegasim import cache
 from vegasim.codec import container as C
 
@@ -32,8 +32,13 @@ def fake_encoder(monkeypatch, tmp_path):
 
         calls.append(path)
         _write(path.parent, name=path.name, force=True, summary={"cache_key": key})
-        quality = {"encoder_psnr_mean": 40.0, "encoder_psnr_min": 39.0, "encoder_ssim_mean": 0.99,
-                   "encoder_ssim_min": 0.98, "quality_cameras": 1}
+        quality = {
+            "encoder_psnr_mean": 40.0,
+            "encoder_psnr_min": 39.0,
+            "encoder_ssim_mean": 0.99,
+            "encoder_ssim_min": 0.98,
+            "quality_cameras": 1,
+        }
         full = {**summarise(C.StreamReader(path).manifest), **quality, "cache_key": key}
         edit_manifest(path, lambda d: d.update(summary=full))  # what the encoder writes last
         return C.StreamReader(path).manifest, []
@@ -56,8 +61,11 @@ def _flip(path: Path, at: int | None = None) -> None:
 
 
 def _damage_warnings(caplog) -> list[str]:
-    return [r.getMessage() for r in caplog.records
-            if r.levelno == logging.WARNING and "discarding a damaged cache entry" in r.getMessage()]
+    return [
+        r.getMessage()
+        for r in caplog.records
+        if r.levelno == logging.WARNING and "discarding a damaged cache entry" in r.getMessage()
+    ]
 
 
 def test_a_corrupt_cached_chunk_is_rebuilt_not_copied(cli, fake_encoder, scen, tmp_path, caplog):
@@ -79,8 +87,17 @@ def test_a_corrupt_cached_chunk_is_rebuilt_not_copied(cli, fake_encoder, scen, t
     assert code == 0 and "cached: nothing encoded" in out and len(fake_encoder) == 2
 
 
-@pytest.mark.parametrize("damage", ["manifest edited", "manifest truncated", "digest deleted", "chunk missing",
-                                    "chunk truncated", "manifest a directory"])
+@pytest.mark.parametrize(
+    "damage",
+    [
+        "manifest edited",
+        "manifest truncated",
+        "digest deleted",
+        "chunk missing",
+        "chunk truncated",
+        "manifest a directory",
+    ],
+)
 def test_any_damaged_cache_entry_is_rebuilt(fake_encoder, scen, caplog, damage):
     from vegasim.codec.encoder import encode_scenario
     from vegasim.scenario import load_scenario
@@ -155,7 +172,10 @@ def _write_same_stream(folder: str, barrier, codec: str) -> None:
 def test_two_processes_writing_one_stream(tmp_path):
     ctx = mp.get_context("spawn")
     barrier = ctx.Barrier(2)
-    procs = [ctx.Process(target=_write_same_stream, args=(str(tmp_path), barrier, "base")) for _ in range(2)]
+    procs = [
+        ctx.Process(target=_write_same_stream, args=(str(tmp_path), barrier, "base"))
+        for _ in range(2)
+    ]
     for p in procs:
         p.start()
     for p in procs:
@@ -288,7 +308,9 @@ def test_real_encode_and_run_rebuild_a_corrupt_cache_entry(cli, tmp_path, monkey
     monkeypatch.setenv("VEGASIM_CACHE", str(tmp_path / "cache"))
     scen = write_tiny_scenario(tmp_path / "scen", frames=3)
     args = [sys.executable, "-m", "vegasim", "encode", str(scen), "--no-progress", "--json"]
-    procs = [subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE) for _ in range(2)]
+    procs = [
+        subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE) for _ in range(2)
+    ]
     outs = [p.communicate(timeout=900) for p in procs]
     assert [p.returncode for p in procs] == [0, 0], outs
     (entry,) = (tmp_path / "cache" / "streams").iterdir()

@@ -30,14 +30,18 @@ def test_fit_recovers_known_coefficients(tmp_path):
 
 
 def test_cpu_sort_gets_n_log_n(tmp_path):
-    rows = [f"sort,cpu,{n},,{0.03 + 7.5e-6 * n * np.log2(n):.9f}" for n in (1000, 4000, 16000, 64000)]
+    rows = [
+        f"sort,cpu,{n},,{0.03 + 7.5e-6 * n * np.log2(n):.9f}" for n in (1000, 4000, 16000, 64000)
+    ]
     f = fit_models(read_measurements(_write(tmp_path, rows)))[("sort", "cpu")]
     assert f.model.coef["gaussians_log2"] == pytest.approx(7.5e-6, rel=1e-3)
 
 
 def test_too_few_rows_and_singular_fits_are_errors(tmp_path):
     with pytest.raises(UserError, match="hash on gpu: 2 row\\(s\\) for 2 coefficients"):
-        fit_models(read_measurements(_write(tmp_path, ["hash,gpu,1000,,0.2", "hash,gpu,2000,,0.3"])))
+        fit_models(
+            read_measurements(_write(tmp_path, ["hash,gpu,1000,,0.2", "hash,gpu,2000,,0.3"]))
+        )
     rows = [f"raster,gpu,{n},{2 * n},{0.1 + n * 1e-5}" for n in (1000, 2000, 3000, 4000)]
     with pytest.raises(UserError, match="singular fit"):
         fit_models(read_measurements(_write(tmp_path, rows)))
@@ -49,7 +53,11 @@ def test_too_few_rows_and_singular_fits_are_errors(tmp_path):
         ("task,processor,gaussians", "hash,gpu,1", "missing column 'latency_ms'"),
         ("task,processor,splats,latency_ms", "hash,gpu,1,1", "unknown column"),
         ("task,processor,gaussians,latency_ms", "blend,gpu,1,1", "m.csv:2: unknown task 'blend'"),
-        ("task,processor,gaussians,latency_ms", "hash,gpu,abc,1", "m.csv:2: column gaussians: 'abc' is not a number"),
+        (
+            "task,processor,gaussians,latency_ms",
+            "hash,gpu,abc,1",
+            "m.csv:2: column gaussians: 'abc' is not a number",
+        ),
         ("task,processor,gaussians,latency_ms", "hash,gpu,-5,1", "must be a finite number >= 0"),
     ],
 )
@@ -70,6 +78,8 @@ def test_calibrate_cli_writes_a_loadable_profile(tmp_path, cli):
 
 
 def test_calibrate_cli_bad_input_is_one_line(tmp_path, cli):
-    code, _, err = cli("calibrate", tmp_path / "missing.csv", "--device", "x", "--out", tmp_path / "x.toml")
+    code, _, err = cli(
+        "calibrate", tmp_path / "missing.csv", "--device", "x", "--out", tmp_path / "x.toml"
+    )
     assert code == 2 and err.count("\n") == 1 and "file not found" in err
     assert not (tmp_path / "x.toml").exists()

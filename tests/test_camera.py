@@ -15,8 +15,16 @@ from vegasim import limits
 from vegasim.camera import Camera, read_cameras_json, write_cameras_json
 from vegasim.errors import UserError
 
-GOOD = {"id": 0, "img_name": "00000", "width": 64, "height": 48, "position": [0.0, 0.0, -3.0],
-        "rotation": [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], "fx": 55.4, "fy": 55.4}
+GOOD = {
+    "id": 0,
+    "img_name": "00000",
+    "width": 64,
+    "height": 48,
+    "position": [0.0, 0.0, -3.0],
+    "rotation": [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+    "fx": 55.4,
+    "fy": 55.4,
+}
 
 
 def _write(tmp_path, cams) -> str:
@@ -34,27 +42,41 @@ def _err(path: str) -> str:
 
 
 def test_round_trip(tmp_path):
-    cams = [Camera.look_at((0, 0, -3), (0, 0, 0), width=64, height=48), Camera.look_at((1, 0, -3), (0, 0, 0), width=32, height=16)]
+    cams = [
+        Camera.look_at((0, 0, -3), (0, 0, 0), width=64, height=48),
+        Camera.look_at((1, 0, -3), (0, 0, 0), width=32, height=16),
+    ]
     write_cameras_json(tmp_path / "c.json", cams)
     back = read_cameras_json(tmp_path / "c.json")
     assert [(c.width, c.height) for c in back] == [(64, 48), (32, 16)]
     np.testing.assert_allclose(back[1].rotation, cams[1].rotation)
 
 
-@pytest.mark.parametrize("key, value, needle", [
-    ("width", 100_000, "[1]: width: expected a whole number of pixels 1..16384, got 100000"),  # the MemoryError
-    ("height", 1.5, "height: expected a whole number of pixels"),
-    ("width", "640", "width: expected a finite number, got '640'"),
-    ("width", True, "width: expected a finite number, got True"),
-    ("fx", 0, "fx: 0 px gives a 180 degree field of view"),
-    ("fy", -5.0, "fy: -5 px gives a 180 degree field of view"),
-    ("fx", 1e-300, "fx: 1e-300 px gives a 180 degree field of view"),
-    ("fx", 1e12, "field of view over 64 px (expected 0.01..179)"),
-    ("position", [0, 1e9, 0], "position: beyond ±1e+06 m"),
-    ("position", [0, 0], "position: expected 3 finite numbers"),
-    ("rotation", [[1, 0, 0], [0, 1, 0]], "rotation: expected 3x3 finite numbers"),
-    ("rotation", [[2, 0, 0], [0, 1, 0], [0, 0, 1]], "bad camera (camera rotation must be a proper rotation matrix)"),
-])
+@pytest.mark.parametrize(
+    "key, value, needle",
+    [
+        (
+            "width",
+            100_000,
+            "[1]: width: expected a whole number of pixels 1..16384, got 100000",
+        ),  # the MemoryError
+        ("height", 1.5, "height: expected a whole number of pixels"),
+        ("width", "640", "width: expected a finite number, got '640'"),
+        ("width", True, "width: expected a finite number, got True"),
+        ("fx", 0, "fx: 0 px gives a 180 degree field of view"),
+        ("fy", -5.0, "fy: -5 px gives a 180 degree field of view"),
+        ("fx", 1e-300, "fx: 1e-300 px gives a 180 degree field of view"),
+        ("fx", 1e12, "field of view over 64 px (expected 0.01..179)"),
+        ("position", [0, 1e9, 0], "position: beyond ±1e+06 m"),
+        ("position", [0, 0], "position: expected 3 finite numbers"),
+        ("rotation", [[1, 0, 0], [0, 1, 0]], "rotation: expected 3x3 finite numbers"),
+        (
+            "rotation",
+            [[2, 0, 0], [0, 1, 0], [0, 0, 1]],
+            "bad camera (camera rotation must be a proper rotation matrix)",
+        ),
+    ],
+)
 def test_bad_values_name_entry_and_key(tmp_path, key, value, needle):
     msg = _err(_write(tmp_path, [GOOD, {**GOOD, key: value}]))
     assert needle in msg, msg
@@ -83,7 +105,10 @@ def test_empty_list_folder_and_not_json_name_the_file(tmp_path):
 
 
 _JSON_VALUE = st.recursive(
-    st.none() | st.booleans() | st.integers(-10**20, 10**20) | st.floats(allow_nan=True, allow_infinity=True)
+    st.none()
+    | st.booleans()
+    | st.integers(-(10**20), 10**20)
+    | st.floats(allow_nan=True, allow_infinity=True)
     | st.text(max_size=5),
     lambda inner: st.lists(inner, max_size=4),
     max_leaves=12,
@@ -106,8 +131,11 @@ def _camera_case(tmp_path_factory, changes: dict) -> None:
     assert 0 < math.degrees(c.fov_x) <= 179 and np.isfinite(c.frustum_planes()).all()
 
 
-_CHANGES = st.dictionaries(st.sampled_from(["width", "height", "fx", "fy", "position", "rotation"]),
-                           _JSON_VALUE | st.floats(1e-3, 1e5), max_size=3)
+_CHANGES = st.dictionaries(
+    st.sampled_from(["width", "height", "fx", "fy", "position", "rotation"]),
+    _JSON_VALUE | st.floats(1e-3, 1e5),
+    max_size=3,
+)
 
 
 @settings(max_examples=50, deadline=None)

@@ -31,8 +31,20 @@ def test_demo_bad_frames(cli, tmp_path):
 
 @pytest.mark.slow
 def test_demo_tiny_for_real(cli, tmp_path):
-    code, out, err = cli("demo", "--out", tmp_path, "--frames", "6", "--set", "scene.scale=0.05", "--set",
-                         "render.width=96", "--set", "render.height=54", "--no-progress")
+    code, out, err = cli(
+        "demo",
+        "--out",
+        tmp_path,
+        "--frames",
+        "6",
+        "--set",
+        "scene.scale=0.05",
+        "--set",
+        "render.width=96",
+        "--set",
+        "render.height=54",
+        "--no-progress",
+    )
     assert code == 0, err
     html = (tmp_path / "report.html").read_text()
     assert "vega" in html and "random" in html and "data:image/png;base64," in html

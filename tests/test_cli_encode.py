@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 
 import pytest
-
 from test_encoder import write_tiny_scenario
 
 FAST = ["--no-progress", "--set", "encoder.dynamicity=displacement"]
@@ -20,7 +19,14 @@ def test_encode_info_verify(cli, scen, tmp_path):
     out = tmp_path / "s.vega"
     code, stdout, err = cli("encode", scen, "--out", out, *FAST)
     assert code == 0, err
-    for word in ("compression", "per-frame 3DGS", "81.36 %", "key frames 0", "PSNR mean", "dynamic"):
+    for word in (
+        "compression",
+        "per-frame 3DGS",
+        "81.36 %",
+        "key frames 0",
+        "PSNR mean",
+        "dynamic",
+    ):
         assert word in stdout
     assert "cached" not in stdout
     code, stdout, _ = cli("encode", scen, "--out", out, *FAST)  # same inputs: nothing encoded
@@ -43,7 +49,9 @@ def test_encode_info_verify(cli, scen, tmp_path):
     code, stdout, err = cli("stream", "verify", out)
     lines = err.strip().splitlines()
     assert code == 2 and len(lines) == 1 and "Traceback" not in err
-    assert "gov_0000.safetensors" in lines[0] and "expected sha256" in lines[0] and "found" in lines[0]
+    assert (
+        "gov_0000.safetensors" in lines[0] and "expected sha256" in lines[0] and "found" in lines[0]
+    )
 
 
 def test_encode_without_out_prints_cache_path(cli, scen):
@@ -62,7 +70,9 @@ def test_ablation_table(cli, scen, tmp_path):
     assert [r["codec"] for r in rows] == ["3dgs", "base", "big", "tiny", "vega"]
     by = {r["codec"]: r for r in rows}
     # the ladder's sizes fall rung by rung; explicit SH is lossless against our ground truth
-    assert by["base"]["bytes_per_frame"] > by["big"]["bytes_per_frame"] > by["tiny"]["bytes_per_frame"]
+    assert (
+        by["base"]["bytes_per_frame"] > by["big"]["bytes_per_frame"] > by["tiny"]["bytes_per_frame"]
+    )
     # The scene has static objects: filtering drops their attributes, which tiny stores.
     assert by["tiny"]["bytes_per_frame"] > by["vega"]["bytes_per_frame"]
     assert by["base"]["psnr_mean_db"] == 100.0
@@ -86,8 +96,8 @@ def real_scenario(folder, real_dir, encoder: dict | None = None, frames: int = 6
     p.write_text(f"""
 [scene]
 source = "ply-motion"
-path = "{real_dir / 'fruit_drops_minimal.ply'}"
-labels = "{real_dir / 'fruit_drops_minimal.labels.json'}"
+path = "{real_dir / "fruit_drops_minimal.ply"}"
+labels = "{real_dir / "fruit_drops_minimal.labels.json"}"
 frames = {frames}
 
 [[scene.motions]]
@@ -117,9 +127,21 @@ def test_real_ply_motion_scene(cli, real_scene, tmp_path, method):
     so for it only the encode is checked."""
     p = real_scenario(tmp_path, real_scene)
     out = tmp_path / "real.vega"
-    code, stdout, err = cli("encode", p, "--out", out, "--no-progress", "--set", f"encoder.dynamicity={method}",
-                            "--set", "encoder.dyn_width=160", "--set", "encoder.dyn_iters=4",
-                            "--set", "encoder.dyn_threshold=0.2")
+    code, stdout, err = cli(
+        "encode",
+        p,
+        "--out",
+        out,
+        "--no-progress",
+        "--set",
+        f"encoder.dynamicity={method}",
+        "--set",
+        "encoder.dyn_width=160",
+        "--set",
+        "encoder.dyn_iters=4",
+        "--set",
+        "encoder.dyn_threshold=0.2",
+    )
     assert code == 0, err
     from vegasim.codec.container import StreamReader
 
@@ -129,15 +151,20 @@ def test_real_ply_motion_scene(cli, real_scene, tmp_path, method):
         return
     assert set(m.govs[0].dynamic_objects) >= {3, 5}
     # only the moved objects ever store geometry in residual frames
-    assert all(set(f.stored_objects) - {3, 5} == set() or f.kind == "key" for f in m.frames
-               if f.nbytes and f.parts.keys() - {"tiny_hash"})
+    assert all(
+        set(f.stored_objects) - {3, 5} == set() or f.kind == "key"
+        for f in m.frames
+        if f.nbytes and f.parts.keys() - {"tiny_hash"}
+    )
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("preset", ["quickstart", "kitchen", "court"])
 def test_presets_encode_with_default_codec(cli, preset, tmp_path):
     """Every preset encodes with the default codec settings (3 frames, to keep it in minutes)."""
-    code, stdout, err = cli("encode", preset, "--out", tmp_path / "s", "--no-progress", "--set", "scene.frames=3")
+    code, stdout, err = cli(
+        "encode", preset, "--out", tmp_path / "s", "--no-progress", "--set", "scene.frames=3"
+    )
     assert code == 0, err
     assert "compression" in stdout
 

@@ -55,7 +55,10 @@ def test_unknown_command_exits_2(cli, capsys):
 # -- scenario check: everything a run would trip on, before it starts --------------------------
 def _qs(tmp_path, extra: str = "") -> str:
     p = tmp_path / "qs.toml"
-    p.write_text("[scene]\npreset = 'quickstart'\nframes = 10\nscale = 0.1\n[render]\nwidth = 160\nheight = 90\n" + extra)
+    p.write_text(
+        "[scene]\npreset = 'quickstart'\nframes = 10\nscale = 0.1\n[render]\nwidth = 160\nheight = 90\n"
+        + extra
+    )
     return str(p)
 
 
@@ -63,7 +66,10 @@ def test_check_prints_the_size_and_time_estimate(tmp_path, cli):
     code, out, err = cli("scenario", "check", _qs(tmp_path))
     assert code == 0, err
     line = out.splitlines()[1]
-    assert "qs: 10 frames x 5,000 Gaussians (6 objects): about" in line and "to encode (if not cached)" in line
+    assert (
+        "qs: 10 frames x 5,000 Gaussians (6 objects): about" in line
+        and "to encode (if not cached)" in line
+    )
     assert "peak memory" in line and "stream up to" in line
 
 
@@ -71,7 +77,9 @@ def test_check_loads_and_validates_the_device_profile(tmp_path, cli):
     from vegasim.soc.profile import PROFILE_DIR
 
     bad = tmp_path / "phone.toml"
-    bad.write_text((PROFILE_DIR / "galaxy-s24.toml").read_text().replace("idle_w = 0.25", "idle_w = inf"))
+    bad.write_text(
+        (PROFILE_DIR / "galaxy-s24.toml").read_text().replace("idle_w = 0.25", "idle_w = inf")
+    )
     code, out, err = cli("scenario", "check", _qs(tmp_path, "[device]\nname = 'phone.toml'\n"))
     assert code == 2 and err.count("\n") == 1, err
     assert f"{bad}: processors.cpu.idle_w: Input should be a finite number (got inf)" in err
@@ -98,17 +106,27 @@ def test_check_reads_a_ply_folder_and_its_cameras(tmp_path, cli):
     folder = tmp_path / "seq"
     folder.mkdir()
     rng = np.random.default_rng(0)
-    g = Gaussians(rng.normal(size=(50, 3)), np.tile([1.0, 0, 0, 0], (50, 1)), np.full((50, 3), 0.05),
-                  np.full(50, 0.8), rng.normal(size=(50, 1, 3)) * 0.2, np.repeat([0, 1], 25).astype(np.int32))
+    g = Gaussians(
+        rng.normal(size=(50, 3)),
+        np.tile([1.0, 0, 0, 0], (50, 1)),
+        np.full((50, 3), 0.05),
+        np.full(50, 0.8),
+        rng.normal(size=(50, 1, 3)) * 0.2,
+        np.repeat([0, 1], 25).astype(np.int32),
+    )
     for i in range(2):
         write_ply(folder / f"frame_{i:05d}.ply", g)
     scen = tmp_path / "ply.toml"
-    scen.write_text("[scene]\nsource = 'ply-sequence'\npath = 'seq'\n[render]\nwidth = 64\nheight = 36\n")
+    scen.write_text(
+        "[scene]\nsource = 'ply-sequence'\npath = 'seq'\n[render]\nwidth = 64\nheight = 36\n"
+    )
     code, out, err = cli("scenario", "check", scen)
     assert code == 0, err
     (folder / "cameras.json").write_text("[]")  # named no file before
     code, out, err = cli("scenario", "check", scen)
-    assert code == 2 and f"{folder / 'cameras.json'}: no cameras" in err and err.count("\n") == 1, err
+    assert code == 2 and f"{folder / 'cameras.json'}: no cameras" in err and err.count("\n") == 1, (
+        err
+    )
 
 
 def test_set_without_a_key_names_it(tmp_path, cli):
@@ -126,12 +144,20 @@ def test_a_run_that_cannot_fit_is_refused_before_it_starts(tmp_path, cli, monkey
 
     monkeypatch.setattr(limits, "physical_memory_bytes", lambda: 8 * 10**9)
     t = time.perf_counter()
-    code, out, err = cli("run", _qs(tmp_path), "--set", "scene.frames=100000000", "--out", tmp_path / "r")
+    code, out, err = cli(
+        "run", _qs(tmp_path), "--set", "scene.frames=100000000", "--out", tmp_path / "r"
+    )
     assert code == 2 and "scene.frames: Input should be less than or equal to 10000000" in err
-    for cmd in (["scenario", "check", _qs(tmp_path)], ["run", _qs(tmp_path), "--out", tmp_path / "r"]):
+    for cmd in (
+        ["scenario", "check", _qs(tmp_path)],
+        ["run", _qs(tmp_path), "--out", tmp_path / "r"],
+    ):
         code, out, err = cli(*cmd, "--set", "scene.frames=5000000")
         assert code == 2 and err.count("\n") == 1, err
-        assert "5,000,000 frames x 5,000 Gaussians" in err and "of memory; this machine has 8.00 GB" in err
+        assert (
+            "5,000,000 frames x 5,000 Gaussians" in err
+            and "of memory; this machine has 8.00 GB" in err
+        )
     assert time.perf_counter() - t < 20 and not (tmp_path / "r").exists()
 
 
@@ -146,7 +172,10 @@ def test_a_long_run_says_so_first(tmp_path, caplog):
     assert est.long and est.shown_frames > 2000 * 10
     with caplog.at_level(logging.WARNING, logger="vegasim.preflight"):
         announce(est)
-    assert "qs: 10 frames x 2000 loops x 5,000 Gaussians" in caplog.text and "to play up to" in caplog.text
+    assert (
+        "qs: 10 frames x 2000 loops x 5,000 Gaussians" in caplog.text
+        and "to play up to" in caplog.text
+    )
     caplog.clear()
     announce(preflight(load_scenario(_qs(tmp_path))))
     assert caplog.text == ""
@@ -173,7 +202,9 @@ def test_the_preflight_knows_every_preset(tmp_path):
     assert set(PRESETS) == set(REGISTRY)
     built = build_preset("quickstart", scale=1.0)
     frames, n, k = scene_size(load_scenario("quickstart"))
-    assert (frames, k) == (built.n_frames, len(built.objects)) and abs(n - built.n_gaussians) < 0.02 * n
+    assert (frames, k) == (built.n_frames, len(built.objects)) and abs(
+        n - built.n_gaussians
+    ) < 0.02 * n
     with pytest.raises(UserError, match="unknown preset 'nope'"):
         scene_size(load_scenario(_qs(tmp_path), {"scene.preset": "nope"}))
 
@@ -188,7 +219,9 @@ def test_scene_and_encode_refuse_what_cannot_fit_before_building(tmp_path, cli, 
     big.write_text("[scene]\npreset = 'kitchen'\nscale = 100\n")
     t = time.perf_counter()
     code, out, err = cli("scene", big, "--out", tmp_path / "x")
-    assert code == 2 and "49,637,000 Gaussians per frame need about 37.08 GB of memory to build" in err, err
+    assert (
+        code == 2 and "49,637,000 Gaussians per frame need about 37.08 GB of memory to build" in err
+    ), err
     code, out, err = cli("encode", big)
     assert code == 2 and "of memory; this machine has 8.00 GB" in err and err.count("\n") == 1, err
     assert time.perf_counter() - t < 10 and not (tmp_path / "x").exists()

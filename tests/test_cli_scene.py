@@ -43,7 +43,9 @@ def test_export_writes_frames_cameras_labels_and_reads_back(cli, scenario, tmp_p
     # 10 frames x 30 Gaussians x (62 floats + 1 int) x 4 bytes, printed before any work.
     assert stdout.splitlines()[0] == "toy: 10 frames x 30 Gaussians x 252 bytes = 75.60 kB"
     names = sorted(p.name for p in out.iterdir())
-    assert names == [".vegasim-output", "cameras.json"] + [f"frame_{i:05d}.ply" for i in range(10)] + ["labels.json"]
+    assert names == [".vegasim-output", "cameras.json"] + [
+        f"frame_{i:05d}.ply" for i in range(10)
+    ] + ["labels.json"]
     assert not list(tmp_path.glob(".export.*"))  # no temporary folder left beside it
     pf = read_ply_file(out / "frame_00005.ply")
     assert pf.has_object_ids and pf.n == 30
@@ -74,7 +76,11 @@ def test_frames_range_and_refusals(cli, scenario, tmp_path):
     out = tmp_path / "part"
     code, _, err = cli("scene", scenario, "--out", out, "--frames=-3:")
     assert code == 0, err
-    assert sorted(p.name for p in out.glob("*.ply")) == ["frame_00007.ply", "frame_00008.ply", "frame_00009.ply"]
+    assert sorted(p.name for p in out.glob("*.ply")) == [
+        "frame_00007.ply",
+        "frame_00008.ply",
+        "frame_00009.ply",
+    ]
     # Not empty: refused without --force, replaced with it.
     code, _, err = cli("scene", scenario, "--out", out, "--frames", "2:4")
     assert code == 2 and "not empty" in err and err.count("\n") == 1
@@ -148,7 +154,9 @@ def test_real_scene_export(cli, real_scene, tmp_path):
     assert code == 0, err
     assert "3 frames x 4,721 Gaussians x 252 bytes" in out
     labels = json.loads((tmp_path / "fruit" / "labels.json").read_text())
-    assert labels["objects"][0]["name"] == "unlabelled" and labels["objects"][3]["role"] == "dynamic"
+    assert (
+        labels["objects"][0]["name"] == "unlabelled" and labels["objects"][3]["role"] == "dynamic"
+    )
 
 
 def test_export_is_byte_identical_when_repeated(cli, scenario, tmp_path):

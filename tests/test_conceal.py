@@ -20,12 +20,30 @@ from vegasim.scenario import load_scenario
 
 # quickstart at 10 frames, scale 0.1, 160x90, with a small codec so that it encodes in seconds;
 # fixed GOVs of 3 frames: gov_0001 holds frames 3..5 (a key frame and two residuals).
-QS = {"scene.frames": 10, "scene.scale": 0.1, "render.width": 160, "render.height": 90,
-      "encoder.key_iters": 20, "encoder.residual_iters": 4, "encoder.gov": "fixed", "encoder.gov_length": 3,
-      "encoder.dyn_iters": 2, "encoder.rig_width": 64, "encoder.dyn_width": 64, "encoder.rd_views": 2,
-      "encoder.quality_views": 1, "encoder.batch": 8192, "encoder.levels": 8, "encoder.finest_resolution": 256,
-      "encoder.big_log2_table": 14, "encoder.tiny_log2_table": 8, "encoder.mlp_hidden": 32,
-      "player.max_fps": 30.0, "output.fresh_every": 0, "output.trace": False}
+QS = {
+    "scene.frames": 10,
+    "scene.scale": 0.1,
+    "render.width": 160,
+    "render.height": 90,
+    "encoder.key_iters": 20,
+    "encoder.residual_iters": 4,
+    "encoder.gov": "fixed",
+    "encoder.gov_length": 3,
+    "encoder.dyn_iters": 2,
+    "encoder.rig_width": 64,
+    "encoder.dyn_width": 64,
+    "encoder.rd_views": 2,
+    "encoder.quality_views": 1,
+    "encoder.batch": 8192,
+    "encoder.levels": 8,
+    "encoder.finest_resolution": 256,
+    "encoder.big_log2_table": 14,
+    "encoder.tiny_log2_table": 8,
+    "encoder.mlp_hidden": 32,
+    "player.max_fps": 30.0,
+    "output.fresh_every": 0,
+    "output.trace": False,
+}
 
 
 @pytest.fixture(scope="module")
@@ -43,7 +61,9 @@ def _pngs(run_dir: Path, kind: str) -> list[np.ndarray]:
 
 
 def test_concealed_frames_are_scored_against_the_frames_they_replace(stream, tmp_path, caplog):
-    clean = run_scenario("quickstart", overrides=QS, out=tmp_path / "clean", stream=stream, save_frames=True)
+    clean = run_scenario(
+        "quickstart", overrides=QS, out=tmp_path / "clean", stream=stream, save_frames=True
+    )
     assert clean.summary["frames_concealed"] == 0 and clean.summary["concealed_govs"] == []
     assert list(clean.frames.video_frame) == list(range(10))  # paced at 30 fps: every frame shown
     # A copy of the stream with one flipped bit in a residual GOV's chunk (the cache would
@@ -55,8 +75,13 @@ def test_concealed_frames_are_scored_against_the_frames_they_replace(stream, tmp
     blob[len(blob) // 2] ^= 0x01
     chunk.write_bytes(bytes(blob))
     caplog.set_level(logging.WARNING)
-    r = run_scenario("quickstart", overrides={**QS, "network.on_corrupt": "conceal"}, out=tmp_path / "c",
-                     stream=bad, save_frames=True)
+    r = run_scenario(
+        "quickstart",
+        overrides={**QS, "network.on_corrupt": "conceal"},
+        out=tmp_path / "c",
+        stream=bad,
+        save_frames=True,
+    )
     s = r.summary
     assert s["concealed_govs"] == [1] and s["frames_concealed"] == 3
     assert list(r.frames.video_frame) == [0, 1, 2, 2, 2, 2, 6, 7, 8, 9]  # GOV 1 shows frame 2
@@ -68,8 +93,16 @@ def test_concealed_frames_are_scored_against_the_frames_they_replace(stream, tmp
         assert np.array_equal(truth[k], clean_truth[k]), k
     assert not any(np.array_equal(truth[k], clean_truth[2]) for k in (3, 4, 5))  # the scene moves
     # Showing a stale frame cannot score better than decoding the right one.
-    assert s["psnr_mean"] < clean.summary["psnr_mean"] and s["ssim_mean"] < clean.summary["ssim_mean"]
-    warned = [rec for rec in caplog.records if rec.levelno >= logging.WARNING and "concealed" in rec.getMessage()]
+    assert (
+        s["psnr_mean"] < clean.summary["psnr_mean"] and s["ssim_mean"] < clean.summary["ssim_mean"]
+    )
+    warned = [
+        rec
+        for rec in caplog.records
+        if rec.levelno >= logging.WARNING and "concealed" in rec.getMessage()
+    ]
     assert len(warned) == 1
     msg = warned[0].getMessage()
-    assert "\n" not in msg and msg.startswith("3 of 10 shown frames concealed corrupt GOV 1 (gov_0001")
+    assert "\n" not in msg and msg.startswith(
+        "3 of 10 shown frames concealed corrupt GOV 1 (gov_0001"
+    )

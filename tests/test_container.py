@@ -12,8 +12,16 @@ from vegasim.codec import container as C
 from vegasim.codec import integrity as I
 from vegasim.errors import UserError
 
-SMALL_ENC = {"levels": 2, "features": 2, "base_resolution": 2, "finest_resolution": 4,
-             "big_log2_table": 8, "tiny_log2_table": 4, "mlp_hidden": 4, "mlp_layers": 1}
+SMALL_ENC = {
+    "levels": 2,
+    "features": 2,
+    "base_resolution": 2,
+    "finest_resolution": 4,
+    "big_log2_table": 8,
+    "tiny_log2_table": 4,
+    "mlp_hidden": 4,
+    "mlp_layers": 1,
+}
 """A colour codec small enough that its tensors are a few hundred bytes."""
 
 
@@ -43,8 +51,15 @@ def _obj(rng: np.random.Generator, n: int) -> dict[str, np.ndarray]:
     }
 
 
-def _write(tmp_path, quant: str = "none", name: str = "s.vega", codec: str = "vega", *,
-           force: bool = False, summary: dict | None = None):
+def _write(
+    tmp_path,
+    quant: str = "none",
+    name: str = "s.vega",
+    codec: str = "vega",
+    *,
+    force: bool = False,
+    summary: dict | None = None,
+):
     """Two GOVs (frames 0-2 and 3-4) of two objects (ids 3 and 7); object 7 is dynamic and
     changes only its means in residual frames. ``vega``: hash colour (a key colour per GOV,
     a tiny table per residual frame); ``base``: explicit SH in key frames only. ``force``
@@ -63,7 +78,9 @@ def _write(tmp_path, quant: str = "none", name: str = "s.vega", codec: str = "ve
                 for a, v in attrs.items():
                     tensors[C.geom_key(key, oid, a)] = v
                 if colour == "sh":
-                    tensors[C.sh_key(key, oid)] = np.full((attrs["means"].shape[0], 4, 3), oid, np.float32)
+                    tensors[C.sh_key(key, oid)] = np.full(
+                        (attrs["means"].shape[0], 4, 3), oid, np.float32
+                    )
             if colour == "hash":
                 tensors.update(colour_tensors(key, "key"))
             for f in res:
@@ -75,14 +92,29 @@ def _write(tmp_path, quant: str = "none", name: str = "s.vega", codec: str = "ve
                 if colour == "hash":
                     tensors.update(colour_tensors(f, "residual"))
                 stored[f] = [7]
-            w.write_gov(g, key_frame=key, residual_frames=res, tensors=tensors,
-                        stored_objects=stored, dynamicity=[0.1, 1.0], dynamic_objects=[7])
+            w.write_gov(
+                g,
+                key_frame=key,
+                residual_frames=res,
+                tensors=tensors,
+                stored_objects=stored,
+                dynamicity=[0.1, 1.0],
+                dynamic_objects=[7],
+            )
         boxes = np.zeros((5, 2, 2, 3), np.float32)
         boxes[:, :, 1] = 1.5
         boxes[2, 1, 0] = [0.1, 0.2, 1 / 3]
-        m = C.build_manifest(codec=codec, colour=colour, settings={"encoder": SMALL_ENC},
-                             scene={"name": "t", "fps": 30.0, "n_frames": 5}, objects=objects, govs=w.govs,
-                             frames=w.frames, bboxes=boxes, summary=summary or {"encoder_psnr_mean": 40.0})
+        m = C.build_manifest(
+            codec=codec,
+            colour=colour,
+            settings={"encoder": SMALL_ENC},
+            scene={"name": "t", "fps": 30.0, "n_frames": 5},
+            objects=objects,
+            govs=w.govs,
+            frames=w.frames,
+            bboxes=boxes,
+            summary=summary or {"encoder_psnr_mean": 40.0},
+        )
         w.write_manifest(m)
         w.commit()
     return path, truth
@@ -126,7 +158,10 @@ def test_round_trip(tmp_path):
         assert gd.key_colour.big_table.shape == (spec.big.n_entries, 2)
     # Frame sizes by part: residual frame 1 stores 4 means (48 B) and a tiny table.
     f1 = m.frames[1]
-    assert f1.parts == {"means": 48, "tiny_hash": spec.tiny_nbytes} and f1.nbytes == 48 + spec.tiny_nbytes
+    assert (
+        f1.parts == {"means": 48, "tiny_hash": spec.tiny_nbytes}
+        and f1.nbytes == 48 + spec.tiny_nbytes
+    )
     f0 = m.frames[0]
     assert f0.parts["big_hash"] == spec.big_nbytes + 24  # the table and its aabb
     assert f0.parts["quats"] == 9 * 16 and f0.parts["opacities"] == 9 * 4
@@ -149,7 +184,10 @@ def test_manifest_digest_is_written_and_checkable_without_vegasim(tmp_path):
 
     path, _ = _write(tmp_path)
     line = (path / C.DIGEST).read_text()
-    assert line == f"{hashlib.sha256((path / C.MANIFEST).read_bytes()).hexdigest()}  manifest.json\n"
+    assert (
+        line == f"{hashlib.sha256((path / C.MANIFEST).read_bytes()).hexdigest()}  manifest.json\n"
+    )
+
 
 def test_deterministic_bytes(tmp_path):
     a, _ = _write(tmp_path, name="a")
@@ -165,7 +203,9 @@ def test_quantised_round_trip(tmp_path, mode, tol):
     got = gd.geometry(2, 7)[0]
     span = np.ptp(truth[2][7]["means"], axis=0)
     assert np.abs(got - truth[2][7]["means"]).max() <= tol * max(1.0, span.max())
-    assert C.StreamReader(path).manifest.frames[2].parts["means"] == (24 if mode == "fp16" else 24 + 24)
+    assert C.StreamReader(path).manifest.frames[2].parts["means"] == (
+        24 if mode == "fp16" else 24 + 24
+    )
 
 
 def test_int16_attributes_analytic():
@@ -212,7 +252,10 @@ def test_truncated_and_missing_chunk(tmp_path):
     chunk = path / "gov_0000.safetensors"
     n = chunk.stat().st_size
     chunk.write_bytes(chunk.read_bytes()[:100])
-    with pytest.raises(UserError, match=f"gov_0000.safetensors: size mismatch: 100 bytes, govs.0..nbytes says {n:,}"):
+    with pytest.raises(
+        UserError,
+        match=f"gov_0000.safetensors: size mismatch: 100 bytes, govs.0..nbytes says {n:,}",
+    ):
         C.StreamReader(path).load_gov(0)
     chunk.unlink()
     with pytest.raises(UserError, match="gov_0000.safetensors: chunk file missing"):
@@ -238,8 +281,13 @@ def test_atomic_write_leaves_nothing(tmp_path):
     target = tmp_path / "x.vega"
     with pytest.raises(RuntimeError):
         with C.StreamWriter(target) as w:
-            w.write_gov(0, key_frame=0, residual_frames=[], stored_objects={0: [1]},
-                        tensors={C.geom_key(0, 1, "means"): np.zeros((2, 3), np.float32)})
+            w.write_gov(
+                0,
+                key_frame=0,
+                residual_frames=[],
+                stored_objects={0: [1]},
+                tensors={C.geom_key(0, 1, "means"): np.zeros((2, 3), np.float32)},
+            )
             raise RuntimeError("interrupted")
     assert list(tmp_path.iterdir()) == []
     # A temporary folder left by a killed process has no manifest and a hidden name.

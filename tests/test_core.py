@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from vegasim import core
-from vegasim.core import AllOf, AnyOf, Environment, EmptySchedule, Interrupt, SimulationError
+from vegasim.core import AllOf, AnyOf, EmptySchedule, Environment, Interrupt, SimulationError
 from vegasim.resources import PriorityResource, Resource
 
 MS = 1_000_000  # ns per simulated millisecond: the queueing tests use 1 time unit = 1 ms
@@ -26,7 +26,7 @@ def exp_ns(rng: random.Random, rate_per_ms: float) -> int:
 def batch_means_ci(samples: list[float], n_batches: int = 20) -> tuple[float, float]:
     """Mean and 99% half-width from *n_batches* batch means (t quantile, 19 d.o.f.)."""
     b = len(samples) // n_batches
-    means = [statistics.fmean(samples[i * b:(i + 1) * b]) for i in range(n_batches)]
+    means = [statistics.fmean(samples[i * b : (i + 1) * b]) for i in range(n_batches)]
     return statistics.fmean(means), 2.861 * statistics.stdev(means) / math.sqrt(n_batches)
 
 
@@ -59,8 +59,8 @@ def erlang_c_wq(c: int, lam: float, mu: float) -> float:
     """Mean wait in queue of M/M/c (Erlang C)."""
     a = lam / mu
     rho = a / c
-    head = sum(a ** k / math.factorial(k) for k in range(c))
-    tail = a ** c / (math.factorial(c) * (1 - rho))
+    head = sum(a**k / math.factorial(k) for k in range(c))
+    tail = a**c / (math.factorial(c) * (1 - rho))
     p_wait = tail / (head + tail)
     return p_wait / (c * mu - lam)
 
@@ -206,8 +206,13 @@ def test_process_start_is_urgent_and_ordered():
 
     env.process(parent())
     env.run()
-    assert log == [("start", "x", 3), ("start", "y", 3), ("plain", 3),
-                   ("after0", "x", 3), ("after0", "y", 3)]
+    assert log == [
+        ("start", "x", 3),
+        ("start", "y", 3),
+        ("plain", 3),
+        ("after0", "x", 3),
+        ("after0", "y", 3),
+    ]
 
 
 def test_resource_grants_in_request_order_at_equal_times():
@@ -651,10 +656,13 @@ def test_observer_sees_request_grant_release():
     env.process(quitter())
     env.run()
     assert obs.calls == [
-        ("request", 0, 0), ("grant", 0, 0),
+        ("request", 0, 0),
+        ("grant", 0, 0),
         ("request", 1, 1),
-        ("request", 2, 2), ("release", 2, 3),  # withdrawn without a grant
-        ("release", 0, 5), ("grant", 1, 5),
+        ("request", 2, 2),
+        ("release", 2, 3),  # withdrawn without a grant
+        ("release", 0, 5),
+        ("grant", 1, 5),
         ("release", 1, 10),
     ]
 
@@ -663,9 +671,14 @@ def test_observer_sees_request_grant_release():
 
 
 @settings(max_examples=40, deadline=None)
-@given(capacity=st.integers(1, 4),
-       jobs=st.lists(st.tuples(st.integers(0, 20), st.integers(0, 15), st.integers(0, 3)),
-                     min_size=1, max_size=30))
+@given(
+    capacity=st.integers(1, 4),
+    jobs=st.lists(
+        st.tuples(st.integers(0, 20), st.integers(0, 15), st.integers(0, 3)),
+        min_size=1,
+        max_size=30,
+    ),
+)
 def test_resource_never_exceeds_capacity_and_time_never_decreases(capacity, jobs):
     env = Environment()
     res = PriorityResource(env, capacity)
@@ -725,8 +738,9 @@ def run_program(mod, programs):
                 if op == "sleep":
                     got = yield env.timeout(arg, value=arg)
                 elif op == "spawn" and depth < 2:
-                    child = env.process(proc(f"{pid}.{k}", programs[arg % len(programs)],
-                                             depth + 1))
+                    child = env.process(
+                        proc(f"{pid}.{k}", programs[arg % len(programs)], depth + 1)
+                    )
                     children.append(child)
                     procs.append(child)
                 elif op == "join" and children:

@@ -23,8 +23,14 @@ def five_objects(n_per: int = 150, seed: int = 0) -> Gaussians:
         sh[:, 0] = rgb_to_sh_dc(np.array([0.2 + 0.15 * o, 0.8 - 0.15 * o, 0.5]))
         sh[:, 1:] = rng.normal(scale=0.05, size=(n_per, 3, 3))
         parts.append(
-            Gaussians(means, q, np.full((n_per, 3), 0.05), np.full(n_per, 0.8), sh,
-                      np.full(n_per, o, np.int32))
+            Gaussians(
+                means,
+                q,
+                np.full((n_per, 3), 0.05),
+                np.full(n_per, 0.8),
+                sh,
+                np.full(n_per, o, np.int32),
+            )
         )
     return Gaussians.concat(parts)
 
@@ -86,8 +92,9 @@ def test_displacement_quaternion_sign_and_all_static():
 def test_gradient_finds_movers(per_pixel):
     key = five_objects()
     cams = cameras()
-    d = D.gradient_dynamicity(key, targets(moved(key, MOVES), cams), cams, IDS, iters=4, extent=4.0,
-                              per_pixel=per_pixel)
+    d = D.gradient_dynamicity(
+        key, targets(moved(key, MOVES), cams), cams, IDS, iters=4, extent=4.0, per_pixel=per_pixel
+    )
     assert d.method == ("gradient-pixel" if per_pixel else "gradient")
     assert d.dynamic(0.5) == (3, 4), d.dyn
     assert d.dyn[:3].max() < 0.2
@@ -117,13 +124,21 @@ def test_gradient_m_is_mean_gradient_norm():
     tgt = targets(moved(key, MOVES), cams)
     d = D.gradient_dynamicity(key, tgt, cams, IDS, iters=1)
     means = torch.tensor(key.means, requires_grad=True)
-    img = render_torch(means, torch.tensor(key.quats), torch.tensor(key.scales),
-                       torch.tensor(key.opacities), torch.tensor(key.sh), cams[0]).clamp(0, 1)
+    img = render_torch(
+        means,
+        torch.tensor(key.quats),
+        torch.tensor(key.scales),
+        torch.tensor(key.opacities),
+        torch.tensor(key.sh),
+        cams[0],
+    ).clamp(0, 1)
     loss = D.photometric_loss(img, torch.from_numpy(tgt[0]))
     loss.backward()
     gn = means.grad.norm(dim=1).numpy()
     want = [gn[key.object_ids == o].mean() for o in IDS]
-    np.testing.assert_allclose(d.raw["means"], want, rtol=1e-4, atol=1e-7)  # noise-level objects differ in rounding
+    np.testing.assert_allclose(
+        d.raw["means"], want, rtol=1e-4, atol=1e-7
+    )  # noise-level objects differ in rounding
 
 
 def test_ssim_torch_matches_metrics():
@@ -136,17 +151,25 @@ def test_ssim_torch_matches_metrics():
     b = np.clip(a + rng.normal(scale=0.1, size=a.shape), 0, 1).astype(np.float32)
     got = float(D.ssim_torch(torch.from_numpy(a).double(), torch.from_numpy(b).double()))
     assert got == pytest.approx(ssim(a, b), abs=1e-6)
-    assert float(D.ssim_torch(torch.from_numpy(a), torch.from_numpy(a))) == pytest.approx(1.0, abs=1e-6)
+    assert float(D.ssim_torch(torch.from_numpy(a), torch.from_numpy(a))) == pytest.approx(
+        1.0, abs=1e-6
+    )
 
 
 def test_normalise_rules():
-    raw = {"means": np.array([0.0, 1.0, 4.0]), "quats": np.array([2.0, 0.0, 2.0]),
-           "scales": np.zeros(3), "opacities": np.zeros(3)}
+    raw = {
+        "means": np.array([0.0, 1.0, 4.0]),
+        "quats": np.array([2.0, 0.0, 2.0]),
+        "scales": np.zeros(3),
+        "opacities": np.zeros(3),
+    }
     d = D.normalise("x", (7, 8, 9), raw)
     # means -> [0, .25, 1]; quats -> [1, 0, 1]; scales and opacities unused (max 0)
     np.testing.assert_allclose(d.dyn, [0.5, 0.125, 1.0])
     assert d.dynamic(0.5) == (9,)
-    np.testing.assert_allclose(D.normalise("x", (7, 8, 9), raw, combine="max").dyn, [1.0, 0.25, 1.0])
+    np.testing.assert_allclose(
+        D.normalise("x", (7, 8, 9), raw, combine="max").dyn, [1.0, 0.25, 1.0]
+    )
     z = D.normalise("x", (1, 2), {a: np.zeros(2) for a in D.ATTRS})
     assert np.all(z.dyn == 0) and z.dynamic(0.0) == ()
 
@@ -155,5 +178,7 @@ def test_spearman():
     assert D.spearman(np.array([1, 2, 3, 4]), np.array([10, 20, 30, 40])) == pytest.approx(1.0)
     assert D.spearman(np.array([1, 2, 3, 4]), np.array([4, 3, 2, 1])) == pytest.approx(-1.0)
     # with ties: scipy.stats.spearmanr([1, 2, 2, 3], [1, 3, 2, 4]) = 0.9486832980505138
-    assert D.spearman(np.array([1, 2, 2, 3]), np.array([1, 3, 2, 4])) == pytest.approx(0.9486832980505138)
+    assert D.spearman(np.array([1, 2, 2, 3]), np.array([1, 3, 2, 4])) == pytest.approx(
+        0.9486832980505138
+    )
     assert np.isnan(D.spearman(np.ones(3), np.arange(3)))

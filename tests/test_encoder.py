@@ -15,10 +15,22 @@ from vegasim.gaussians import Gaussians, rgb_to_sh_dc
 
 MOVERS = (3, 4)
 SMALL_CODEC = {
-    "levels": 4, "features": 2, "base_resolution": 4, "finest_resolution": 32,
-    "big_log2_table": 10, "tiny_log2_table": 6, "mlp_hidden": 16, "key_iters": 40,
-    "residual_iters": 4, "batch": 4096, "dyn_iters": 2, "dyn_width": 64, "rig_width": 64,
-    "rd_views": 2, "quality_views": 1, "gov_length": 4,
+    "levels": 4,
+    "features": 2,
+    "base_resolution": 4,
+    "finest_resolution": 32,
+    "big_log2_table": 10,
+    "tiny_log2_table": 6,
+    "mlp_hidden": 16,
+    "key_iters": 40,
+    "residual_iters": 4,
+    "batch": 4096,
+    "dyn_iters": 2,
+    "dyn_width": 64,
+    "rig_width": 64,
+    "rd_views": 2,
+    "quality_views": 1,
+    "gov_length": 4,
 }
 
 
@@ -34,8 +46,16 @@ def blobs(n_per: int = 120, seed: int = 0) -> Gaussians:
         sh = np.zeros((n_per, 16, 3), np.float32)  # degree 3, as per-frame 3DGS counts
         sh[:, 0] = rgb_to_sh_dc(np.array([0.2 + 0.15 * o, 0.8 - 0.15 * o, 0.5]))
         sh[:, 1:] = rng.normal(scale=0.03, size=(n_per, 15, 3))
-        parts.append(Gaussians(means, q, np.full((n_per, 3), 0.04), np.full(n_per, 0.8), sh,
-                               np.full(n_per, o, np.int32)))
+        parts.append(
+            Gaussians(
+                means,
+                q,
+                np.full((n_per, 3), 0.04),
+                np.full(n_per, 0.8),
+                sh,
+                np.full(n_per, o, np.int32),
+            )
+        )
     return Gaussians.concat(parts)
 
 
@@ -94,8 +114,9 @@ def load(path: Path, **overrides):
 def vega_none(tiny, tmp_path_factory):
     """A Vega stream without quantisation, displacement dynamicity (fast), fixed GOVs of 4."""
     out = tmp_path_factory.mktemp("out") / "s.vega"
-    return encode_scenario(load(tiny, quantize="none", dynamicity="displacement", gov="fixed"),
-                           out=out, progress=False)
+    return encode_scenario(
+        load(tiny, quantize="none", dynamicity="displacement", gov="fixed"), out=out, progress=False
+    )
 
 
 def test_round_trip_geometry_and_manifest(tiny, vega_none):
@@ -105,7 +126,9 @@ def test_round_trip_geometry_and_manifest(tiny, vega_none):
     m = r.manifest
     scene = build_scene(load(tiny))
     assert m.codec == "vega" and m.colour == "hash" and m.n_frames == scene.n_frames == 6
-    assert [(o.id, o.n_gaussians) for o in m.objects] == [(o.id, o.n_gaussians) for o in scene.objects]
+    assert [(o.id, o.n_gaussians) for o in m.objects] == [
+        (o.id, o.n_gaussians) for o in scene.objects
+    ]
     assert [g.frames for g in m.govs] == [(0, 1, 2, 3), (4, 5)]
     assert m.bboxes.shape == (6, 5, 2, 3)
     for g in m.govs:
@@ -167,7 +190,11 @@ def test_cache_hit_encodes_nothing(tiny, vega_none, monkeypatch):
     assert cached.cached and cached.manifest.summary["cache_key"] == vega_none.summary["cache_key"]
     other = vega_none.path.parent / "other.vega"
     copy = encode_scenario(sc, out=other, progress=False)
-    assert copy.cached and (other / "gov_0000.safetensors").read_bytes() == (vega_none.path / "gov_0000.safetensors").read_bytes()
+    assert (
+        copy.cached
+        and (other / "gov_0000.safetensors").read_bytes()
+        == (vega_none.path / "gov_0000.safetensors").read_bytes()
+    )
     with pytest.raises(UserError, match="holds a different stream"):
         encode_scenario(load(tiny, quantize="fp16"), out=vega_none.path, progress=False)
 
@@ -253,14 +280,18 @@ class FadingBlobs:
     def frame(self, i: int) -> Gaussians:
         sh = np.array(self.g.sh)
         m = self.g.object_ids == 2
-        sh[m, 0] += rgb_to_sh_dc(np.array([0.5 + 0.12 * i, 0.5 - 0.12 * i, 0.5])) - rgb_to_sh_dc(np.full(3, 0.5))
+        sh[m, 0] += rgb_to_sh_dc(np.array([0.5 + 0.12 * i, 0.5 - 0.12 * i, 0.5])) - rgb_to_sh_dc(
+            np.full(3, 0.5)
+        )
         return self.g.with_(sh=sh)
 
     def rig(self, width: int, height: int):
         from vegasim.camera import Camera
 
         eyes = [(0, 0.5, 3.5), (1.2, 0.8, 3.2), (-1.2, 0.8, 3.2)]
-        return [Camera.look_at(e, (0, 0, 0), width=width, height=height, fov_x_deg=70) for e in eyes]
+        return [
+            Camera.look_at(e, (0, 0, 0), width=width, height=height, fov_x_deg=70) for e in eyes
+        ]
 
     def bounds(self):
         return self.g.means.min(0), self.g.means.max(0)
@@ -304,7 +335,9 @@ def test_tiny_hash_tracks_a_colour_change(tiny, monkeypatch, tmp_path):
     np.testing.assert_array_equal(fd.embedding(f)[rest], fd.embedding(0)[rest])
 
 
-def test_a_tiny_table_that_does_not_help_a_static_object_is_not_applied_to_it(tiny, monkeypatch, tmp_path):
+def test_a_tiny_table_that_does_not_help_a_static_object_is_not_applied_to_it(
+    tiny, monkeypatch, tmp_path
+):
     """The encoder measures whether the trained table brings a static, recoloured object
     closer to the frame's colours; a table that would not (here: noise) is not applied to it,
     and with nothing else to apply to, the frame stores none and decodes to the key frame."""
@@ -316,7 +349,9 @@ def test_a_tiny_table_that_does_not_help_a_static_object_is_not_applied_to_it(ti
 
     def noise(spec, key, positions, sh, **kw):
         rng = np.random.default_rng(0)
-        return colour.ResidualColour(rng.normal(scale=2.0, size=(spec.tiny.n_entries, spec.tiny.features)).astype(np.float16))
+        return colour.ResidualColour(
+            rng.normal(scale=2.0, size=(spec.tiny.n_entries, spec.tiny.features)).astype(np.float16)
+        )
 
     monkeypatch.setattr(colour, "train_residual", noise)
     sc = load(tiny, dynamicity="displacement", gov="fixed", tiny_log2_table=8)

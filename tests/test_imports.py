@@ -21,14 +21,21 @@ import vegasim
 
 def _modules() -> list[str]:
     names = [
-        m.name for m in pkgutil.walk_packages(vegasim.__path__, "vegasim.") if m.name != "vegasim.__main__"
+        m.name
+        for m in pkgutil.walk_packages(vegasim.__path__, "vegasim.")
+        if m.name != "vegasim.__main__"
     ]
     return sorted(names)
 
 
 def test_the_package_has_its_modules() -> None:
     names = _modules()
-    for expected in ("vegasim.core", "vegasim.resources", "vegasim.render.fast", "vegasim.cli.main"):
+    for expected in (
+        "vegasim.core",
+        "vegasim.resources",
+        "vegasim.render.fast",
+        "vegasim.cli.main",
+    ):
         assert expected in names
     assert len(names) > 50
 
@@ -49,7 +56,9 @@ def test_every_module_imports_on_its_own() -> None:
         sys.exit(1 if failed else 0)
         """
     )
-    r = subprocess.run([sys.executable, "-c", script, *_modules()], capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        [sys.executable, "-c", script, *_modules()], capture_output=True, text=True, timeout=300
+    )
     assert r.returncode == 0, r.stdout + r.stderr[-2000:]
 
 
@@ -58,5 +67,7 @@ def test_the_kernel_imports_nothing_of_the_rest() -> None:
         "import sys, vegasim.resources; "
         "print(sorted(m for m in sys.modules if m.startswith('vegasim')))"
     )
-    r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60, check=True)
+    r = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=60, check=True
+    )
     assert eval(r.stdout) == ["vegasim", "vegasim.core", "vegasim.resources"]

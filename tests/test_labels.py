@@ -147,7 +147,9 @@ def test_grouping_classifier_files(tmp_path, kind):
     np.testing.assert_allclose(br, b, rtol=1e-6)
     pf = _ply(tmp_path, n=n, extra={f"obj_dc_{i}": feats[:, i] for i in range(16)})
     lab = resolve_labels(pf, path)
-    np.testing.assert_array_equal(lab.ids, np.argmax(feats.astype(float) @ w.T.astype(float) + b, 1))
+    np.testing.assert_array_equal(
+        lab.ids, np.argmax(feats.astype(float) @ w.T.astype(float) + b, 1)
+    )
 
 
 def test_grouping_without_identity_features(tmp_path):

@@ -78,7 +78,9 @@ def _lean(jobs, lanes, thermal, seed):
 
 
 @pytest.mark.parametrize("lanes", [1, 2, 3])
-@pytest.mark.parametrize("thermal", [None, ThermalSpec(tau_s=0.005, threshold=0.3, slope=1.0, min_speed=0.5)])
+@pytest.mark.parametrize(
+    "thermal", [None, ThermalSpec(tau_s=0.005, threshold=0.3, slope=1.0, min_speed=0.5)]
+)
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_lanes_match_one_process_per_task(lanes, thermal, seed):
     jobs = _jobs(seed)
@@ -101,7 +103,20 @@ def test_a_batch_submitted_at_one_instant_is_served_in_key_order():
     run = SimpleNamespace(act_ns={}, est_ns={})
     order = []
     for i, key in enumerate((5, 3, 1, 3)):
-        lanes.submit(Task("sort", "gpu", LatencyModel(1.0), {}, (key,), 0, i, 0, lambda t: order.append(t.obj), run))
+        lanes.submit(
+            Task(
+                "sort",
+                "gpu",
+                LatencyModel(1.0),
+                {},
+                (key,),
+                0,
+                i,
+                0,
+                lambda t: order.append(t.obj),
+                run,
+            )
+        )
     env.run()
     assert order == [2, 1, 3, 0] and env.now == 4_000_000
 

@@ -19,4 +19,6 @@ def test_the_host_target_is_llvms_name_for_this_cpu(monkeypatch):
     monkeypatch.delenv("NUMBA_CPU_NAME", raising=False)
     assert numba_target() == llvm.get_host_cpu_name()
     line = machine_line()
-    assert line.startswith(f"machine: {cpu_model()}, {os.cpu_count()} cores, numba target {numba_target()}")
+    assert line.startswith(
+        f"machine: {cpu_model()}, {os.cpu_count()} cores, numba target {numba_target()}"
+    )

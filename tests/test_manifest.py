@@ -17,10 +17,10 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-
 from test_container import _write, edit_manifest
-from vegasim.codec import container as C
+
 from vegasim.cli.main import main
+from vegasim.codec import container as C
 from vegasim.codec import integrity as I
 from vegasim.errors import UserError
 
@@ -88,49 +88,103 @@ def test_a_format_1_stream_without_digest_is_still_read(tmp_path, monkeypatch, c
 
 # -- behind the digest: a forged manifest (digest rewritten) is checked value by value --------
 FORGED_AT_OPEN = [
-    (lambda d: d["govs"][0].update(nbytes="12"), "govs[0].nbytes: expected an integer, got a string"),
-    (lambda d: d["govs"][0].update(nbytes=1e300), "govs[0].nbytes: expected an integer, got a number"),
-    (lambda d: d["govs"][0].update(nbytes=True), "govs[0].nbytes: expected an integer, got a boolean"),
+    (
+        lambda d: d["govs"][0].update(nbytes="12"),
+        "govs[0].nbytes: expected an integer, got a string",
+    ),
+    (
+        lambda d: d["govs"][0].update(nbytes=1e300),
+        "govs[0].nbytes: expected an integer, got a number",
+    ),
+    (
+        lambda d: d["govs"][0].update(nbytes=True),
+        "govs[0].nbytes: expected an integer, got a boolean",
+    ),
     (lambda d: d["govs"][0].update(nbytes=-5), "govs[0].nbytes: -5 is out of range"),
     (lambda d: d.update(codec="3dgs"), "colour: 'hash' does not fit codec '3dgs'"),
     (lambda d: d.update(codec="jpeg"), "codec: unknown codec 'jpeg'"),
     (lambda d: d["scene"].update(n_frames=9), "scene.n_frames: 9, but frames lists 5"),
     (lambda d: d["scene"].update(fps=math.inf), "scene.fps: inf is not a finite number"),
     (lambda d: d["scene"].update(fps=0), "scene.fps: 0 is not a finite number"),
-    (lambda d: d["bboxes"][2][1][0].__setitem__(1, math.nan), "bboxes[2][1]: [[0.1, nan, 0.33333334], [1.5, 1.5, 1.5]] is not a box"),
+    (
+        lambda d: d["bboxes"][2][1][0].__setitem__(1, math.nan),
+        "bboxes[2][1]: [[0.1, nan, 0.33333334], [1.5, 1.5, 1.5]] is not a box",
+    ),
     (lambda d: d["bboxes"][0][0][0].__setitem__(0, 1e39), "bboxes[0][0]: [[inf, 0.0"),
-    (lambda d: d["bboxes"][0][0][0].__setitem__(0, 9.0), "is not a box of finite float32 corners, min <= max"),
+    (
+        lambda d: d["bboxes"][0][0][0].__setitem__(0, 9.0),
+        "is not a box of finite float32 corners, min <= max",
+    ),
     (lambda d: d["bboxes"][0][0][0].__setitem__(0, "0"), "bboxes[0][0]: expected numbers"),
     (lambda d: d["bboxes"].pop(), "bboxes: expected 5..5 entries, got 4"),
-    (lambda d: d["govs"][1].update(chunk=d["govs"][0]["chunk"]), "govs[1].chunk: 'gov_0000.safetensors' is named by another GOV"),
+    (
+        lambda d: d["govs"][1].update(chunk=d["govs"][0]["chunk"]),
+        "govs[1].chunk: 'gov_0000.safetensors' is named by another GOV",
+    ),
     (lambda d: d["govs"][0].update(sha256="xyz"), "govs[0].sha256: expected 64 lower-case hex"),
     (lambda d: d["govs"][0].update(dynamicity=[math.nan, 1.0]), "govs[0].dynamicity[0]: nan"),
     (lambda d: d["govs"][0].update(dynamicity=[2.0, 1.0]), "govs[0].dynamicity[0]: 2.0"),
     (lambda d: d["govs"][0].update(dynamicity=[1.0]), "govs[0].dynamicity: expected 2..2 entries"),
-    (lambda d: d["govs"][0].update(dynamic_objects=[99]), "govs[0].dynamic_objects: object 99 is not in"),
-    (lambda d: d["govs"][0].update(residual_frames=[2, 1]), "govs[0].residual_frames: must be the frames"),
+    (
+        lambda d: d["govs"][0].update(dynamic_objects=[99]),
+        "govs[0].dynamic_objects: object 99 is not in",
+    ),
+    (
+        lambda d: d["govs"][0].update(residual_frames=[2, 1]),
+        "govs[0].residual_frames: must be the frames",
+    ),
     (lambda d: d["govs"][0].update(residual_frames=[1]), "govs[1].key_frame: 3: expected 2"),
     (lambda d: d["frames"][1].update(kind="key"), "frames[1].kind: 'key': expected 'residual'"),
     (lambda d: d["frames"][1].update(gov=1), "frames[1].gov: expected 0"),
-    (lambda d: d["frames"][0].update(stored_objects=[3]), "frames[0].stored_objects: a key frame stores every"),
-    (lambda d: d["frames"][1].update(stored_objects=[7, 7]), "frames[1].stored_objects: lists an object twice"),
+    (
+        lambda d: d["frames"][0].update(stored_objects=[3]),
+        "frames[0].stored_objects: a key frame stores every",
+    ),
+    (
+        lambda d: d["frames"][1].update(stored_objects=[7, 7]),
+        "frames[1].stored_objects: lists an object twice",
+    ),
     (lambda d: d["frames"][1].update(nbytes=1), "frames[1].nbytes: 1 is not the sum of its parts"),
     (lambda d: d["frames"][1]["parts"].update(evil=0), "frames[1].parts.evil: unknown part"),
-    (lambda d: d["frames"][1]["parts"].update(means=0), "frames[1].nbytes: 176 is not the sum of its parts (128)"),
+    (
+        lambda d: d["frames"][1]["parts"].update(means=0),
+        "frames[1].nbytes: 176 is not the sum of its parts (128)",
+    ),
     (lambda d: d["objects"].reverse(), "objects[1].id: 3: ids must be unique and ascending"),
     (lambda d: d["objects"][0].update(id=-1), "objects[0].id: -1 is out of range"),
-    (lambda d: d["objects"][0].update(n_gaussians=2**40), "objects[0].n_gaussians: 1099511627776 is out"),
+    (
+        lambda d: d["objects"][0].update(n_gaussians=2**40),
+        "objects[0].n_gaussians: 1099511627776 is out",
+    ),
     (lambda d: d["objects"][0].update(name="a\nb"), "objects[0].name: expected a printable string"),
-    (lambda d: d["settings"]["encoder"].update(levels=10**9), "settings.encoder.levels: 1000000000 is out of range"),
+    (
+        lambda d: d["settings"]["encoder"].update(levels=10**9),
+        "settings.encoder.levels: 1000000000 is out of range",
+    ),
     (lambda d: d["settings"]["encoder"].update(levels="many"), "settings.encoder.levels:"),
     (lambda d: d["settings"].pop("encoder"), "settings.encoder: a hash-colour stream needs"),
-    (lambda d: d["summary"].update(bytes_total=1), "summary.bytes_total: 1 does not match the GOVs"),
+    (
+        lambda d: d["summary"].update(bytes_total=1),
+        "summary.bytes_total: 1 does not match the GOVs",
+    ),
     (lambda d: d["summary"].update(gaussians=10), "summary.gaussians: 10 does not match"),
-    (lambda d: d["summary"].update(encoder_psnr_mean=math.inf), "summary.encoder_psnr_mean: inf is not a finite"),
-    (lambda d: d["summary"].update(encoder_psnr_mean="high"), "summary.encoder_psnr_mean: expected a number"),
+    (
+        lambda d: d["summary"].update(encoder_psnr_mean=math.inf),
+        "summary.encoder_psnr_mean: inf is not a finite",
+    ),
+    (
+        lambda d: d["summary"].update(encoder_psnr_mean="high"),
+        "summary.encoder_psnr_mean: expected a number",
+    ),
     (lambda d: d.update(version=True), "version: expected an integer (1, 2), got a boolean, true"),
-    (lambda d: d.update(version="1"), 'version: expected an integer (1, 2), got a string, "1"'),  # said "'1' is not supported (this vegasim reads 1)"
-    (lambda d: d.update(version=7), "stream format version 7 is not supported (this vegasim reads 1, 2)"),
+    (
+        lambda d: d.update(version="1"),
+        'version: expected an integer (1, 2), got a string, "1"',
+    ),  # said "'1' is not supported (this vegasim reads 1)"
+    (
+        lambda d: d.update(version=7),
+        "stream format version 7 is not supported (this vegasim reads 1, 2)",
+    ),
     (lambda d: d.pop("govs"), "missing key 'govs'"),
     (lambda d: d["govs"][0].pop("sha256"), "govs[0]: missing key 'sha256'"),
     (lambda d: d.update(frames={}), "frames: expected a list, got an object"),
@@ -148,8 +202,18 @@ def test_a_forged_manifest_value_is_one_line_naming_its_key(stream, case):
     assert msg in text, text
 
 
-BAD_CHUNK_NAMES = ["/etc/passwd", "../..", "../s.vega/gov_0000.safetensors", "sub/gov.safetensors",
-                   ".hidden", "manifest.json", "", "gov\x00.safetensors", "..", "a" * 200]
+BAD_CHUNK_NAMES = [
+    "/etc/passwd",
+    "../..",
+    "../s.vega/gov_0000.safetensors",
+    "sub/gov.safetensors",
+    ".hidden",
+    "manifest.json",
+    "",
+    "gov\x00.safetensors",
+    "..",
+    "a" * 200,
+]
 
 
 @pytest.mark.parametrize("name", BAD_CHUNK_NAMES)
@@ -212,7 +276,10 @@ def test_n_gaussians_is_checked_against_the_chunk(cli, stream):
     """Reproduction 4: a larger n_gaussians ran with the larger count (FPS 367.7 -> 49.95)."""
     edit_manifest(stream, lambda d: d["objects"][0].update(n_gaussians=6))
     r = C.StreamReader(stream)  # the manifest alone is consistent
-    with pytest.raises(UserError, match=r"gov_0000.safetensors: tensor 'geom/0/3/means': .*\(object 3 has 6 Gaussians\)"):
+    with pytest.raises(
+        UserError,
+        match=r"gov_0000.safetensors: tensor 'geom/0/3/means': .*\(object 3 has 6 Gaussians\)",
+    ):
         r.load_gov(0)
     err = one_line(cli, "stream", "info", stream)  # info checks the headers before it reports
     assert "gov_0000.safetensors" in err and "6 Gaussians" in err
@@ -221,7 +288,11 @@ def test_n_gaussians_is_checked_against_the_chunk(cli, stream):
 def test_nbytes_is_the_chunk_size(stream):
     edit_manifest(stream, lambda d: d["govs"][1].update(nbytes=d["govs"][1]["nbytes"] + 1))
     bad = open_and_verify(stream)
-    assert len(bad) == 1 and "gov_0001.safetensors: size mismatch" in bad[0] and "govs[1].nbytes says" in bad[0]
+    assert (
+        len(bad) == 1
+        and "gov_0001.safetensors: size mismatch" in bad[0]
+        and "govs[1].nbytes says" in bad[0]
+    )
 
 
 def _forge_chunk(stream: Path, g: int, tensors: dict, meta: dict | None = None) -> None:
@@ -229,9 +300,13 @@ def _forge_chunk(stream: Path, g: int, tensors: dict, meta: dict | None = None) 
     nbytes, digest), as someone crafting a stream would."""
     from safetensors.numpy import save
 
-    blob = save(tensors, metadata=meta or {"vegasim": f"{C.FORMAT_NAME} {C.FORMAT_VERSION} gov {g}"})
+    blob = save(
+        tensors, metadata=meta or {"vegasim": f"{C.FORMAT_NAME} {C.FORMAT_VERSION} gov {g}"}
+    )
     (stream / f"gov_{g:04d}.safetensors").write_bytes(blob)
-    edit_manifest(stream, lambda d: d["govs"][g].update(sha256=C.sha256_bytes(blob), nbytes=len(blob)))
+    edit_manifest(
+        stream, lambda d: d["govs"][g].update(sha256=C.sha256_bytes(blob), nbytes=len(blob))
+    )
 
 
 def _tensors(stream: Path, g: int) -> dict:
@@ -243,22 +318,49 @@ def _tensors(stream: Path, g: int) -> dict:
 def test_a_chunk_of_another_gov_is_refused(stream):
     blob = (stream / "gov_0000.safetensors").read_bytes()
     (stream / "gov_0001.safetensors").write_bytes(blob)
-    edit_manifest(stream, lambda d: d["govs"][1].update(sha256=C.sha256_bytes(blob), nbytes=len(blob)))
+    edit_manifest(
+        stream, lambda d: d["govs"][1].update(sha256=C.sha256_bytes(blob), nbytes=len(blob))
+    )
     bad = open_and_verify(stream)
-    assert len(bad) == 1 and "chunk metadata says 'vegasim-stream 2 gov 0', expected 'vegasim-stream 2 gov 1'" in bad[0]
+    assert (
+        len(bad) == 1
+        and "chunk metadata says 'vegasim-stream 2 gov 0', expected 'vegasim-stream 2 gov 1'"
+        in bad[0]
+    )
 
 
-@pytest.mark.parametrize("change,msg", [
-    (lambda t: t.update({"evil/0": np.zeros(3, np.float32)}), "tensor 'evil/0' is not a stream tensor name"),
-    (lambda t: t.update({"geom/01/3/means": t["geom/1/7/means"]}), "tensor 'geom/01/3/means' is not a stream tensor"),
-    (lambda t: t.update({"geom/9/3/means": t["geom/1/7/means"]}), "frame 9 is not in GOV 0"),
-    (lambda t: t.update({"geom/1/3/means": np.zeros((5, 3), np.float32)}), "object 3 is not among frames[1].stored_objects"),
-    (lambda t: t.update({"geom/1/7/means": np.zeros((4, 3), np.float64)}), "F64 [4, 3], expected F32/F16/I16"),
-    (lambda t: t.pop("geom/0/3/quats"), "lacks 'geom/0/3/quats'"),
-    (lambda t: t.pop("colour/0/key/big_table"), "frame 0's key colour lacks big_table"),
-    (lambda t: t.update({"colour/0/key/big_table": np.zeros((3, 2), np.float16)}), "expected F16"),
-    (lambda t: t.update({"sh/0/3": np.zeros((5, 1, 3), np.float32)}), "explicit SH in a 'hash'-colour stream"),
-])
+@pytest.mark.parametrize(
+    "change,msg",
+    [
+        (
+            lambda t: t.update({"evil/0": np.zeros(3, np.float32)}),
+            "tensor 'evil/0' is not a stream tensor name",
+        ),
+        (
+            lambda t: t.update({"geom/01/3/means": t["geom/1/7/means"]}),
+            "tensor 'geom/01/3/means' is not a stream tensor",
+        ),
+        (lambda t: t.update({"geom/9/3/means": t["geom/1/7/means"]}), "frame 9 is not in GOV 0"),
+        (
+            lambda t: t.update({"geom/1/3/means": np.zeros((5, 3), np.float32)}),
+            "object 3 is not among frames[1].stored_objects",
+        ),
+        (
+            lambda t: t.update({"geom/1/7/means": np.zeros((4, 3), np.float64)}),
+            "F64 [4, 3], expected F32/F16/I16",
+        ),
+        (lambda t: t.pop("geom/0/3/quats"), "lacks 'geom/0/3/quats'"),
+        (lambda t: t.pop("colour/0/key/big_table"), "frame 0's key colour lacks big_table"),
+        (
+            lambda t: t.update({"colour/0/key/big_table": np.zeros((3, 2), np.float16)}),
+            "expected F16",
+        ),
+        (
+            lambda t: t.update({"sh/0/3": np.zeros((5, 1, 3), np.float32)}),
+            "explicit SH in a 'hash'-colour stream",
+        ),
+    ],
+)
 def test_chunk_contents_are_checked_against_the_manifest(stream, change, msg):
     t = _tensors(stream, 0)
     change(t)
@@ -318,8 +420,12 @@ def _flip(blob: bytes, flips: list[tuple[int, int]]) -> bytes:
 
 
 flips = st.lists(st.tuples(st.integers(0, 2**20), st.integers(0, 7)), min_size=1, max_size=4)
-FAST = settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-LONG = settings(max_examples=1000, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+FAST = settings(
+    max_examples=50, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+LONG = settings(
+    max_examples=1000, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 
 
 def _manifest_flips(pristine, fl, redigest):
@@ -344,9 +450,14 @@ def _chunk_flips(pristine, fl, g):
 
 
 json_values = st.recursive(
-    st.none() | st.booleans() | st.integers(-(2**70), 2**70)
-    | st.floats(allow_nan=True, allow_infinity=True) | st.text(max_size=8),
-    lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=5), inner, max_size=3),
+    st.none()
+    | st.booleans()
+    | st.integers(-(2**70), 2**70)
+    | st.floats(allow_nan=True, allow_infinity=True)
+    | st.text(max_size=8),
+    lambda inner: (
+        st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=5), inner, max_size=3)
+    ),
     max_leaves=6,
 )
 

@@ -12,7 +12,14 @@ from hypothesis import strategies as st
 
 from vegasim.render import metrics as M
 
-REAL = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "real" / "fruit_drops_minimal.ply"
+REAL = (
+    Path(__file__).resolve().parents[1]
+    / ".."
+    / "shared"
+    / "data"
+    / "real"
+    / "fruit_drops_minimal.ply"
+)
 
 
 def _images(seed=0, shape=(48, 64, 3), noise=0.05):
@@ -26,7 +33,9 @@ def test_psnr_known_values():
     assert M.psnr(a, a) == M.PSNR_CAP_DB == 100.0
     assert M.psnr(a + 0.1, a) == pytest.approx(20.0, abs=1e-9)  # MSE 0.01
     # Clipping first: 1.5 counts as 1.0 and -0.5 as 0.
-    assert M.psnr(np.full_like(a, 1.5), np.full_like(a, 0.9)) == pytest.approx(-10 * math.log10(0.01))
+    assert M.psnr(np.full_like(a, 1.5), np.full_like(a, 0.9)) == pytest.approx(
+        -10 * math.log10(0.01)
+    )
     assert M.psnr(np.full_like(a, -0.5), np.zeros_like(a)) == 100.0
     assert M.mse(a + 0.1, a) == pytest.approx(0.01)
     with pytest.raises(ValueError, match="shapes"):
@@ -91,9 +100,10 @@ def test_delta_e_edge_colours():
 def test_delta_e_fast_on_a_real_render():
     if not REAL.exists():
         pytest.skip(f"real scene not found at {REAL} (shared data absent)")
+    from test_render_fast import _real_camera
+
     from vegasim.render import render
     from vegasim.scene.ply import read_ply
-    from test_render_fast import _real_camera
 
     g = read_ply(REAL)
     cam = _real_camera(g, 128, 80)
@@ -109,6 +119,7 @@ def test_flip():
     x, y = _images(5, shape=(64, 64, 3))
     assert M.flip(x, x) == pytest.approx(0.0, abs=1e-6)
     assert 0.0 < M.flip(y, x) < 1.0
+
 
 _unit = st.floats(0.0, 1.0, allow_nan=False, width=32)
 

@@ -35,10 +35,14 @@ def _smooth(shape, seed=0):
     rng = np.random.default_rng(seed)
     h, w = shape[:2]
     yy, xx = np.mgrid[0:h, 0:w] / max(h, w)
-    img = np.stack([0.5 + 0.4 * np.sin(3 * xx + c) * np.cos(2 * yy - c) for c in (0.0, 1.0, 2.0)], -1)
+    img = np.stack(
+        [0.5 + 0.4 * np.sin(3 * xx + c) * np.cos(2 * yy - c) for c in (0.0, 1.0, 2.0)], -1
+    )
     for _ in range(4):
         cy, cx, rad = rng.random(3) * [h, w, max(h, w) / 4]
-        img[(np.mgrid[0:h, 0:w][0] - cy) ** 2 + (np.mgrid[0:h, 0:w][1] - cx) ** 2 < rad**2] = rng.random(3)
+        img[(np.mgrid[0:h, 0:w][0] - cy) ** 2 + (np.mgrid[0:h, 0:w][1] - cx) ** 2 < rad**2] = (
+            rng.random(3)
+        )
     return np.clip(img + rng.normal(0, 0.01, img.shape), 0, 1)
 
 
@@ -55,7 +59,9 @@ def _rendered(w=96, h=64):
     return render(g.take(keep), cam).image, render(g, cam).image
 
 
-@pytest.mark.parametrize("shape", [(11, 11, 3), (12, 17, 3), (37, 53, 3), (48, 64, 3), (101, 160, 3)])
+@pytest.mark.parametrize(
+    "shape", [(11, 11, 3), (12, 17, 3), (37, 53, 3), (48, 64, 3), (101, 160, 3)]
+)
 @pytest.mark.parametrize("kind", ["random", "smooth"])
 def test_ssim_matches_scikit_image(shape, kind):
     if kind == "random":
@@ -126,10 +132,14 @@ def test_reused_reference_buffers_give_the_same_terms():
     new = M.reference(b.astype(np.float32), reuse=old)
     assert new.mean is old.mean  # overwritten, not allocated
     fresh = M.reference(b.astype(np.float32))
-    assert all(np.array_equal(getattr(new, k), getattr(fresh, k)) for k in ("image", "mean", "var", "lab"))
+    assert all(
+        np.array_equal(getattr(new, k), getattr(fresh, k)) for k in ("image", "mean", "var", "lab")
+    )
     assert M.score(img, new) == M.score(img, fresh)
     other = M.reference(np.zeros((30, 30, 3)), reuse=fresh)  # another size: fresh arrays
-    assert other.mean is not fresh.mean and M.score(img, fresh) == M.score(img, b.astype(np.float32))
+    assert other.mean is not fresh.mean and M.score(img, fresh) == M.score(
+        img, b.astype(np.float32)
+    )
 
 
 def test_bad_inputs():
@@ -182,14 +192,25 @@ def test_hue_branches():
     """Exactly and nearly opposite hues (the angle rules), an achromatic colour against a
     chromatic one, hue sums either side of 360, and the mean hue across 0/360."""
     pairs = [
-        ((50, 20, 0), (50, -20, 0)), ((50, 0, 20), (50, 0, -20)), ((60, 10, 10), (40, -10, -10)),
-        ((50, 20, 1e-9), (50, -20, 0)), ((50, 20, 1e-4), (50, -20, 0)),
-        ((50, 0, 0), (50, 30, -30)), ((50, 30, -30), (50, 0, 0)), ((50, 0, 0), (70, 0, 0)),
-        ((50, 30, 1), (50, 30, -1)), ((50, 30, 0), (50, 30, -1e-12)), ((50, -5, -30), (50, 5, -30)),
-        ((50, 10, -40), (55, -30, 5)), ((50, -30, 5), (55, 10, -40)), ((20, 1e-3, 0), (20, 0, 1e-3)),
+        ((50, 20, 0), (50, -20, 0)),
+        ((50, 0, 20), (50, 0, -20)),
+        ((60, 10, 10), (40, -10, -10)),
+        ((50, 20, 1e-9), (50, -20, 0)),
+        ((50, 20, 1e-4), (50, -20, 0)),
+        ((50, 0, 0), (50, 30, -30)),
+        ((50, 30, -30), (50, 0, 0)),
+        ((50, 0, 0), (70, 0, 0)),
+        ((50, 30, 1), (50, 30, -1)),
+        ((50, 30, 0), (50, 30, -1e-12)),
+        ((50, -5, -30), (50, 5, -30)),
+        ((50, 10, -40), (55, -30, 5)),
+        ((50, -30, 5), (55, 10, -40)),
+        ((20, 1e-3, 0), (20, 0, 1e-3)),
     ]
     lab1, lab2 = zip(*pairs)
-    np.testing.assert_allclose(_de_kernel(lab1, lab2), _de_colour(lab1, lab2), atol=DE_TOL, rtol=1e-12)
+    np.testing.assert_allclose(
+        _de_kernel(lab1, lab2), _de_colour(lab1, lab2), atol=DE_TOL, rtol=1e-12
+    )
 
 
 @pytest.mark.parametrize("noise", [0.01, 0.05, 1.0])
@@ -225,7 +246,9 @@ def test_kernel_building_blocks_match_libm():
     """The pow-free decoding and cube root, and R_T's polynomial angle, exp and sin, against
     libm over their whole ranges."""
     rng = np.random.default_rng(6)
-    v = np.concatenate([rng.uniform(K.SRGB_THRESHOLD, 1.0, 1500), [np.nextafter(K.SRGB_THRESHOLD, 1), 1.0]])
+    v = np.concatenate(
+        [rng.uniform(K.SRGB_THRESHOLD, 1.0, 1500), [np.nextafter(K.SRGB_THRESHOLD, 1), 1.0]]
+    )
     ours = np.array([K._decode(x) for x in v])
     assert np.abs(ours / ((v + 0.055) / 1.055) ** 2.4 - 1).max() < 4e-15
     assert K._decode(0.02) == 0.02 / 12.92 and K._decode(0.0) == 0.0
@@ -250,7 +273,9 @@ def test_delta_e_property(pairs):
     """Any colour pairs: within 1e-9 of colour-science."""
     p = np.array(pairs, np.float64)
     lab1, lab2 = M._lab_colour_science(p[:, :3]), M._lab_colour_science(p[:, 3:])
-    np.testing.assert_allclose(_de_kernel(lab1, lab2), _de_colour(lab1, lab2), atol=DE_TOL, rtol=1e-12)
+    np.testing.assert_allclose(
+        _de_kernel(lab1, lab2), _de_colour(lab1, lab2), atol=DE_TOL, rtol=1e-12
+    )
 
 
 # -- determinism -------------------------------------------------------------------------
@@ -268,8 +293,13 @@ def test_same_bits_on_one_and_two_threads():
             out.append((M.score(a, ref, maps=True), ref))
     (s1, r1), (s2, r2) = out
     assert s1[:3] == s2[:3]
-    for u, v in ((s1.error_map, s2.error_map), (s1.delta_e_map, s2.delta_e_map), (r1.mean, r2.mean),
-                 (r1.var, r2.var), (r1.lab, r2.lab)):
+    for u, v in (
+        (s1.error_map, s2.error_map),
+        (s1.delta_e_map, s2.delta_e_map),
+        (r1.mean, r2.mean),
+        (r1.var, r2.var),
+        (r1.lab, r2.lab),
+    ):
         assert np.array_equal(u, v)
 
 
@@ -289,12 +319,23 @@ def test_same_bits_for_the_haswell_target(tmp_path):
     same bits (no fastmath: no reordered sums, no fused multiply-adds). Compiles from cold."""
     outs = []
     for cpu in ("", "haswell"):
-        env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / (cpu or "host")), "PYTHONHASHSEED": "0"}
+        env = {
+            **os.environ,
+            "NUMBA_CACHE_DIR": str(tmp_path / (cpu or "host")),
+            "PYTHONHASHSEED": "0",
+        }
         if cpu:
             env["NUMBA_CPU_NAME"] = cpu
         else:
             env.pop("NUMBA_CPU_NAME", None)
-        r = subprocess.run([sys.executable, "-c", _PROBE], env=env, capture_output=True, text=True, cwd=ROOT,
-                           check=True, timeout=600)
+        r = subprocess.run(
+            [sys.executable, "-c", _PROBE],
+            env=env,
+            capture_output=True,
+            text=True,
+            cwd=ROOT,
+            check=True,
+            timeout=600,
+        )
         outs.append(r.stdout.strip())
     assert outs[0] == outs[1]

@@ -33,11 +33,15 @@ def test_quat_mul_matches_matrix_product():
     a, b = rng.normal(size=4), rng.normal(size=4)
     a /= np.linalg.norm(a)
     b /= np.linalg.norm(b)
-    np.testing.assert_allclose(quat_to_rotmat(quat_mul(a, b)), quat_to_rotmat(a) @ quat_to_rotmat(b), atol=1e-12)
+    np.testing.assert_allclose(
+        quat_to_rotmat(quat_mul(a, b)), quat_to_rotmat(a) @ quat_to_rotmat(b), atol=1e-12
+    )
 
 
 def test_axis_angle_quarter_turn():
-    np.testing.assert_allclose(axis_angle_matrix(UP, math.pi / 2) @ [1, 0, 0], [0, 0, -1], atol=1e-12)
+    np.testing.assert_allclose(
+        axis_angle_matrix(UP, math.pi / 2) @ [1, 0, 0], [0, 0, -1], atol=1e-12
+    )
 
 
 def test_path_linear_and_catmull_rom_pass_through_waypoints():
@@ -134,15 +138,27 @@ def test_apply_rigid_moves_means_and_rotations():
         ("path", {"times_s": [0]}, r"waypoints: required"),
         ("path", {"waypoints": [[0, 0, 0], [1, 0]], "times_s": [0, 1]}, r"waypoints\[1\]"),
         ("path", {"waypoints": [[0, 0, 0], [1, 0, 0]], "times_s": [1, 1]}, r"strictly increasing"),
-        ("path", {"waypoints": [[0, 0, 0]], "times_s": [0], "interp": "cubic"}, r"interp: expected one of"),
+        (
+            "path",
+            {"waypoints": [[0, 0, 0]], "times_s": [0], "interp": "cubic"},
+            r"interp: expected one of",
+        ),
         ("orbit", {"period_s": 1, "turn": "yes"}, r"turn: expected true or false"),
         ("sway", {"period_s": 1}, r"exactly one of amplitude"),
         ("sway", {"period_s": 1, "amplitude": 1, "amplitude_deg": 3}, r"exactly one of amplitude"),
         # Finite but absurd: the frame's means overflowed float32 (ValueError from Gaussians).
         ("bounce", {"height": 1e300, "period_s": 1}, r"height: expected a number within ±1e\+06"),
-        ("spin", {"period_s": 1, "axis": [0, 1e9, 0]}, r"axis: expected \[x, y, z\] of finite numbers within"),
+        (
+            "spin",
+            {"period_s": 1, "axis": [0, 1e9, 0]},
+            r"axis: expected \[x, y, z\] of finite numbers within",
+        ),
         ("path", {"waypoints": [[0, 0, 0], [1e7, 0, 0]], "times_s": [0, 1]}, r"waypoints\[1\]"),
-        ("path", {"waypoints": [[0, 0, 0], [1, 0, 0]], "times_s": [0, 1e9]}, r"times_s: expected finite"),
+        (
+            "path",
+            {"waypoints": [[0, 0, 0], [1, 0, 0]], "times_s": [0, 1e9]},
+            r"times_s: expected finite",
+        ),
     ],
 )
 def test_parameter_errors_name_index_and_key(kind, params, match):

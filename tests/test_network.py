@@ -39,18 +39,24 @@ def test_dead_trace_never_delivers():
     assert tr.transfer_end_s(0.0, 1) is None
 
 
-@pytest.mark.parametrize("text, msg", [
-    ("time,mbps\n0,1\n", "header"),
-    ("time_s,mbps\n1,5\n", "first row"),
-    ("time_s,mbps\n0,5\n0,6\n", "increase"),
-    ("time_s,mbps\n0,-1\n", ">= 0"),
-    ("time_s,mbps\n0,abc\n", "not numbers"),
-    ("time_s,mbps\n", "no rows"),
-    ("time_s,mbps\n0,1e-9\n", "mbps 1e-09 is outside 0 or 1e-06"),  # the trace: OverflowError in the DES
-    ("time_s,mbps\n0,1e9\n", "mbps 1e.09 is outside"),
-    ("time_s,mbps\n0,5\n1e7,5\n", "time_s 1e.07 is past"),
-    ("time_s,mbps\n0,inf\n", "finite"),
-])
+@pytest.mark.parametrize(
+    "text, msg",
+    [
+        ("time,mbps\n0,1\n", "header"),
+        ("time_s,mbps\n1,5\n", "first row"),
+        ("time_s,mbps\n0,5\n0,6\n", "increase"),
+        ("time_s,mbps\n0,-1\n", ">= 0"),
+        ("time_s,mbps\n0,abc\n", "not numbers"),
+        ("time_s,mbps\n", "no rows"),
+        (
+            "time_s,mbps\n0,1e-9\n",
+            "mbps 1e-09 is outside 0 or 1e-06",
+        ),  # the trace: OverflowError in the DES
+        ("time_s,mbps\n0,1e9\n", "mbps 1e.09 is outside"),
+        ("time_s,mbps\n0,5\n1e7,5\n", "time_s 1e.07 is past"),
+        ("time_s,mbps\n0,inf\n", "finite"),
+    ],
+)
 def test_bad_trace_files_are_one_line_errors(tmp_path, text, msg):
     p = tmp_path / "bw.csv"
     p.write_text(text)
@@ -74,9 +80,11 @@ def test_link_downloads_in_order_with_one_rtt_per_request():
     env.run()
     got = [(a.request_ns, a.first_byte_ns, a.end_ns) for a in link.arrivals]
     # Each chunk: 20 ms round trip, then 1 s of transfer; the next request follows at once.
-    assert got == [(0, 20_000_000, 1_020_000_000),
-                   (1_020_000_000, 1_040_000_000, 2_040_000_000),
-                   (2_040_000_000, 2_060_000_000, 3_060_000_000)]
+    assert got == [
+        (0, 20_000_000, 1_020_000_000),
+        (1_020_000_000, 1_040_000_000, 2_040_000_000),
+        (2_040_000_000, 2_060_000_000, 3_060_000_000),
+    ]
     assert link.bytes_done == 3 * 37_500_000
 
 
@@ -87,6 +95,7 @@ def test_full_buffer_holds_the_link_until_the_playhead_moves():
     def player():
         yield env.timeout(5 * NS)
         link.playhead_moved(int(0.6 * NS))  # 0.4 s left of chunk 1 in the buffer: room for one
+
     env.process(player())
     env.run()
     # Chunk 0 arrives at 0.1 s; chunk 1 would overfill (1 + 1 > 1.5): it waits until 5 s.
@@ -119,13 +128,35 @@ def test_a_link_too_slow_for_simulated_time_stops_instead_of_overflowing():
 
 
 def test_give_up_message_says_what_the_link_delivered():
-    s = {"simulated_ms": 30333.3, "frames_shown": 0, "video_frames": 10, "video_frames_shown": 0,
-         "bytes_downloaded": 0, "network_mean_mbps": 0.0, "stall_ms": 0.0}
+    s = {
+        "simulated_ms": 30333.3,
+        "frames_shown": 0,
+        "video_frames": 10,
+        "video_frames_shown": 0,
+        "bytes_downloaded": 0,
+        "network_mean_mbps": 0.0,
+        "stall_ms": 0.0,
+    }
     msg = give_up_message(s, "traces/bw-zero.csv", 30.0)
-    assert "after 30.3 s simulated" in msg and "the link delivered nothing (trace traces/bw-zero.csv" in msg
-    assert "playback never started (0 of 10 video frames shown)" in msg and "stall_allowance_s = 30 s" in msg
+    assert (
+        "after 30.3 s simulated" in msg
+        and "the link delivered nothing (trace traces/bw-zero.csv" in msg
+    )
+    assert (
+        "playback never started (0 of 10 video frames shown)" in msg
+        and "stall_allowance_s = 30 s" in msg
+    )
     assert "0 ms of stalls" not in msg and "\n" not in msg
-    s.update(frames_shown=40, video_frames_shown=7, bytes_downloaded=2_500_000, network_mean_mbps=2.0, stall_ms=1500.0)
+    s.update(
+        frames_shown=40,
+        video_frames_shown=7,
+        bytes_downloaded=2_500_000,
+        network_mean_mbps=2.0,
+        stall_ms=1500.0,
+    )
     msg = give_up_message(s, "slow.csv", 30.0)
-    assert "delivered 2.50 MB (trace slow.csv, mean 2 Mbps)" in msg and "40 frames shown (7 of 10 video frames)" in msg
+    assert (
+        "delivered 2.50 MB (trace slow.csv, mean 2 Mbps)" in msg
+        and "40 frames shown (7 of 10 video frames)" in msg
+    )
     assert "1500 ms of stalls" in msg

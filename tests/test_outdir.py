@@ -27,8 +27,16 @@ from vegasim.errors import UserError
 from vegasim.playback.layout import synthetic_layout
 
 # -- helpers --------------------------------------------------------------------------------
-QS = ["--set", "scene.frames=10", "--set", "scene.scale=0.1", "--set", "render.width=160",
-      "--set", "render.height=90"]
+QS = [
+    "--set",
+    "scene.frames=10",
+    "--set",
+    "scene.scale=0.1",
+    "--set",
+    "render.width=160",
+    "--set",
+    "render.height=90",
+]
 
 
 class Walk:
@@ -43,8 +51,13 @@ def fast_play(monkeypatch):
     from vegasim import player
 
     real = player.play
-    monkeypatch.setattr(player, "play", functools.partial(
-        real, layout=synthetic_layout(n_objects=4, n_frames=10, gaussians=5000), cameras=Walk()))
+    monkeypatch.setattr(
+        player,
+        "play",
+        functools.partial(
+            real, layout=synthetic_layout(n_objects=4, n_frames=10, gaussians=5000), cameras=Walk()
+        ),
+    )
 
 
 def dead_pid() -> int:
@@ -59,7 +72,9 @@ def one_line(err: str) -> bool:
 
 
 def snapshot(folder: Path) -> dict[str, bytes]:
-    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+    return {
+        str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()
+    }
 
 
 def make_run(folder: Path, marker: bool = True) -> Path:
@@ -91,7 +106,11 @@ def test_check_states_and_refusals(tmp_path):
 
     (tmp_path / "keep").mkdir()
     (tmp_path / "keep" / "thesis.txt").write_text("thesis")
-    refused(tmp_path / "keep", outdir.RUN, "holds thesis.txt, which is not part of a vegasim run directory")
+    refused(
+        tmp_path / "keep",
+        outdir.RUN,
+        "holds thesis.txt, which is not part of a vegasim run directory",
+    )
     (tmp_path / "f.txt").write_text("mine")
     refused(tmp_path / "f.txt", outdir.RUN, "exists and is a file, not a folder")
     # Our marker does not make a user's file ours: a note dropped into a run folder stays.
@@ -99,7 +118,9 @@ def test_check_states_and_refusals(tmp_path):
     refused(tmp_path / "r", outdir.RUN, "holds notes.md")
     refused(tmp_path / "r" / "frames.csv", outdir.RUN, "is a file")
     # Another kind's output is not replaced by this kind.
-    refused(make_run(tmp_path / "r2"), outdir.SCENE, "holds a vegasim run directory, not a scene export")
+    refused(
+        make_run(tmp_path / "r2"), outdir.SCENE, "holds a vegasim run directory, not a scene export"
+    )
     # Unmarked and incomplete: not recognisably a run.
     (tmp_path / "half").mkdir()
     (tmp_path / "half" / "summary.json").write_text("{}")
@@ -135,7 +156,9 @@ def test_staged_dir_swaps_only_when_complete(tmp_path):
     s = outdir.StagedDir(final, outdir.RUN)
     (s.path("summary.json")).write_text('{"new": 1}')
     s.commit()
-    assert (final / "summary.json").read_text() == '{"new": 1}' and (final / outdir.MARKER).is_file()
+    assert (final / "summary.json").read_text() == '{"new": 1}' and (
+        final / outdir.MARKER
+    ).is_file()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # no temporary or old folder left
     # Something foreign appearing while a run worked: refused at commit, the folder kept.
     s = outdir.StagedDir(final, outdir.RUN)
@@ -151,8 +174,13 @@ def test_clean_stale_removes_only_dead_pids_of_our_pattern(tmp_path):
     dead, alive = dead_pid(), os.getppid()
     final = tmp_path / "keep"
     stale = [f".keep.tmp-{dead}-0123abcd", f".keep.partial-{dead}", f".keep.old-{dead}-89abcdef"]
-    kept = [f".keep.tmp-{alive}-0123abcd", f".other.tmp-{dead}", ".keep.backup", f"keep.tmp-{dead}",
-            f".keep.tmp-{dead}-notes"]
+    kept = [
+        f".keep.tmp-{alive}-0123abcd",
+        f".other.tmp-{dead}",
+        ".keep.backup",
+        f"keep.tmp-{dead}",
+        f".keep.tmp-{dead}-notes",
+    ]
     final.mkdir()
     for name in stale + kept:
         (tmp_path / name).mkdir()
@@ -173,10 +201,14 @@ def test_a_previous_output_caught_mid_swap_is_put_back(tmp_path):
 
 
 def test_sigkilled_writer_leaves_a_temp_the_next_run_cleans(tmp_path):
-    code = ("import os, signal, sys; from vegasim import outdir; "
-            "s = outdir.StagedDir(sys.argv[1], outdir.RUN); s.path('frames.csv').write_text('half'); "
-            "os.kill(os.getpid(), signal.SIGKILL)")
-    p = subprocess.Popen([sys.executable, "-c", code, str(tmp_path / "run")], cwd=Path(__file__).parent.parent)
+    code = (
+        "import os, signal, sys; from vegasim import outdir; "
+        "s = outdir.StagedDir(sys.argv[1], outdir.RUN); s.path('frames.csv').write_text('half'); "
+        "os.kill(os.getpid(), signal.SIGKILL)"
+    )
+    p = subprocess.Popen(
+        [sys.executable, "-c", code, str(tmp_path / "run")], cwd=Path(__file__).parent.parent
+    )
     assert p.wait(timeout=60) == -signal.SIGKILL
     left = [q.name for q in tmp_path.iterdir()]
     assert len(left) == 1 and left[0].startswith(f".run.tmp-{p.pid}-")  # the interrupted write
@@ -189,7 +221,9 @@ def test_cli_run_cleans_stale_temps_and_scene_partials(cli, fast_play, tmp_path)
     dead = dead_pid()
     for name in (f".r.tmp-{dead}", f".r.partial-{dead}", f".r.tmp-{os.getppid()}"):
         (tmp_path / name).mkdir()
-    code, _, err = cli("run", "quickstart", "--no-render", "--no-progress", "--out", tmp_path / "r", *QS)
+    code, _, err = cli(
+        "run", "quickstart", "--no-render", "--no-progress", "--out", tmp_path / "r", *QS
+    )
     assert code == 0, err
     assert sorted(p.name for p in tmp_path.iterdir()) == [f".r.tmp-{os.getppid()}", "r"]
 
@@ -202,7 +236,9 @@ def test_run_never_replaces_user_files(cli, fast_play, tmp_path):
     code, out, err = cli("run", "quickstart", "--no-render", "--no-progress", "--out", keep, *QS)
     assert code == 2 and one_line(err), err
     assert f"{keep}: holds thesis.txt, which is not part of a vegasim run directory" in err
-    assert [p.name for p in keep.iterdir()] == ["thesis.txt"] and (keep / "thesis.txt").read_text() == "thesis"
+    assert [p.name for p in keep.iterdir()] == ["thesis.txt"] and (
+        keep / "thesis.txt"
+    ).read_text() == "thesis"
     f = tmp_path / "f.txt"
     f.write_text("mine")
     code, _, err = cli("run", "quickstart", "--no-render", "--no-progress", "--out", f, *QS)
@@ -225,10 +261,17 @@ def test_run_replaces_its_own_and_older_runs(cli, fast_play, tmp_path):
     assert code == 0, err
     assert (r / outdir.MARKER).is_file()
     (tmp_path / "empty").mkdir()
-    assert cli("run", "quickstart", "--no-render", "--no-progress", *QS, "--out", tmp_path / "empty")[0] == 0
+    assert (
+        cli("run", "quickstart", "--no-render", "--no-progress", *QS, "--out", tmp_path / "empty")[
+            0
+        ]
+        == 0
+    )
 
 
-def test_run_on_a_full_disk_is_one_line_and_keeps_the_previous_run(cli, fast_play, tmp_path, monkeypatch):
+def test_run_on_a_full_disk_is_one_line_and_keeps_the_previous_run(
+    cli, fast_play, tmp_path, monkeypatch
+):
     from vegasim import player
 
     r = tmp_path / "r"
@@ -239,21 +282,31 @@ def test_run_on_a_full_disk_is_one_line_and_keeps_the_previous_run(cli, fast_pla
 
     def full(path, data):
         if path.name == "summary.json":
-            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))  # as a write() raises it: no file name
+            raise OSError(
+                errno.ENOSPC, os.strerror(errno.ENOSPC)
+            )  # as a write() raises it: no file name
         return real(path, data)
 
     monkeypatch.setattr(player, "write_json", full)
     code, _, err = cli(*args, "--seed", "4")
     assert code == 2 and one_line(err), err
-    assert err == f"vegasim run: error: {r}: cannot write the run directory (No space left on device)\n"
+    assert (
+        err
+        == f"vegasim run: error: {r}: cannot write the run directory (No space left on device)\n"
+    )
     assert snapshot(r) == before and sorted(p.name for p in tmp_path.iterdir()) == ["r"]
 
 
 def test_run_on_a_read_only_disk_and_under_a_file(cli, fast_play, tmp_path, monkeypatch):
     (tmp_path / "f.txt").write_text("mine")
-    code, _, err = cli("run", "quickstart", "--no-render", "--no-progress", *QS, "--out", tmp_path / "f.txt" / "r")
+    code, _, err = cli(
+        "run", "quickstart", "--no-render", "--no-progress", *QS, "--out", tmp_path / "f.txt" / "r"
+    )
     assert code == 2 and one_line(err), err
-    assert f"{tmp_path / 'f.txt' / 'r'}: cannot write the run directory (a file is in the way of a folder: " in err
+    assert (
+        f"{tmp_path / 'f.txt' / 'r'}: cannot write the run directory (a file is in the way of a folder: "
+        in err
+    )
     real_mkdir = Path.mkdir
 
     def ro(self, *a, **kw):
@@ -262,7 +315,9 @@ def test_run_on_a_read_only_disk_and_under_a_file(cli, fast_play, tmp_path, monk
         return real_mkdir(self, *a, **kw)
 
     monkeypatch.setattr(Path, "mkdir", ro)
-    code, _, err = cli("run", "quickstart", "--no-render", "--no-progress", *QS, "--out", tmp_path / "r")
+    code, _, err = cli(
+        "run", "quickstart", "--no-render", "--no-progress", *QS, "--out", tmp_path / "r"
+    )
     assert code == 2 and one_line(err), err
     assert f"{tmp_path / 'r'}: cannot write the run directory (Read-only file system)" in err
 
@@ -278,8 +333,12 @@ def test_run_into_an_unwritable_system_folder(cli, fast_play):
     else:
         os.rmdir("/sys/vegasim-probe")
         pytest.skip("/sys is writable here")
-    code, _, err = cli("run", "quickstart", "--no-render", "--no-progress", *QS, "--out", "/sys/vegasim-run")
-    assert code == 2 and one_line(err) and "/sys/vegasim-run: cannot write the run directory" in err, err
+    code, _, err = cli(
+        "run", "quickstart", "--no-render", "--no-progress", *QS, "--out", "/sys/vegasim-run"
+    )
+    assert (
+        code == 2 and one_line(err) and "/sys/vegasim-run: cannot write the run directory" in err
+    ), err
 
 
 def test_folder_or_binary_where_a_file_belongs(cli, tmp_path):
@@ -299,7 +358,10 @@ def test_folder_or_binary_where_a_file_belongs(cli, tmp_path):
 
 def _measurements(tmp_path: Path) -> Path:
     p = tmp_path / "meas.csv"
-    p.write_text("task,processor,gaussians,latency_ms\n" + "".join(f"hash,cpu,{i * 1000},{i}\n" for i in range(1, 7)))
+    p.write_text(
+        "task,processor,gaussians,latency_ms\n"
+        + "".join(f"hash,cpu,{i * 1000},{i}\n" for i in range(1, 7))
+    )
     return p
 
 
@@ -313,12 +375,14 @@ def test_calibrate_out_is_never_a_folder_or_a_foreign_file(cli, tmp_path):
     mine = tmp_path / "mine.toml"
     mine.write_text('name = "hand-written"\n')
     code, _, err = cli("calibrate", m, "--device", "x", "--out", mine)
-    assert code == 2 and one_line(err) and "not a device profile written by vegasim calibrate" in err
+    assert (
+        code == 2 and one_line(err) and "not a device profile written by vegasim calibrate" in err
+    )
     assert mine.read_text() == 'name = "hand-written"\n'
     out = tmp_path / "p.toml"
     assert cli("calibrate", m, "--device", "x", "--out", out)[0] == 0
     assert cli("calibrate", m, "--device", "y", "--out", out)[0] == 0  # its own output: replaced
-    assert "name = \"y\"" in out.read_text()
+    assert 'name = "y"' in out.read_text()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["d", "meas.csv", "mine.toml", "p.toml"]
 
 
@@ -331,7 +395,9 @@ def test_write_file_failure_keeps_the_old_file(tmp_path, monkeypatch):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(src))
 
     monkeypatch.setattr(os, "replace", full)
-    with pytest.raises(UserError, match=r"report\.html: cannot write the report \(No space left on device\)"):
+    with pytest.raises(
+        UserError, match=r"report\.html: cannot write the report \(No space left on device\)"
+    ):
         outdir.write_file(p, "new", what="report")
     monkeypatch.setattr(os, "replace", real)
     assert p.read_text() == "old" and [q.name for q in tmp_path.iterdir()] == ["report.html"]
@@ -341,12 +407,26 @@ def test_render_output_errors_are_one_line(cli, tmp_path, monkeypatch):
     from vegasim.camera import write_cameras_json
 
     _toy_scene(tmp_path)
-    write_cameras_json(tmp_path / "c.json", [Camera.look_at((0, 0, -4), (0, 0, 0), width=32, height=24)])
+    write_cameras_json(
+        tmp_path / "c.json", [Camera.look_at((0, 0, -4), (0, 0, 0), width=32, height=24)]
+    )
     (tmp_path / "v.png").write_bytes(b"earlier image")
     (tmp_path / "f.txt").write_text("x")
-    args = ("render", tmp_path / "toy.ply", "--cameras", tmp_path / "c.json", "--backend", "oracle", "--out")
+    args = (
+        "render",
+        tmp_path / "toy.ply",
+        "--cameras",
+        tmp_path / "c.json",
+        "--backend",
+        "oracle",
+        "--out",
+    )
     code, _, err = cli(*args, tmp_path / "f.txt" / "v")
-    assert code == 2 and one_line(err) and "f.txt: cannot write the output folder (a file is in the way" in err, err
+    assert (
+        code == 2
+        and one_line(err)
+        and "f.txt: cannot write the output folder (a file is in the way" in err
+    ), err
     real = os.replace
 
     def full(src, dst):
@@ -381,8 +461,15 @@ def test_scene_export_on_a_full_disk_keeps_the_previous_export(cli, tmp_path, mo
     monkeypatch.setattr(ply, "write_ply", full)
     code, _, err = cli("scene", scen, "--out", out, "--frames", "0:3", "--force")
     assert code == 2 and "Traceback" not in err, err  # (after the progress bar)
-    assert err.splitlines()[-1] == f"vegasim scene: error: {out}: cannot write the scene export (No space left on device: frame_00001.ply)"
-    assert snapshot(out) == before and sorted(p.name for p in tmp_path.iterdir()) == ["exp", "toy.ply", "toy.toml"]
+    assert (
+        err.splitlines()[-1]
+        == f"vegasim scene: error: {out}: cannot write the scene export (No space left on device: frame_00001.ply)"
+    )
+    assert snapshot(out) == before and sorted(p.name for p in tmp_path.iterdir()) == [
+        "exp",
+        "toy.ply",
+        "toy.toml",
+    ]
 
 
 def _toy_scene(folder: Path) -> Path:
@@ -396,11 +483,22 @@ def _toy_scene(folder: Path) -> Path:
     q = rng.normal(size=(n, 4))
     q /= np.linalg.norm(q, axis=1, keepdims=True)
     ids = np.repeat([0, 1], 6).astype(np.int32)
-    write_ply(folder / "toy.ply", Gaussians(rng.normal(size=(n, 3)), q, np.full((n, 3), 0.05),
-                                            rng.uniform(0.2, 0.9, n), rng.normal(size=(n, 16, 3)) * 0.1, ids))
+    write_ply(
+        folder / "toy.ply",
+        Gaussians(
+            rng.normal(size=(n, 3)),
+            q,
+            np.full((n, 3), 0.05),
+            rng.uniform(0.2, 0.9, n),
+            rng.normal(size=(n, 16, 3)) * 0.1,
+            ids,
+        ),
+    )
     toml = folder / "toy.toml"
-    toml.write_text('[scene]\nsource = "ply-motion"\npath = "toy.ply"\nfps = 10\nduration_s = 0.3\n'
-                    "[render]\nwidth = 32\nheight = 24\n")
+    toml.write_text(
+        '[scene]\nsource = "ply-motion"\npath = "toy.ply"\nfps = 10\nduration_s = 0.3\n'
+        "[render]\nwidth = 32\nheight = 24\n"
+    )
     return toml
 
 
@@ -408,7 +506,9 @@ def test_scene_export_refuses_other_kinds_even_with_force(cli, tmp_path):
     scen = _toy_scene(tmp_path)
     run = make_run(tmp_path / "run")
     code, _, err = cli("scene", scen, "--out", run, "--force")
-    assert code == 2 and one_line(err) and "holds a vegasim run directory, not a scene export" in err
+    assert (
+        code == 2 and one_line(err) and "holds a vegasim run directory, not a scene export" in err
+    )
     assert (run / "summary.json").is_file()
 
 
@@ -438,17 +538,36 @@ def test_report_is_written_into_a_marked_folder_atomically(tmp_path, monkeypatch
     def tiny_figure(*a, **kw):
         return plt.figure(figsize=(1, 1), dpi=20)
 
-    for mod, names in ((plots, ("fig_fps_deadlines", "fig_latency", "fig_object_states", "fig_quality_over_time",
-                                "fig_utilisation")), (timeline, ("fig_gantt",)), (images, ("fig_image_grid",))):
+    for mod, names in (
+        (
+            plots,
+            (
+                "fig_fps_deadlines",
+                "fig_latency",
+                "fig_object_states",
+                "fig_quality_over_time",
+                "fig_utilisation",
+            ),
+        ),
+        (timeline, ("fig_gantt",)),
+        (images, ("fig_image_grid",)),
+    ):
         for name in names:
             monkeypatch.setattr(mod, name, tiny_figure)
     runs = [make_report_run(tmp_path / "runs" / "vega", "vega")]
     out = tmp_path / "rep"
     res = build_report(runs, out)
-    assert (out / outdir.MARKER).is_file() and res.html == out / "report.html" and res.html.is_file()
+    assert (
+        (out / outdir.MARKER).is_file() and res.html == out / "report.html" and res.html.is_file()
+    )
     assert res.figures and all(f.parent == out / "figures" and f.is_file() for f in res.figures)
-    assert sorted(p.name for p in out.iterdir()) == [outdir.MARKER, "figures", "object_choices.csv", "report.html",
-                                                     "report.md"]
+    assert sorted(p.name for p in out.iterdir()) == [
+        outdir.MARKER,
+        "figures",
+        "object_choices.csv",
+        "report.html",
+        "report.md",
+    ]
     before = snapshot(out)
     from vegasim.report import write
 
@@ -456,11 +575,15 @@ def test_report_is_written_into_a_marked_folder_atomically(tmp_path, monkeypatch
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
 
     monkeypatch.setattr(write, "save_figure", full)
-    with pytest.raises(UserError, match=r"rep: cannot write the comparison report \(No space left on device: "
-                                        r"figures/\w+\.png\)"):
+    with pytest.raises(
+        UserError,
+        match=r"rep: cannot write the comparison report \(No space left on device: "
+        r"figures/\w+\.png\)",
+    ):
         build_report(runs, out)
     assert snapshot(out) == before and sorted(p.name for p in out.iterdir()) == sorted(
-        [outdir.MARKER, "figures", "object_choices.csv", "report.html", "report.md"])
+        [outdir.MARKER, "figures", "object_choices.csv", "report.html", "report.md"]
+    )
 
 
 def make_report_run(folder: Path, policy: str) -> Path:

@@ -25,12 +25,19 @@ MS = 1_000_000
 
 def flat_profile(raster_ms=3.0, hash_gpu_ms=2.0):
     """Constant task times (no per-Gaussian terms, no jitter): schedules are computable by hand."""
-    procs = {n: {"kind": n, "lanes": 1, "idle_w": 0.1, "active_w": 1.0, "jitter_sigma": 0.0} for n in ("cpu", "gpu", "npu")}
+    procs = {
+        n: {"kind": n, "lanes": 1, "idle_w": 0.1, "active_w": 1.0, "jitter_sigma": 0.0}
+        for n in ("cpu", "gpu", "npu")
+    }
     t = lambda a: {"a_ms": a}  # noqa: E731
     tasks = {
-        "reconstruct": {"cpu": t(0.1)}, "gov_switch": {"cpu": t(1.0)}, "cull": {"cpu": t(0.5)},
-        "hash": {"cpu": t(4.0), "gpu": t(hash_gpu_ms)}, "sort": {"cpu": t(2.0), "gpu": t(1.0)},
-        "mlp": {"cpu": t(2.0), "gpu": t(1.5), "npu": t(1.0)}, "raster": {"gpu": t(raster_ms)},
+        "reconstruct": {"cpu": t(0.1)},
+        "gov_switch": {"cpu": t(1.0)},
+        "cull": {"cpu": t(0.5)},
+        "hash": {"cpu": t(4.0), "gpu": t(hash_gpu_ms)},
+        "sort": {"cpu": t(2.0), "gpu": t(1.0)},
+        "mlp": {"cpu": t(2.0), "gpu": t(1.5), "npu": t(1.0)},
+        "raster": {"gpu": t(raster_ms)},
     }
     return parse_profile({"name": "flat", "processors": procs, "tasks": tasks}, "flat")
 
@@ -68,14 +75,36 @@ class Rec:
         self.objs.extend(rs)
 
 
-def run(layout, *, policy="all", profile=None, config="cpu+gpu+npu", bw=None, settings=None, seed=0,
-        cams=None, corrupt=None, on_corrupt="stop"):
+def run(
+    layout,
+    *,
+    policy="all",
+    profile=None,
+    config="cpu+gpu+npu",
+    bw=None,
+    settings=None,
+    seed=0,
+    cams=None,
+    corrupt=None,
+    on_corrupt="stop",
+):
     env = Environment()
     dev = build_device(env, profile or flat_profile(), get_config(config), seed=seed, jitter=True)
     rec = Rec()
-    eng = Engine(env, dev, layout, get_policy(policy), cams or FixedCams(), settings or PlayerSettings(rtt_ms=0.0),
-                 bw or BandwidthTrace.constant(1e5), seed=seed, sink=rec, trace=rec, corrupt=corrupt,
-                 on_corrupt=on_corrupt)
+    eng = Engine(
+        env,
+        dev,
+        layout,
+        get_policy(policy),
+        cams or FixedCams(),
+        settings or PlayerSettings(rtt_ms=0.0),
+        bw or BandwidthTrace.constant(1e5),
+        seed=seed,
+        sink=rec,
+        trace=rec,
+        corrupt=corrupt,
+        on_corrupt=on_corrupt,
+    )
     return eng.run(), rec
 
 
@@ -95,7 +124,11 @@ def test_one_frame_schedule_by_hand():
     # the GPU runs hash0, sort0, hash1, sort1 in rank order (2, 1, 2, 1 ms); each MLP (1 ms)
     # on the NPU right after its hash; the raster (3 ms) after the last task.
     s = f.start_ns
-    mine = [(tr, n, a - s, b - s, args["object"]) for tr, n, a, b, args in rec.slices if args.get("frame") == 1]
+    mine = [
+        (tr, n, a - s, b - s, args["object"])
+        for tr, n, a, b, args in rec.slices
+        if args.get("frame") == 1
+    ]
     assert mine == [
         ("cpu", "cull", 0, 0.5 * MS, -1),
         ("gpu", "hash", 0.5 * MS, 2.5 * MS, 0),
@@ -124,7 +157,11 @@ def test_key_frame_reconstructs_everything_and_switches():
 
 def test_dynamic_objects_reconstruct_every_frame():
     st, rec = run(small(dyn=[0.9, 0.1]))
-    k = next(f.frame for f in rec.frames[1:] if f.video_frame != rec.frames[f.frame - 1].video_frame and f.video_frame % 30)
+    k = next(
+        f.frame
+        for f in rec.frames[1:]
+        if f.video_frame != rec.frames[f.frame - 1].video_frame and f.video_frame % 30
+    )
     names = [(n, args["object"]) for tr, n, a, b, args in rec.slices if args.get("frame") == k]
     assert ("reconstruct", 0) in names and ("reconstruct", 1) not in names
 
@@ -194,8 +231,11 @@ def test_a_stall_pauses_media_time():
 
 def test_dead_link_gives_up_within_its_bound():
     lay = small()
-    st, rec = run(lay, bw=BandwidthTrace.from_rows([(0, 0)]),
-                   settings=PlayerSettings(rtt_ms=0.0, stall_allowance_s=5.0))
+    st, rec = run(
+        lay,
+        bw=BandwidthTrace.from_rows([(0, 0)]),
+        settings=PlayerSettings(rtt_ms=0.0, stall_allowance_s=5.0),
+    )
     assert st.gave_up and st.t0_ns is None and rec.frames == []
     assert st.end_ns == 7 * NS  # 2 s of video + 5 s allowance
 
@@ -203,7 +243,9 @@ def test_dead_link_gives_up_within_its_bound():
 def test_zero_bandwidth_midway_ends_with_stalls():
     lay = small(chunk_bytes=[2_500_000, 2_500_000])
     bw = BandwidthTrace(np.array([0.0, 0.1]), np.array([200.0, 0.0]), 1000.0)
-    st, rec = run(lay, bw=bw, settings=PlayerSettings(rtt_ms=0.0, startup_s=0.1, stall_allowance_s=3.0))
+    st, rec = run(
+        lay, bw=bw, settings=PlayerSettings(rtt_ms=0.0, startup_s=0.1, stall_allowance_s=3.0)
+    )
     assert st.gave_up and st.stalls == 1 and st.end_ns == 5 * NS
     assert max(f.video_frame for f in rec.frames) == 29
 
@@ -288,7 +330,10 @@ def test_distance_is_the_mean_over_an_objects_gaussians_and_follows_its_box():
     lay = synthetic_layout(n_objects=2, n_frames=30, dyn=[1.0, 0.0], motion=0.5)
     # Without samples: the box's corners and centre. Object 1 sits at x = 0.75, z = 4.
     c1 = lay.boxes[0, 1].mean(axis=0)
-    corners = c1 + np.array([[x, y, z] for x in (-.25, .25) for y in (-.25, .25) for z in (-.25, .25)] + [[0, 0, 0]])
+    corners = c1 + np.array(
+        [[x, y, z] for x in (-0.25, 0.25) for y in (-0.25, 0.25) for z in (-0.25, 0.25)]
+        + [[0, 0, 0]]
+    )
     assert lay.distance(0, np.zeros(3))[1] == pytest.approx(np.linalg.norm(corners, axis=1).mean())
     # A "room": samples on a sphere of radius 3 around the box centre. From its centre the
     # room is 3 away on average, though inside its box; the object moves, the samples with it.

@@ -69,7 +69,9 @@ def test_reads_the_3dgs_layout_with_activations(tmp_path):
         np.testing.assert_array_equal(g.sh[:, 0, c], props[f"f_dc_{c}"])
         for j in range(15):
             np.testing.assert_array_equal(g.sh[:, 1 + j, c], props[f"f_rest_{c * 15 + j}"])
-    np.testing.assert_allclose(g.opacities, 1 / (1 + np.exp(-props["opacity"].astype(float))), rtol=1e-6)
+    np.testing.assert_allclose(
+        g.opacities, 1 / (1 + np.exp(-props["opacity"].astype(float))), rtol=1e-6
+    )
     np.testing.assert_allclose(g.scales[:, 2], np.exp(props["scale_2"].astype(float)), rtol=1e-6)
     q = np.stack([props[f"rot_{i}"] for i in range(4)], 1).astype(float)
     np.testing.assert_allclose(g.quats, q / np.linalg.norm(q, axis=1, keepdims=True), rtol=1e-6)
@@ -172,7 +174,9 @@ def test_not_a_ply(tmp_path):
 def test_ascii_and_big_endian_are_refused(tmp_path):
     for fmt in ("ascii", "binary_big_endian"):
         p = tmp_path / f"{fmt}.ply"
-        p.write_bytes(f"ply\nformat {fmt} 1.0\nelement vertex 0\nproperty float x\nend_header\n".encode())
+        p.write_bytes(
+            f"ply\nformat {fmt} 1.0\nelement vertex 0\nproperty float x\nend_header\n".encode()
+        )
         msg = _err(p)
         assert fmt in msg and "binary_little_endian" in msg
 
@@ -289,20 +293,29 @@ def test_round_trip_property(tmp_path_factory, n, degree, seed):
 
 
 # -- values the code cannot represent -------------------------------------------------------
-@pytest.mark.parametrize("prop, value, needle", [
-    ("scale_1", 40.0, "a log-scale outside"),  # the huge but finite log-scales: heap corruption
-    ("scale_2", 80.0, "a log-scale outside"),
-    ("scale_0", -100.0, "a log-scale outside"),
-    ("x", 1e9, "a position beyond"),
-    ("f_dc_1", 1e7, "an SH coefficient beyond"),
-    ("f_rest_3", -1e7, "an SH coefficient beyond"),
-])
+@pytest.mark.parametrize(
+    "prop, value, needle",
+    [
+        (
+            "scale_1",
+            40.0,
+            "a log-scale outside",
+        ),  # the huge but finite log-scales: heap corruption
+        ("scale_2", 80.0, "a log-scale outside"),
+        ("scale_0", -100.0, "a log-scale outside"),
+        ("x", 1e9, "a position beyond"),
+        ("f_dc_1", 1e7, "an SH coefficient beyond"),
+        ("f_rest_3", -1e7, "an SH coefficient beyond"),
+    ],
+)
 def test_absurd_values_name_property_and_row(tmp_path, prop, value, needle):
     props = _standard_props(6, k1=3)
     props[prop][4] = value
     write_ply_raw(tmp_path / "a.ply", props)
     msg = _err(tmp_path / "a.ply")
-    assert f"'{prop}'" in msg and "row 4" in msg and needle in msg and str(tmp_path / "a.ply") in msg
+    assert (
+        f"'{prop}'" in msg and "row 4" in msg and needle in msg and str(tmp_path / "a.ply") in msg
+    )
 
 
 def test_representable_extremes_still_read(tmp_path):
@@ -321,7 +334,9 @@ def _flip_base(tmp_path_factory) -> bytes:
     return path.read_bytes()
 
 
-def _flip_case(tmp_path_factory, base: bytes, flips: list[tuple[int, int]], cut: int | None) -> None:
+def _flip_case(
+    tmp_path_factory, base: bytes, flips: list[tuple[int, int]], cut: int | None
+) -> None:
     data = bytearray(base)
     for pos, byte in flips:
         data[pos % len(data)] = byte
@@ -364,8 +379,9 @@ def test_decode_gives_the_numpy_formulas_bits(tmp_path):
     rng = np.random.default_rng(3)
     n = 20_000
     props = _standard_props(n, k1=0)
-    props["opacity"] = np.concatenate([rng.normal(0, 4, n // 2), rng.uniform(-200, 200, n // 2 - 4),
-                                       [-3e38, 3e38, -104.0, 17.0]]).astype(np.float32)
+    props["opacity"] = np.concatenate(
+        [rng.normal(0, 4, n // 2), rng.uniform(-200, 200, n // 2 - 4), [-3e38, 3e38, -104.0, 17.0]]
+    ).astype(np.float32)
     for i in range(3):
         props[f"scale_{i}"] = rng.uniform(-80.0, 13.8, n).astype(np.float32)
     props["rot_0"][:100] = 1.0
@@ -375,7 +391,9 @@ def test_decode_gives_the_numpy_formulas_bits(tmp_path):
     g = read_ply(tmp_path / "a.ply")
     logit = props["opacity"].astype(np.float64)
     with np.errstate(over="ignore"):
-        np.testing.assert_array_equal(g.opacities, np.exp(-np.logaddexp(0.0, -logit)).astype(np.float32))
+        np.testing.assert_array_equal(
+            g.opacities, np.exp(-np.logaddexp(0.0, -logit)).astype(np.float32)
+        )
     ls = np.stack([props[f"scale_{i}"] for i in range(3)], 1).astype(np.float64)
     np.testing.assert_array_equal(g.scales, np.exp(ls).astype(np.float32))
     q = np.stack([props[f"rot_{i}"] for i in range(4)], 1).astype(np.float64)

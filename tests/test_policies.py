@@ -9,30 +9,67 @@ from types import MappingProxyType
 from typing import ClassVar
 
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from vegasim.errors import UserError
-from vegasim.policies import (REUSE, Decision, ObjectView, PolicyBase, PolicyError, View, build_view, check_policy,
-                              get_policy, list_policies, object_view, validate_decision)
+from vegasim.policies import (
+    REUSE,
+    Decision,
+    ObjectView,
+    PolicyBase,
+    PolicyError,
+    View,
+    build_view,
+    check_policy,
+    get_policy,
+    list_policies,
+    object_view,
+    validate_decision,
+)
 from vegasim.policies.base import fresh_first, greedy_assign, spent_ms
 
 
 def make_view(objs, budgets, procs=("cpu", "gpu"), npu=True, frame=5, ratios=None):
-    return View(frame, frame, tuple(objs), MappingProxyType(dict(budgets)), tuple(procs), npu, 0.05,
-                33.3, 5.0, 0.1, MappingProxyType(ratios or {p: None for p in (*procs, "npu")}))
+    return View(
+        frame,
+        frame,
+        tuple(objs),
+        MappingProxyType(dict(budgets)),
+        tuple(procs),
+        npu,
+        0.05,
+        33.3,
+        5.0,
+        0.1,
+        MappingProxyType(ratios or {p: None for p in (*procs, "npu")}),
+    )
 
 
 def test_build_view_is_what_the_tests_build():
     objs = [obj(1, 1.2, {"cpu": 2.0, "gpu": 1.0})]
-    assert build_view(objs, {"cpu": 9.0, "gpu": 8.0}, period_ms=33.3) == make_view(objs, {"cpu": 9.0, "gpu": 8.0})
+    assert build_view(objs, {"cpu": 9.0, "gpu": 8.0}, period_ms=33.3) == make_view(
+        objs, {"cpu": 9.0, "gpu": 8.0}
+    )
     o = object_view(3, est_ms={"cpu": 1.0}, dyn=0.2, prox=0.7, age=4)
     assert o.prio == pytest.approx(0.2 + 0.7 + 0.05 * 4) and not o.fresh
     assert object_view(3, est_ms={"cpu": 1.0}, fresh=True).age == 0
 
 
 def obj(i, prio, est, fresh=False, mlp=0.5, dyn=0.5, prox=0.5, age=1, n=1000):
-    return ObjectView(i, dyn, prox, 0 if fresh else age, fresh, n, 2.0, prio, MappingProxyType(dict(est)),
-                      mlp, None)
+    return ObjectView(
+        i,
+        dyn,
+        prox,
+        0 if fresh else age,
+        fresh,
+        n,
+        2.0,
+        prio,
+        MappingProxyType(dict(est)),
+        mlp,
+        None,
+    )
 
 
 @st.composite
@@ -44,8 +81,18 @@ def views(draw, max_objects=25):
     for i in range(n):
         dyn, prox, age = draw(st.floats(0, 1)), draw(st.floats(0, 1)), draw(st.integers(0, 40))
         est = {p: draw(st.floats(0.05, 12.0)) for p in procs}
-        objs.append(obj(i * 3 + 1, dyn + prox + 0.05 * age, est, fresh=draw(st.booleans()) and draw(st.booleans()),
-                        mlp=draw(st.floats(0, 2)), dyn=dyn, prox=prox, age=age))
+        objs.append(
+            obj(
+                i * 3 + 1,
+                dyn + prox + 0.05 * age,
+                est,
+                fresh=draw(st.booleans()) and draw(st.booleans()),
+                mlp=draw(st.floats(0, 2)),
+                dyn=dyn,
+                prox=prox,
+                age=age,
+            )
+        )
     budgets = {p: draw(st.floats(0.0, 40.0)) for p in procs}
     return make_view(objs, budgets, procs, npu=draw(st.booleans()))
 
@@ -89,7 +136,12 @@ def test_check_policy_catches_each_broken_rule():
         def decide(self, view, state):
             import random
 
-            return Decision({o.id: random.choice([REUSE, "cpu"]) if not o.fresh else "cpu" for o in view.objects})
+            return Decision(
+                {
+                    o.id: random.choice([REUSE, "cpu"]) if not o.fresh else "cpu"
+                    for o in view.objects
+                }
+            )
 
     with pytest.raises(PolicyError, match="policy 'forgetful'.*no decision"):
         check_policy(Forgetful())
@@ -171,7 +223,9 @@ def test_greedy_ratio_rule_picks_the_tighter_fit():
 
 def test_all_uses_the_base_placement_where_allowed():
     objs = [obj(i, 1.0, {"cpu": 50.0, "gpu": 50.0}) for i in range(3)]
-    assert set(get_policy("all").decide(make_view(objs, {"cpu": 1, "gpu": 1}), {}).values()) == {"gpu"}
+    assert set(get_policy("all").decide(make_view(objs, {"cpu": 1, "gpu": 1}), {}).values()) == {
+        "gpu"
+    }
     one = make_view([obj(i, 1.0, {"cpu": 50.0}) for i in range(3)], {"cpu": 1}, ("cpu",))
     assert set(get_policy("all").decide(one, {}).values()) == {"cpu"}
 
@@ -194,7 +248,9 @@ def test_critical_uses_observed_ratios_and_the_npu_tail():
     # admits 5 objects per processor; 10 MLPs (20 ms) fit the NPU. vega, blind to both,
     # computes all 20 on its 25 ms budgets.
     for f in range(3):
-        view = make_view(objs, {"cpu": 25.0, "gpu": 25.0}, frame=f, ratios={"cpu": 2.0, "gpu": 2.0, "npu": 2.0})
+        view = make_view(
+            objs, {"cpu": 25.0, "gpu": 25.0}, frame=f, ratios={"cpu": 2.0, "gpu": 2.0, "npu": 2.0}
+        )
         d = pol.decide(view, st_)
     computed = d.computed()
     assert sorted(computed) == list(range(10))  # the 10 highest priorities
@@ -238,7 +294,9 @@ def test_critical_error_weight_ranks_by_measured_reuse_error():
     # Two objects, room for one: Eq. 8 prefers 1 (prio 2 vs 1.5); its measured reuse error is
     # tiny (a static background), object 2's is large: with error_weight the order flips.
     def o(i, prio, err):
-        return ObjectView(i, 0.5, 0.5, 1, False, 1000, 2.0, prio, MappingProxyType({"cpu": 4.0}), None, err)
+        return ObjectView(
+            i, 0.5, 0.5, 1, False, 1000, 2.0, prio, MappingProxyType({"cpu": 4.0}), None, err
+        )
 
     view = make_view([o(1, 2.0, 1e-5), o(2, 1.5, 4e-3)], {"cpu": 5.0}, ("cpu",), npu=False)
     plain = get_policy("critical")
@@ -263,11 +321,15 @@ def test_the_greedy_keys_are_vega_and_its_ablations():
     from vegasim.policies.greedy import GreedyPolicy
 
     # dyn, prox, age chosen so that each key ranks a different object first; room for one.
-    objs = [object_view(1, est_ms={"cpu": 4.0}, dyn=0.9, prox=0.0, age=1),
-            object_view(2, est_ms={"cpu": 4.0}, dyn=0.0, prox=0.95, age=1),
-            object_view(3, est_ms={"cpu": 4.0}, dyn=0.6, prox=0.6, age=1)]
+    objs = [
+        object_view(1, est_ms={"cpu": 4.0}, dyn=0.9, prox=0.0, age=1),
+        object_view(2, est_ms={"cpu": 4.0}, dyn=0.0, prox=0.95, age=1),
+        object_view(3, est_ms={"cpu": 4.0}, dyn=0.6, prox=0.6, age=1),
+    ]
     view = build_view(objs, {"cpu": 5.0})
-    picks = {n: set(get_policy(n).decide(view, {}).computed()) for n in ("vega", "dyn-only", "prox-only")}
+    picks = {
+        n: set(get_policy(n).decide(view, {}).computed()) for n in ("vega", "dyn-only", "prox-only")
+    }
     assert picks == {"vega": {3}, "dyn-only": {1}, "prox-only": {2}}
     assert set(GreedyPolicy(key="dyn").decide(view, {}).computed()) == {1}
     assert get_policy("vega", {"key": "prox"}).decide(view, {}).computed() == {2: "cpu"}
@@ -294,7 +356,9 @@ def test_decision_order_must_list_the_computed_objects():
     ok = Decision({1: "cpu", 2: REUSE, 3: "cpu"}, order=[3, 1])
     assert validate_decision(ok, view, "x").order == (3, 1)
     for bad in ([3], [3, 1, 2], [1, 1, 3]):
-        with pytest.raises(PolicyError, match="Decision.order must list every computed object once"):
+        with pytest.raises(
+            PolicyError, match="Decision.order must list every computed object once"
+        ):
             validate_decision(Decision({1: "cpu", 2: REUSE, 3: "cpu"}, order=bad), view, "x")
 
 
@@ -330,7 +394,11 @@ def test_the_engine_queues_by_the_decisions_order(tmp_path):
     events = events["traceEvents"] if isinstance(events, dict) else events
     hashes = [e for e in events if e.get("ph") == "X" and e.get("name") == "hash"]
     for frame in (0, 1, 2):  # the pre-roll (frame -1) places objects its own way
-        objs = [e["args"]["object"] for e in sorted(hashes, key=lambda e: e["ts"]) if e["args"]["frame"] == frame]
+        objs = [
+            e["args"]["object"]
+            for e in sorted(hashes, key=lambda e: e["ts"])
+            if e["args"]["frame"] == frame
+        ]
         assert objs == [3, 2, 1, 0], (frame, objs)
 
 
@@ -345,12 +413,15 @@ def test_run_help_lists_the_registry_entry_points_included(monkeypatch, capsys):
     assert "third-party" in out and "critical" in out
 
 
-@pytest.mark.parametrize("name, knobs, message", [
-    ("optimal", {"resolution": 10**12}, "resolution must be an integer from 10 to 2000"),
-    ("optimal", {"resolution": 3}, "resolution must be an integer from 10 to 2000"),
-    ("critical", {"window": 10**12}, "warmup <= window <= 10000"),
-    ("critical", {"warmup": 40, "window": 30}, "warmup <= window"),
-])
+@pytest.mark.parametrize(
+    "name, knobs, message",
+    [
+        ("optimal", {"resolution": 10**12}, "resolution must be an integer from 10 to 2000"),
+        ("optimal", {"resolution": 3}, "resolution must be an integer from 10 to 2000"),
+        ("critical", {"window": 10**12}, "warmup <= window <= 10000"),
+        ("critical", {"warmup": 40, "window": 30}, "warmup <= window"),
+    ],
+)
 def test_knobs_out_of_range_are_one_line_errors(name, knobs, message, cli, tmp_path):
     with pytest.raises(UserError, match=message):
         get_policy(name, knobs)

@@ -27,7 +27,9 @@ def _run_tasks(proc, env, jobs):
     def submit(at, prio, n, tag):
         yield env.timeout(at)
         submitted[tag] = env.now
-        lanes.submit(Task("hash", proc.name, MODEL, {"gaussians": n}, (prio,), 0, tag, n, done.append, run))
+        lanes.submit(
+            Task("hash", proc.name, MODEL, {"gaussians": n}, (prio,), 0, tag, n, done.append, run)
+        )
 
     for job in jobs:
         env.process(submit(*job))
@@ -50,7 +52,9 @@ def test_priority_discipline_lower_first_then_fifo():
     p = Processor(env, "gpu", SPEC)
     # object 0 takes the free lane at once; the rest arrive while it runs and go by priority,
     # ties first come first served
-    done = _run_tasks(p, env, [(0, 5, 1000, 0), (10, 3, 1000, 1), (20, 1, 1000, 2), (30, 3, 1000, 3)])
+    done = _run_tasks(
+        p, env, [(0, 5, 1000, 0), (10, 3, 1000, 1), (20, 1, 1000, 2), (30, 3, 1000, 3)]
+    )
     assert [t.obj for t, _ in done] == [0, 2, 1, 3]
     assert [q for _, q in done] == [0, 1_000_000 - 20, 2_000_000 - 10, 3_000_000 - 30]
 
@@ -60,8 +64,12 @@ def test_lanes_run_in_parallel_and_are_numbered():
     p = Processor(env, "cpu", ProcessorSpec(kind="cpu", lanes=2, idle_w=0, active_w=1))
     done = _run_tasks(p, env, [(0, 0, 1000, i) for i in range(4)])
     assert env.now == 2_000_000
-    assert sorted((t.start_ns, t.track) for t, _ in done) == [(0, "cpu.0"), (0, "cpu.1"), (1_000_000, "cpu.0"),
-                                                             (1_000_000, "cpu.1")]
+    assert sorted((t.start_ns, t.track) for t, _ in done) == [
+        (0, "cpu.0"),
+        (0, "cpu.1"),
+        (1_000_000, "cpu.0"),
+        (1_000_000, "cpu.1"),
+    ]
     assert p.utilisation(env.now) == pytest.approx(1.0)
 
 

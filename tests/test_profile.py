@@ -32,9 +32,15 @@ def test_task_ranking_follows_fig17(name):
 def test_cpu_versions_are_slower(name):
     p = load_profile(name)
     n = 10_000
-    assert p.model("hash", "cpu").predict_ms(gaussians=n) > p.model("hash", "gpu").predict_ms(gaussians=n)
-    assert p.model("mlp", "cpu").predict_ms(gaussians=n) > p.model("mlp", "npu").predict_ms(gaussians=n)
-    assert p.model("sort", "cpu").predict_ms(gaussians_log2=n * 13.29) > p.model("sort", "gpu").predict_ms(gaussians=n)
+    assert p.model("hash", "cpu").predict_ms(gaussians=n) > p.model("hash", "gpu").predict_ms(
+        gaussians=n
+    )
+    assert p.model("mlp", "cpu").predict_ms(gaussians=n) > p.model("mlp", "npu").predict_ms(
+        gaussians=n
+    )
+    assert p.model("sort", "cpu").predict_ms(gaussians_log2=n * 13.29) > p.model(
+        "sort", "gpu"
+    ).predict_ms(gaussians=n)
 
 
 def _bad(tmp_path, mutate):
@@ -49,7 +55,10 @@ def _bad(tmp_path, mutate):
         (lambda d: d["processors"]["cpu"].update(watts=3), "processors.cpu.watts: unknown key"),
         (lambda d: d["tasks"].update(decode={"cpu": {"a_ms": 1}}), "tasks.decode: unknown task"),
         (lambda d: d["tasks"]["hash"]["gpu"].update(splats=1.0), "unknown feature"),
-        (lambda d: d["tasks"]["hash"]["gpu"].update(a_ms=-0.1), "tasks.hash.gpu.a_ms: must be a finite number >= 0"),
+        (
+            lambda d: d["tasks"]["hash"]["gpu"].update(a_ms=-0.1),
+            "tasks.hash.gpu.a_ms: must be a finite number >= 0",
+        ),
         (lambda d: d["tasks"]["hash"].update(dsp={"a_ms": 1.0}), "no processor 'dsp'"),
         (lambda d: d["tasks"]["hash"]["gpu"].pop("a_ms"), "a_ms: missing"),
         (lambda d: d["processors"]["gpu"].update(idle_w=-1), "processors.gpu.idle_w"),

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_render_fast import assert_matches
 
 from vegasim.camera import Camera
 from vegasim.render import RenderOutput, render
 from vegasim.render.scenes import edge_case_scene
-
-from test_render_fast import assert_matches
 
 
 def _cam(w=40, h=30) -> Camera:
@@ -19,8 +18,11 @@ def _cam(w=40, h=30) -> Camera:
 def test_backends_agree_and_fill_the_record():
     cam = _cam()
     g = edge_case_scene(300, cam, seed=5)
-    outs = {b: render(g, cam, backend=b, depth=True, alpha=True, object_map=True) for b in ("fast", "torch", "oracle")}
-    for name, o in outs.items():
+    outs = {
+        b: render(g, cam, backend=b, depth=True, alpha=True, object_map=True)
+        for b in ("fast", "torch", "oracle")
+    }
+    for _name, o in outs.items():
         assert isinstance(o, RenderOutput)
         assert o.image.dtype == np.float32 and o.image.shape == (30, 40, 3)
         assert o.depth.dtype == np.float32 and o.alpha.shape == (30, 40)

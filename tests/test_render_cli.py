@@ -13,7 +13,9 @@ from vegasim.scene.ply import read_ply, write_ply
 
 
 def _files(tmp_path):
-    cams = [Camera.look_at((0, 0, 0), (0, 0, 1), width=w, height=h) for w, h in ((48, 32), (40, 24))]
+    cams = [
+        Camera.look_at((0, 0, 0), (0, 0, 1), width=w, height=h) for w, h in ((48, 32), (40, 24))
+    ]
     g = surface_scene(2000, cams[1], seed=3)
     write_ply(tmp_path / "s.ply", g)
     write_cameras_json(tmp_path / "cameras.json", cams)
@@ -23,7 +25,20 @@ def _files(tmp_path):
 def test_render_command_writes_npy_and_png(tmp_path):
     ply, cams = _files(tmp_path)
     out = tmp_path / "out" / "view"
-    rc = main(["render", str(ply), "--cameras", str(cams), "--index", "1", "--out", str(out), "--background", "1,1,1"])
+    rc = main(
+        [
+            "render",
+            str(ply),
+            "--cameras",
+            str(cams),
+            "--index",
+            "1",
+            "--out",
+            str(out),
+            "--background",
+            "1,1,1",
+        ]
+    )
     assert rc == 0
     img = np.load(out.with_suffix(".npy"))
     assert img.dtype == np.float32 and img.shape == (24, 40, 3)
@@ -47,5 +62,17 @@ def test_render_command_errors(tmp_path, capsys):
     assert "--background" in err and "\n" not in err
     assert main(base + ["--background", "1,1"]) == 2
     (tmp_path / "bad.ply").write_text("not a ply")
-    assert main(["render", str(tmp_path / "bad.ply"), "--cameras", str(cams), "--out", str(tmp_path / "v")]) == 2
+    assert (
+        main(
+            [
+                "render",
+                str(tmp_path / "bad.ply"),
+                "--cameras",
+                str(cams),
+                "--out",
+                str(tmp_path / "v"),
+            ]
+        )
+        == 2
+    )
     assert "bad.ply" in capsys.readouterr().err

@@ -15,7 +15,14 @@ from vegasim.render.metrics import psnr
 from vegasim.render.oracle import render_oracle
 from vegasim.render.scenes import edge_case_scene, surface_scene
 
-REAL = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "real" / "fruit_drops_minimal.ply"
+REAL = (
+    Path(__file__).resolve().parents[1]
+    / ".."
+    / "shared"
+    / "data"
+    / "real"
+    / "fruit_drops_minimal.ply"
+)
 
 
 def assert_matches(img: np.ndarray, ref: np.ndarray) -> None:
@@ -129,8 +136,14 @@ def _real_camera(g: Gaussians, w: int, h: int) -> Camera:
     lo, hi = g.means.min(0).astype(np.float64), g.means.max(0).astype(np.float64)
     centre = (lo + hi) / 2
     dist = 0.5 * (hi[0] - lo[0]) / 0.8 / np.tan(np.radians(22.5))
-    return Camera.look_at(centre + [0, 0, dist + (hi[2] - lo[2]) / 2], centre, width=w, height=h,
-                          fov_x_deg=45, up=(0, -1, 0))
+    return Camera.look_at(
+        centre + [0, 0, dist + (hi[2] - lo[2]) / 2],
+        centre,
+        width=w,
+        height=h,
+        fov_x_deg=45,
+        up=(0, -1, 0),
+    )
 
 
 def test_real_scene_matches_oracle():
@@ -159,9 +172,14 @@ def test_flat_splat_at_the_alpha_threshold_matches_the_oracle():
     centre passes in float64. Deciding the test on the float32 alpha drew every pixel (found
     by tests/test_render_robust.py's extreme inputs); the fast path decides it on the power."""
     cam = Camera(1, 3, 1.0, 6.0, np.eye(3), np.zeros(3))
-    g = Gaussians(np.array([[0.0, 0.0, 1.0]]), np.array([[1.0, 0.0, 0.0, 0.0]]),
-                  np.exp(np.array([[0.0, 6.0, 6.0]])), np.array([1 / 255]), np.zeros((1, 1, 3)),
-                  np.zeros(1, np.int32))
+    g = Gaussians(
+        np.array([[0.0, 0.0, 1.0]]),
+        np.array([[1.0, 0.0, 0.0, 0.0]]),
+        np.exp(np.array([[0.0, 6.0, 6.0]])),
+        np.array([1 / 255]),
+        np.zeros((1, 1, 3)),
+        np.zeros(1, np.int32),
+    )
     colors = np.array([[0.9, 0.2, 0.1]], np.float32)
     kw = dict(colors=colors, background=(0.25, 0.5, 1.0), alpha=True)
     a, b = render(g, cam, **kw), render_oracle(g, cam, **kw)
@@ -182,8 +200,14 @@ def test_offscreen_splats_whose_rectangle_reaches_the_view_are_drawn():
     q = rng.normal(size=(n, 4))
     q /= np.linalg.norm(q, axis=1, keepdims=True)
     scales = np.exp(rng.uniform(-5.0, 0.5, (n, 3)))
-    g = Gaussians(means, q, scales, rng.uniform(0.05, 1.0, n), rng.normal(size=(n, 1, 3)) * 0.3,
-                  np.zeros(n, np.int32))
+    g = Gaussians(
+        means,
+        q,
+        scales,
+        rng.uniform(0.05, 1.0, n),
+        rng.normal(size=(n, 1, 3)) * 0.3,
+        np.zeros(n, np.int32),
+    )
     a, b = render(g, cam), render_oracle(g, cam)
     proj = cam.project(g.means)
     outside = (proj[:, 0] < 0) | (proj[:, 0] > 64) | (proj[:, 1] < 0) | (proj[:, 1] > 48)

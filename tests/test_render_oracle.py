@@ -22,8 +22,11 @@ def _camera(w=64, h=32, fov=60.0) -> Camera:
 def _one(mean, scale, opacity=0.8, rgb=(1.0, 0.5, 0.25), quat=(1, 0, 0, 0), obj=0) -> Gaussians:
     sh = rgb_to_sh_dc(np.asarray([rgb], np.float32))[:, None, :]
     return Gaussians(
-        np.asarray([mean], np.float32), np.asarray([quat], np.float32),
-        np.asarray([scale], np.float32), np.asarray([opacity], np.float32), sh,
+        np.asarray([mean], np.float32),
+        np.asarray([quat], np.float32),
+        np.asarray([scale], np.float32),
+        np.asarray([opacity], np.float32),
+        sh,
         np.asarray([obj], np.int32),
     )
 
@@ -64,7 +67,9 @@ def test_near_plane_and_behind_are_dropped():
     for z in (0.2, 0.1, -1.0):
         out = render_oracle(_one((0, 0, z), (0.01,) * 3), cam, background=(0.1, 0.2, 0.3))
         assert out.stats["n_drawn"] == 0
-        np.testing.assert_array_equal(out.image, np.broadcast_to(np.float32([0.1, 0.2, 0.3]), out.image.shape))
+        np.testing.assert_array_equal(
+            out.image, np.broadcast_to(np.float32([0.1, 0.2, 0.3]), out.image.shape)
+        )
     assert render_oracle(_one((0, 0, 0.2001), (0.0001,) * 3), cam).stats["n_drawn"] == 1
 
 
@@ -104,8 +109,12 @@ def test_alpha_clamp_and_early_stop():
     means = np.array([[0.0, 0.0, 2.0 + 0.1 * i] for i in range(n)], np.float32)
     colours = np.array([[1.0, 0, 0], [0, 1.0, 0]] + [[0, 0, 1.0]] * (n - 2), np.float32)
     g = Gaussians(
-        means, np.tile([1, 0, 0, 0], (n, 1)), np.full((n, 3), 1.0), np.ones(n),
-        np.zeros((n, 1, 3)), np.zeros(n, np.int32),
+        means,
+        np.tile([1, 0, 0, 0], (n, 1)),
+        np.full((n, 3), 1.0),
+        np.ones(n),
+        np.zeros((n, 1, 3)),
+        np.zeros(n, np.int32),
     )
     out = render_oracle(g, cam, colors=colours, alpha=True, background=(1, 1, 1))
     c = out.image[8, 8]
@@ -119,7 +128,12 @@ def test_sh_basis_directions():
     sh = rng.normal(size=(5, 4, 3))
     d = rng.normal(size=(5, 3))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
-    want = SH_C0 * sh[:, 0] - SH_C1 * d[:, 1:2] * sh[:, 1] + SH_C1 * d[:, 2:3] * sh[:, 2] - SH_C1 * d[:, 0:1] * sh[:, 3]
+    want = (
+        SH_C0 * sh[:, 0]
+        - SH_C1 * d[:, 1:2] * sh[:, 1]
+        + SH_C1 * d[:, 2:3] * sh[:, 2]
+        - SH_C1 * d[:, 0:1] * sh[:, 3]
+    )
     np.testing.assert_allclose(eval_sh(sh, d), want)
 
 

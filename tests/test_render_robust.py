@@ -18,24 +18,32 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_render_fast import assert_matches
 
 from vegasim.camera import Camera
 from vegasim.gaussians import Gaussians
 from vegasim.render.common import camera_consts, scale_cap
 from vegasim.render.oracle import render_oracle
 
-from test_render_fast import assert_matches
-
 HERE = Path(__file__).resolve().parent
 # Isotropic and one-axis-huge log-scales, as in the PLY that corrupted the heap.
-HUGE_LOG_SCALES = [(40, 40, 40), (60, 60, 60), (80, 80, 80), (80, -3, -3), (-3, 60, -3), (40, -3, 80)]
+HUGE_LOG_SCALES = [
+    (40, 40, 40),
+    (60, 60, 60),
+    (80, 80, 80),
+    (80, -3, -3),
+    (-3, 60, -3),
+    (40, -3, 80),
+]
 
 
 def _child(code: str, timeout: float = 300) -> subprocess.CompletedProcess:
     """Run ``code`` in a fresh interpreter with this folder importable (numba's kernel cache
     is inherited through ``NUMBA_CACHE_DIR``)."""
     prelude = f"import sys; sys.path.insert(0, {str(HERE)!r})\n"
-    return subprocess.run([sys.executable, "-c", prelude + code], capture_output=True, text=True, timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-c", prelude + code], capture_output=True, text=True, timeout=timeout
+    )
 
 
 def _camera(w: int = 64, h: int = 48) -> Camera:
@@ -52,11 +60,17 @@ def huge_scene() -> Gaussians:
     q /= np.linalg.norm(q, axis=1, keepdims=True)
     log_s = rng.uniform(-4.0, -2.0, (n, 3))
     k = len(HUGE_LOG_SCALES)
-    log_s[10:10 + k] = HUGE_LOG_SCALES
+    log_s[10 : 10 + k] = HUGE_LOG_SCALES
     opac = rng.uniform(0.2, 0.95, n)
-    opac[10:10 + k] = 0.15
-    return Gaussians(means, q, np.exp(log_s).astype(np.float32), opac, rng.normal(0, 0.3, (n, 9, 3)),
-                     (np.arange(n) % 3).astype(np.int32))
+    opac[10 : 10 + k] = 0.15
+    return Gaussians(
+        means,
+        q,
+        np.exp(log_s).astype(np.float32),
+        opac,
+        rng.normal(0, 0.3, (n, 9, 3)),
+        (np.arange(n) % 3).astype(np.int32),
+    )
 
 
 def test_huge_scales_render_and_every_backend_agrees(tmp_path):
@@ -71,7 +85,9 @@ def test_huge_scales_render_and_every_backend_agrees(tmp_path):
         f"np.savez({str(out)!r}, image=f.image, alpha=f.alpha, omap=f.object_map, torch=t.image,\n"
         "         n_drawn=f.stats['n_drawn'], pairs=f.stats['tile_pairs'], torch_pairs=t.stats['tile_pairs'])\n"
     )
-    assert r.returncode == 0, f"fast/torch render of huge scales died (rc {r.returncode}): {r.stderr[-2000:]}"
+    assert r.returncode == 0, (
+        f"fast/torch render of huge scales died (rc {r.returncode}): {r.stderr[-2000:]}"
+    )
     got = np.load(out)
     g, cam = huge_scene(), _camera()
     ref = render_oracle(g, cam, alpha=True, object_map=True)
@@ -84,7 +100,7 @@ def test_huge_scales_render_and_every_backend_agrees(tmp_path):
     # The six huge splats are drawn over every tile (4 x 3 of them), and they show: the four
     # huge along two or three axes cover the view, leaving 0.85^4 of the background at most.
     assert ref.stats["tile_pairs"] >= 6 * 12
-    assert ref.alpha.min() >= 1.0 - 0.85 ** 4 - 1e-6
+    assert ref.alpha.min() >= 1.0 - 0.85**4 - 1e-6
 
 
 def test_huge_scales_are_capped_by_the_documented_rule():
@@ -107,9 +123,22 @@ def _render_cli(tmp_path: Path, g: Gaussians) -> subprocess.CompletedProcess:
 
     write_ply(tmp_path / "huge.ply", g)
     write_cameras_json(tmp_path / "cameras.json", [_camera()])
-    return subprocess.run([sys.executable, "-m", "vegasim", "render", str(tmp_path / "huge.ply"), "--cameras",
-                           str(tmp_path / "cameras.json"), "--out", str(tmp_path / "view")],
-                          capture_output=True, text=True, timeout=300)
+    return subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "vegasim",
+            "render",
+            str(tmp_path / "huge.ply"),
+            "--cameras",
+            str(tmp_path / "cameras.json"),
+            "--out",
+            str(tmp_path / "view"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
 
 
 def test_huge_log_scales_in_a_ply_render_from_the_cli(tmp_path):
@@ -128,7 +157,9 @@ def test_huge_log_scales_in_a_ply_render_from_the_cli(tmp_path):
     r = _render_cli(tmp_path, g)
     assert r.returncode in (0, 2), f"vegasim render died (rc {r.returncode}): {r.stderr[-2000:]}"
     if r.returncode == 2:
-        assert r.stderr.count("\n") == 1 and "huge.ply" in r.stderr and "log-scale" in r.stderr, r.stderr
+        assert r.stderr.count("\n") == 1 and "huge.ply" in r.stderr and "log-scale" in r.stderr, (
+            r.stderr
+        )
 
 
 def test_bad_camera_and_tensors_are_one_line_errors():
@@ -144,10 +175,15 @@ def test_bad_camera_and_tensors_are_one_line_errors():
         nan_cam = Camera(cam.width, cam.height, cam.fx, cam.fy, cam.rotation, cam.position)
         object.__setattr__(nan_cam, "fx", bad)
         for backend in ("fast", "torch", "oracle"):
-            with pytest.raises(ValueError, match=r"^camera fx must be a finite positive number") as e:
+            with pytest.raises(
+                ValueError, match=r"^camera fx must be a finite positive number"
+            ) as e:
                 render(g, nan_cam, backend=backend)
             assert "\n" not in str(e.value)
-    arrays = [torch.from_numpy(np.array(a, np.float64)) for a in (g.means, g.quats, g.scales, g.opacities, g.sh)]
+    arrays = [
+        torch.from_numpy(np.array(a, np.float64))
+        for a in (g.means, g.quats, g.scales, g.opacities, g.sh)
+    ]
     for i, name in enumerate(("means", "quats", "scales", "opacities", "colors_or_sh")):
         bad = [a.clone() for a in arrays]
         bad[i].view(-1)[3] = float("nan") if i % 2 else float("inf")
@@ -156,6 +192,7 @@ def test_bad_camera_and_tensors_are_one_line_errors():
 
 
 # -- random extreme inputs ---------------------------------------------------------------
+
 
 def check_extreme(case: dict) -> str:
     """Render one random extreme case with the fast path: either a ValueError (one line) or
@@ -169,8 +206,14 @@ def check_extreme(case: dict) -> str:
     colors = rng.uniform(0.0, 1.0, (n, 3)).astype(np.float32)
     try:
         cam = Camera(case["w"], case["h"], case["fx"], case["fy"], np.eye(3), (0.0, 0.0, 0.0))
-        g = Gaussians(np.array(case["means"]), q, np.exp(np.array(case["log_scales"])).astype(np.float32),
-                      np.array(case["opacity"]), rng.normal(0, 1, (n, 4, 3)), np.zeros(n, np.int32))
+        g = Gaussians(
+            np.array(case["means"]),
+            q,
+            np.exp(np.array(case["log_scales"])).astype(np.float32),
+            np.array(case["opacity"]),
+            rng.normal(0, 1, (n, 4, 3)),
+            np.zeros(n, np.int32),
+        )
     except ValueError as e:
         assert "\n" not in str(e)
         return "rejected"
@@ -181,7 +224,11 @@ def check_extreme(case: dict) -> str:
         assert "\n" not in str(e)
         return "rejected"
     img, alpha = out.image, out.alpha
-    assert img.shape == (case["h"], case["w"], 3) and np.isfinite(img).all() and np.isfinite(alpha).all()
+    assert (
+        img.shape == (case["h"], case["w"], 3)
+        and np.isfinite(img).all()
+        and np.isfinite(alpha).all()
+    )
     assert 0.0 <= alpha.min() and alpha.max() <= 1.0
     # C + T bg, C a sum of colours in [0, 1] with weights adding up to 1 - T = alpha.
     a = alpha[..., None].astype(np.float64)
@@ -190,7 +237,10 @@ def check_extreme(case: dict) -> str:
     assert np.isfinite(sh.image).all() and sh.image.min() >= 0.0
     if case["w"] * case["h"] <= 1024:
         ref = render_oracle(g, cam, colors=colors, background=bg, alpha=True)
-        assert out.stats["n_drawn"] == ref.stats["n_drawn"] and out.stats["tile_pairs"] == ref.stats["tile_pairs"]
+        assert (
+            out.stats["n_drawn"] == ref.stats["n_drawn"]
+            and out.stats["tile_pairs"] == ref.stats["tile_pairs"]
+        )
         assert np.abs(img.astype(np.float64) - ref.image).max() <= 1e-3
     return "rendered"
 
@@ -201,25 +251,68 @@ def explore(max_examples: int, derandomize: bool) -> dict:
     from hypothesis import HealthCheck, given, settings
     from hypothesis import strategies as st
 
-    edge = st.sampled_from([0.0, 0.2, float(np.float32(0.2)), 0.2000001, 0.19999, 1e-30, -1e-30,
-                            1e30, -1e30, 3e38, -3e38])
+    edge = st.sampled_from(
+        [
+            0.0,
+            0.2,
+            float(np.float32(0.2)),
+            0.2000001,
+            0.19999,
+            1e-30,
+            -1e-30,
+            1e30,
+            -1e30,
+            3e38,
+            -3e38,
+        ]
+    )
     coord = st.one_of(st.floats(-5.0, 5.0), st.floats(-1e6, 1e6), edge)
     depth = st.one_of(st.floats(-1.0, 10.0), st.floats(0.19, 0.21), st.floats(0.0, 1e7), edge)
-    log_scale = st.one_of(st.floats(-100.0, 88.0), st.sampled_from([-100.0, -5.0, 0.0, 40.0, 60.0, 80.0, 88.0]))
-    opacity = st.one_of(st.floats(0.0, 1.0), st.sampled_from([0.0, 1.0, 1 / 255, np.nextafter(1 / 255, 0), 0.99]))
-    focal = st.one_of(st.floats(1e-3, 1e4), st.floats(1e-3, 1e4), st.floats(1e-3, 1e4),
-                      st.sampled_from([1e-300, 1e-30, 1e-6, 1e6, 1e30, 1e300, 0.0, -1.0, float("inf"),
-                                       float("nan")]))
-    gaussian = st.tuples(st.tuples(coord, coord, depth), st.tuples(log_scale, log_scale, log_scale), opacity)
+    log_scale = st.one_of(
+        st.floats(-100.0, 88.0), st.sampled_from([-100.0, -5.0, 0.0, 40.0, 60.0, 80.0, 88.0])
+    )
+    opacity = st.one_of(
+        st.floats(0.0, 1.0), st.sampled_from([0.0, 1.0, 1 / 255, np.nextafter(1 / 255, 0), 0.99])
+    )
+    focal = st.one_of(
+        st.floats(1e-3, 1e4),
+        st.floats(1e-3, 1e4),
+        st.floats(1e-3, 1e4),
+        st.sampled_from(
+            [1e-300, 1e-30, 1e-6, 1e6, 1e30, 1e300, 0.0, -1.0, float("inf"), float("nan")]
+        ),
+    )
+    gaussian = st.tuples(
+        st.tuples(coord, coord, depth), st.tuples(log_scale, log_scale, log_scale), opacity
+    )
     counts = {"rendered": 0, "rejected": 0}
 
-    @settings(max_examples=max_examples, derandomize=derandomize, deadline=None, database=None,
-              suppress_health_check=list(HealthCheck))
-    @given(st.lists(gaussian, min_size=1, max_size=8), st.integers(1, 48), st.integers(1, 40), focal, focal,
-           st.integers(0, 2**31))
+    @settings(
+        max_examples=max_examples,
+        derandomize=derandomize,
+        deadline=None,
+        database=None,
+        suppress_health_check=list(HealthCheck),
+    )
+    @given(
+        st.lists(gaussian, min_size=1, max_size=8),
+        st.integers(1, 48),
+        st.integers(1, 40),
+        focal,
+        focal,
+        st.integers(0, 2**31),
+    )
     def prop(gs, w, h, fx, fy, seed):
-        case = {"means": [m for m, _, _ in gs], "log_scales": [s for _, s, _ in gs],
-                "opacity": [o for _, _, o in gs], "w": w, "h": h, "fx": fx, "fy": fy, "seed": seed}
+        case = {
+            "means": [m for m, _, _ in gs],
+            "log_scales": [s for _, s, _ in gs],
+            "opacity": [o for _, _, o in gs],
+            "w": w,
+            "h": h,
+            "fx": fx,
+            "fy": fy,
+            "seed": seed,
+        }
         counts[check_extreme(case)] += 1
 
     prop()
@@ -227,9 +320,14 @@ def explore(max_examples: int, derandomize: bool) -> dict:
 
 
 def _explore_in_child(max_examples: int, derandomize: bool) -> dict:
-    r = _child("import json\nfrom test_render_robust import explore\n"
-               f"print(json.dumps(explore({max_examples}, {derandomize})))\n", timeout=1800)
-    assert r.returncode == 0, f"the fast path died or failed on an extreme input (rc {r.returncode}):\n{r.stdout[-3000:]}{r.stderr[-6000:]}"
+    r = _child(
+        "import json\nfrom test_render_robust import explore\n"
+        f"print(json.dumps(explore({max_examples}, {derandomize})))\n",
+        timeout=1800,
+    )
+    assert r.returncode == 0, (
+        f"the fast path died or failed on an extreme input (rc {r.returncode}):\n{r.stdout[-3000:]}{r.stderr[-6000:]}"
+    )
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 

@@ -5,13 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
+from test_render_fast import assert_matches
 
 from vegasim.camera import Camera
 from vegasim.render.oracle import render_oracle
 from vegasim.render.scenes import edge_case_scene, surface_scene
 from vegasim.render.torch_twin import rasterize_torch, render_torch, render_torch_output
-
-from test_render_fast import assert_matches
 
 
 def _cam(w: int, h: int) -> Camera:
@@ -53,7 +52,9 @@ def test_twin_colours_and_order(pairs):
     order = rng.permutation(g.n)[:400]
     ref = render_oracle(g, cam, colors=colors, order=order)
     means, quats, scales, opac, _ = _tensors(g)
-    img = rasterize_torch(means, quats, scales, opac, torch.from_numpy(colors), cam, order=order, pairs=pairs)
+    img = rasterize_torch(
+        means, quats, scales, opac, torch.from_numpy(colors), cam, order=order, pairs=pairs
+    )
     assert_matches(img["image"].numpy(), ref.image)
 
 
@@ -80,7 +81,9 @@ def _tiny_scene():
     opac = rng.uniform(0.3, 0.8, n)
     sh = rng.normal(0, 0.4, (n, 4, 3))
     f64 = torch.float64
-    params = [torch.tensor(x, dtype=f64, requires_grad=True) for x in (means, quats, scales, opac, sh)]
+    params = [
+        torch.tensor(x, dtype=f64, requires_grad=True) for x in (means, quats, scales, opac, sh)
+    ]
     weights = torch.tensor(rng.normal(size=(20, 24, 3)), dtype=f64)
     return cam, params, weights
 

@@ -32,16 +32,28 @@ def test_report_files_and_sections(report):
     res, _ = report
     html = res.html.read_text()
     md = res.markdown.read_text()
-    for section in ("Policies", "Headline", "Frame rate and deadlines", "Image quality over time", "Frame latency",
-                    "Processor utilisation", "Timeline", "Objects × frames", "Why each policy chose what it chose",
-                    "Images", "Details", "Run directories"):
+    for section in (
+        "Policies",
+        "Headline",
+        "Frame rate and deadlines",
+        "Image quality over time",
+        "Frame latency",
+        "Processor utilisation",
+        "Timeline",
+        "Objects × frames",
+        "Why each policy chose what it chose",
+        "Images",
+        "Details",
+        "Run directories",
+    ):
         assert f"<h2>{section}</h2>" in html and f"## {section}" in md
     assert GROUND_TRUTH_NOTE in html and GROUND_TRUTH_NOTE in md  # the paper-vs-vegasim caveat
     # The headline has Table 1's shape: a row per policy and device, an FPS column per device.
     head = md.split("## Headline")[1].split("##")[0]
     rows = [line for line in head.splitlines() if line.startswith("| ") and "---" not in line]
     assert [r.split("|")[1].strip() for r in rows[1:]] == [
-        f"{p} ({d})" for d in ("galaxy-s24", "galaxy-s25") for p in ("vega", "random", "all")]
+        f"{p} ({d})" for d in ("galaxy-s24", "galaxy-s25") for p in ("vega", "random", "all")
+    ]
     assert "PSNR (dB)" in rows[0] and "FPS galaxy-s24" in rows[0] and "FPS galaxy-s25" in rows[0]
     assert rows[1].rstrip(" |").endswith("–")  # an S24 row has no S25 frame rate
 
@@ -93,9 +105,14 @@ def test_per_object_figure_per_policy_and_its_table(report):
     sec = md.split("## Why each policy chose what it chose")[1].split("\n## ")[0]
     for i, pol in enumerate(("vega", "random", "all")):
         assert f'<figure id="object_choices_{i}">' in html
-        assert f"figures/object_choices_{i}.png" in sec and f"What {pol} computed, object by object" in sec
+        assert (
+            f"figures/object_choices_{i}.png" in sec
+            and f"What {pol} computed, object by object" in sec
+        )
     assert CSV_NAME in sec
     t = pd.read_csv(res.html.parent / CSV_NAME)
     assert list(t.columns) == list(COLUMNS)
-    assert len(t) == 3 * 2 * 6 and (t["replicates"] == 2).all()  # 3 policies × 2 devices × 6 objects
+    assert (
+        len(t) == 3 * 2 * 6 and (t["replicates"] == 2).all()
+    )  # 3 policies × 2 devices × 6 objects
     assert {"person", "ball", "flame"} <= set(t["name"])

@@ -15,7 +15,8 @@ DOC = Path(__file__).resolve().parent.parent / "docs" / "scenarios.md"
 
 def test_scenario_reference_is_up_to_date():
     assert DOC.read_text() == scenario_reference(), (
-        "docs/scenarios.md is stale: run `python -m vegasim.report.docs > docs/scenarios.md`")
+        "docs/scenarios.md is stale: run `python -m vegasim.report.docs > docs/scenarios.md`"
+    )
 
 
 def test_every_key_is_in_the_reference():
@@ -30,13 +31,18 @@ def test_policy_worked_example_runs(tmp_path, monkeypatch):
     quickstart: the same call with the tiny test scene's overrides added)."""
     import re
 
-    import vegasim.run
     from test_run import TINY
+
+    import vegasim.run
 
     text = (DOC.parent / "policies.md").read_text()
     code = re.search(r"```python\n(.*?)```", text, re.S).group(1)
     assert "run_scenario(" in code and "PolicyBase" in code
-    body = [ln for ln in code.splitlines() if ln.strip() and not ln.lstrip().startswith(("#", "from ", "import "))]
+    body = [
+        ln
+        for ln in code.splitlines()
+        if ln.strip() and not ln.lstrip().startswith(("#", "from ", "import "))
+    ]
     assert len(body) <= 15, f"the example policy should stay short ({len(body)} lines of code)"
     real = vegasim.run.run_scenario
     calls = []

@@ -57,8 +57,10 @@ def _inside(fig, artist) -> bool:
     return bb.x0 >= -1 and bb.y0 >= -1 and bb.x1 <= w + 1 and bb.y1 <= h + 1
 
 
-@pytest.mark.parametrize("n,stacked", [(2, True), (8, False),
-                                       pytest.param(8, True, marks=pytest.mark.slow, id="8-stacked")])
+@pytest.mark.parametrize(
+    "n,stacked",
+    [(2, True), (8, False), pytest.param(8, True, marks=pytest.mark.slow, id="8-stacked")],
+)
 def test_every_figure_draws_with_titles_and_legends_inside(eight, n, stacked):
     import matplotlib.pyplot as plt
 
@@ -73,7 +75,11 @@ def test_every_figure_draws_with_titles_and_legends_inside(eight, n, stacked):
         for t in texts:
             assert _inside(fig, t), f"{name}: {t} is cut at the figure's edge"
         for ax in fig.axes:  # x tick labels of one axis never run into each other
-            boxes = [lab.get_window_extent() for lab in ax.get_xticklabels() if lab.get_text() and lab.get_visible()]
+            boxes = [
+                lab.get_window_extent()
+                for lab in ax.get_xticklabels()
+                if lab.get_text() and lab.get_visible()
+            ]
             for a, b in zip(boxes, boxes[1:]):
                 assert not a.overlaps(b), f"{name}: tick labels overlap"
         plt.close(fig)
@@ -100,18 +106,33 @@ def test_share_error_bars_stay_within_0_and_100(eight):
     groups = _groups(eight, 8)
     fig = plots.fig_fps_deadlines(groups)
     deadlines = fig.axes[1]
-    ys = np.concatenate([np.concatenate([s[:, 1] for s in c.get_segments()])
-                         for c in deadlines.collections if hasattr(c, "get_segments") and c.get_segments()])
+    ys = np.concatenate(
+        [
+            np.concatenate([s[:, 1] for s in c.get_segments()])
+            for c in deadlines.collections
+            if hasattr(c, "get_segments") and c.get_segments()
+        ]
+    )
     assert ys.size and ys.min() >= 0.0 and ys.max() <= 100.0 + 1e-9
     fig = plots.fig_utilisation(groups)
-    ys = np.concatenate([np.concatenate([s[:, 1] for s in c.get_segments()])
-                         for c in fig.axes[0].collections if hasattr(c, "get_segments") and c.get_segments()])
+    ys = np.concatenate(
+        [
+            np.concatenate([s[:, 1] for s in c.get_segments()])
+            for c in fig.axes[0].collections
+            if hasattr(c, "get_segments") and c.get_segments()
+        ]
+    )
     assert ys.min() >= 0.0 and ys.max() <= 100.0 + 1e-9
 
 
 def test_eight_policies_get_colours_told_apart():
-    rgb = {p: np.array([int(policy_colour(p)[i:i + 2], 16) for i in (1, 3, 5)], float) for p in EIGHT_POLICIES}
-    closest = min(np.linalg.norm(rgb[a] - rgb[b]) for a, b in itertools.combinations(EIGHT_POLICIES, 2))
+    rgb = {
+        p: np.array([int(policy_colour(p)[i : i + 2], 16) for i in (1, 3, 5)], float)
+        for p in EIGHT_POLICIES
+    }
+    closest = min(
+        np.linalg.norm(rgb[a] - rgb[b]) for a, b in itertools.combinations(EIGHT_POLICIES, 2)
+    )
     assert closest > 60  # vermillion and orange, the closest pair, are 67 apart
     assert len(plots.LINESTYLES) >= 8  # and no two of them share a line style
 
@@ -120,27 +141,58 @@ def test_object_choices_match_objects_csv(eight):
     groups = _groups(eight, 2)
     table = O.object_choices(groups)
     assert list(table.columns) == list(O.COLUMNS)
-    assert len(table) == 2 * 6 and set(table["name"]) == {"room", "table", "plant", "person", "ball", "flame"}
+    assert len(table) == 2 * 6 and set(table["name"]) == {
+        "room",
+        "table",
+        "plant",
+        "person",
+        "ball",
+        "flame",
+    }
     g = groups[0]
     per = []
     for r in g.runs:  # by hand, from each replicate's objects.csv
         o = r.objects
         rows = o[o["object"] == 4]
         vis = rows[rows["visible"]]
-        per.append((rows["state"].isin(["cpu", "gpu"]).mean(), (rows["state"] == "culled").mean(),
-                    vis["dyn"].mean(), vis["prox"].mean(), vis["age"].mean(), rows["visible"].mean()))
+        per.append(
+            (
+                rows["state"].isin(["cpu", "gpu"]).mean(),
+                (rows["state"] == "culled").mean(),
+                vis["dyn"].mean(),
+                vis["prox"].mean(),
+                vis["age"].mean(),
+                rows["visible"].mean(),
+            )
+        )
     want = np.mean(per, axis=0)
     row = table[(table["policy"] == g.policy) & (table["object"] == 4)].iloc[0]
-    got = [row[c] for c in ("computed_share", "culled_share", "dyn_mean", "prox_mean", "age_mean", "visible_share")]
+    got = [
+        row[c]
+        for c in (
+            "computed_share",
+            "culled_share",
+            "dyn_mean",
+            "prox_mean",
+            "age_mean",
+            "visible_share",
+        )
+    ]
     assert got == pytest.approx(list(want))
     assert row["cpu_share"] + row["gpu_share"] == pytest.approx(row["computed_share"])
     shares = ["cpu_share", "gpu_share", "reuse_share", "undrawn_share", "culled_share"]
-    assert table[shares].sum(axis=1).to_numpy() == pytest.approx(1.0)  # every shown frame has one state
+    assert table[shares].sum(axis=1).to_numpy() == pytest.approx(
+        1.0
+    )  # every shown frame has one state
     # The computed share's interval over the 2 replicates lies in [0, 1] and holds the mean.
     assert ((table["computed_share_lo"] >= 0) & (table["computed_share_hi"] <= 1)).all()
-    assert ((table["computed_share_lo"] <= table["computed_share"] + 1e-12)
-            & (table["computed_share"] <= table["computed_share_hi"] + 1e-12)).all()
-    never = table[table["visible_share"] == 0]  # the plant is culled throughout: no terms to average
+    assert (
+        (table["computed_share_lo"] <= table["computed_share"] + 1e-12)
+        & (table["computed_share"] <= table["computed_share_hi"] + 1e-12)
+    ).all()
+    never = table[
+        table["visible_share"] == 0
+    ]  # the plant is culled throughout: no terms to average
     assert len(never) and never[["dyn_mean", "prox_mean", "age_mean"]].isna().all().all()
 
 
@@ -148,4 +200,6 @@ def test_object_choices_csv_round_trips(eight, tmp_path):
     table = O.object_choices(_groups(eight, 2))
     back = pd.read_csv(O.write_csv(table, tmp_path / O.CSV_NAME))
     assert list(back.columns) == list(O.COLUMNS)
-    assert back["computed_share"].to_numpy() == pytest.approx(table["computed_share"].to_numpy(), rel=1e-5)
+    assert back["computed_share"].to_numpy() == pytest.approx(
+        table["computed_share"].to_numpy(), rel=1e-5
+    )

@@ -24,12 +24,23 @@ def test_bad_names_fail_before_anything_runs():
 
 
 def test_grid_cells_and_scenarios():
-    p = G.plan_grid("quickstart", policies=["vega,random", "all"], devices=["galaxy-s24,galaxy-s25"], seeds=2,
-                    traces=["orbit"], overrides=SMALL)
+    p = G.plan_grid(
+        "quickstart",
+        policies=["vega,random", "all"],
+        devices=["galaxy-s24,galaxy-s25"],
+        seeds=2,
+        traces=["orbit"],
+        overrides=SMALL,
+    )
     assert len(p.cells) == 3 * 2 * 2
     assert len({c.name for c in p.cells}) == len(p.cells)
     c, sc = p.cells[-1], p.scenarios[-1]
-    assert (sc.player.policy, sc.device.name, sc.seed, sc.viewpoint.generator) == (c.policy, c.device, c.seed, "orbit")
+    assert (sc.player.policy, sc.device.name, sc.seed, sc.viewpoint.generator) == (
+        c.policy,
+        c.device,
+        c.seed,
+        "orbit",
+    )
     assert p.cells[0].seed == 0 and p.cells[-1].seed == 1  # replicates outermost
     assert p.save_at == (4, 9)  # 40% and 80% of frames 0..11
     assert p.first_replicate(p.cells[0]) and not p.first_replicate(p.cells[-1])
@@ -68,5 +79,7 @@ def test_complete_runs_are_reused(tmp_path, monkeypatch):
     (r2.run_dirs[1] / "objects.csv").unlink()  # an incomplete run is run again
     r3 = G.run_grid(p, tmp_path, progress=False)
     assert (r3.ran, r3.reused) == (1, 1) and calls[-1] == "random"
-    p2 = G.plan_grid("quickstart", policies=["vega"], overrides={**SMALL, "player.safety_margin": 0.2})
+    p2 = G.plan_grid(
+        "quickstart", policies=["vega"], overrides={**SMALL, "player.safety_margin": 0.2}
+    )
     assert G.run_grid(p2, tmp_path, progress=False).ran == 1  # a changed key is a new run

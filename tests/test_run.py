@@ -18,10 +18,29 @@ from vegasim.run import RunResult, run_scenario
 from vegasim.scenario import load_scenario
 
 REQUIRED = [
-    "fps", "deadline_met_ratio", "latency_p50_ms", "latency_p95_ms", "latency_p99_ms",
-    "motion_to_photon_mean_ms", "psnr_mean", "ssim_mean", "delta_e2000_mean", "objects_computed_mean",
-    "utilisation", "energy_j", "energy_per_frame_mj", "stall_ms", "startup_ms", "policy", "device", "config",
-    "scenario", "scenario_hash", "stream_hash", "seed", "wall",
+    "fps",
+    "deadline_met_ratio",
+    "latency_p50_ms",
+    "latency_p95_ms",
+    "latency_p99_ms",
+    "motion_to_photon_mean_ms",
+    "psnr_mean",
+    "ssim_mean",
+    "delta_e2000_mean",
+    "objects_computed_mean",
+    "utilisation",
+    "energy_j",
+    "energy_per_frame_mj",
+    "stall_ms",
+    "startup_ms",
+    "policy",
+    "device",
+    "config",
+    "scenario",
+    "scenario_hash",
+    "stream_hash",
+    "seed",
+    "wall",
 ]
 
 
@@ -33,7 +52,13 @@ class Walk:
 def timeline(tmp_path: Path, name: str, **over) -> dict:
     sc = load_scenario("quickstart", {"player.policy": "random", "seed": 5, **over})
     rd = RunDir(tmp_path / name)
-    s = play(sc, rd, render=False, layout=synthetic_layout(n_objects=8, n_frames=45, gaussians=20000), cameras=Walk())
+    s = play(
+        sc,
+        rd,
+        render=False,
+        layout=synthetic_layout(n_objects=8, n_frames=45, gaussians=20000),
+        cameras=Walk(),
+    )
     rd.commit()
     return s
 
@@ -41,8 +66,14 @@ def timeline(tmp_path: Path, name: str, **over) -> dict:
 def test_run_directory_schema(tmp_path):
     s = timeline(tmp_path, "a")
     d = tmp_path / "a"
-    assert sorted(p.name for p in d.iterdir()) == [".vegasim-output", "frames.csv", "objects.csv", "scenario.json",
-                                                  "summary.json", "trace.json"]
+    assert sorted(p.name for p in d.iterdir()) == [
+        ".vegasim-output",
+        "frames.csv",
+        "objects.csv",
+        "scenario.json",
+        "summary.json",
+        "trace.json",
+    ]
     summary = json.loads((d / "summary.json").read_text())
     assert summary == json.loads(json.dumps(s))  # what play() returned is what it wrote
     for k in REQUIRED:
@@ -55,9 +86,17 @@ def test_run_directory_schema(tmp_path):
     ob = pd.read_csv(d / "objects.csv")
     assert tuple(fr.columns) == FRAME_COLUMNS and tuple(ob.columns) == OBJECT_COLUMNS
     assert len(fr) == summary["frames_shown"] and len(ob) == 8 * len(fr)
-    assert fr.deadline_met.dtype == bool and set(ob.state) <= {"cpu", "gpu", "reuse", "undrawn", "culled"}
+    assert fr.deadline_met.dtype == bool and set(ob.state) <= {
+        "cpu",
+        "gpu",
+        "reuse",
+        "undrawn",
+        "culled",
+    }
     assert (fr.objects_computed == fr.objects_cpu + fr.objects_gpu).all()
-    assert (fr.objects_visible == fr.objects_computed + fr.objects_reused + fr.objects_undrawn).all()
+    assert (
+        fr.objects_visible == fr.objects_computed + fr.objects_reused + fr.objects_undrawn
+    ).all()
     assert summary["objects_computed_mean"] == pytest.approx(fr.objects_computed.mean())
     assert summary["latency_p95_ms"] == pytest.approx(fr.latency_ms.quantile(0.95))
     json.loads((d / "trace.json").read_text())
@@ -106,18 +145,38 @@ def test_cli_bad_names_are_one_line_errors(cli, tmp_path):
 
 
 # -- real streams: a tiny encode of the quickstart scene, once per session ------------------
-TINY = {"scene.scale": 0.05, "scene.frames": 6, "render.width": 96, "render.height": 54,
-        "encoder.key_iters": 20, "encoder.residual_iters": 4, "encoder.gov": "fixed", "encoder.gov_length": 3,
-        "encoder.dyn_iters": 2, "encoder.rig_width": 64, "encoder.dyn_width": 64, "encoder.rd_views": 2,
-        "encoder.quality_views": 1, "encoder.batch": 8192, "encoder.levels": 8, "encoder.finest_resolution": 256,
-        "encoder.big_log2_table": 14, "encoder.tiny_log2_table": 8, "encoder.mlp_hidden": 32,
-        "player.max_fps": 30.0, "output.fresh_every": 2}
+TINY = {
+    "scene.scale": 0.05,
+    "scene.frames": 6,
+    "render.width": 96,
+    "render.height": 54,
+    "encoder.key_iters": 20,
+    "encoder.residual_iters": 4,
+    "encoder.gov": "fixed",
+    "encoder.gov_length": 3,
+    "encoder.dyn_iters": 2,
+    "encoder.rig_width": 64,
+    "encoder.dyn_width": 64,
+    "encoder.rd_views": 2,
+    "encoder.quality_views": 1,
+    "encoder.batch": 8192,
+    "encoder.levels": 8,
+    "encoder.finest_resolution": 256,
+    "encoder.big_log2_table": 14,
+    "encoder.tiny_log2_table": 8,
+    "encoder.mlp_hidden": 32,
+    "player.max_fps": 30.0,
+    "output.fresh_every": 2,
+}
 
 
 def _sets(over: dict) -> list[str]:
     out = []
     for k, v in over.items():
-        out += ["--set", f"{k}={json.dumps(v) if isinstance(v, str) else str(v).lower() if isinstance(v, bool) else v}"]
+        out += [
+            "--set",
+            f"{k}={json.dumps(v) if isinstance(v, str) else str(v).lower() if isinstance(v, bool) else v}",
+        ]
     return out
 
 
@@ -129,7 +188,12 @@ def tiny_stream():
 
 
 def test_full_run_with_quality(tiny_stream, tmp_path):
-    r = run_scenario("quickstart", overrides={**TINY, "player.policy": "vega"}, out=tmp_path / "r", save_frames=True)
+    r = run_scenario(
+        "quickstart",
+        overrides={**TINY, "player.policy": "vega"},
+        out=tmp_path / "r",
+        save_frames=True,
+    )
     s = r.summary
     assert s["rendered"] and s["frames_shown"] == 6 and s["stream_hash"]
     from vegasim.scene import build_scene  # the run names the scene it played, by content
@@ -151,10 +215,18 @@ def test_no_render_gives_the_same_timeline(tiny_stream, tmp_path):
     a = run_scenario("quickstart", overrides=over, out=tmp_path / "a")
     b = run_scenario("quickstart", overrides=over, out=tmp_path / "b", render=False)
     c = run_scenario("quickstart", overrides=over, out=tmp_path / "c")
-    timeline_cols = [col for col in a.frames.columns if "psnr" not in col and "ssim" not in col
-                     and "delta_e" not in col and col != "tile_pairs_real"]
+    timeline_cols = [
+        col
+        for col in a.frames.columns
+        if "psnr" not in col
+        and "ssim" not in col
+        and "delta_e" not in col
+        and col != "tile_pairs_real"
+    ]
     assert a.frames[timeline_cols].equals(b.frames[timeline_cols])
-    assert (tmp_path / "a" / "trace.json").read_bytes() == (tmp_path / "b" / "trace.json").read_bytes()
+    assert (tmp_path / "a" / "trace.json").read_bytes() == (
+        tmp_path / "b" / "trace.json"
+    ).read_bytes()
     strip = lambda s: {k: v for k, v in s.items() if "wall" not in k}  # noqa: E731
     assert strip(a.summary) == strip(c.summary)
     for f in ("trace.json", "frames.csv", "objects.csv", "summary.json"):
@@ -190,14 +262,28 @@ def test_corrupt_chunk_stops_or_is_concealed(tiny_stream, tmp_path):
     msg = str(e.value)
     assert "gov_0001.safetensors" in msg and "checksum" in msg and "\n" not in msg
     assert {p.name: p.read_bytes() for p in existing.iterdir()} == before
-    r = run_scenario("quickstart", overrides={**TINY, "network.on_corrupt": "conceal"}, out=tmp_path / "c",
-                     render=False, stream=bad)
+    r = run_scenario(
+        "quickstart",
+        overrides={**TINY, "network.on_corrupt": "conceal"},
+        out=tmp_path / "c",
+        render=False,
+        stream=bad,
+    )
     assert r.summary["concealed_govs"] == [1] and r.summary["frames_concealed"] == 3
 
 
 def test_cli_run_prints_a_summary(tiny_stream, cli, tmp_path):
-    code, out, err = cli("run", "quickstart", "--policy", "random", "--seed", "4", "--out", tmp_path / "r",
-                         *_sets(TINY))
+    code, out, err = cli(
+        "run",
+        "quickstart",
+        "--policy",
+        "random",
+        "--seed",
+        "4",
+        "--out",
+        tmp_path / "r",
+        *_sets(TINY),
+    )
     assert code == 0, err
     assert "random on galaxy-s24 (cpu+gpu+npu), seed 4" in out and "PSNR" in out and "wrote" in out
 
@@ -214,8 +300,14 @@ def test_policies_see_measured_reuse_errors(tiny_stream, tmp_path, monkeypatch):
 
     monkeypatch.setattr(CriticalPathPolicy, "decide", spy)
     # A 2.5 ms frame budget on the CPU alone: most objects are reused most frames.
-    over = {**TINY, "player.policy": "critical", "player.policy_params": {"error_weight": 1.0},
-            "device.config": "cpu", "player.target_fps": 400.0, "output.fresh_every": 0}
+    over = {
+        **TINY,
+        "player.policy": "critical",
+        "player.policy_params": {"error_weight": 1.0},
+        "device.config": "cpu",
+        "player.target_fps": 400.0,
+        "output.fresh_every": 0,
+    }
     r = run_scenario("quickstart", overrides=over, out=tmp_path / "r")
     assert (r.objects.state == "reuse").any()
     assert any(e is not None and e >= 0 for e in seen)
@@ -227,5 +319,10 @@ def test_policies_see_measured_reuse_errors(tiny_stream, tmp_path, monkeypatch):
 def test_a_stream_of_another_length_is_a_user_error(tiny_stream, tmp_path):
     # The 6-frame stream against a 5-frame scene: named, before anything is written.
     with pytest.raises(UserError, match="stream has 6 frames and the scene 5"):
-        run_scenario("quickstart", overrides={**TINY, "scene.frames": 5}, out=tmp_path / "r", stream=tiny_stream)
+        run_scenario(
+            "quickstart",
+            overrides={**TINY, "scene.frames": 5},
+            out=tmp_path / "r",
+            stream=tiny_stream,
+        )
     assert not (tmp_path / "r").exists()

@@ -35,10 +35,19 @@ def test_every_key_is_documented():
         ("[player]\npolcy = 'vega'", "s.toml: player.polcy: unknown key"),
         ("[render]\nwidth = -3", "s.toml: render.width: Input should be greater than 0 (got -3)"),
         ("[render]\nwidth = 'wide'", "render.width: Input should be a valid integer"),
-        ("[device]\nconfig = 'gpu'", "device.config: Input should be 'cpu', 'cpu+gpu' or 'cpu+gpu+npu' (got 'gpu')"),
+        (
+            "[device]\nconfig = 'gpu'",
+            "device.config: Input should be 'cpu', 'cpu+gpu' or 'cpu+gpu+npu' (got 'gpu')",
+        ),
         ("[scene]\nsource = 'ply-motion'", "scene: path is required when source = 'ply-motion'"),
-        ("[render]\nbackground = [2, 0, 0]", "render.background: each background channel must lie in [0, 1]"),
-        ("[network]\ntrace = 'traces/nope.csv'", "s.toml: network.trace: file not found: traces/nope.csv"),
+        (
+            "[render]\nbackground = [2, 0, 0]",
+            "render.background: each background channel must lie in [0, 1]",
+        ),
+        (
+            "[network]\ntrace = 'traces/nope.csv'",
+            "s.toml: network.trace: file not found: traces/nope.csv",
+        ),
         ("seed = -1", "seed: Input should be greater than or equal to 0"),
         ("[player\n", "s.toml: not valid TOML"),
     ],
@@ -93,31 +102,78 @@ def test_every_shipped_scenario_checks(path, cli):
 
 
 # -- the validation layer: finite numbers in representable ranges ----------------------------
-@pytest.mark.parametrize("key, value, message", [
-    # The reproductions: each passed `scenario check` and then raised in `run`.
-    ("network.rtt_ms", float("inf"), "network.rtt_ms: Input should be a finite number (got inf)"),
-    ("network.startup_s", "inf", "network.startup_s: Input should be a finite number (got 'inf')"),
-    ("network.stall_allowance_s", float("inf"), "network.stall_allowance_s: Input should be a finite number"),
-    ("network.stall_allowance_s", 1e9, "network.stall_allowance_s: Input should be less than or equal to 86400"),
-    ("player.vsync_hz", float("inf"), "player.vsync_hz: Input should be a finite number"),
-    ("player.vsync_hz", 0.001, "player.vsync_hz: must be 0 (off) or at least 1 Hz"),
-    ("player.max_fps", float("nan"), "player.max_fps: Input should be a finite number"),
-    ("encoder.lr", float("inf"), "encoder.lr: Input should be a finite number"),
-    ("scene.duration_s", float("inf"), "scene.duration_s: Input should be a finite number"),
-    ("scene.scale", 1e9, "scene.scale: Input should be less than or equal to 100"),
-    ("player.loops", 100_000_000, "player.loops: Input should be less than or equal to 100000"),
-    ("scene.frames", 100_000_000, "scene.frames: Input should be less than or equal to 10000000"),
-    ("render.width", 100_000, "render.width: Input should be less than or equal to 16384"),
-    ("player.target_fps", 1e-300, "player.target_fps: Input should be greater than or equal to 1"),
-    ("scene.up", [1e-300, 0, 0], "scene.up: must be a finite, non-zero [x, y, z] vector"),
-    ("encoder.base_resolution", 4096, "encoder: base_resolution (4096) must not exceed finest_resolution (2048)"),
-    ("scene.fps", 10, "scene.fps: presets are made at 30 fps and cannot be played at another rate"),
-    ("network.buffer_s", 0.1, "network: startup_s (0.5 s) exceeds buffer_s (0.1 s): playback would wait"),
-    ("output.dir", "runs/{nosuch}", "output.dir: unknown placeholder {nosuch} (known: {name}, {policy}"),
-    ("output.dir", "runs/{name", "output.dir: not a valid pattern (expected '}' before end of string)"),
-    ("output.dir", "runs/{name:d}", "output.dir: cannot be expanded (Unknown format code 'd'"),
-    ("output.dir", "", "output.dir: must not be empty"),
-])
+@pytest.mark.parametrize(
+    "key, value, message",
+    [
+        # The reproductions: each passed `scenario check` and then raised in `run`.
+        (
+            "network.rtt_ms",
+            float("inf"),
+            "network.rtt_ms: Input should be a finite number (got inf)",
+        ),
+        (
+            "network.startup_s",
+            "inf",
+            "network.startup_s: Input should be a finite number (got 'inf')",
+        ),
+        (
+            "network.stall_allowance_s",
+            float("inf"),
+            "network.stall_allowance_s: Input should be a finite number",
+        ),
+        (
+            "network.stall_allowance_s",
+            1e9,
+            "network.stall_allowance_s: Input should be less than or equal to 86400",
+        ),
+        ("player.vsync_hz", float("inf"), "player.vsync_hz: Input should be a finite number"),
+        ("player.vsync_hz", 0.001, "player.vsync_hz: must be 0 (off) or at least 1 Hz"),
+        ("player.max_fps", float("nan"), "player.max_fps: Input should be a finite number"),
+        ("encoder.lr", float("inf"), "encoder.lr: Input should be a finite number"),
+        ("scene.duration_s", float("inf"), "scene.duration_s: Input should be a finite number"),
+        ("scene.scale", 1e9, "scene.scale: Input should be less than or equal to 100"),
+        ("player.loops", 100_000_000, "player.loops: Input should be less than or equal to 100000"),
+        (
+            "scene.frames",
+            100_000_000,
+            "scene.frames: Input should be less than or equal to 10000000",
+        ),
+        ("render.width", 100_000, "render.width: Input should be less than or equal to 16384"),
+        (
+            "player.target_fps",
+            1e-300,
+            "player.target_fps: Input should be greater than or equal to 1",
+        ),
+        ("scene.up", [1e-300, 0, 0], "scene.up: must be a finite, non-zero [x, y, z] vector"),
+        (
+            "encoder.base_resolution",
+            4096,
+            "encoder: base_resolution (4096) must not exceed finest_resolution (2048)",
+        ),
+        (
+            "scene.fps",
+            10,
+            "scene.fps: presets are made at 30 fps and cannot be played at another rate",
+        ),
+        (
+            "network.buffer_s",
+            0.1,
+            "network: startup_s (0.5 s) exceeds buffer_s (0.1 s): playback would wait",
+        ),
+        (
+            "output.dir",
+            "runs/{nosuch}",
+            "output.dir: unknown placeholder {nosuch} (known: {name}, {policy}",
+        ),
+        (
+            "output.dir",
+            "runs/{name",
+            "output.dir: not a valid pattern (expected '}' before end of string)",
+        ),
+        ("output.dir", "runs/{name:d}", "output.dir: cannot be expanded (Unknown format code 'd'"),
+        ("output.dir", "", "output.dir: must not be empty"),
+    ],
+)
 def test_values_run_would_trip_on_are_refused_by_the_loader(tmp_path, key, value, message):
     with pytest.raises(UserError) as e:
         load_scenario(_write(tmp_path, ""), {key: value})
@@ -126,16 +182,31 @@ def test_values_run_would_trip_on_are_refused_by_the_loader(tmp_path, key, value
 
 
 def test_representable_values_pass(tmp_path):
-    s = load_scenario(_write(tmp_path, ""), {"output.dir": "runs/{name}-{seed:03d}-{{x}}", "player.vsync_hz": 0,
-                                            "player.max_fps": 1, "scene.source": "ply-motion", "scene.path": "s.toml",
-                                            "scene.fps": 12.5})
+    s = load_scenario(
+        _write(tmp_path, ""),
+        {
+            "output.dir": "runs/{name}-{seed:03d}-{{x}}",
+            "player.vsync_hz": 0,
+            "player.max_fps": 1,
+            "scene.source": "ply-motion",
+            "scene.path": "s.toml",
+            "scene.fps": 12.5,
+        },
+    )
     assert s.scene.fps == 12.5 and s.output.dir.endswith("{{x}}")
 
 
 def test_ply_motion_length_is_bounded(tmp_path):
     with pytest.raises(UserError, match="duration_s x fps is 2e.07 frames"):
-        load_scenario(_write(tmp_path, ""), {"scene.source": "ply-motion", "scene.path": "s.toml",
-                                            "scene.fps": 1000, "scene.duration_s": 20_000})
+        load_scenario(
+            _write(tmp_path, ""),
+            {
+                "scene.source": "ply-motion",
+                "scene.path": "s.toml",
+                "scene.fps": 1000,
+                "scene.duration_s": 20_000,
+            },
+        )
 
 
 def test_preset_fps_matches_the_presets():
@@ -145,12 +216,15 @@ def test_preset_fps_matches_the_presets():
     assert PRESET_FPS == FPS
 
 
-@pytest.mark.parametrize("text, message", [
-    ("=3", "--set: no key before '=' in '=3'"),
-    ("  =x", "--set: no key before '='"),
-    ("player..policy=x", "--set: 'player..policy' is not a key path"),
-    ("player.=x", "--set: 'player.' is not a key path"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("=3", "--set: no key before '=' in '=3'"),
+        ("  =x", "--set: no key before '='"),
+        ("player..policy=x", "--set: 'player..policy' is not a key path"),
+        ("player.=x", "--set: 'player.' is not a key path"),
+    ],
+)
 def test_override_without_a_key_names_the_argument(text, message):
     with pytest.raises(UserError) as e:
         parse_override(text)
@@ -183,14 +257,20 @@ def _numeric_keys() -> list[str]:
     for key, default, _ in field_docs():
         v = json.loads(default)
         if (isinstance(v, (int, float)) and not isinstance(v, bool)) or (
-                isinstance(v, list) and v and all(isinstance(x, (int, float)) for x in v)):
+            isinstance(v, list) and v and all(isinstance(x, (int, float)) for x in v)
+        ):
             keys.append(key)
     return keys
 
 
 NUMERIC_KEYS = _numeric_keys()
-_NUMBER = (st.integers(-2**70, 2**70) | st.floats(allow_nan=True, allow_infinity=True)
-           | st.sampled_from(["inf", "-inf", "nan", "1e400", "3", "0x10", "", "1_000"]) | st.booleans() | st.none())
+_NUMBER = (
+    st.integers(-(2**70), 2**70)
+    | st.floats(allow_nan=True, allow_infinity=True)
+    | st.sampled_from(["inf", "-inf", "nan", "1e400", "3", "0x10", "", "1_000"])
+    | st.booleans()
+    | st.none()
+)
 _VALUE = _NUMBER | st.lists(_NUMBER, max_size=4)
 
 
@@ -220,7 +300,9 @@ _VALUES = st.dictionaries(st.sampled_from(NUMERIC_KEYS), _VALUE, min_size=1, max
 
 
 def test_every_numeric_key_is_covered():
-    assert {"network.rtt_ms", "player.loops", "scene.scale", "render.background", "seed"} <= set(NUMERIC_KEYS)
+    assert {"network.rtt_ms", "player.loops", "scene.scale", "render.background", "seed"} <= set(
+        NUMERIC_KEYS
+    )
     assert len(NUMERIC_KEYS) > 40
 
 

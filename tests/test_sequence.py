@@ -135,7 +135,9 @@ def _spin_and_bounce():
     return (
         MotionSpec(object=2, kind="bounce", params={"height": 1.0, "period_s": 1.0}),
         MotionSpec(object=2, kind="spin", params={"period_s": 2.0, "axis": [0, 0, 1]}),
-        MotionSpec(object=0, kind="path", params={"waypoints": [[0, 0, 0], [3, 0, 0]], "times_s": [0, 1]}),
+        MotionSpec(
+            object=0, kind="path", params={"waypoints": [[0, 0, 0], [3, 0, 0]], "times_s": [0, 1]}
+        ),
     )
 
 
@@ -178,7 +180,9 @@ def test_motion_is_deterministic_and_bounds_cover_all_frames(static_ply):
 
 def test_motion_unknown_object_and_truncation(static_ply):
     spec = MotionSpec(object=7, kind="spin", params={"period_s": 1})
-    with pytest.raises(UserError, match=r"s\.toml: scene\.motions\[0\]\.object: no object 7.*0, 1, 2"):
+    with pytest.raises(
+        UserError, match=r"s\.toml: scene\.motions\[0\]\.object: no object 7.*0, 1, 2"
+    ):
         PlyMotion(static_ply, None, [spec], where="s.toml")
     assert PlyMotion(static_ply, None, (), fps=30, duration_s=1.0, frames=5).n_frames == 5
     assert PlyMotion(static_ply, None, (), fps=30, duration_s=0.01).n_frames == 1
@@ -192,7 +196,9 @@ def test_motion_on_the_real_scene_and_its_rig(real_scene):
     assert src.n_gaussians == 4721 and len(src.objects) == 9
     f = src.frame(15)
     obj = f.object_ids == 4
-    np.testing.assert_allclose(f.means[obj, 1].mean() - src.frame(0).means[obj, 1].mean(), -0.05, atol=1e-5)
+    np.testing.assert_allclose(
+        f.means[obj, 1].mean() - src.frame(0).means[obj, 1].mean(), -0.05, atol=1e-5
+    )
     pytest.importorskip("vegasim.scene.rigs", reason="rigs (other engineer) not available")
     cams = src.rig(480, 270)
     assert len(cams) == 20
@@ -211,11 +217,15 @@ def test_motion_on_the_real_scene_and_its_rig(real_scene):
 def test_build_scene_dispatches_ply_sources(seq_dir, static_ply, tmp_path):
     toml = tmp_path / "x.toml"
     toml.write_text("")
-    s = Scenario(scene=SceneConfig(source="ply-sequence", path="seq", frames=2), source_file=str(toml))
+    s = Scenario(
+        scene=SceneConfig(source="ply-sequence", path="seq", frames=2), source_file=str(toml)
+    )
     src = build_scene(s)
     assert isinstance(src, PlySequence) and src.n_frames == 2
     s = Scenario(
-        scene=SceneConfig(source="ply-motion", path="s.ply", motions=_spin_and_bounce(), fps=10, duration_s=1.0),
+        scene=SceneConfig(
+            source="ply-motion", path="s.ply", motions=_spin_and_bounce(), fps=10, duration_s=1.0
+        ),
         source_file=str(toml),
     )
     src = build_scene(s)

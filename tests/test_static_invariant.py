@@ -25,12 +25,27 @@ from vegasim.tasks.colour import view_dirs
 
 # Reduced quickstart (person, ball and flame move; the flame recolours; table, plant and room
 # are static): two GOVs of three frames, a codec small enough to encode in seconds.
-SMALL = {"scene.scale": 0.05, "scene.frames": 6, "render.width": 96, "render.height": 54,
-         "encoder.key_iters": 40, "encoder.residual_iters": 8, "encoder.gov": "fixed",
-         "encoder.gov_length": 3, "encoder.dyn_iters": 2, "encoder.rig_width": 64,
-         "encoder.dyn_width": 64, "encoder.rd_views": 2, "encoder.quality_views": 1,
-         "encoder.batch": 8192, "encoder.levels": 8, "encoder.finest_resolution": 256,
-         "encoder.big_log2_table": 14, "encoder.tiny_log2_table": 8, "encoder.mlp_hidden": 32}
+SMALL = {
+    "scene.scale": 0.05,
+    "scene.frames": 6,
+    "render.width": 96,
+    "render.height": 54,
+    "encoder.key_iters": 40,
+    "encoder.residual_iters": 8,
+    "encoder.gov": "fixed",
+    "encoder.gov_length": 3,
+    "encoder.dyn_iters": 2,
+    "encoder.rig_width": 64,
+    "encoder.dyn_width": 64,
+    "encoder.rd_views": 2,
+    "encoder.quality_views": 1,
+    "encoder.batch": 8192,
+    "encoder.levels": 8,
+    "encoder.finest_resolution": 256,
+    "encoder.big_log2_table": 14,
+    "encoder.tiny_log2_table": 8,
+    "encoder.mlp_hidden": 32,
+}
 
 
 def _encoded(name: str, overrides: dict):
@@ -59,8 +74,17 @@ def _player(reader):
     from vegasim.playback.content import layout_from_reader
     from vegasim.playback.quality import FrameQuality
 
-    return FrameQuality(reader, layout_from_reader(reader), None, mlp="fp32", reuse="colour", order="exact",
-                        background=(0.0, 0.0, 0.0), fresh_every=0, threads=1)
+    return FrameQuality(
+        reader,
+        layout_from_reader(reader),
+        None,
+        mlp="fp32",
+        reuse="colour",
+        order="exact",
+        background=(0.0, 0.0, 0.0),
+        fresh_every=0,
+        threads=1,
+    )
 
 
 def _spans(m) -> dict[int, slice]:
@@ -152,7 +176,9 @@ def test_every_key_frame_trains_as_long_as_the_first_and_reports_its_quality(sma
     first = kq[0]
     for k in kq[1:]:
         assert k["colour_psnr_db"] >= first["colour_psnr_db"] - KEY_TOLERANCE_DB
-        assert k["image_psnr_db"] == pytest.approx(res.summary["encoder_psnr_db"][k["frame"]], abs=1e-3)
+        assert k["image_psnr_db"] == pytest.approx(
+            res.summary["encoder_psnr_db"][k["frame"]], abs=1e-3
+        )
         assert k["short_db"] <= KEY_TOLERANCE_DB or "reason" in k
     from vegasim.cli.encode import format_summary  # what `vegasim encode` prints
 
@@ -161,11 +187,13 @@ def test_every_key_frame_trains_as_long_as_the_first_and_reports_its_quality(sma
 
 
 def test_key_report_says_why_a_key_frame_falls_short():
-    q = [{"frame": 0, "iters": 200, "warm": False, "colour_psnr_db": 38.7},
-         {"frame": 30, "iters": 50, "warm": True, "colour_psnr_db": 28.6},
-         {"frame": 60, "iters": 200, "warm": True, "colour_psnr_db": 36.0},
-         {"frame": 90, "iters": 200, "warm": True, "colour_psnr_db": 38.9},
-         {"frame": 120, "iters": 200, "warm": True, "colour_psnr_db": 38.5}]
+    q = [
+        {"frame": 0, "iters": 200, "warm": False, "colour_psnr_db": 38.7},
+        {"frame": 30, "iters": 50, "warm": True, "colour_psnr_db": 28.6},
+        {"frame": 60, "iters": 200, "warm": True, "colour_psnr_db": 36.0},
+        {"frame": 90, "iters": 200, "warm": True, "colour_psnr_db": 38.9},
+        {"frame": 120, "iters": 200, "warm": True, "colour_psnr_db": 38.5},
+    ]
     img = np.full(150, 40.0)
     img[[0, 30, 60, 90, 120]] = [49.9, 37.2, 45.0, 48.1, 49.6]
     r = key_report(q, img, key_iters=200)
@@ -187,7 +215,10 @@ def test_invariant_and_key_quality_over_the_presets(preset):
     assert check_invariant(sc, scene, reader) > 0
     for k in res.summary["key_quality"]:
         assert k["short_db"] <= KEY_TOLERANCE_DB or "reason" in k
-        assert k["colour_psnr_db"] >= res.summary["key_quality"][0]["colour_psnr_db"] - KEY_TOLERANCE_DB
+        assert (
+            k["colour_psnr_db"]
+            >= res.summary["key_quality"][0]["colour_psnr_db"] - KEY_TOLERANCE_DB
+        )
 
 
 def test_a_new_gov_costs_a_static_scene_nothing(tmp_path):
@@ -201,11 +232,19 @@ def test_a_new_gov_costs_a_static_scene_nothing(tmp_path):
     from vegasim.scene.ply import write_ply
 
     write_ply(tmp_path / "blobs.ply", blobs())
-    enc = {**SMALL_CODEC, "key_iters": 120, "gov": "fixed", "gov_length": 2, "dynamicity": "displacement"}
+    enc = {
+        **SMALL_CODEC,
+        "key_iters": 120,
+        "gov": "fixed",
+        "gov_length": 2,
+        "dynamicity": "displacement",
+    }
     (tmp_path / "static.toml").write_text(
         '[scene]\nsource = "ply-motion"\npath = "blobs.ply"\nup = [0.0, 1.0, 0.0]\nfps = 10.0\n'
-        'duration_s = 0.6\n\n[render]\nwidth = 96\nheight = 64\n\n[encoder]\n'
-        + "\n".join(f"{k} = {_json.dumps(v)}" for k, v in enc.items()) + "\n")
+        "duration_s = 0.6\n\n[render]\nwidth = 96\nheight = 64\n\n[encoder]\n"
+        + "\n".join(f"{k} = {_json.dumps(v)}" for k, v in enc.items())
+        + "\n"
+    )
     sc, scene, res, reader = _encoded(str(tmp_path / "static.toml"), {})
     s = res.summary
     assert s["key_frames"] == [0, 2, 4]
@@ -213,7 +252,11 @@ def test_a_new_gov_costs_a_static_scene_nothing(tmp_path):
     for k in s["key_quality"][1:]:
         assert k["warm"] and k["iters"] == 120 and "reason" not in k
         assert psnr[k["frame"]] >= psnr[0] - KEY_TOLERANCE_DB, (k, psnr)
-    assert all(f.nbytes == 0 and f.stored_objects == () for f in reader.manifest.frames if f.kind == "residual")
+    assert all(
+        f.nbytes == 0 and f.stored_objects == ()
+        for f in reader.manifest.frames
+        if f.kind == "residual"
+    )
     assert all(psnr[f] == psnr[f - 1] for f in (1, 3, 5))
 
 
@@ -223,8 +266,9 @@ def test_which_objects_a_tiny_table_applies_to():
     from types import SimpleNamespace
 
     def gov(version: int):
-        return SimpleNamespace(key_frame=0, manifest=SimpleNamespace(version=version),
-                               stored_objects=lambda f: (3, 5))
+        return SimpleNamespace(
+            key_frame=0, manifest=SimpleNamespace(version=version), stored_objects=lambda f: (3, 5)
+        )
 
     assert [tiny_applies(gov(2), 1, o) for o in (0, 3, 5)] == [False, True, True]
     assert [tiny_applies(gov(1), 1, o) for o in (0, 3, 5)] == [True, True, True]

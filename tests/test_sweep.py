@@ -12,7 +12,6 @@ import subprocess
 import sys
 import threading
 import time
-from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -22,12 +21,29 @@ from vegasim.sweep import build_grid, parse_axis, read_grid_file, split_values, 
 from vegasim.sweep.results import comparable
 
 # A tiny quickstart stream (the same settings as test_run.py's, so one session encodes it once).
-TINY = {"scene.scale": 0.05, "scene.frames": 6, "render.width": 96, "render.height": 54,
-        "encoder.key_iters": 20, "encoder.residual_iters": 4, "encoder.gov": "fixed", "encoder.gov_length": 3,
-        "encoder.dyn_iters": 2, "encoder.rig_width": 64, "encoder.dyn_width": 64, "encoder.rd_views": 2,
-        "encoder.quality_views": 1, "encoder.batch": 8192, "encoder.levels": 8, "encoder.finest_resolution": 256,
-        "encoder.big_log2_table": 14, "encoder.tiny_log2_table": 8, "encoder.mlp_hidden": 32,
-        "player.max_fps": 30.0, "output.fresh_every": 2}
+TINY = {
+    "scene.scale": 0.05,
+    "scene.frames": 6,
+    "render.width": 96,
+    "render.height": 54,
+    "encoder.key_iters": 20,
+    "encoder.residual_iters": 4,
+    "encoder.gov": "fixed",
+    "encoder.gov_length": 3,
+    "encoder.dyn_iters": 2,
+    "encoder.rig_width": 64,
+    "encoder.dyn_width": 64,
+    "encoder.rd_views": 2,
+    "encoder.quality_views": 1,
+    "encoder.batch": 8192,
+    "encoder.levels": 8,
+    "encoder.finest_resolution": 256,
+    "encoder.big_log2_table": 14,
+    "encoder.tiny_log2_table": 8,
+    "encoder.mlp_hidden": 32,
+    "player.max_fps": 30.0,
+    "output.fresh_every": 2,
+}
 POLICIES = parse_axis("player.policy=vega,random")
 CONFIGS = parse_axis("device.config=cpu,cpu+gpu+npu")
 
@@ -43,8 +59,14 @@ def tiny_stream():
 @pytest.fixture(scope="module")
 def reference(tiny_stream, tmp_path_factory):
     """POLICIES x CONFIGS, timeline-only, in this process: the table every other way must give."""
-    return sweep("quickstart", tmp_path_factory.mktemp("ref") / "sw", axes=[POLICIES, CONFIGS], overrides=TINY,
-                 render=False, in_process=True)
+    return sweep(
+        "quickstart",
+        tmp_path_factory.mktemp("ref") / "sw",
+        axes=[POLICIES, CONFIGS],
+        overrides=TINY,
+        render=False,
+        in_process=True,
+    )
 
 
 def _sets(over: dict) -> list[str]:
@@ -65,7 +87,8 @@ def test_values_split_and_take_their_keys_types():
     assert [c.overrides() for c in g.cells[:3]] == [
         {"player.target_fps": 30.0, "player.policy": "vega", "seed": 0},
         {"player.target_fps": 30.0, "player.policy": "vega", "seed": 1},
-        {"player.target_fps": 30.0, "player.policy": "random", "seed": 0}]
+        {"player.target_fps": 30.0, "player.policy": "random", "seed": 0},
+    ]
     assert isinstance(g.cells[0].values[0][1], float)  # the key's own type, not the int given
     assert len(g.cells) == 8 and len({c.name for c in g.cells}) == 8
     assert [s.player.target_fps for s in g.scenarios[::4]] == [30.0, 60.5]
@@ -73,34 +96,69 @@ def test_values_split_and_take_their_keys_types():
 
 def test_grid_file_with_zipped_axes(tmp_path):
     f = tmp_path / "grid.toml"
-    f.write_text('seeds = 2\n[set]\n"scene.frames" = 12\n[axes]\ndevice.name = ["galaxy-s24", "galaxy-s25"]\n'
-                 '[[zip]]\n"player.policy" = ["vega", "critical"]\n'
-                 '"player.policy_params" = [{}, {error_weight = 0.5}]\n')
+    f.write_text(
+        'seeds = 2\n[set]\n"scene.frames" = 12\n[axes]\ndevice.name = ["galaxy-s24", "galaxy-s25"]\n'
+        '[[zip]]\n"player.policy" = ["vega", "critical"]\n'
+        '"player.policy_params" = [{}, {error_weight = 0.5}]\n'
+    )
     axes, fixed, seeds, vary = read_grid_file(f)
     assert fixed == {"scene.frames": 12} and seeds == 2 and vary is None
     g = build_grid("quickstart", axes=axes, overrides=fixed, seeds=seeds)
-    assert g.keys == ("device.name", "player.policy", "player.policy_params", "seed") and len(g.cells) == 8
+    assert (
+        g.keys == ("device.name", "player.policy", "player.policy_params", "seed")
+        and len(g.cells) == 8
+    )
     pairs = {(s.player.policy, json.dumps(s.player.policy_params)) for s in g.scenarios}
     assert pairs == {("vega", "{}"), ("critical", '{"error_weight": 0.5}')}  # zipped, not crossed
     assert all(s.scene.frames == 12 for s in g.scenarios)
 
 
-@pytest.mark.parametrize("args, msg", [
-    (["--grid", "player.target_fps=30,fast"], "--grid player.target_fps: value 'fast' is not valid: "
-     "player.target_fps: Input should be a valid number"),
-    (["--grid", "player.policy=vega,nope"], "--grid player.policy: value 'nope' is not valid: unknown policy 'nope'"),
-    (["--grid", "player.polcy=vega"], "--grid player.polcy: value 'vega' is not valid: player.polcy: unknown key"),
-    (["--grid", "device.config=cpu,npu"], "--grid device.config: value 'npu' is not valid: device.config"),
-    (["--grid", "viewpoint.trace=traces/none.csv"], "--grid viewpoint.trace: value 'traces/none.csv' is not valid: "
-     "file not found: traces/none.csv"),
-    (["--grid", "player.policy"], "--grid: expected KEY=V1,V2,..., got 'player.policy'"),
-    (["--grid", "player.policy=vega,,all"], "--grid player.policy: value '' is not valid: unknown policy ''"),
-    (["--grid", "seed=1,2", "--seeds", "2"], "--seeds: seed is a grid axis"),
-    (["--grid", "player.policy=vega", "--grid", "player.policy=all"], "player.policy: the key is in two axes"),
-    (["--grid", "player.policy=vega", "--workers", "0"], "--workers: must be at least 1"),
-    (["--grid", "player.policy=vega", "--in-process", "--workers", "2"], "--workers: sizes the local cluster only"),
-    (["--grid", "player.policy=vega", "--in-process", "--scheduler", "tcp://x:1"], "--in-process: runs without Dask"),
-])
+@pytest.mark.parametrize(
+    "args, msg",
+    [
+        (
+            ["--grid", "player.target_fps=30,fast"],
+            "--grid player.target_fps: value 'fast' is not valid: "
+            "player.target_fps: Input should be a valid number",
+        ),
+        (
+            ["--grid", "player.policy=vega,nope"],
+            "--grid player.policy: value 'nope' is not valid: unknown policy 'nope'",
+        ),
+        (
+            ["--grid", "player.polcy=vega"],
+            "--grid player.polcy: value 'vega' is not valid: player.polcy: unknown key",
+        ),
+        (
+            ["--grid", "device.config=cpu,npu"],
+            "--grid device.config: value 'npu' is not valid: device.config",
+        ),
+        (
+            ["--grid", "viewpoint.trace=traces/none.csv"],
+            "--grid viewpoint.trace: value 'traces/none.csv' is not valid: "
+            "file not found: traces/none.csv",
+        ),
+        (["--grid", "player.policy"], "--grid: expected KEY=V1,V2,..., got 'player.policy'"),
+        (
+            ["--grid", "player.policy=vega,,all"],
+            "--grid player.policy: value '' is not valid: unknown policy ''",
+        ),
+        (["--grid", "seed=1,2", "--seeds", "2"], "--seeds: seed is a grid axis"),
+        (
+            ["--grid", "player.policy=vega", "--grid", "player.policy=all"],
+            "player.policy: the key is in two axes",
+        ),
+        (["--grid", "player.policy=vega", "--workers", "0"], "--workers: must be at least 1"),
+        (
+            ["--grid", "player.policy=vega", "--in-process", "--workers", "2"],
+            "--workers: sizes the local cluster only",
+        ),
+        (
+            ["--grid", "player.policy=vega", "--in-process", "--scheduler", "tcp://x:1"],
+            "--in-process: runs without Dask",
+        ),
+    ],
+)
 def test_bad_grids_are_one_line_before_anything_runs(cli, tmp_path, args, msg):
     out = tmp_path / "sw"
     code, stdout, err = cli("sweep", "quickstart", "--out", out, *args)
@@ -109,14 +167,22 @@ def test_bad_grids_are_one_line_before_anything_runs(cli, tmp_path, args, msg):
     assert not out.exists()
 
 
-@pytest.mark.parametrize("text, msg", [
-    ('[axes]\n"player.policy" = "vega"\n', "axes.player.policy: must be a non-empty array of values"),
-    ('[[zip]]\n"player.policy" = ["vega", "all"]\n"seed" = [1]\n', "[[zip]] 1: zipped keys need as many values each "
-     "(player.policy has 2, seed has 1)"),
-    ("seeds = 0\n", "seeds: seeds must be a positive integer"),
-    ("[axis]\n", "unknown key 'axis'"),
-    ("[axes\n", "not valid TOML"),
-])
+@pytest.mark.parametrize(
+    "text, msg",
+    [
+        (
+            '[axes]\n"player.policy" = "vega"\n',
+            "axes.player.policy: must be a non-empty array of values",
+        ),
+        (
+            '[[zip]]\n"player.policy" = ["vega", "all"]\n"seed" = [1]\n',
+            "[[zip]] 1: zipped keys need as many values each (player.policy has 2, seed has 1)",
+        ),
+        ("seeds = 0\n", "seeds: seeds must be a positive integer"),
+        ("[axis]\n", "unknown key 'axis'"),
+        ("[axes\n", "not valid TOML"),
+    ],
+)
 def test_bad_grid_files(cli, tmp_path, text, msg):
     f = tmp_path / "g.toml"
     f.write_text(text)
@@ -164,13 +230,24 @@ def test_in_process_sweep_writes_the_table(reference):
     assert (reference.ran, reference.reused, reference.failed, reference.streams) == (4, 0, 0, 1)
     df = pd.read_parquet(out / "results.parquet")
     assert df.equals(reference.table)
-    assert list(df.columns[:7]) == ["player.policy", "device.config", "seed", "cell", "run_dir", "status", "error"]
+    assert list(df.columns[:7]) == [
+        "player.policy",
+        "device.config",
+        "seed",
+        "cell",
+        "run_dir",
+        "status",
+        "error",
+    ]
     assert list(df["player.policy"]) == ["vega", "vega", "random", "random"]  # grid order
     assert list(df["device.config"]) == ["cpu", "cpu+gpu+npu"] * 2 and (df.status == "ok").all()
     for _, row in df.iterrows():  # every scalar of each run's summary.json, nested ones dotted
         s = json.loads((out / row.run_dir / "summary.json").read_text())
         assert row.policy == s["policy"] == row["player.policy"] and row.fps == s["fps"]
-        assert row["utilisation.cpu"] == s["utilisation"]["cpu"] and row["wall.wall_total_s"] == s["wall"]["wall_total_s"]
+        assert (
+            row["utilisation.cpu"] == s["utilisation"]["cpu"]
+            and row["wall.wall_total_s"] == s["wall"]["wall_total_s"]
+        )
         assert (out / row.run_dir / "run-key.txt").is_file()
     assert df.groupby("player.policy").fps.describe().shape[0] == 2
     csv = pd.read_csv(out / "results.csv")
@@ -179,10 +256,23 @@ def test_in_process_sweep_writes_the_table(reference):
 
 def test_cli_sweep_reuses_finished_cells(reference, cli):
     out = reference.parquet.parent
-    code, stdout, err = cli("sweep", "quickstart", *_sets(TINY), "--grid", "player.policy=vega,random",
-                            "--grid", "device.config=cpu,cpu+gpu+npu", "--no-render", "--out", out)
+    code, stdout, err = cli(
+        "sweep",
+        "quickstart",
+        *_sets(TINY),
+        "--grid",
+        "player.policy=vega,random",
+        "--grid",
+        "device.config=cpu,cpu+gpu+npu",
+        "--no-render",
+        "--out",
+        out,
+    )
     assert code == 0, err
-    assert "4 cell(s): 0 run now, 4 reused, 0 failed; 0 stream task(s)" in stdout and "results: " in stdout
+    assert (
+        "4 cell(s): 0 run now, 4 reused, 0 failed; 0 stream task(s)" in stdout
+        and "results: " in stdout
+    )
     assert pd.read_parquet(out / "results.parquet").equals(reference.table)
 
 
@@ -194,9 +284,23 @@ def test_report_of_a_sweep(reference, cli):
     md = (out / "report.md").read_text()
     assert "From the sweep in" in md and "timeline-only" in md
     code, _, err = cli("report", out, "--policies", "nope")
-    assert code == 2 and "--policies: policy 'nope' has no finished run here (policies: random, vega)" in err
-    code, _, err = cli("sweep", "quickstart", *_sets(TINY), "--grid", "player.policy=vega,random",  # still a sweep
-                       "--grid", "device.config=cpu,cpu+gpu+npu", "--no-render", "--in-process", "--out", out)
+    assert (
+        code == 2
+        and "--policies: policy 'nope' has no finished run here (policies: random, vega)" in err
+    )
+    code, _, err = cli(
+        "sweep",
+        "quickstart",
+        *_sets(TINY),
+        "--grid",
+        "player.policy=vega,random",  # still a sweep
+        "--grid",
+        "device.config=cpu,cpu+gpu+npu",
+        "--no-render",
+        "--in-process",
+        "--out",
+        out,
+    )
     assert code == 0, err
 
 
@@ -210,11 +314,25 @@ def test_a_folder_of_other_files_is_refused(cli, tmp_path):
 @pytest.mark.slow
 def test_local_cluster_gives_the_in_process_table(reference, tmp_path):
     seen = []
-    b = sweep("quickstart", tmp_path / "b", axes=[POLICIES, CONFIGS], overrides=TINY, render=False, workers=2,
-              on_start=seen.append)
-    assert b.workers == 2 and b.ran == 4 and "2 worker(s) at tcp://127.0.0.1:" in seen[0] and "dashboard" in seen[0]
+    b = sweep(
+        "quickstart",
+        tmp_path / "b",
+        axes=[POLICIES, CONFIGS],
+        overrides=TINY,
+        render=False,
+        workers=2,
+        on_start=seen.append,
+    )
+    assert (
+        b.workers == 2
+        and b.ran == 4
+        and "2 worker(s) at tcp://127.0.0.1:" in seen[0]
+        and "dashboard" in seen[0]
+    )
     a, b = comparable(reference.table), comparable(b.table)
-    assert a.to_csv(index=False) == b.to_csv(index=False)  # byte for byte but the wall-clock columns
+    assert a.to_csv(index=False) == b.to_csv(
+        index=False
+    )  # byte for byte but the wall-clock columns
     assert "wall.wall_total_s" not in a.columns and "fps" in a.columns and a.equals(b)
 
 
@@ -222,8 +340,19 @@ def test_a_cell_that_raises_is_a_failed_row(tiny_stream, cli, tmp_path):
     bad = tmp_path / "bad-trace.csv"
     bad.write_text("time_s,px\nnot,numbers\n")
     out = tmp_path / "sw"
-    code, stdout, err = cli("sweep", "quickstart", *_sets(TINY), "--grid", f"viewpoint.trace=,{bad}",
-                            "--grid", "player.policy=vega", "--no-render", "--in-process", "--out", out)
+    code, stdout, err = cli(
+        "sweep",
+        "quickstart",
+        *_sets(TINY),
+        "--grid",
+        f"viewpoint.trace=,{bad}",
+        "--grid",
+        "player.policy=vega",
+        "--no-render",
+        "--in-process",
+        "--out",
+        out,
+    )
     assert code == 1, err  # one cell failed
     df = pd.read_csv(out / "results.csv", keep_default_na=False)
     assert list(df.status) == ["ok", "failed"]
@@ -231,7 +360,9 @@ def test_a_cell_that_raises_is_a_failed_row(tiny_stream, cli, tmp_path):
     assert all(str(bad) in e or "bad-trace.csv" in e for e in failed.error), list(failed.error)
     assert all("\n" not in e for e in failed.error) and (df[df.status == "ok"].error == "").all()
     assert failed.fps.eq("").all()  # no summary for a failed run
-    assert "vegasim sweep: failed:" in err and sorted(p.stem for p in (out / "failed").iterdir()) == sorted(failed.cell)
+    assert "vegasim sweep: failed:" in err and sorted(
+        p.stem for p in (out / "failed").iterdir()
+    ) == sorted(failed.cell)
     assert "Traceback" in (out / "failed" / f"{failed.cell.iloc[0]}.txt").read_text()
 
 
@@ -292,13 +423,31 @@ def dask_cluster(tmp_path):
 
     def start(name: str, cmd: list[str]) -> None:
         with open(logs / f"{name}.log", "w") as f:
-            procs[name] = subprocess.Popen(cmd, env=env, stdout=f, stderr=subprocess.STDOUT, cwd=tmp_path)
+            procs[name] = subprocess.Popen(
+                cmd, env=env, stdout=f, stderr=subprocess.STDOUT, cwd=tmp_path
+            )
 
     try:
-        start("scheduler", _dask("scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"))
+        start(
+            "scheduler",
+            _dask("scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"),
+        )
         for i in range(2):
-            start(f"worker{i}", _dask("worker", addr, "--nthreads", "1", "--no-nanny", "--no-dashboard",
-                                      "--host", "127.0.0.1", "--name", f"w{i}"))
+            start(
+                f"worker{i}",
+                _dask(
+                    "worker",
+                    addr,
+                    "--nthreads",
+                    "1",
+                    "--no-nanny",
+                    "--no-dashboard",
+                    "--host",
+                    "127.0.0.1",
+                    "--name",
+                    f"w{i}",
+                ),
+            )
         client = Client(addr, timeout="60s")
         client.wait_for_workers(2, timeout=90)
         yield addr, client, procs
@@ -318,13 +467,19 @@ def dask_cluster(tmp_path):
 @pytest.mark.slow
 def test_a_worker_killed_mid_sweep_loses_nothing(tiny_stream, cli, tmp_path, dask_cluster):
     addr, client, procs = dask_cluster
-    grid = dict(axes=[parse_axis("player.policy=vega,random,all,critical"), CONFIGS], overrides=TINY,
-                render=False, scheduler=addr)
+    grid = dict(
+        axes=[parse_axis("player.policy=vega,random,all,critical"), CONFIGS],
+        overrides=TINY,
+        render=False,
+        scheduler=addr,
+    )
     victim = procs["worker1"]
     addr_of = {w["name"]: a for a, w in client.scheduler_info(n_workers=-1)["workers"].items()}
     assert client.run(os.getpid)[addr_of["w1"]] == victim.pid
     box: dict = {}
-    th = threading.Thread(target=lambda: box.update(res=sweep("quickstart", tmp_path / "a", **grid)))
+    th = threading.Thread(
+        target=lambda: box.update(res=sweep("quickstart", tmp_path / "a", **grid))
+    )
     th.start()
     killed = False
     deadline = time.monotonic() + 120
@@ -342,9 +497,20 @@ def test_a_worker_killed_mid_sweep_loses_nothing(tiny_stream, cli, tmp_path, das
     assert one.workers == 1 and one.ran == 8
     assert comparable(one.table).equals(comparable(res.table))
     # And through the command line: everything finished is reused (no task is submitted).
-    code, stdout, err = cli("sweep", "quickstart", *_sets(TINY), "--grid", "player.policy=vega,random,all,critical",
-                            "--grid", "device.config=cpu,cpu+gpu+npu", "--no-render", "--scheduler", addr,
-                            "--out", tmp_path / "a")
+    code, stdout, err = cli(
+        "sweep",
+        "quickstart",
+        *_sets(TINY),
+        "--grid",
+        "player.policy=vega,random,all,critical",
+        "--grid",
+        "device.config=cpu,cpu+gpu+npu",
+        "--no-render",
+        "--scheduler",
+        addr,
+        "--out",
+        tmp_path / "a",
+    )
     assert code == 0 and "0 run now, 8 reused" in stdout, err
     assert pd.read_parquet(tmp_path / "a" / "results.parquet").equals(res.table)
 
@@ -352,7 +518,11 @@ def test_a_worker_killed_mid_sweep_loses_nothing(tiny_stream, cli, tmp_path, das
 @pytest.mark.slow
 def test_a_killed_scheduler_stops_the_sweep_and_it_resumes(tiny_stream, tmp_path, dask_cluster):
     addr, client, procs = dask_cluster
-    kw = dict(axes=[parse_axis("player.policy=vega,random,all,critical"), CONFIGS], overrides=TINY, render=False)
+    kw = dict(
+        axes=[parse_axis("player.policy=vega,random,all,critical"), CONFIGS],
+        overrides=TINY,
+        render=False,
+    )
     out = tmp_path / "sw"
     box: dict = {}
 
@@ -369,7 +539,9 @@ def test_a_killed_scheduler_stops_the_sweep_and_it_resumes(tiny_stream, tmp_path
         time.sleep(0.05)
     procs["scheduler"].kill()
     th.join(timeout=120)
-    assert not th.is_alive() and "lost the scheduler" in box.get("error", "") and addr in box["error"], box
+    assert (
+        not th.is_alive() and "lost the scheduler" in box.get("error", "") and addr in box["error"]
+    ), box
     done = len(list(out.glob("runs/*/run-key.txt")))
     assert 1 <= done < 8 and not (out / "results.parquet").exists()
     res = sweep("quickstart", out, in_process=True, **kw)  # started again: only the rest is run
@@ -378,8 +550,17 @@ def test_a_killed_scheduler_stops_the_sweep_and_it_resumes(tiny_stream, tmp_path
 
 @pytest.mark.slow
 def test_no_scheduler_there_is_one_line(cli, tmp_path):
-    code, _, err = cli("sweep", "quickstart", "--grid", "player.policy=vega", "--no-render",
-                       "--scheduler", f"tcp://127.0.0.1:{_free_port()}", "--out", tmp_path / "sw")
+    code, _, err = cli(
+        "sweep",
+        "quickstart",
+        "--grid",
+        "player.policy=vega",
+        "--no-render",
+        "--scheduler",
+        f"tcp://127.0.0.1:{_free_port()}",
+        "--out",
+        tmp_path / "sw",
+    )
     assert code == 2 and "cannot connect to the scheduler" in err and err.count("\n") == 1, err
 
 
@@ -406,10 +587,29 @@ def test_two_sweeps_building_one_stream_at_once(tmp_path):
     """Two sweeps on one fresh cache at the same moment: both encode the same stream, one
     rename wins, the other discards its copy; both tables are complete and alike."""
     env = {**os.environ, "VEGASIM_CACHE": str(tmp_path / "cache")}
-    cmd = [sys.executable, "-m", "vegasim", "sweep", "quickstart", *_sets(TINY), "--grid",
-           "player.policy=vega,random", "--no-render", "--in-process", "--no-progress"]
-    procs = [subprocess.Popen(cmd + ["--out", str(tmp_path / f"sw{i}")], env=env, stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, text=True) for i in range(2)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "vegasim",
+        "sweep",
+        "quickstart",
+        *_sets(TINY),
+        "--grid",
+        "player.policy=vega,random",
+        "--no-render",
+        "--in-process",
+        "--no-progress",
+    ]
+    procs = [
+        subprocess.Popen(
+            cmd + ["--out", str(tmp_path / f"sw{i}")],
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for i in range(2)
+    ]
     outs = [p.communicate(timeout=600) for p in procs]
     assert [p.returncode for p in procs] == [0, 0], outs
     streams = [p.name for p in (tmp_path / "cache" / "streams").iterdir()]
@@ -430,7 +630,9 @@ def test_seeds_per_stage():
     assert (old.seed, old.scene_seed, old.encoder_seed) == (7, 7, 7)
     scene = build_scene(old)
     pinned = old.with_overrides({"encoder.seed": 7, "scene.seed": 7})
-    assert stream_key(pinned, build_scene(pinned), "vega") == stream_key(old, scene, "vega")  # caches stay valid
+    assert stream_key(pinned, build_scene(pinned), "vega") == stream_key(
+        old, scene, "vega"
+    )  # caches stay valid
     run_only = pinned.with_overrides({"seed": 8})
     assert stream_key(run_only, build_scene(run_only), "vega") == stream_key(old, scene, "vega")
     enc = pinned.with_overrides({"encoder.seed": 8})
@@ -439,18 +641,29 @@ def test_seeds_per_stage():
     assert build_scene(sc8).content_hash() != scene.content_hash()
     # --seeds varies the run alone by default: one stream for every replicate.
     g = build_grid("quickstart", axes=[POLICIES], overrides=TINY, seeds=3)
-    assert g.keys == ("player.policy", "seed") and len({stream_identity(s, "vega") for s in g.scenarios}) == 1
-    assert {(s.scene_seed, s.encoder_seed) for s in g.scenarios} == {(0, 0)} and {s.seed for s in g.scenarios} == {0, 1, 2}
+    assert (
+        g.keys == ("player.policy", "seed")
+        and len({stream_identity(s, "vega") for s in g.scenarios}) == 1
+    )
+    assert {(s.scene_seed, s.encoder_seed) for s in g.scenarios} == {(0, 0)} and {
+        s.seed for s in g.scenarios
+    } == {0, 1, 2}
     g = build_grid("quickstart", axes=[POLICIES], overrides=TINY, seeds=3, vary_seeds="stream")
     assert g.keys == ("player.policy", "seed", "encoder.seed")
-    assert len({stream_identity(s, "vega") for s in g.scenarios}) == 3 and {s.scene_seed for s in g.scenarios} == {0}
+    assert len({stream_identity(s, "vega") for s in g.scenarios}) == 3 and {
+        s.scene_seed for s in g.scenarios
+    } == {0}
     g = build_grid("quickstart", axes=[POLICIES], overrides=TINY, seeds=2, vary_seeds="scene")
     assert {(s.seed, s.encoder_seed, s.scene_seed) for s in g.scenarios} == {(0, 0, 0), (1, 1, 1)}
     with pytest.raises(UserError, match="--vary-seeds: encoder.seed is a grid axis"):
-        build_grid("quickstart", axes=[parse_axis("encoder.seed=1,2")], seeds=2, vary_seeds="stream")
+        build_grid(
+            "quickstart", axes=[parse_axis("encoder.seed=1,2")], seeds=2, vary_seeds="stream"
+        )
     # vegasim compare --seeds follows the same rule.
     plan = plan_grid("quickstart", policies=["vega"], seeds=3, overrides=dict(TINY))
-    assert {s.seed for s in plan.scenarios} == {0, 1, 2} and {s.encoder_seed for s in plan.scenarios} == {0}
+    assert {s.seed for s in plan.scenarios} == {0, 1, 2} and {
+        s.encoder_seed for s in plan.scenarios
+    } == {0}
     from vegasim.report.compare import seeds_note
 
     assert "vary the run's seed (0..2" in seeds_note(plan) and "encoder seed 0" in seeds_note(plan)

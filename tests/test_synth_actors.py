@@ -11,8 +11,9 @@ from vegasim.scene.synth.shading import C0, Lighting
 
 
 def _posed(parts, motion, t, n=6000):
-    c = build_object(ObjectSpec("a", "dynamic", tuple(parts), n, motion), n,
-                     np.random.default_rng(0), Lighting())
+    c = build_object(
+        ObjectSpec("a", "dynamic", tuple(parts), n, motion), n, np.random.default_rng(0), Lighting()
+    )
     rots, trans = motion.bones(t)
     out = np.empty_like(c.means)
     for b, (a, z) in enumerate(c.bone_slices):
@@ -78,12 +79,18 @@ def test_bounce_heights():
 
 def test_flame_flickers_and_sways_deterministically():
     f = A.Flame((0, 1, 0), 0.2, seed=3)
-    c = build_object(ObjectSpec("f", "dynamic", tuple(A.flame_parts(0.2, 0.05)), 800, f), 800,
-                     np.random.default_rng(0), Lighting())
+    c = build_object(
+        ObjectSpec("f", "dynamic", tuple(A.flame_parts(0.2, 0.05)), 800, f),
+        800,
+        np.random.default_rng(0),
+        Lighting(),
+    )
     m0, s0 = f.deform(0.0, c.means, c.scales)
     m1, s1 = f.deform(0.4, c.means, c.scales)
     assert m0.shape == c.means.shape and not np.allclose(m0, m1)
-    np.testing.assert_array_equal(m1, A.Flame((0, 1, 0), 0.2, seed=3).deform(0.4, c.means, c.scales)[0])
+    np.testing.assert_array_equal(
+        m1, A.Flame((0, 1, 0), 0.2, seed=3).deform(0.4, c.means, c.scales)[0]
+    )
     d0, d1 = f.recolour(0.0, c.sh[:, 0], c.means), f.recolour(0.3, c.sh[:, 0], c.means)
     assert np.abs(d1 - d0).max() > 0.05  # emitted colour changes: residual colour
     rgb = d1 * C0 + 0.5

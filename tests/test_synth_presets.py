@@ -1,6 +1,5 @@
 """Presets: sizes like the paper's videos, ~20% moving in the kitchen, scenarios and traces."""
 
-
 import numpy as np
 import pytest
 
@@ -24,15 +23,22 @@ def _moving(scene, frames=(0, 7, 45, 89)):
     for o in scene.objects:
         sl = gs[0].object_ids == o.id
         for g in gs[1:]:
-            if (np.abs(g.means[sl] - gs[0].means[sl]).max() > 1e-4
-                    or np.abs(g.sh[sl, 0] - gs[0].sh[sl, 0]).max() > 1e-4):
+            if (
+                np.abs(g.means[sl] - gs[0].means[sl]).max() > 1e-4
+                or np.abs(g.sh[sl, 0] - gs[0].sh[sl, 0]).max() > 1e-4
+            ):
                 out.add(o.id)
     return out
 
 
-@pytest.mark.parametrize("name,objects,total,frames", [
-    ("quickstart", 6, 50_000, 90), ("kitchen", 49, 49 * 10_130, 300), ("court", 10, 10 * 25_210, 150),
-])
+@pytest.mark.parametrize(
+    "name,objects,total,frames",
+    [
+        ("quickstart", 6, 50_000, 90),
+        ("kitchen", 49, 49 * 10_130, 300),
+        ("court", 10, 10 * 25_210, 150),
+    ],
+)
 def test_sizes(scenes, name, objects, total, frames):
     s = scenes[name]
     assert len(s.objects) == objects and s.n_frames == frames and s.fps == 30.0
@@ -92,9 +98,14 @@ def test_build_preset_arguments():
     assert build_preset("quickstart", scale=0.02, frames=0).n_frames == 90
 
 
-@pytest.mark.parametrize("name,size", [
-    ("quickstart", (480, 270)), ("kitchen", (1352, 1014)), ("court", (640, 360)),
-])
+@pytest.mark.parametrize(
+    "name,size",
+    [
+        ("quickstart", (480, 270)),
+        ("kitchen", (1352, 1014)),
+        ("court", (640, 360)),
+    ],
+)
 def test_shipped_scenarios(scenes, name, size):
     sc = load_scenario(name)
     assert sc.scene.source == "preset" and sc.scene.preset == name
@@ -122,14 +133,17 @@ def test_shipped_traces_are_what_the_script_makes():
 def _visible(cam, lo, hi):
     """Whether a box intersects the view frustum (conservative plane test)."""
     planes = cam.frustum_planes()
-    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
-                        for z in (lo[2], hi[2])])
+    corners = np.array(
+        [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+    )
     return all((corners @ p[:3] + p[3] >= 0).any() for p in planes)
 
 
 def test_kitchen_viewer_sees_the_cook_and_sometimes_looks_away(scenes):
     s = scenes["kitchen"]
-    tr = ViewpointTrace.from_csv(load_scenario("kitchen").resolve_path("traces/kitchen-seated.csv", "t"))
+    tr = ViewpointTrace.from_csv(
+        load_scenario("kitchen").resolve_path("traces/kitchen-seated.csv", "t")
+    )
     ids = {o.name: o.id for o in s.objects}
     seen = {"cook": [], "island": []}
     for t in np.arange(0, 10, 0.25):

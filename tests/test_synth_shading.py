@@ -30,8 +30,9 @@ def test_matte_dc_is_albedo_times_shading():
     light = S.Lighting()
     n = np.array([[0.0, 1.0, 0.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]])
     albedo = np.full((3, 3), 0.5)
-    sh = S.object_sh(albedo, n, Material(solid((0.5,) * 3), gloss=0.0), light,
-                     np.random.default_rng(0))
+    sh = S.object_sh(
+        albedo, n, Material(solid((0.5,) * 3), gloss=0.0), light, np.random.default_rng(0)
+    )
     want = np.clip(albedo * light.shade(n)[:, None], 0, 1)
     np.testing.assert_allclose(sh[:, 0], rgb_to_sh_dc(want), atol=1e-6)
     assert np.abs(sh[:, 1:]).max() < 0.05  # only the small noise
@@ -42,9 +43,13 @@ def test_gloss_puts_a_highlight_on_the_mirror_ray():
     k = np.asarray(light.key_dir) / np.linalg.norm(light.key_dir)
     n = np.array([[0.0, 1.0, 0.0]])
     refl = 2 * (n[0] @ k) * n[0] - k
-    sh = S.object_sh(np.full((1, 3), 0.4), n, Material(solid((0.4,) * 3), gloss=0.4,
-                                                       shininess=6), light,
-                     np.random.default_rng(0))
+    sh = S.object_sh(
+        np.full((1, 3), 0.4),
+        n,
+        Material(solid((0.4,) * 3), gloss=0.4, shininess=6),
+        light,
+        np.random.default_rng(0),
+    )
     # SH is evaluated along camera -> Gaussian: the viewer on the reflected ray looks along -refl.
     on = _colour(sh, -refl)
     off = _colour(sh, refl * np.array([-1, 1, -1]))  # the same elevation, opposite side
@@ -52,8 +57,12 @@ def test_gloss_puts_a_highlight_on_the_mirror_ray():
 
 
 def test_emissive_ignores_light():
-    sh = S.object_sh(np.array([[1.0, 0.5, 0.1]]), np.array([[0.0, -1.0, 0.0]]),
-                     Material(solid((1, 0.5, 0.1)), gloss=0.0, emissive=True), S.Lighting(),
-                     np.random.default_rng(0))
+    sh = S.object_sh(
+        np.array([[1.0, 0.5, 0.1]]),
+        np.array([[0.0, -1.0, 0.0]]),
+        Material(solid((1, 0.5, 0.1)), gloss=0.0, emissive=True),
+        S.Lighting(),
+        np.random.default_rng(0),
+    )
     np.testing.assert_allclose(sh[0, 0] * S.C0 + 0.5, [1.0, 0.5, 0.1], atol=1e-6)
     assert not sh[:, 1:].any()

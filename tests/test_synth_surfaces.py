@@ -6,29 +6,43 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
+from vegasim.camera import quat_to_rotmat
 from vegasim.scene.synth.surfaces import (
-    FLAT_RATIO, INPLANE_FRACTION, Blob, Box, Rect, _BOX_FACES, capsule, cone, cylinder, disk,
-    sphere, surfel_geometry, torus,
+    _BOX_FACES,
+    FLAT_RATIO,
+    INPLANE_FRACTION,
+    Blob,
+    Box,
+    Rect,
+    capsule,
+    cone,
+    cylinder,
+    disk,
+    sphere,
+    surfel_geometry,
+    torus,
 )
 from vegasim.scene.synth.xform import rotmats_to_quats
-from vegasim.camera import quat_to_rotmat
 
 
 def rng(seed=0):
     return np.random.default_rng(seed)
 
 
-@pytest.mark.parametrize("shape,area", [
-    (sphere(0.5), 4 * math.pi * 0.25),
-    (capsule(0.1, 0.4), 4 * math.pi * 0.01 + 2 * math.pi * 0.1 * 0.4),
-    (cylinder(0.2, 0.5), 2 * math.pi * 0.2 * 0.5 + 2 * math.pi * 0.04),
-    (torus(0.3, 0.05), 4 * math.pi**2 * 0.3 * 0.05),
-    (disk(0.3), math.pi * 0.09),
-    (cone(0.2, 0.1, 0.3, bottom=False), math.pi * 0.3 * math.hypot(0.1, 0.3)),
-    (Rect(2.0, 0.5), 1.0),
-    (Box((1.0, 2.0, 3.0)), 22.0),
-    (Box((1.0, 2.0, 3.0), skip=("-y",)), 19.0),
-])
+@pytest.mark.parametrize(
+    "shape,area",
+    [
+        (sphere(0.5), 4 * math.pi * 0.25),
+        (capsule(0.1, 0.4), 4 * math.pi * 0.01 + 2 * math.pi * 0.1 * 0.4),
+        (cylinder(0.2, 0.5), 2 * math.pi * 0.2 * 0.5 + 2 * math.pi * 0.04),
+        (torus(0.3, 0.05), 4 * math.pi**2 * 0.3 * 0.05),
+        (disk(0.3), math.pi * 0.09),
+        (cone(0.2, 0.1, 0.3, bottom=False), math.pi * 0.3 * math.hypot(0.1, 0.3)),
+        (Rect(2.0, 0.5), 1.0),
+        (Box((1.0, 2.0, 3.0)), 22.0),
+        (Box((1.0, 2.0, 3.0), skip=("-y",)), 19.0),
+    ],
+)
 def test_area_and_count(shape, area):
     assert shape.area == pytest.approx(area, rel=0.01)
     s = shape.sample(2000, rng())
@@ -116,6 +130,7 @@ def test_blob_fills_its_teardrop():
     assert s.points[:, 1].min() >= 0 and s.points[:, 1].max() <= 0.2
     assert np.hypot(s.points[:, 0], s.points[:, 2]).max() <= 0.05 + 1e-4
     q, sc = surfel_geometry(s, rng(), flat_ratio=1.5)
-    assert np.allclose(np.linalg.norm(rotmats_to_quats(np.stack([quat_to_rotmat(x) for x in q[:5]])),
-                                      axis=1), 1)
+    assert np.allclose(
+        np.linalg.norm(rotmats_to_quats(np.stack([quat_to_rotmat(x) for x in q[:5]])), axis=1), 1
+    )
     assert (sc[:, 0] > sc[:, 1]).mean() > 0.9  # elongated along y, the flame's axis

@@ -30,12 +30,21 @@ def test_fbm_in_unit_range():
     assert f.min() >= 0 and f.max() <= 1
 
 
-@pytest.mark.parametrize("albedo", [
-    T.solid((0.5, 0.4, 0.3)), T.wood(), T.tiles((0.8, 0.8, 0.8), (0.2, 0.2, 0.2)),
-    T.fabric((0.3, 0.4, 0.6), (0.8, 0.2, 0.1)), T.skin(), T.metal(), T.foliage(),
-    T.stripes((1, 0, 0), (0, 0, 1), 0.1), T.gradient((0, 0, 0), (1, 1, 1), -2, 2),
-    T.panels((0.7, 0.7, 0.7), (0.3, 0.3, 0.3)),
-])
+@pytest.mark.parametrize(
+    "albedo",
+    [
+        T.solid((0.5, 0.4, 0.3)),
+        T.wood(),
+        T.tiles((0.8, 0.8, 0.8), (0.2, 0.2, 0.2)),
+        T.fabric((0.3, 0.4, 0.6), (0.8, 0.2, 0.1)),
+        T.skin(),
+        T.metal(),
+        T.foliage(),
+        T.stripes((1, 0, 0), (0, 0, 1), 0.1),
+        T.gradient((0, 0, 0), (1, 1, 1), -2, 2),
+        T.panels((0.7, 0.7, 0.7), (0.3, 0.3, 0.3)),
+    ],
+)
 def test_albedos_are_deterministic_and_in_range(albedo):
     p = pts(500)
     uv = p[:, :2] + 2
@@ -46,8 +55,9 @@ def test_albedos_are_deterministic_and_in_range(albedo):
 
 
 def test_checker_and_grout():
-    alb = T.tiles((0.9, 0.9, 0.9), (0.1, 0.1, 0.1), grout=(0.5, 0.0, 0.0), size_m=0.5,
-                  grout_m=0.02, var=0.0)
+    alb = T.tiles(
+        (0.9, 0.9, 0.9), (0.1, 0.1, 0.1), grout=(0.5, 0.0, 0.0), size_m=0.5, grout_m=0.02, var=0.0
+    )
     uv = np.array([[0.25, 0.25], [0.75, 0.25], [0.5, 0.25], [0.25, 0.5]])
     c = alb(np.zeros((4, 3)), uv, 0)
     assert c[0, 0] == pytest.approx(0.9, rel=0.06) and c[1, 0] == pytest.approx(0.1, rel=0.06)
@@ -55,8 +65,9 @@ def test_checker_and_grout():
 
 
 def test_lines_paint_over_the_base():
-    alb = T.lines(T.solid((0.2, 0.2, 0.2), 0.0), (1, 1, 1), [(0, 0, 1, 0)], [(0, 0, 0.5)],
-                  width_m=0.05)
+    alb = T.lines(
+        T.solid((0.2, 0.2, 0.2), 0.0), (1, 1, 1), [(0, 0, 1, 0)], [(0, 0, 0.5)], width_m=0.05
+    )
     uv = np.array([[0.5, 0.0], [0.5, 0.3], [0.0, 0.5]])
     c = alb(np.zeros((3, 3)), uv, 0)
     np.testing.assert_allclose(c[0], 1.0)  # on the segment

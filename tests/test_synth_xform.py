@@ -6,7 +6,13 @@ import numpy as np
 
 from vegasim.camera import quat_to_rotmat, rotmat_to_quat
 from vegasim.scene.synth.xform import (
-    axis_angle, frame_from_normal, quat_mul, quat_mul_left, rot_x, rot_y, rot_z,
+    axis_angle,
+    frame_from_normal,
+    quat_mul,
+    quat_mul_left,
+    rot_x,
+    rot_y,
+    rot_z,
     rotmats_to_quats,
 )
 
@@ -33,8 +39,9 @@ def test_quat_mul_composes_rotations():
     a, b = _random_quats(50, 1), _random_quats(50, 2)
     ab = quat_mul(a, b)
     for i in range(50):
-        np.testing.assert_allclose(quat_to_rotmat(ab[i]),
-                                   quat_to_rotmat(a[i]) @ quat_to_rotmat(b[i]), atol=1e-9)
+        np.testing.assert_allclose(
+            quat_to_rotmat(ab[i]), quat_to_rotmat(a[i]) @ quat_to_rotmat(b[i]), atol=1e-9
+        )
     np.testing.assert_allclose(quat_mul_left(a[0], b), quat_mul(a[0][None], b), atol=1e-12)
 
 

@@ -8,7 +8,8 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from vegasim.camera import Camera
 from vegasim.gaussians import Gaussians, rgb_to_sh_dc
@@ -29,26 +30,34 @@ def box(c, h=0.5):
 
 
 def test_culling_hand_placed_boxes():
-    boxes = np.stack([
-        box((0, 0, 5)),          # straight ahead
-        box((0, 0, -5)),         # behind
-        box((20, 0, 5)),         # far right: x/z = 4
-        box((-5, 0, 5)),         # straddles the left plane (x/z from -1.1 to -0.9)
-        box((0, 0, 200)),        # past the far plane (100)
-        box((0, 0, 0), 2.0),     # holds the camera
-        box((0, 8, 5)),          # below the bottom plane (y/z = 1.5..1.7)
-        box((0, 0, 0.005), 0.001),  # in front of the near plane (0.01)
-    ])
+    boxes = np.stack(
+        [
+            box((0, 0, 5)),  # straight ahead
+            box((0, 0, -5)),  # behind
+            box((20, 0, 5)),  # far right: x/z = 4
+            box((-5, 0, 5)),  # straddles the left plane (x/z from -1.1 to -0.9)
+            box((0, 0, 200)),  # past the far plane (100)
+            box((0, 0, 0), 2.0),  # holds the camera
+            box((0, 8, 5)),  # below the bottom plane (y/z = 1.5..1.7)
+            box((0, 0, 0.005), 0.001),  # in front of the near plane (0.01)
+        ]
+    )
     vis = visible_boxes(boxes, CAM.frustum_planes())
     assert vis.tolist() == [True, False, False, True, False, True, False, False]
 
 
 @settings(max_examples=150, deadline=None)
-@given(st.tuples(*[st.floats(-6, 6)] * 3), st.tuples(*[st.floats(0.05, 2)] * 3),
-       st.floats(-3.1, 3.1), st.floats(-1.0, 1.0))
+@given(
+    st.tuples(*[st.floats(-6, 6)] * 3),
+    st.tuples(*[st.floats(0.05, 2)] * 3),
+    st.floats(-3.1, 3.1),
+    st.floats(-1.0, 1.0),
+)
 def test_culling_never_drops_a_box_with_a_visible_point(centre, half, yaw, pitch):
     fwd = (math.sin(yaw) * math.cos(pitch), math.sin(pitch), math.cos(yaw) * math.cos(pitch))
-    cam = Camera.look_at((0.3, -0.2, 0.1), np.add((0.3, -0.2, 0.1), fwd), width=64, height=48, fov_x_deg=70)
+    cam = Camera.look_at(
+        (0.3, -0.2, 0.1), np.add((0.3, -0.2, 0.1), fwd), width=64, height=48, fov_x_deg=70
+    )
     c, h = np.asarray(centre), np.asarray(half)
     b = np.stack([c - h, c + h])[None]
     g = np.linspace(0, 1, 7)
@@ -66,7 +75,9 @@ def test_box_distance_proximity_and_priority():
     assert proximity(np.array([1.0, 3.0, 5.0])).tolist() == [1.0, 0.5, 0.0]
     assert proximity(np.array([2.0, 2.0])).tolist() == [1.0, 1.0]
     assert proximity(np.zeros(0)).shape == (0,)
-    assert priority([0.5, 0.0], [1.0, 0.25], [0, 10]).tolist() == pytest.approx([1.5, 0.25 + 10 * DELTA])
+    assert priority([0.5, 0.0], [1.0, 0.25], [0, 10]).tolist() == pytest.approx(
+        [1.5, 0.25 + 10 * DELTA]
+    )
     assert DELTA == 0.05
 
 
@@ -79,8 +90,11 @@ def test_depth_sort_orders_front_to_back():
 
 def test_merge_order_merges_sorted_runs_by_their_keys():
     # Object A (offset 0): local order [2, 0, 1] with keys 1, 4, 6; object B (offset 3): [1, 0] at 2, 5.
-    order = merge_order([0, 3], [np.array([2, 0, 1]), np.array([1, 0])],
-                        [np.array([1, 4, 6], np.float32), np.array([2, 5], np.float32)])
+    order = merge_order(
+        [0, 3],
+        [np.array([2, 0, 1]), np.array([1, 0])],
+        [np.array([1, 4, 6], np.float32), np.array([2, 5], np.float32)],
+    )
     assert order.tolist() == [2, 4, 0, 3, 1]
     assert merge_order([], [], []).size == 0
 
@@ -89,7 +103,7 @@ def test_tile_pair_estimate_by_hand():
     b = box((0, 0, 5), 0.1)[None]  # small, on screen, 5 m away; fx = 50 px
     est = estimate_tile_pairs(np.array([1000]), np.array([0.01]), b, CAM)
     sigma = 50 * 0.01 / 5
-    r = 3 * math.sqrt(sigma ** 2 + 0.3)
+    r = 3 * math.sqrt(sigma**2 + 0.3)
     assert est[0] == pytest.approx(1000 * ((2 * r + 15) / 16) ** 2)
     # Half the box off the right edge of the image: half the pairs.
     half = box((5, 0, 5), 0.1)[None]
@@ -110,7 +124,9 @@ def test_tile_pair_estimate_is_near_the_renderers_count():
     g = Gaussians(means, q, scales, np.full(n, 0.5), np.zeros((n, 1, 3)), np.zeros(n, np.int32))
     cam = Camera.look_at((0, 0, 0), (0, 0, 1), width=256, height=256, fov_x_deg=60)
     real = render(g, cam).stats["tile_pairs"]
-    est = estimate_tile_pairs(np.array([n]), np.array([0.02]), np.stack([means.min(0), means.max(0)])[None], cam)[0]
+    est = estimate_tile_pairs(
+        np.array([n]), np.array([0.02]), np.stack([means.min(0), means.max(0)])[None], cam
+    )[0]
     assert 0.7 < est / real < 1.4
 
 
@@ -120,14 +136,21 @@ def test_view_dirs_and_sh_colours():
     np.testing.assert_allclose(d, [[0, 0, 1], [0.6, 0, 0.8]], atol=1e-7)
     sh = np.zeros((2, 1, 3), np.float32)
     sh[:, 0] = rgb_to_sh_dc(np.array([[0.2, 0.4, 0.6], [1.0, 0.0, 0.5]]))
-    np.testing.assert_allclose(sh_colours(sh, means, CAM), [[0.2, 0.4, 0.6], [1.0, 0.0, 0.5]], atol=1e-6)
+    np.testing.assert_allclose(
+        sh_colours(sh, means, CAM), [[0.2, 0.4, 0.6], [1.0, 0.0, 0.5]], atol=1e-6
+    )
 
 
 def test_cost_features():
     assert cull_features(7) == {"objects": 7.0}
     assert sort_features(1024) == {"gaussians": 1024.0, "gaussians_log2": n_log2_n(1024)}
     assert reconstruct_features(10) == {"gaussians": 10.0, "objects": 1.0}
-    assert raster_features(5, 6.5, 7, 8) == {"gaussians": 5.0, "tile_pairs": 6.5, "pixels": 7.0, "objects": 8.0}
+    assert raster_features(5, 6.5, 7, 8) == {
+        "gaussians": 5.0,
+        "tile_pairs": 6.5,
+        "pixels": 7.0,
+        "objects": 8.0,
+    }
     assert changed_objects(True, np.array([False, True])).tolist() == [True, True]
     assert changed_objects(False, np.array([False, True])).tolist() == [False, True]
 
@@ -145,7 +168,15 @@ def test_host_measurements_fit_into_a_loadable_profile(tmp_path, monkeypatch):
         load_profile("host")
     rows = measure_host(sizes=(500, 1000, 2000), repeats=1, raster_sizes=(300, 1000, 3000))
     fits = fit_models(rows, where="host")
-    assert {t for t, _ in fits} == {"hash", "mlp", "sort", "raster", "reconstruct", "cull", "gov_switch"}
+    assert {t for t, _ in fits} == {
+        "hash",
+        "mlp",
+        "sort",
+        "raster",
+        "reconstruct",
+        "cull",
+        "gov_switch",
+    }
     assert {p for t, p in fits if t == "mlp"} == {"cpu", "gpu", "npu"}
     text = profile_toml("host", load_profile("galaxy-s24"), fits, "host kernels")
     parse_profile(tomllib.loads(text), "host")
@@ -162,15 +193,23 @@ def test_embedding_cache_matches_the_codec_decoder():
     from vegasim.tasks.host import _random_key_colour
 
     rng = np.random.default_rng(1)
-    spec = ColourSpec.from_config(EncoderConfig(levels=8, finest_resolution=256, big_log2_table=12,
-                                                tiny_log2_table=8, mlp_hidden=16))
+    spec = ColourSpec.from_config(
+        EncoderConfig(
+            levels=8, finest_resolution=256, big_log2_table=12, tiny_log2_table=8, mlp_hidden=16
+        )
+    )
     dec = ColourDecoder(spec, _random_key_colour(spec, rng))
-    tiny = ResidualColour((rng.standard_normal((spec.tiny.n_entries, spec.tiny.features)) * 0.05).astype(np.float16))
+    tiny = ResidualColour(
+        (rng.standard_normal((spec.tiny.n_entries, spec.tiny.features)) * 0.05).astype(np.float16)
+    )
     pos = rng.uniform(-1, 1, (500, 3)).astype(np.float32)
     cache = EmbeddingCache(dec)
     np.testing.assert_allclose(cache.embed(3, pos, tiny), dec.embed(pos, tiny), atol=1e-6)
     np.testing.assert_array_equal(cache.embed(3, pos, None), dec.embed(pos, None))
     assert 3 in cache.big
     means = pos + 0.1
-    np.testing.assert_allclose(dec.mlp(cache.embed(3, pos, tiny), view_dirs(means, CAM)),
-                               decode_colours(dec, pos, tiny, means, CAM), atol=1e-5)
+    np.testing.assert_allclose(
+        dec.mlp(cache.embed(3, pos, tiny), view_dirs(means, CAM)),
+        decode_colours(dec, pos, tiny, means, CAM),
+        atol=1e-5,
+    )

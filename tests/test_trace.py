@@ -24,13 +24,29 @@ def test_writer_produces_trace_event_json(tmp_path):
         t.close({"seed": 3})
     d = json.loads(p.read_text())
     ev = d["traceEvents"]
-    names = {e["args"]["name"]: e["tid"] for e in ev if e["ph"] == "M" and e["name"] == "thread_name"}
+    names = {
+        e["args"]["name"]: e["tid"] for e in ev if e["ph"] == "M" and e["name"] == "thread_name"
+    }
     assert list(names) == ["gpu", "npu"]
     x = [e for e in ev if e["ph"] == "X"]
-    assert x[0] == {"ph": "X", "cat": "task", "name": "hash", "pid": 1, "tid": names["gpu"], "ts": 1,
-                    "dur": 2.5, "args": {"frame": 1, "object": 2, "gaussians": 10}}
+    assert x[0] == {
+        "ph": "X",
+        "cat": "task",
+        "name": "hash",
+        "pid": 1,
+        "tid": names["gpu"],
+        "ts": 1,
+        "dur": 2.5,
+        "args": {"frame": 1, "object": 2, "gaussians": 10},
+    }
     s, f = [e for e in ev if e["ph"] in "sf"]
-    assert (s["id"], f["id"], f["bp"], s["tid"], f["tid"]) == (7, 7, "e", names["gpu"], names["npu"])
+    assert (s["id"], f["id"], f["bp"], s["tid"], f["tid"]) == (
+        7,
+        7,
+        "e",
+        names["gpu"],
+        names["npu"],
+    )
     assert [e for e in ev if e["ph"] == "C"][0]["args"] == {"seconds": 1.5}
     assert d["otherData"] == {"seed": 3} and d["displayTimeUnit"] == "ms"
 
@@ -64,8 +80,18 @@ def test_player_trace_has_tracks_slices_counters_and_flows(tmp_path):
     dev = build_device(env, flat_profile(), get_config("cpu+gpu+npu"), seed=0)
     p = tmp_path / "trace.json"
     tr = TraceWriter(p, process_name="flat")
-    eng = Engine(env, dev, small(n_frames=10), get_policy("vega"), FixedCams(), PlayerSettings(rtt_ms=1.0),
-                 BandwidthTrace.constant(100), seed=0, sink=Sink(), trace=tr)
+    eng = Engine(
+        env,
+        dev,
+        small(n_frames=10),
+        get_policy("vega"),
+        FixedCams(),
+        PlayerSettings(rtt_ms=1.0),
+        BandwidthTrace.constant(100),
+        seed=0,
+        sink=Sink(),
+        trace=tr,
+    )
     eng.run()
     tr.close()
     ev = json.loads(p.read_text())["traceEvents"]

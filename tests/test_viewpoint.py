@@ -10,15 +10,26 @@ from vegasim.errors import UserError
 from vegasim.scene.synth import build_preset
 from vegasim.scene.synth.xform import rot_y
 from vegasim.viewpoint import (
-    ViewpointTrace, default_viewpoint, look_rotation, orbit, seated, slerp, viewpoint_for, walk,
+    ViewpointTrace,
+    default_viewpoint,
+    look_rotation,
+    orbit,
+    seated,
+    slerp,
+    viewpoint_for,
+    walk,
 )
 
 
 def _trace(fov=False):
     q0 = rotmat_to_quat(np.eye(3))
     q1 = rotmat_to_quat(rot_y(math.pi / 2))
-    return ViewpointTrace(np.array([0.0, 1.0]), np.array([[0.0, 1.0, 0.0], [2.0, 1.0, -4.0]]),
-                          np.stack([q0, q1]), np.array([50.0, 70.0]) if fov else None)
+    return ViewpointTrace(
+        np.array([0.0, 1.0]),
+        np.array([[0.0, 1.0, 0.0], [2.0, 1.0, -4.0]]),
+        np.stack([q0, q1]),
+        np.array([50.0, 70.0]) if fov else None,
+    )
 
 
 def test_csv_round_trip(tmp_path):
@@ -28,7 +39,8 @@ def test_csv_round_trip(tmp_path):
         tr.to_csv(p)
         back = ViewpointTrace.from_csv(p)
         assert p.read_text().splitlines()[0] == (
-            "time_s,px,py,pz,qw,qx,qy,qz" + (",fov_deg" if fov else ""))
+            "time_s,px,py,pz,qw,qx,qy,qz" + (",fov_deg" if fov else "")
+        )
         np.testing.assert_allclose(back.times, tr.times, atol=1e-9)
         np.testing.assert_allclose(back.positions, tr.positions, atol=1e-8)
         np.testing.assert_allclose(back.quats, tr.quats, atol=1e-8)
@@ -46,8 +58,9 @@ def test_slerp_midpoint_is_the_half_rotation():
     np.testing.assert_allclose(quat_to_rotmat(tr.pose_at(0.25)[1]), rot_y(math.pi / 8), atol=1e-12)
     # The short way round, whatever the sign of the stored quaternion.
     q1 = rotmat_to_quat(rot_y(math.pi / 2))
-    np.testing.assert_allclose(quat_to_rotmat(slerp(np.array([1.0, 0, 0, 0]), -q1, 0.5)),
-                               rot_y(math.pi / 4), atol=1e-12)
+    np.testing.assert_allclose(
+        quat_to_rotmat(slerp(np.array([1.0, 0, 0, 0]), -q1, 0.5)), rot_y(math.pi / 4), atol=1e-12
+    )
 
 
 def test_clamped_at_the_ends_and_fov_interpolated():
@@ -65,22 +78,37 @@ def test_clamped_at_the_ends_and_fov_interpolated():
     np.testing.assert_allclose(cam.position, [1.0, 1.0, -2.0])
 
 
-@pytest.mark.parametrize("text,needle", [
-    ("", "empty"),
-    ("time,px,py,pz,qw,qx,qy,qz\n0,0,0,0,1,0,0,0\n", "line 1: header"),
-    ("time_s,px,py,pz,qw,qx,qy,qz\n", "no samples"),
-    ("time_s,px,py,pz,qw,qx,qy,qz\n0,0,0,0,1,0,0,0\n1,0,abc,0,1,0,0,0\n", "line 3, column py"),
-    ("time_s,px,py,pz,qw,qx,qy,qz\n0,0,0,0,1,0,0,0\n0,0,0,0,1,0,0,0\n", "line 3, column time_s"),
-    ("time_s,px,py,pz,qw,qx,qy,qz\n0,0,0,0,0,0,0,0\n", "line 2, columns qw..qz"),
-    ("time_s,px,py,pz,qw,qx,qy,qz\n0,0,0,0,1,0,0\n", "line 2: expected 8 columns"),
-    ("time_s,px,py,pz,qw,qx,qy,qz\n0,0,0,nan,1,0,0,0\n", "line 2, column pz: not finite"),
-    ("time_s,px,py,pz,qw,qx,qy,qz,fov_deg\n0,0,0,0,1,0,0,0,400\n", "line 2, column fov_deg"),
-    # The quaternion: its norm underflows to 0 and the trace raised ValueError.
-    ("time_s,px,py,pz,qw,qx,qy,qz\n0,0,0,3,1e-300,0,0,0\n", "line 2, columns qw..qz: quaternion length 1e-300"),
-    ("time_s,px,py,pz,qw,qx,qy,qz\n0,0,0,3,1e300,0,0,0\n", "quaternion length 1e+300"),
-    ("time_s,px,py,pz,qw,qx,qy,qz\n0,1e9,0,0,1,0,0,0\n", "line 2, columns px..pz: a position beyond"),
-    ("time_s,px,py,pz,qw,qx,qy,qz\n1e9,0,0,0,1,0,0,0\n", "line 2, column time_s: 1e+09 is beyond"),
-])
+@pytest.mark.parametrize(
+    "text,needle",
+    [
+        ("", "empty"),
+        ("time,px,py,pz,qw,qx,qy,qz\n0,0,0,0,1,0,0,0\n", "line 1: header"),
+        ("time_s,px,py,pz,qw,qx,qy,qz\n", "no samples"),
+        ("time_s,px,py,pz,qw,qx,qy,qz\n0,0,0,0,1,0,0,0\n1,0,abc,0,1,0,0,0\n", "line 3, column py"),
+        (
+            "time_s,px,py,pz,qw,qx,qy,qz\n0,0,0,0,1,0,0,0\n0,0,0,0,1,0,0,0\n",
+            "line 3, column time_s",
+        ),
+        ("time_s,px,py,pz,qw,qx,qy,qz\n0,0,0,0,0,0,0,0\n", "line 2, columns qw..qz"),
+        ("time_s,px,py,pz,qw,qx,qy,qz\n0,0,0,0,1,0,0\n", "line 2: expected 8 columns"),
+        ("time_s,px,py,pz,qw,qx,qy,qz\n0,0,0,nan,1,0,0,0\n", "line 2, column pz: not finite"),
+        ("time_s,px,py,pz,qw,qx,qy,qz,fov_deg\n0,0,0,0,1,0,0,0,400\n", "line 2, column fov_deg"),
+        # The quaternion: its norm underflows to 0 and the trace raised ValueError.
+        (
+            "time_s,px,py,pz,qw,qx,qy,qz\n0,0,0,3,1e-300,0,0,0\n",
+            "line 2, columns qw..qz: quaternion length 1e-300",
+        ),
+        ("time_s,px,py,pz,qw,qx,qy,qz\n0,0,0,3,1e300,0,0,0\n", "quaternion length 1e+300"),
+        (
+            "time_s,px,py,pz,qw,qx,qy,qz\n0,1e9,0,0,1,0,0,0\n",
+            "line 2, columns px..pz: a position beyond",
+        ),
+        (
+            "time_s,px,py,pz,qw,qx,qy,qz\n1e9,0,0,0,1,0,0,0\n",
+            "line 2, column time_s: 1e+09 is beyond",
+        ),
+    ],
+)
 def test_bad_csvs_name_file_line_and_column(tmp_path, text, needle):
     p = tmp_path / "bad.csv"
     p.write_text(text)
@@ -160,8 +188,9 @@ def test_look_rotation_matches_look_at():
     from vegasim.camera import Camera
 
     c = Camera.look_at((1, 2, 3), (0, 1, -1), width=10, height=10)
-    np.testing.assert_allclose(look_rotation(np.array([0, 1, -1]) - [1, 2, 3]), c.rotation,
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        look_rotation(np.array([0, 1, -1]) - [1, 2, 3]), c.rotation, atol=1e-12
+    )
 
 
 def test_default_viewpoint_stays_inside_the_kitchen_and_circles_the_court():
@@ -190,8 +219,9 @@ def test_viewpoint_for_a_scenario(tmp_path):
     assert shipped.source.endswith("quickstart-orbit.csv")
     centre = np.array([0.0, 1.0, -0.8])  # where the quickstart rig looks
     for gen in ("orbit", "seated", "walk"):
-        tr = viewpoint_for(sc.with_overrides({"viewpoint.trace": "", "viewpoint.generator": gen}),
-                           scene, 3.0)
+        tr = viewpoint_for(
+            sc.with_overrides({"viewpoint.trace": "", "viewpoint.generator": gen}), scene, 3.0
+        )
         assert tr.source == gen
         assert tr.duration_s == pytest.approx(3.0, abs=0.05)
         lo, hi = scene.bounds()
@@ -237,7 +267,9 @@ def test_test_camera_is_fixed_held_out_and_sees_the_moving_objects(preset):
         boxes = np.array([[g.means[ix[k]].min(0), g.means[ix[k]].max(0)] for k in dyn], np.float64)
         seen[f] = visible_boxes(boxes, planes)
     share = seen.mean(axis=0)  # per moving object, the share of frames it is in view
-    assert (share >= 0.9).mean() >= 0.8, dict(zip((scene.objects[k].name for k in dyn), share.round(2)))
+    assert (share >= 0.9).mean() >= 0.8, dict(
+        zip((scene.objects[k].name for k in dyn), share.round(2))
+    )
     assert share.min() >= 0.5
 
 
@@ -253,7 +285,10 @@ def test_test_camera_scenario_checks_and_plays_the_preset_stream(cli, preset):
     base, cam = load_scenario(preset).to_dict(), load_scenario(f"{preset}-testcam").to_dict()
     assert cam["viewpoint"] == {**base["viewpoint"], "trace": f"traces/{preset}-testcam.csv"}
     assert (cam["device"]["name"], cam["device"]["config"], cam["player"]["target_fps"]) == (
-        "galaxy-s24", "cpu+gpu+npu", 30.0)
+        "galaxy-s24",
+        "cpu+gpu+npu",
+        30.0,
+    )
     for d in (base, cam):
         for k in ("name", "description", "viewpoint", "source_file"):
             d.pop(k, None)
@@ -273,4 +308,6 @@ def test_make_traces_gives_the_shipped_test_cameras(tmp_path):
     for preset in mod.TEST_CAMERA_PRESETS:
         tr, why = mod.test_camera(preset)
         tr.to_csv(tmp_path / "t.csv")
-        assert (tmp_path / "t.csv").read_bytes() == (root / "traces" / f"{preset}-testcam.csv").read_bytes(), why
+        assert (tmp_path / "t.csv").read_bytes() == (
+            root / "traces" / f"{preset}-testcam.csv"
+        ).read_bytes(), why

@@ -20,14 +20,20 @@ def test_run_view_rebuilds_the_frame(run_dir):
 
     v = RunView(run_dir)
     st = v.state(3)
-    assert st.points.shape[1] == 3 and st.colours.dtype == np.uint8 and len(st.points) == len(st.colours)
+    assert (
+        st.points.shape[1] == 3
+        and st.colours.dtype == np.uint8
+        and len(st.points) == len(st.colours)
+    )
     assert set(st.boxes) == set(range(6)) and set(st.states) == set(range(6))
     assert len(st.trajectory) == 4
     # The camera is the one the player used: objects it culled are outside its frustum.
     planes = st.camera.frustum_planes()
     for oid, s in st.states.items():
         lo, hi = st.boxes[oid]
-        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        corners = np.array(
+            [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+        )
         inside_some = all((corners @ p[:3] + p[3] >= -1e-6).any() for p in planes)
         assert inside_some == (s != "culled"), (oid, s)
 
@@ -53,7 +59,9 @@ def test_frame_renders_offscreen(run_dir, tmp_path):
 def test_cli_frame_animation_and_timeline(run_dir, tmp_path, cli):
     code, out, err = cli("viz", run_dir, "--out", tmp_path / "v.png", "--size", "320x180")
     assert code == 0 and non_blank(tmp_path / "v.png"), err
-    code, out, err = cli("viz", run_dir, "--animate", tmp_path / "a.gif", "--range", "0:12", "--size", "320x180")
+    code, out, err = cli(
+        "viz", run_dir, "--animate", tmp_path / "a.gif", "--range", "0:12", "--size", "320x180"
+    )
     assert code == 0 and (tmp_path / "a.gif").stat().st_size > 1000, err
     from PIL import Image
 
@@ -67,7 +75,9 @@ def test_cli_frame_animation_and_timeline(run_dir, tmp_path, cli):
 
 @pytest.mark.slow
 def test_cli_mp4(run_dir, tmp_path, cli):
-    code, _, err = cli("viz", run_dir, "--animate", tmp_path / "a.mp4", "--range", "0:3", "--size", "320x180")
+    code, _, err = cli(
+        "viz", run_dir, "--animate", tmp_path / "a.mp4", "--range", "0:3", "--size", "320x180"
+    )
     assert code == 0 and (tmp_path / "a.mp4").stat().st_size > 1000, err
 
 
@@ -85,7 +95,9 @@ def test_bad_input_is_one_line_exit_2(run_dir, tmp_path, cli):
     assert code == 2 and ".mp4 or .gif" in err
 
 
-@pytest.mark.parametrize("name, cut", [("frames.csv", 0.5), ("frames.csv", 7), ("frames.csv", 0), ("objects.csv", 0.3)])
+@pytest.mark.parametrize(
+    "name, cut", [("frames.csv", 0.5), ("frames.csv", 7), ("frames.csv", 0), ("objects.csv", 0.3)]
+)
 def test_a_truncated_table_is_one_line_not_a_traceback(run_dir, tmp_path, cli, name, cut):
     """A run cut short (full disk, interrupted copy): viz used to raise KeyError, IndexError,
     ValueError or TypeError depending on where the cut fell."""

@@ -28,8 +28,9 @@ from __future__ import annotations
 
 import math
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -48,18 +49,36 @@ def traces() -> dict[str, ViewpointTrace]:
     return {
         # quickstart (3 s): a slow pan over 100 degrees in front of the table at standing eye
         # height (the room's back wall is too close for a full circle).
-        "quickstart-orbit.csv": orbit((0.0, 0.85, -0.8), 2.2, 0.6, 10.8, 3.0, start_deg=-50.0,
-                                      target=(0.0, 1.0, -0.8)),
+        "quickstart-orbit.csv": orbit(
+            (0.0, 0.85, -0.8), 2.2, 0.6, 10.8, 3.0, start_deg=-50.0, target=(0.0, 1.0, -0.8)
+        ),
         # kitchen (10 s): seated in front of the island, and a stroll across the front.
-        "kitchen-seated.csv": seated((0.1, 1.25, 1.6), (0.1, 1.05, -1.0), 10.0, seed=1,
-                                     turns_per_min=9.0, turn_deg=(55.0, 100.0)),
-        "kitchen-walk.csv": walk([(2.0, 1.6, 2.3), (1.2, 1.6, 1.35), (0.0, 1.6, 1.05),
-                                  (-1.0, 1.6, 1.2), (-1.5, 1.6, 2.0)], 0.5,
-                                 look_at=(0.0, 1.1, -1.0), look_weight=0.65, seed=2),
+        "kitchen-seated.csv": seated(
+            (0.1, 1.25, 1.6),
+            (0.1, 1.05, -1.0),
+            10.0,
+            seed=1,
+            turns_per_min=9.0,
+            turn_deg=(55.0, 100.0),
+        ),
+        "kitchen-walk.csv": walk(
+            [
+                (2.0, 1.6, 2.3),
+                (1.2, 1.6, 1.35),
+                (0.0, 1.6, 1.05),
+                (-1.0, 1.6, 1.2),
+                (-1.5, 1.6, 2.0),
+            ],
+            0.5,
+            look_at=(0.0, 1.1, -1.0),
+            look_weight=0.65,
+            seed=2,
+        ),
         # court (5 s): circling the players, and seated at the court side.
         "court-orbit.csv": orbit((0.0, 1.0, 0.0), 3.9, 0.8, 14.0, 5.0, start_deg=20.0),
-        "court-seated.csv": seated((3.6, 1.3, 1.2), (0.0, 0.9, 0.0), 5.0, seed=3,
-                                   turns_per_min=8.0, turn_deg=(45.0, 80.0)),
+        "court-seated.csv": seated(
+            (3.6, 1.3, 1.2), (0.0, 0.9, 0.0), 5.0, seed=3, turns_per_min=8.0, turn_deg=(45.0, 80.0)
+        ),
     }
 
 
@@ -74,8 +93,9 @@ def look_point(cams: Sequence[Camera]) -> np.ndarray:
     return np.linalg.solve(a, b)
 
 
-def held_out_candidates(cams: Sequence[Camera], width: int, height: int,
-                        fov_deg: float) -> list[tuple[str, Camera]]:
+def held_out_candidates(
+    cams: Sequence[Camera], width: int, height: int, fov_deg: float
+) -> list[tuple[str, Camera]]:
     """(label, camera) halfway between each pair of neighbouring rig cameras (see the module
     docstring), with the horizontal field of view the player will show it with: held out
     from the rig by construction."""
@@ -86,19 +106,30 @@ def held_out_candidates(cams: Sequence[Camera], width: int, height: int,
     dist = np.linalg.norm(pos[:, None] - pos[None], axis=2)
     np.fill_diagonal(dist, np.inf)
     nearest = dist.min(axis=1)
-    pairs = sorted({(min(i, j), max(i, j)) for i in range(len(cams))
-                    for j in map(int, np.flatnonzero(dist[i] <= 1.05 * nearest[i]))})
+    pairs = sorted(
+        {
+            (min(i, j), max(i, j))
+            for i in range(len(cams))
+            for j in map(int, np.flatnonzero(dist[i] <= 1.05 * nearest[i]))
+        }
+    )
     out = []
     for i, j in pairs:
         a, b = pos[i] - centre, pos[j] - centre
         d = a / np.linalg.norm(a) + b / np.linalg.norm(b)
         eye = centre + d / np.linalg.norm(d) * (np.linalg.norm(a) + np.linalg.norm(b)) / 2
-        out.append((f"between {cams[i].name} and {cams[j].name}",
-                    Camera.look_at(eye, centre, width=width, height=height, fov_x_deg=fov_deg, up=up)))
+        out.append(
+            (
+                f"between {cams[i].name} and {cams[j].name}",
+                Camera.look_at(eye, centre, width=width, height=height, fov_x_deg=fov_deg, up=up),
+            )
+        )
     return out
 
 
-def action_in_view(scene: Any, cams: Sequence[Camera], frames: Sequence[int], per_object: int = 200) -> np.ndarray:
+def action_in_view(
+    scene: Any, cams: Sequence[Camera], frames: Sequence[int], per_object: int = 200
+) -> np.ndarray:
     """[len(cams)] the share of the dynamic objects' Gaussians (up to ``per_object`` of each,
     evenly picked) inside each camera's image, averaged over objects and ``frames``."""
     dyn = [o.id for o in scene.objects if o.role == "dynamic"]
@@ -110,8 +141,13 @@ def action_in_view(scene: Any, cams: Sequence[Camera], frames: Sequence[int], pe
             pts = np.asarray(g.means[ix[oid][:: max(1, len(ix[oid]) // per_object)]], np.float64)
             for c, cam in enumerate(cams):
                 q = cam.project(pts)
-                share[c, f, k] = np.mean((q[:, 2] > 0.2) & (q[:, 0] >= 0) & (q[:, 0] < cam.width)
-                                         & (q[:, 1] >= 0) & (q[:, 1] < cam.height))
+                share[c, f, k] = np.mean(
+                    (q[:, 2] > 0.2)
+                    & (q[:, 0] >= 0)
+                    & (q[:, 0] < cam.width)
+                    & (q[:, 1] >= 0)
+                    & (q[:, 1] < cam.height)
+                )
     return share.mean(axis=(1, 2))
 
 
@@ -126,7 +162,9 @@ def test_camera(preset: str) -> tuple[ViewpointTrace, str]:
     cands = held_out_candidates(rig, r.width, r.height, r.fov_deg)
     score = action_in_view(scene, [c for _, c in cands], range(0, scene.n_frames, FRAME_STRIDE))
     centre = look_point(rig)
-    mean_dir = np.mean([(c.position - centre) / np.linalg.norm(c.position - centre) for c in rig], axis=0)
+    mean_dir = np.mean(
+        [(c.position - centre) / np.linalg.norm(c.position - centre) for c in rig], axis=0
+    )
     mean_dir /= np.linalg.norm(mean_dir)
 
     def off_middle(cam: Camera) -> float:
@@ -134,12 +172,19 @@ def test_camera(preset: str) -> tuple[ViewpointTrace, str]:
         return math.acos(float(np.clip(d @ mean_dir, -1.0, 1.0)))
 
     best = float(score.max())
-    pick = min((k for k in range(len(cands)) if score[k] >= best - TIE), key=lambda k: off_middle(cands[k][1]))
+    pick = min(
+        (k for k in range(len(cands)) if score[k] >= best - TIE),
+        key=lambda k: off_middle(cands[k][1]),
+    )
     label, cam = cands[pick]
     snap = lambda x: np.where(np.abs(x) < 1e-12, 0.0, x)[None]  # noqa: E731 - a clean 0 in the CSV, not 1e-18
-    tr = ViewpointTrace(np.zeros(1), snap(cam.position), snap(rotmat_to_quat(cam.rotation)), source=preset)
-    return tr, (f"{label} of {len(rig)} rig cameras: {score[pick]:.1%} of the moving objects' Gaussians in view "
-                f"(best of {len(cands)} candidates {best:.1%})")
+    tr = ViewpointTrace(
+        np.zeros(1), snap(cam.position), snap(rotmat_to_quat(cam.rotation)), source=preset
+    )
+    return tr, (
+        f"{label} of {len(rig)} rig cameras: {score[pick]:.1%} of the moving objects' Gaussians in view "
+        f"(best of {len(cands)} candidates {best:.1%})"
+    )
 
 
 def main(out_dir: Path = HERE) -> int:

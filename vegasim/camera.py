@@ -19,9 +19,9 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
@@ -70,7 +70,7 @@ class Camera:
         fov_x_deg: float = 60.0,
         up: Sequence[float] = (0.0, 1.0, 0.0),
         name: str = "",
-    ) -> "Camera":
+    ) -> Camera:
         """A camera at ``eye`` looking at ``target``; ``up`` is world up. vegasim's synthetic
         scenes are y-up (the default); COLMAP-trained 3DGS scenes are often y-down: pass
         ``up=(0, -1, 0)`` for those."""
@@ -96,7 +96,7 @@ class Camera:
         height: int,
         fov_x_deg: float = 60.0,
         name: str = "",
-    ) -> "Camera":
+    ) -> Camera:
         """A camera from a centre and a camera-to-world rotation quaternion (w, x, y, z)."""
         fx = 0.5 * width / math.tan(math.radians(fov_x_deg) / 2)
         return Camera(width, height, fx, fx, quat_to_rotmat(quat_wxyz), position, name=name)
@@ -164,12 +164,19 @@ class Camera:
         dw = dv - nw @ self.position
         return np.concatenate([nw, dw[:, None]], axis=1)
 
-    def with_size(self, width: int, height: int) -> "Camera":
+    def with_size(self, width: int, height: int) -> Camera:
         """The same pose and field of view at another resolution."""
         sx, sy = width / self.width, height / self.height
         return Camera(
-            width, height, self.fx * sx, self.fy * sy, self.rotation, self.position,
-            self.znear, self.zfar, self.name,
+            width,
+            height,
+            self.fx * sx,
+            self.fy * sy,
+            self.rotation,
+            self.position,
+            self.znear,
+            self.zfar,
+            self.name,
         )
 
 
@@ -220,11 +227,15 @@ def read_cameras_json(path: str | Path) -> list[Camera]:
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise UserError(f"not JSON ({e})", where=str(path)) from None
     except (OSError, RecursionError) as e:
-        raise UserError(f"cannot read ({getattr(e, 'strerror', None) or e})", where=str(path)) from None
+        raise UserError(
+            f"cannot read ({getattr(e, 'strerror', None) or e})", where=str(path)
+        ) from None
     if not isinstance(data, list):
         raise UserError("expected a list of camera objects (3DGS cameras.json)", where=str(path))
     if not data:
-        raise UserError("no cameras (an empty list; a rig needs at least one camera)", where=str(path))
+        raise UserError(
+            "no cameras (an empty list; a rig needs at least one camera)", where=str(path)
+        )
     cams = []
     for i, c in enumerate(data):
         where = f"{path}[{i}]"
@@ -241,8 +252,11 @@ def read_cameras_json(path: str | Path) -> list[Camera]:
         for key, f, side in (("fx", fx, w), ("fy", fy, h)):
             fov = math.degrees(2 * math.atan(side / (2 * f))) if f > 0 else 180.0
             if not (f > 0 and L.MIN_FOV_DEG <= fov <= L.MAX_FOV_DEG):
-                raise UserError(f"{key}: {f:g} px gives a {fov:.4g} degree field of view over {side} px "
-                                f"(expected {L.MIN_FOV_DEG:g}..{L.MAX_FOV_DEG:g})", where=where)
+                raise UserError(
+                    f"{key}: {f:g} px gives a {fov:.4g} degree field of view over {side} px "
+                    f"(expected {L.MIN_FOV_DEG:g}..{L.MAX_FOV_DEG:g})",
+                    where=where,
+                )
         rot = _matrix(c["rotation"], (3, 3), "rotation", where)
         pos = _matrix(c["position"], (3,), "position", where)
         if np.abs(pos).max() > L.MAX_COORD_M:
@@ -265,7 +279,10 @@ def _size(v: object, key: str, where: str) -> int:
     """A whole number of pixels, 1..MAX_IMAGE_SIDE (2000.0 is accepted as 2000)."""
     f = _number(v, key, where)
     if not (1 <= f <= L.MAX_IMAGE_SIDE and f == int(f)):
-        raise UserError(f"{key}: expected a whole number of pixels 1..{L.MAX_IMAGE_SIDE}, got {v!r}", where=where)
+        raise UserError(
+            f"{key}: expected a whole number of pixels 1..{L.MAX_IMAGE_SIDE}, got {v!r}",
+            where=where,
+        )
     return int(f)
 
 
@@ -276,7 +293,10 @@ def _matrix(v: object, shape: tuple[int, ...], key: str, where: str) -> np.ndarr
     except (TypeError, ValueError, OverflowError):
         a = None
     if a is None or a.shape != shape or not np.isfinite(a).all():
-        raise UserError(f"{key}: expected {'x'.join(map(str, shape))} finite numbers, got {v!r}"[:300], where=where)
+        raise UserError(
+            f"{key}: expected {'x'.join(map(str, shape))} finite numbers, got {v!r}"[:300],
+            where=where,
+        )
     return a
 
 

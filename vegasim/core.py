@@ -45,15 +45,25 @@ Tracing hook: a resource may carry an ``observer`` (:class:`ResourceObserver`) w
 from __future__ import annotations
 
 import operator
+from collections.abc import Callable, Generator, Iterable
 from heapq import heappop, heappush
 from itertools import count
-from typing import Any, Callable, Generator, Iterable
+from typing import Any
 
 __all__ = [
-    "PENDING", "Infinity", "Interrupt", "SimulationError", "EmptySchedule", "Event", "Timeout",
-    "Process", "Condition", "ConditionValue", "AllOf", "AnyOf", "Environment", "Request",
-    "PriorityRequest", "FifoQueue", "PriorityQueue", "Resource", "PriorityResource",
-    "ResourceObserver",
+    "PENDING",
+    "Infinity",
+    "Interrupt",
+    "SimulationError",
+    "EmptySchedule",
+    "Event",
+    "Timeout",
+    "Process",
+    "Condition",
+    "ConditionValue",
+    "AllOf",
+    "AnyOf",
+    "Environment",
 ]
 
 PENDING: Any = object()
@@ -95,8 +105,10 @@ def _as_ns(value: Any, what: str) -> int:
     """*value* as a non-negative Python int, or a ValueError that says why not."""
     if type(value) is not int:
         if isinstance(value, bool) or not hasattr(value, "__index__"):
-            raise ValueError(f"{what} must be an int number of nanoseconds, "
-                             f"got {value!r} ({type(value).__name__})")
+            raise ValueError(
+                f"{what} must be an int number of nanoseconds, "
+                f"got {value!r} ({type(value).__name__})"
+            )
         value = operator.index(value)  # numpy integers: keep time arithmetic in Python ints
     if value < 0:
         raise ValueError(f"{what} must be >= 0 ns, got {value}")
@@ -226,8 +238,9 @@ class Process(Event):
 
     __slots__ = ("_gen", "_target", "_name")
 
-    def __init__(self, env: Environment, generator: Generator[Event, Any, Any],
-                 name: str | None = None) -> None:
+    def __init__(
+        self, env: Environment, generator: Generator[Event, Any, Any], name: str | None = None
+    ) -> None:
         if not hasattr(generator, "throw"):
             raise ValueError(f"{generator!r} is not a generator")
         self.env = env
@@ -365,8 +378,12 @@ class Condition(Event):
 
     __slots__ = ("_evaluate", "_events", "_count")
 
-    def __init__(self, env: Environment, evaluate: Callable[[tuple[Event, ...], int], bool],
-                 events: Iterable[Event]) -> None:
+    def __init__(
+        self,
+        env: Environment,
+        evaluate: Callable[[tuple[Event, ...], int], bool],
+        events: Iterable[Event],
+    ) -> None:
         Event.__init__(self, env)
         self._evaluate = evaluate
         self._events = tuple(events)
@@ -465,7 +482,7 @@ def _call(env: Environment, ev: Event, callbacks: list[Callback]) -> None:
             callback(ev)
         except _StopSimulation:
             if i + 1 < len(callbacks):
-                ev._cbs = callbacks[i + 1:]
+                ev._cbs = callbacks[i + 1 :]
                 heappush(env._heap, (env._now, next(env._useq), ev))
             raise
 
@@ -564,7 +581,9 @@ class Environment:
             if not isinstance(until, Event):
                 at = _as_ns(until, "until")
                 if at <= self._now:
-                    raise ValueError(f"until ({at} ns) must be later than now ({int(self._now)} ns)")
+                    raise ValueError(
+                        f"until ({at} ns) must be later than now ({int(self._now)} ns)"
+                    )
                 until = Event(self)
                 until._ok, until._value = True, None
                 heappush(self._heap, (at, next(self._useq), until))
@@ -609,10 +628,14 @@ class Environment:
         except _StopSimulation as stop:
             return stop.args[0]
         if self._now > _MAX_NS:
-            raise OverflowError(f"simulated time passed 2**53 ns ({int(self._now)} ns): no longer exact")
+            raise OverflowError(
+                f"simulated time passed 2**53 ns ({int(self._now)} ns): no longer exact"
+            )
         if until is not None:
-            raise RuntimeError(f"no events left, but the until event {until!r} never happened "
-                               f"(now={int(self._now)} ns): a deadlock?")
+            raise RuntimeError(
+                f"no events left, but the until event {until!r} never happened "
+                f"(now={int(self._now)} ns): a deadlock?"
+            )
         return None
 
 

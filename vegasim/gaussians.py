@@ -16,9 +16,9 @@ frame handed to a policy or cached between runs cannot be changed behind anyone'
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
 from functools import cached_property
-from typing import Iterable, Sequence
 
 import numpy as np
 
@@ -54,16 +54,27 @@ class Gaussians:
 
     @classmethod
     def _prechecked(
-        cls, means: np.ndarray, quats: np.ndarray, scales: np.ndarray, opacities: np.ndarray,
-        sh: np.ndarray, object_ids: np.ndarray,
-    ) -> "Gaussians":
+        cls,
+        means: np.ndarray,
+        quats: np.ndarray,
+        scales: np.ndarray,
+        opacities: np.ndarray,
+        sh: np.ndarray,
+        object_ids: np.ndarray,
+    ) -> Gaussians:
         """The record without ``__post_init__``'s checks, for a reader that has made them all
         itself (vegasim.scene.ply's decode kernel: shapes, finite values, unit quaternions,
         scales >= 0, opacities in [0, 1]); they cost a 250K-Gaussian PLY read a quarter of its
         time. The arrays must already have their dtypes; they are made read-only here."""
         g = object.__new__(cls)
-        for name, a in (("means", means), ("quats", quats), ("scales", scales),
-                        ("opacities", opacities), ("sh", sh), ("object_ids", object_ids)):
+        for name, a in (
+            ("means", means),
+            ("quats", quats),
+            ("scales", scales),
+            ("opacities", opacities),
+            ("sh", sh),
+            ("object_ids", object_ids),
+        ):
             object.__setattr__(g, name, _ro(a, a.dtype))
         return g
 
@@ -119,7 +130,7 @@ class Gaussians:
         return sh_degree_of(self.sh.shape[1])
 
     # -- slicing -------------------------------------------------------------------------
-    def take(self, index: np.ndarray | slice) -> "Gaussians":
+    def take(self, index: np.ndarray | slice) -> Gaussians:
         """The Gaussians at ``index`` (an integer array, a boolean mask or a slice)."""
         return Gaussians(
             self.means[index],
@@ -143,17 +154,17 @@ class Gaussians:
         """Sorted object ids present in this frame."""
         return sorted(self.object_index)
 
-    def select_objects(self, ids: Iterable[int]) -> "Gaussians":
+    def select_objects(self, ids: Iterable[int]) -> Gaussians:
         """The Gaussians of the given objects, concatenated in the order given."""
         parts = [self.object_index[int(i)] for i in ids if int(i) in self.object_index]
         idx = np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
         return self.take(idx)
 
-    def with_(self, **changes: np.ndarray) -> "Gaussians":
+    def with_(self, **changes: np.ndarray) -> Gaussians:
         """A copy with some arrays replaced (validated again)."""
         return replace(self, **changes)
 
-    def with_sh_degree(self, degree: int) -> "Gaussians":
+    def with_sh_degree(self, degree: int) -> Gaussians:
         """A copy truncated or zero-padded to SH ``degree``."""
         k = (degree + 1) ** 2
         sh = self.sh[:, :k]
@@ -163,7 +174,7 @@ class Gaussians:
 
     # -- building ------------------------------------------------------------------------
     @staticmethod
-    def concat(parts: Sequence["Gaussians"]) -> "Gaussians":
+    def concat(parts: Sequence[Gaussians]) -> Gaussians:
         """Concatenate frames or objects; SH is padded to the highest degree present."""
         if not parts:
             return Gaussians.empty()
@@ -179,7 +190,7 @@ class Gaussians:
         )
 
     @staticmethod
-    def empty(sh_degree: int = 3) -> "Gaussians":
+    def empty(sh_degree: int = 3) -> Gaussians:
         """A record with no Gaussians."""
         k = (sh_degree + 1) ** 2
         z = np.zeros

@@ -91,6 +91,8 @@ def check_image_size(width: int, height: int) -> str | None:
         return f"image {width}x{height} is beyond {MAX_IMAGE_SIDE} pixels a side"
     need, have = image_bytes(width, height), physical_memory_bytes()
     if have and need > have:
-        return (f"image {width}x{height} needs {human_bytes(need)} to render; "
-                f"this machine has {human_bytes(have)}")
+        return (
+            f"image {width}x{height} needs {human_bytes(need)} to render; "
+            f"this machine has {human_bytes(have)}"
+        )
     return None

@@ -61,5 +61,7 @@ def machine_line() -> str:
     except OSError:
         load = ""
     flags = simd_flags()
-    return (f"machine: {cpu_model()}, {os.cpu_count()} cores, numba target {numba_target()}"
-            f"{f' ({flags})' if flags else ''}{load}; Python {platform.python_version()}")
+    return (
+        f"machine: {cpu_model()}, {os.cpu_count()} cores, numba target {numba_target()}"
+        f"{f' ({flags})' if flags else ''}{load}; Python {platform.python_version()}"
+    )

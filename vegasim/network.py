@@ -34,9 +34,9 @@ from __future__ import annotations
 
 import csv
 import math
+from collections.abc import Callable, Generator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Generator, Sequence
 
 import numpy as np
 
@@ -71,12 +71,12 @@ class BandwidthTrace:
 
     # -- construction --------------------------------------------------------------------
     @staticmethod
-    def constant(mbps: float) -> "BandwidthTrace":
+    def constant(mbps: float) -> BandwidthTrace:
         """A link of constant rate."""
         return BandwidthTrace(np.zeros(1), np.array([float(mbps)]), 1.0, f"constant-{mbps:g}")
 
     @staticmethod
-    def from_rows(rows: Sequence[tuple[float, float]], name: str = "") -> "BandwidthTrace":
+    def from_rows(rows: Sequence[tuple[float, float]], name: str = "") -> BandwidthTrace:
         """From ``(time_s, mbps)`` rows (see the module docstring for the last row's length)."""
         t = np.array([float(a) for a, _ in rows])
         r = np.array([float(b) for _, b in rows])
@@ -84,7 +84,7 @@ class BandwidthTrace:
         return BandwidthTrace(t, r, float(t[-1]) + step, name)
 
     @staticmethod
-    def from_csv(path: str | Path) -> "BandwidthTrace":
+    def from_csv(path: str | Path) -> BandwidthTrace:
         """Read a ``time_s,mbps`` CSV; malformed content is a one-line :class:`UserError`
         naming the file and row."""
         path = Path(path)
@@ -98,10 +98,15 @@ class BandwidthTrace:
             raise UserError("not a text file", where=str(path)) from None
         except OSError as e:
             raise UserError(f"cannot read ({e.strerror or e})", where=str(path)) from None
-        reader = csv.reader(line for line in text.splitlines() if line.strip() and not line.startswith("#"))
+        reader = csv.reader(
+            line for line in text.splitlines() if line.strip() and not line.startswith("#")
+        )
         header = next(reader, None)
         if header is None or [h.strip() for h in header] != ["time_s", "mbps"]:
-            raise UserError(f"expected the header 'time_s,mbps', got {','.join(header or [])!r}", where=str(path))
+            raise UserError(
+                f"expected the header 'time_s,mbps', got {','.join(header or [])!r}",
+                where=str(path),
+            )
         rows: list[tuple[float, float]] = []
         for i, row in enumerate(reader, start=2):
             where = f"{path}:{i}"
@@ -116,10 +121,14 @@ class BandwidthTrace:
             if t > L.MAX_TRACE_TIME_S:
                 raise UserError(f"time_s {t:g} is past {L.MAX_TRACE_TIME_S:g} s", where=where)
             if r > L.MAX_MBPS or 0 < r < L.MIN_MBPS:
-                raise UserError(f"mbps {r:g} is outside 0 or {L.MIN_MBPS:g}..{L.MAX_MBPS:g} "
-                                "(0 is a dead link)", where=where)
+                raise UserError(
+                    f"mbps {r:g} is outside 0 or {L.MIN_MBPS:g}..{L.MAX_MBPS:g} (0 is a dead link)",
+                    where=where,
+                )
             if rows and t <= rows[-1][0]:
-                raise UserError(f"time_s must increase (got {t:g} after {rows[-1][0]:g})", where=where)
+                raise UserError(
+                    f"time_s must increase (got {t:g} after {rows[-1][0]:g})", where=where
+                )
             if not rows and t != 0:
                 raise UserError(f"the first row must be at time_s = 0 (got {t:g})", where=where)
             rows.append((t, r))
@@ -178,15 +187,32 @@ class BandwidthTrace:
 
 
 # States of the 5G-like generator: (name, median Mbps, log-normal spread).
-_5G_STATES = (("good", 700.0, 0.20), ("fair", 330.0, 0.25), ("poor", 120.0, 0.35), ("outage", 0.0, 0.0))
+_5G_STATES = (
+    ("good", 700.0, 0.20),
+    ("fair", 330.0, 0.25),
+    ("poor", 120.0, 0.35),
+    ("outage", 0.0, 0.0),
+)
 _5G_PROFILES = {
     # Per-step transition matrices (rows: from good, fair, poor, outage).
-    "walk": ((0.90, 0.09, 0.01, 0.00), (0.15, 0.75, 0.10, 0.00), (0.05, 0.30, 0.64, 0.01), (0.0, 0.5, 0.5, 0.0)),
-    "drive": ((0.80, 0.15, 0.04, 0.01), (0.15, 0.62, 0.18, 0.05), (0.05, 0.25, 0.60, 0.10), (0.0, 0.3, 0.5, 0.2)),
+    "walk": (
+        (0.90, 0.09, 0.01, 0.00),
+        (0.15, 0.75, 0.10, 0.00),
+        (0.05, 0.30, 0.64, 0.01),
+        (0.0, 0.5, 0.5, 0.0),
+    ),
+    "drive": (
+        (0.80, 0.15, 0.04, 0.01),
+        (0.15, 0.62, 0.18, 0.05),
+        (0.05, 0.25, 0.60, 0.10),
+        (0.0, 0.3, 0.5, 0.2),
+    ),
 }
 
 
-def synthetic_5g(kind: str, duration_s: float, *, step_s: float = 0.5, seed: int = 0) -> BandwidthTrace:
+def synthetic_5g(
+    kind: str, duration_s: float, *, step_s: float = 0.5, seed: int = 0
+) -> BandwidthTrace:
     """A 5G-like bandwidth trace: a Markov chain over good (~700 Mbps), fair (~330), poor
     (~120) and outage (0) states, one step per ``step_s``, log-normal within a state.
     ``kind = "walk"`` (a pedestrian: mostly good, dips below Vega's 300 Mbps) or ``"drive"``
@@ -323,5 +349,7 @@ def give_up_message(summary: dict, trace: str, allowance_s: float, rtt_ms: float
         played = f"{shown} frames shown ({summary.get('video_frames_shown', '?')} of {total} video frames), {stalls:.0f} ms of stalls"
     else:
         played = f"playback never started (0 of {total} video frames shown)"
-    return (f"playback gave up after {sim_s:.1f} s simulated: {link}; {played} (the bound is the video's "
-            f"length plus network.stall_allowance_s = {allowance_s:g} s)")
+    return (
+        f"playback gave up after {sim_s:.1f} s simulated: {link}; {played} (the bound is the video's "
+        f"length plus network.stall_allowance_s = {allowance_s:g} s)"
+    )

@@ -34,10 +34,11 @@ import os
 import re
 import shutil
 import uuid
+from collections.abc import Iterator, Mapping
 from contextlib import AbstractContextManager, contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterator, Literal, Mapping
+from typing import Literal
 
 from .errors import UserError
 
@@ -98,22 +99,42 @@ class Kind:
         return None
 
 
-RUN = Kind("run", "run directory",
-           files=r"summary\.json|frames\.csv|objects\.csv|trace\.json|scenario\.json|run-key\.txt",
-           folders={"frames": r"\d+-(render|truth|fresh)\.png"}, needs=("summary.json+frames.csv+objects.csv",))
+RUN = Kind(
+    "run",
+    "run directory",
+    files=r"summary\.json|frames\.csv|objects\.csv|trace\.json|scenario\.json|run-key\.txt",
+    folders={"frames": r"\d+-(render|truth|fresh)\.png"},
+    needs=("summary.json+frames.csv+objects.csv",),
+)
 # A stream as the encoder writes it (docs/stream-format.md): the manifest, its digest, the
 # encoder's timings and one chunk per GOV.
-STREAM = Kind("stream", "stream", files=r"manifest\.json|manifest\.sha256|timings\.json|gov_\d+\.safetensors",
-              needs=("manifest.json",))
+STREAM = Kind(
+    "stream",
+    "stream",
+    files=r"manifest\.json|manifest\.sha256|timings\.json|gov_\d+\.safetensors",
+    needs=("manifest.json",),
+)
 # A comparison or a sweep (vegasim sweep, docs/sweep.md): its runs, its table and its report.
-REPORT = Kind("report", "comparison report",
-              files=r"report\.html|report\.md|object_choices\.csv|results\.parquet|results\.csv|sweep\.json",
-              folders={"figures": r"[\w.+-]+\.png", "runs": None, "failed": r"[\w.+=-]+\.txt"}, needs=("runs",))
-SCENE = Kind("scene", "scene export", files=r"frame_\d+\.ply|cameras\.json|labels\.json",
-             needs=("cameras.json+labels.json",))
-ABLATION = Kind("ablation", "ablation table", files=r"ablation\.md|ablation\.json",
-                folders={c: STREAM.files for c in ("vega", "base", "big", "tiny", "3dgs")},
-                needs=("ablation.json",))
+REPORT = Kind(
+    "report",
+    "comparison report",
+    files=r"report\.html|report\.md|object_choices\.csv|results\.parquet|results\.csv|sweep\.json",
+    folders={"figures": r"[\w.+-]+\.png", "runs": None, "failed": r"[\w.+=-]+\.txt"},
+    needs=("runs",),
+)
+SCENE = Kind(
+    "scene",
+    "scene export",
+    files=r"frame_\d+\.ply|cameras\.json|labels\.json",
+    needs=("cameras.json+labels.json",),
+)
+ABLATION = Kind(
+    "ablation",
+    "ablation table",
+    files=r"ablation\.md|ablation\.json",
+    folders={c: STREAM.files for c in ("vega", "base", "big", "tiny", "3dgs")},
+    needs=("ablation.json",),
+)
 KINDS: dict[str, Kind] = {k.name: k for k in (RUN, STREAM, REPORT, SCENE, ABLATION)}
 
 State = Literal["absent", "empty", "ours"]
@@ -128,8 +149,11 @@ class FileKind:
     header: str  # a regular expression the file's first line starts with
 
 
-CALIBRATION = FileKind("calibration", "device profile written by vegasim calibrate",
-                       header=r"# Device profile .*, written by `vegasim calibrate")
+CALIBRATION = FileKind(
+    "calibration",
+    "device profile written by vegasim calibrate",
+    header=r"# Device profile .*, written by `vegasim calibrate",
+)
 
 
 def _refusal(kind: Kind, detail: str) -> str:
@@ -155,16 +179,21 @@ def check(path: str | Path, kind: Kind) -> State:
         marked = _marker_kind(p, kind) if MARKER in names else None
         if marked is not None and marked != kind.name:
             other = KINDS[marked].label if marked in KINDS else marked
-            raise UserError(_refusal(kind, f"holds a vegasim {other}, not a {kind.label}"), where=where)
+            raise UserError(
+                _refusal(kind, f"holds a vegasim {other}, not a {kind.label}"), where=where
+            )
         bad = kind.foreign(p)
         if bad is None and marked is None and not kind.recognised(names):
             need = " or ".join(a.replace("+", " and ") for a in kind.needs)
-            raise UserError(_refusal(kind, f"is not a vegasim {kind.label} (no {need})"), where=where)
+            raise UserError(
+                _refusal(kind, f"is not a vegasim {kind.label} (no {need})"), where=where
+            )
     except OSError as e:
         raise UserError(f"cannot read the folder ({describe(e)})", where=where) from None
     if bad is not None:
-        raise UserError(_refusal(kind, f"holds {bad}, which is not part of a vegasim {kind.label}"),
-                        where=where)
+        raise UserError(
+            _refusal(kind, f"holds {bad}, which is not part of a vegasim {kind.label}"), where=where
+        )
     return "ours"
 
 
@@ -173,8 +202,10 @@ def check_file(path: str | Path, kind: FileKind) -> State:
     its first line is ``kind``'s header; a folder or any other file is a one-line error."""
     p = Path(path)
     if p.is_symlink() and not p.exists():
-        raise UserError(f"is a dangling symbolic link; not replacing it (vegasim only replaces a {kind.label})",
-                        where=str(p))
+        raise UserError(
+            f"is a dangling symbolic link; not replacing it (vegasim only replaces a {kind.label})",
+            where=str(p),
+        )
     if not p.exists():
         return "absent"
     if p.is_dir():
@@ -185,8 +216,10 @@ def check_file(path: str | Path, kind: FileKind) -> State:
     except OSError as e:
         raise UserError(f"cannot read the file ({describe(e)})", where=str(p)) from None
     if not re.match(kind.header, first):
-        raise UserError(f"exists and is not a {kind.label}; not replacing it (remove it, or choose another path)",
-                        where=str(p))
+        raise UserError(
+            f"exists and is not a {kind.label}; not replacing it (remove it, or choose another path)",
+            where=str(p),
+        )
     return "ours"
 
 
@@ -200,8 +233,9 @@ def _marker_kind(folder: Path, kind: Kind) -> str:
             raise TypeError(kind)
         return kind
     except (OSError, ValueError, TypeError, KeyError):
-        raise UserError(_refusal(kind, f"holds a {MARKER} that vegasim did not write"),
-                        where=str(folder)) from None
+        raise UserError(
+            _refusal(kind, f"holds a {MARKER} that vegasim did not write"), where=str(folder)
+        ) from None
 
 
 def marker_text(kind: Kind) -> str:
@@ -295,7 +329,9 @@ def oserror_line(e: OSError) -> str:
     reason = e.strerror or str(e) or e.__class__.__name__
     if e.filename is None:
         return reason
-    where = os.fspath(e.filename) + (f" -> {os.fspath(e.filename2)}" if e.filename2 is not None else "")
+    where = os.fspath(e.filename) + (
+        f" -> {os.fspath(e.filename2)}" if e.filename2 is not None else ""
+    )
     return f"{where}: {reason}"
 
 
@@ -333,7 +369,9 @@ def writing(final: str | Path, what: str, *temps: Path) -> Iterator[None]:
         names = [n for n in (e.filename, e.filename2) if n is not None]
         shown = next((r for n in names if (r := _shown(n, temps, final)) is not None), None)
         if not names or shown is not None:
-            raise UserError(f"cannot write the {what} ({describe(e, shown or '')})", where=str(final)) from None
+            raise UserError(
+                f"cannot write the {what} ({describe(e, shown or '')})", where=str(final)
+            ) from None
         if e.errno in _DISK_ERRNOS:
             raise UserError(f"cannot write ({e.strerror})", where=os.fspath(names[0])) from None
         raise
@@ -390,7 +428,7 @@ class StagedDir:
         if not self._done:
             shutil.rmtree(self.tmp, ignore_errors=True)
 
-    def __enter__(self) -> "StagedDir":
+    def __enter__(self) -> StagedDir:
         return self
 
     def __exit__(self, *exc: object) -> None:

@@ -20,8 +20,9 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any
 
 from .errors import UserError
 from .playback.outputs import CsvSink, RunDir, write_json
@@ -69,8 +70,10 @@ def check_names(sc: Scenario, policy: Any = None) -> tuple[Any, Any, Any, Any]:
     config = get_config(sc.device.config)
     bandwidth = BandwidthTrace.from_csv(sc.resolve_path(sc.network.trace, "network.trace"))
     if sc.player.stream not in STREAMS:
-        raise UserError(f"unknown stream {sc.player.stream!r}; valid names: {', '.join(STREAMS)}",
-                        where="player.stream")
+        raise UserError(
+            f"unknown stream {sc.player.stream!r}; valid names: {', '.join(STREAMS)}",
+            where="player.stream",
+        )
     return policy, profile, config, bandwidth
 
 
@@ -90,10 +93,20 @@ def open_stream(sc: Scenario, progress: bool = False) -> Any:
     return StreamReader(res.path)
 
 
-def play(sc: Scenario, run_dir: RunDir, *, render: bool = True, progress: bool = False,
-         save_frames: bool | Sequence[int] = False, stream: Any = None, scene: Any = None, layout: Any = None,
-         cameras: Any = None, on_frame: Callable[[int], None] | None = None,
-         policy: Any = None) -> dict[str, Any]:
+def play(
+    sc: Scenario,
+    run_dir: RunDir,
+    *,
+    render: bool = True,
+    progress: bool = False,
+    save_frames: bool | Sequence[int] = False,
+    stream: Any = None,
+    scene: Any = None,
+    layout: Any = None,
+    cameras: Any = None,
+    on_frame: Callable[[int], None] | None = None,
+    policy: Any = None,
+) -> dict[str, Any]:
     """Run scenario ``sc`` into ``run_dir`` (not committed here); returns the summary.
 
     ``save_frames``: True saves every shown frame's images; a list of video frames saves the
@@ -114,7 +127,9 @@ def play(sc: Scenario, run_dir: RunDir, *, render: bool = True, progress: bool =
     given = policy is not None
     policy, profile, config, bandwidth = check_names(sc, policy)
     if given:  # scenario.json and summary.json name what played, with its knobs
-        sc = sc.with_overrides({"player.policy": policy.name, "player.policy_params": _knobs(policy)})
+        sc = sc.with_overrides(
+            {"player.policy": policy.name, "player.policy_params": _knobs(policy)}
+        )
     if layout is None:
         from .playback.content import check_chunks, layout_from_reader
         from .scene import build_scene
@@ -128,7 +143,9 @@ def play(sc: Scenario, run_dir: RunDir, *, render: bool = True, progress: bool =
     if cameras is None:
         if scene is None:
             raise ValueError("play() needs a scene or cameras")
-        cameras = Cameras(viewpoint_of(sc, scene), sc.render.width, sc.render.height, sc.render.fov_deg)
+        cameras = Cameras(
+            viewpoint_of(sc, scene), sc.render.width, sc.render.height, sc.render.fov_deg
+        )
     settings = PlayerSettings.from_scenario(sc)
     if corrupt and sc.network.on_corrupt == "stop":
         first = min(corrupt)
@@ -139,9 +156,11 @@ def play(sc: Scenario, run_dir: RunDir, *, render: bool = True, progress: bool =
         if stream is None or scene is None:
             raise ValueError("a rendering run needs the stream and the scene")
         if layout.n_frames != scene.n_frames:
-            raise UserError(f"the stream has {layout.n_frames} frames and the scene {scene.n_frames}: "
-                            "a rendering run compares each frame with the scene's",
-                            where=str(getattr(stream, "path", "stream")))
+            raise UserError(
+                f"the stream has {layout.n_frames} frames and the scene {scene.n_frames}: "
+                "a rendering run compares each frame with the scene's",
+                where=str(getattr(stream, "path", "stream")),
+            )
         from .playback.groundtruth import GroundTruth
         from .playback.quality import FrameQuality
 
@@ -150,23 +169,42 @@ def play(sc: Scenario, run_dir: RunDir, *, render: bool = True, progress: bool =
             frames_dir = run_dir.path("frames")
             frames_dir.mkdir()
         quality = FrameQuality(
-            stream, layout, GroundTruth(scene, sc.render.background),
-            mlp="int8" if config.mlp_on_npu else "fp32", reuse=sc.player.reuse, order=sc.player.order,
-            background=sc.render.background, fresh_every=sc.output.fresh_every, frames_dir=frames_dir,
+            stream,
+            layout,
+            GroundTruth(scene, sc.render.background),
+            mlp="int8" if config.mlp_on_npu else "fp32",
+            reuse=sc.player.reuse,
+            order=sc.player.order,
+            background=sc.render.background,
+            fresh_every=sc.output.fresh_every,
+            frames_dir=frames_dir,
             save_at=None if save_frames is True else list(save_frames or ()),
         )
     env = Environment()
-    device = build_device(env, profile, config, seed=sc.seed, jitter=sc.device.jitter, thermal=sc.device.thermal)
-    sink = CsvSink(run_dir.path("frames.csv"), run_dir.path("objects.csv"),
-                   FrameColumns(*record_processors(profile, VEGA)))
-    trace = (TraceWriter(run_dir.path("trace.json"), process_name=f"{profile.name} ({config.name})")
-             if sc.output.trace else NullTrace())
+    device = build_device(
+        env, profile, config, seed=sc.seed, jitter=sc.device.jitter, thermal=sc.device.thermal
+    )
+    sink = CsvSink(
+        run_dir.path("frames.csv"),
+        run_dir.path("objects.csv"),
+        FrameColumns(*record_processors(profile, VEGA)),
+    )
+    trace = (
+        TraceWriter(run_dir.path("trace.json"), process_name=f"{profile.name} ({config.name})")
+        if sc.output.trace
+        else NullTrace()
+    )
     bar = None
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=layout.n_frames * settings.loops, unit="frame", desc=f"{sc.name} {policy.name}",
-                   leave=False, mininterval=0.5)
+        bar = tqdm(
+            total=layout.n_frames * settings.loops,
+            unit="frame",
+            desc=f"{sc.name} {policy.name}",
+            leave=False,
+            mininterval=0.5,
+        )
     last = [0]
 
     def tick(v_abs: int) -> None:
@@ -176,9 +214,23 @@ def play(sc: Scenario, run_dir: RunDir, *, render: bool = True, progress: bool =
         if on_frame is not None:
             on_frame(v_abs)
 
-    engine = Engine(env, device, layout, policy, cameras, settings, bandwidth, seed=sc.seed, sink=sink,
-                    trace=trace, quality=quality, progress=tick, corrupt=corrupt,
-                    on_corrupt=sc.network.on_corrupt, pipeline=VEGA)
+    engine = Engine(
+        env,
+        device,
+        layout,
+        policy,
+        cameras,
+        settings,
+        bandwidth,
+        seed=sc.seed,
+        sink=sink,
+        trace=trace,
+        quality=quality,
+        progress=tick,
+        corrupt=corrupt,
+        on_corrupt=sc.network.on_corrupt,
+        pipeline=VEGA,
+    )
     wall1 = time.perf_counter()
     try:
         stats = engine.run()
@@ -187,13 +239,29 @@ def play(sc: Scenario, run_dir: RunDir, *, render: bool = True, progress: bool =
         if bar is not None:
             bar.close()
     wall2 = time.perf_counter()
-    summary = summarize(sc, stats, layout, device, quality, bandwidth,
-                        wall={"setup_s": wall1 - wall0, "run_s": wall2 - wall1})
+    summary = summarize(
+        sc,
+        stats,
+        layout,
+        device,
+        quality,
+        bandwidth,
+        wall={"setup_s": wall1 - wall0, "run_s": wall2 - wall1},
+    )
     note = concealment_warning(summary, layout)
     if note:
         log.warning(note)
-    trace.close({"scenario": sc.name, "policy": policy.name, "device": profile.name, "config": config.name,
-                 "seed": sc.seed, "stream": layout.name, "stream_hash": layout.content_hash})
+    trace.close(
+        {
+            "scenario": sc.name,
+            "policy": policy.name,
+            "device": profile.name,
+            "config": config.name,
+            "seed": sc.seed,
+            "stream": layout.name,
+            "stream_hash": layout.content_hash,
+        }
+    )
     summary["wall"]["wall_total_s"] = time.perf_counter() - wall0
     # The resolved scenario, so that the run can be looked at again (vegasim viz rebuilds its scene).
     write_json(run_dir.path("scenario.json"), {**sc.to_dict(), "source_file": sc.source_file})
@@ -212,5 +280,12 @@ def _knobs(policy: Any) -> dict[str, Any]:
 
 def default_run_dir(sc: Scenario) -> Path:
     """``output.dir`` with its placeholders filled."""
-    return Path(sc.output.dir.format(name=sc.name, policy=sc.player.policy, device=Path(sc.device.name).stem,
-                                     config=sc.device.config, seed=sc.seed))
+    return Path(
+        sc.output.dir.format(
+            name=sc.name,
+            policy=sc.player.policy,
+            device=Path(sc.device.name).stem,
+            config=sc.device.config,
+            seed=sc.seed,
+        )
+    )

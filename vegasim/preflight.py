@@ -101,11 +101,13 @@ class Estimate:
     def line(self) -> str:
         """One line: size, time, memory, disk."""
         loops = f" x {self.loops} loops" if self.loops > 1 else ""
-        return (f"{self.name}: {self.frames:,} frames{loops} x {self.gaussians:,} Gaussians ({self.objects} objects): "
-                f"about {L.human_seconds(self.encode_s)} to encode (if not cached) and "
-                f"{L.human_seconds(self.play_s)} to play up to {self.shown_frames:,} frames; "
-                f"peak memory {L.human_bytes(self.memory_bytes)}, stream up to {L.human_bytes(self.stream_bytes)}, "
-                f"outputs {L.human_bytes(self.output_bytes)}")
+        return (
+            f"{self.name}: {self.frames:,} frames{loops} x {self.gaussians:,} Gaussians ({self.objects} objects): "
+            f"about {L.human_seconds(self.encode_s)} to encode (if not cached) and "
+            f"{L.human_seconds(self.play_s)} to play up to {self.shown_frames:,} frames; "
+            f"peak memory {L.human_bytes(self.memory_bytes)}, stream up to {L.human_bytes(self.stream_bytes)}, "
+            f"outputs {L.human_bytes(self.output_bytes)}"
+        )
 
 
 def scene_size(sc: Scenario) -> tuple[int, int, int]:
@@ -146,10 +148,16 @@ def _frame_ms(sc: Scenario, gaussians: int, objects: int) -> float:
 
     name = sc.device.name
     try:
-        profile = load_profile(sc.resolve_path(name, "device.name") if name.endswith(".toml") else name)
+        profile = load_profile(
+            sc.resolve_path(name, "device.name") if name.endswith(".toml") else name
+        )
         gpu = next(p for p, spec in profile.processors.items() if spec.kind == "gpu")
-        raster = profile.model("raster", gpu).predict_ms(gaussians=gaussians, tile_pairs=3.0 * gaussians,
-                                                         pixels=sc.render.width * sc.render.height, objects=objects)
+        raster = profile.model("raster", gpu).predict_ms(
+            gaussians=gaussians,
+            tile_pairs=3.0 * gaussians,
+            pixels=sc.render.width * sc.render.height,
+            objects=objects,
+        )
         n = gaussians / max(1, objects)
         feats = {"gaussians": n, "gaussians_log2": n * math.log2(max(n, 2.0)), "objects": 1.0}
         per_object = 0.0
@@ -183,31 +191,57 @@ def estimate(sc: Scenario, render: bool | None = None) -> Estimate:
     govs = max(1, math.ceil(frames / e.gov_length))
     key_samples = (e.key_iters + (govs - 1) * (e.key_warm_iters or e.key_iters)) * e.batch
     samples = key_samples + frames * e.residual_iters * e.batch
-    encode_s = ENCODE_FIXED_S + frames * gaussians * ENCODE_S_PER_GAUSSIAN_FRAME + samples * ENCODE_S_PER_SAMPLE
+    encode_s = (
+        ENCODE_FIXED_S
+        + frames * gaussians * ENCODE_S_PER_GAUSSIAN_FRAME
+        + samples * ENCODE_S_PER_SAMPLE
+    )
     table = lambda log2: (1 << log2) * e.levels * e.features  # noqa: E731 - entries of a hash table
     hash_bytes = 16 * table(e.big_log2_table) + 16 * table(e.tiny_log2_table)  # fp32 + Adam moments
     rig_h = max(1, e.rig_width * r.height // max(1, r.width))
-    encode_mem = (min(frames, e.gov_length) + 2) * gaussians * ENCODE_BYTES_PER_GAUSSIAN_FRAME + hash_bytes \
+    encode_mem = (
+        (min(frames, e.gov_length) + 2) * gaussians * ENCODE_BYTES_PER_GAUSSIAN_FRAME
+        + hash_bytes
         + (e.rd_views + e.quality_views) * e.rig_width * rig_h * L.RENDER_BYTES_PER_PIXEL
-    stream = govs * (gaussians * STREAM_BYTES_PER_GAUSSIAN_KEY + 2 * table(e.big_log2_table)) \
-        + frames * (gaussians * STREAM_BYTES_PER_GAUSSIAN_RESIDUAL + 2 * table(e.tiny_log2_table))
+    )
+    stream = govs * (
+        gaussians * STREAM_BYTES_PER_GAUSSIAN_KEY + 2 * table(e.big_log2_table)
+    ) + frames * (gaussians * STREAM_BYTES_PER_GAUSSIAN_RESIDUAL + 2 * table(e.tiny_log2_table))
 
     # Playback: per shown frame and object, rendering per Gaussian and pixel.
     play_s = shown * (objects + 1) * PLAY_S_PER_OBJECT_FRAME
     if render:
-        play_s += shown * (RENDER_S_PER_FRAME + gaussians * RENDER_S_PER_GAUSSIAN + pixels * RENDER_S_PER_PIXEL)
+        play_s += shown * (
+            RENDER_S_PER_FRAME + gaussians * RENDER_S_PER_GAUSSIAN + pixels * RENDER_S_PER_PIXEL
+        )
     samples_vp = 0 if sc.viewpoint.trace else int((video_s + 2.0) * VIEWPOINT_RATE_HZ)
     play_s += samples_vp * VIEWPOINT_S_PER_SAMPLE
-    play_mem = shown * PLAY_BYTES_PER_FRAME + frames * objects * PLAY_BYTES_PER_OBJECT_FRAME \
-        + samples_vp * VIEWPOINT_BYTES_PER_SAMPLE + govs * loops * PLAY_BYTES_PER_FRAME
+    play_mem = (
+        shown * PLAY_BYTES_PER_FRAME
+        + frames * objects * PLAY_BYTES_PER_OBJECT_FRAME
+        + samples_vp * VIEWPOINT_BYTES_PER_SAMPLE
+        + govs * loops * PLAY_BYTES_PER_FRAME
+    )
     if render:
         play_mem += pixels * L.RUN_BYTES_PER_PIXEL + gaussians * ENCODE_BYTES_PER_GAUSSIAN_FRAME * 2
     outputs = shown * (OUTPUT_BYTES_PER_FRAME + objects * OUTPUT_BYTES_PER_OBJECT_FRAME)
     if render:
         outputs += min(shown, frames * loops) * pixels * GROUND_TRUTH_BYTES_PER_PIXEL
     memory = BASE_BYTES + gaussians * SCENE_BYTES_PER_GAUSSIAN + max(encode_mem, play_mem)
-    return Estimate(sc.name, frames, gaussians, objects, loops, shown, simulated_s, int(memory), int(stream),
-                    int(outputs), encode_s, play_s)
+    return Estimate(
+        sc.name,
+        frames,
+        gaussians,
+        objects,
+        loops,
+        shown,
+        simulated_s,
+        int(memory),
+        int(stream),
+        int(outputs),
+        encode_s,
+        play_s,
+    )
 
 
 def preflight(sc: Scenario, render: bool | None = None) -> Estimate:
@@ -221,17 +255,26 @@ def preflight(sc: Scenario, render: bool | None = None) -> Estimate:
         raise UserError(
             f"the run would simulate up to {L.human_seconds(est.simulated_s)} (video x player.loops, "
             f"plus network.startup_s and network.stall_allowance_s); simulated time is exact only up to "
-            f"{L.human_seconds(L.MAX_SIM_S)}", where=sc.source_file or sc.name)
+            f"{L.human_seconds(L.MAX_SIM_S)}",
+            where=sc.source_file or sc.name,
+        )
     have = L.physical_memory_bytes()
     if have and est.memory_bytes > have:
         raise UserError(
             f"{size} (display {sc.render.width}x{sc.render.height}, player.loops {est.loops}) needs about "
             f"{L.human_bytes(est.memory_bytes)} of memory; this machine has {L.human_bytes(have)} "
-            "(fewer scene.frames, a smaller scene.scale or render size)", where=sc.source_file or sc.name)
+            "(fewer scene.frames, a smaller scene.scale or render size)",
+            where=sc.source_file or sc.name,
+        )
     free = _free_bytes()
     if free is not None and est.stream_bytes + est.output_bytes > free:
-        log.warning("%s: the stream (up to %s) and outputs (%s) may not fit the %s free in the cache's disk",
-                    est.name, L.human_bytes(est.stream_bytes), L.human_bytes(est.output_bytes), L.human_bytes(free))
+        log.warning(
+            "%s: the stream (up to %s) and outputs (%s) may not fit the %s free in the cache's disk",
+            est.name,
+            L.human_bytes(est.stream_bytes),
+            L.human_bytes(est.output_bytes),
+            L.human_bytes(free),
+        )
     return est
 
 
@@ -241,8 +284,11 @@ def check_scene_fits(sc: Scenario) -> None:
     frames, gaussians, _ = scene_size(sc)
     need, have = BASE_BYTES + gaussians * SCENE_BYTES_PER_GAUSSIAN, L.physical_memory_bytes()
     if have and need > have:
-        raise UserError(f"{gaussians:,} Gaussians per frame need about {L.human_bytes(need)} of memory to build; "
-                        f"this machine has {L.human_bytes(have)} (a smaller scene.scale)", where=sc.source_file or sc.name)
+        raise UserError(
+            f"{gaussians:,} Gaussians per frame need about {L.human_bytes(need)} of memory to build; "
+            f"this machine has {L.human_bytes(have)} (a smaller scene.scale)",
+            where=sc.source_file or sc.name,
+        )
 
 
 def _free_bytes() -> int | None:

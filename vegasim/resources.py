@@ -9,11 +9,13 @@ attributes (``Queue``, ``RequestType``), as SimPy's ``resources/base.py`` does, 
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Iterator
 from heapq import heapify, heappop, heappush
 from itertools import count
-from typing import Any, ClassVar, Iterator, Protocol
+from typing import Any, ClassVar, Protocol
 
 from .core import PENDING, Environment, Event
+
 
 class ResourceObserver(Protocol):
     """What ``Resource(..., observer=...)`` calls, for tracing (never to change state).
@@ -121,8 +123,9 @@ class Resource:
 
     __slots__ = ("env", "capacity", "users", "queue", "observer")
 
-    def __init__(self, env: Environment, capacity: int = 1,
-                 observer: ResourceObserver | None = None) -> None:
+    def __init__(
+        self, env: Environment, capacity: int = 1, observer: ResourceObserver | None = None
+    ) -> None:
         if type(capacity) is not int or capacity < 1:
             raise ValueError(f"capacity must be an int >= 1, got {capacity!r}")
         self.env = env
@@ -194,6 +197,7 @@ class PriorityResource(Resource):
     __slots__ = ()
 
     def request(  # type: ignore[override]
-            self, priority: Any = 0, tag: Any = None) -> PriorityRequest:
+        self, priority: Any = 0, tag: Any = None
+    ) -> PriorityRequest:
         """Ask for a slot with *priority* (lower is served first)."""
         return self._put(PriorityRequest(self, priority, tag))  # type: ignore[return-value]

@@ -15,10 +15,11 @@ folder or a previous run directory is ever replaced (:mod:`vegasim.outdir`).
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 from .scenario import Scenario, load_scenario
 
@@ -45,23 +46,32 @@ class RunResult:
         return pd.read_csv(self.run_dir / "objects.csv")
 
     @staticmethod
-    def load(run_dir: str | Path) -> "RunResult":
+    def load(run_dir: str | Path) -> RunResult:
         """A finished run directory, read back."""
         d = Path(run_dir)
         return RunResult(json.loads((d / "summary.json").read_text()), d)
 
 
-def resolve(scenario_or_path: Scenario | str | Path, overrides: Mapping[str, Any] | None = None) -> Scenario:
+def resolve(
+    scenario_or_path: Scenario | str | Path, overrides: Mapping[str, Any] | None = None
+) -> Scenario:
     """A validated scenario with dotted-key overrides applied."""
     if isinstance(scenario_or_path, Scenario):
         return scenario_or_path.with_overrides(dict(overrides)) if overrides else scenario_or_path
     return load_scenario(scenario_or_path, dict(overrides or {}))
 
 
-def run_scenario(scenario_or_path: Scenario | str | Path, *, overrides: Mapping[str, Any] | None = None,
-                 out: str | Path | None = None, render: bool = True, progress: bool = False,
-                 save_frames: bool | Sequence[int] | None = None, policy: Any = None,
-                 **play_kwargs: Any) -> RunResult:
+def run_scenario(
+    scenario_or_path: Scenario | str | Path,
+    *,
+    overrides: Mapping[str, Any] | None = None,
+    out: str | Path | None = None,
+    render: bool = True,
+    progress: bool = False,
+    save_frames: bool | Sequence[int] | None = None,
+    policy: Any = None,
+    **play_kwargs: Any,
+) -> RunResult:
     """Run one scenario; returns its :class:`RunResult`.
 
     :param overrides: dotted keys, e.g. ``{"player.policy": "random", "seed": 3}``.
@@ -72,8 +82,8 @@ def run_scenario(scenario_or_path: Scenario | str | Path, *, overrides: Mapping[
     :param policy: a policy class or instance to play instead of ``player.policy`` (no
         registration needed; docs/policies.md); a name works as ``player.policy`` does.
     """
-    from .player import default_run_dir, play
     from .playback.outputs import RunDir
+    from .player import default_run_dir, play
 
     if isinstance(policy, str):
         overrides, policy = {**(overrides or {}), "player.policy": policy}, None
@@ -93,8 +103,15 @@ def run_scenario(scenario_or_path: Scenario | str | Path, *, overrides: Mapping[
     rd = RunDir(target)  # refuses a folder that is neither empty nor a previous run
     try:
         with rd.writing():  # a full or read-only disk: one line naming the run directory
-            summary = play(sc, rd, render=render, progress=progress, save_frames=save if render else False,
-                           policy=policy, **play_kwargs)
+            summary = play(
+                sc,
+                rd,
+                render=render,
+                progress=progress,
+                save_frames=save if render else False,
+                policy=policy,
+                **play_kwargs,
+            )
             final = rd.commit()
     except BaseException:
         rd.abort()

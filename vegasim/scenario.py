@@ -26,7 +26,15 @@ import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 
 from . import limits as L
 from .errors import UserError
@@ -76,7 +84,9 @@ class _Section(BaseModel):
     """Base of every scenario table: frozen, unknown keys rejected, docs on every field, no
     NaN or infinity in any float."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True, allow_inf_nan=False)
+    model_config = ConfigDict(
+        extra="forbid", frozen=True, use_attribute_docstrings=True, allow_inf_nan=False
+    )
 
 
 class MotionSpec(_Section):
@@ -143,8 +153,10 @@ class SceneConfig(_Section):
     @classmethod
     def _preset_fps(cls, v: float, info: ValidationInfo) -> float:
         if info.data.get("source") == "preset" and v != PRESET_FPS:
-            raise ValueError(f"presets are made at {PRESET_FPS:g} fps and cannot be played at another "
-                             "rate; remove the key")
+            raise ValueError(
+                f"presets are made at {PRESET_FPS:g} fps and cannot be played at another "
+                "rate; remove the key"
+            )
         return v
 
     @field_validator("duration_s")
@@ -156,7 +168,7 @@ class SceneConfig(_Section):
         return v
 
     @model_validator(mode="after")
-    def _path_needed(self) -> "SceneConfig":
+    def _path_needed(self) -> SceneConfig:
         if self.source != "preset" and not self.path:
             raise ValueError(f"path is required when source = {self.source!r}")
         return self
@@ -211,10 +223,12 @@ class NetworkConfig(_Section):
     (a dead or far too slow link ends the run, reporting its stalls, instead of hanging it)."""
 
     @model_validator(mode="after")
-    def _startup_fits(self) -> "NetworkConfig":
+    def _startup_fits(self) -> NetworkConfig:
         if self.startup_s > self.buffer_s:
-            raise ValueError(f"startup_s ({self.startup_s:g} s) exceeds buffer_s ({self.buffer_s:g} s): playback "
-                             "would wait for more video than the buffer holds, and never start")
+            raise ValueError(
+                f"startup_s ({self.startup_s:g} s) exceeds buffer_s ({self.buffer_s:g} s): playback "
+                "would wait for more video than the buffer holds, and never start"
+            )
         return self
 
 
@@ -291,10 +305,12 @@ class EncoderConfig(_Section):
     A new encoder seed is a new stream; a new run seed alone replays the same one."""
 
     @model_validator(mode="after")
-    def _resolutions(self) -> "EncoderConfig":
+    def _resolutions(self) -> EncoderConfig:
         if self.base_resolution > self.finest_resolution:
-            raise ValueError(f"base_resolution ({self.base_resolution}) must not exceed "
-                             f"finest_resolution ({self.finest_resolution})")
+            raise ValueError(
+                f"base_resolution ({self.base_resolution}) must not exceed "
+                f"finest_resolution ({self.finest_resolution})"
+            )
         return self
 
 
@@ -425,7 +441,7 @@ class Scenario(_Section):
         the scenario file and the key."""
         return resolve_path(value, key, Path(self.source_file) if self.source_file else None, kind)
 
-    def with_overrides(self, overrides: dict[str, Any]) -> "Scenario":
+    def with_overrides(self, overrides: dict[str, Any]) -> Scenario:
         """A copy with dotted-key overrides applied (``{"player.policy": "random"}``), validated."""
         data = self.to_dict()
         for dotted, value in overrides.items():
@@ -507,8 +523,11 @@ def resolve_path(value: str, key: str, scenario_file: Path | None, kind: str | N
     for c in candidates:
         if c.exists():
             if kind == "file" and not c.is_file():
-                raise UserError(f"{value} is {'a folder' if c.is_dir() else 'not a regular file'}, "
-                                "expected a file", where=where)
+                raise UserError(
+                    f"{value} is {'a folder' if c.is_dir() else 'not a regular file'}, "
+                    "expected a file",
+                    where=where,
+                )
             if kind == "folder" and not c.is_dir():
                 raise UserError(f"{value} is a file, expected a folder", where=where)
             return c
@@ -526,10 +545,15 @@ def parse_override(text: str) -> tuple[str, Any]:
         raise UserError(f"expected key=value, got {text!r}", where="--set")
     key, raw = (part.strip() for part in text.split("=", 1))
     if not key:
-        raise UserError(f"no key before '=' in {text!r} (expected key.path=value; "
-                        "`vegasim scenario keys` lists them)", where="--set")
+        raise UserError(
+            f"no key before '=' in {text!r} (expected key.path=value; "
+            "`vegasim scenario keys` lists them)",
+            where="--set",
+        )
     if not _KEY.fullmatch(key):
-        raise UserError(f"{key!r} is not a key path like player.policy (in {text!r})", where="--set")
+        raise UserError(
+            f"{key!r} is not a key path like player.policy (in {text!r})", where="--set"
+        )
     try:
         value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
@@ -585,7 +609,13 @@ def field_docs(model: type[BaseModel] = Scenario, prefix: str = "") -> list[tupl
         default = f.get_default(call_default_factory=True)
         doc = f.description or ""
         rng = _range_text(f.metadata)
-        rows.append((f"{prefix}{name}", json.dumps(default, default=str), f"{doc} Range {rng}." if rng else doc))
+        rows.append(
+            (
+                f"{prefix}{name}",
+                json.dumps(default, default=str),
+                f"{doc} Range {rng}." if rng else doc,
+            )
+        )
     return rows
 
 
@@ -594,7 +624,12 @@ def _range_text(metadata: list[Any]) -> str:
     lo = hi = None
     lo_open = hi_open = False
     for m in metadata:
-        for attr, is_lo, is_open in (("ge", True, False), ("gt", True, True), ("le", False, False), ("lt", False, True)):
+        for attr, is_lo, is_open in (
+            ("ge", True, False),
+            ("gt", True, True),
+            ("le", False, False),
+            ("lt", False, True),
+        ):
             v = getattr(m, attr, None)
             if v is None:
                 continue

@@ -23,9 +23,9 @@ from __future__ import annotations
 
 import csv
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
@@ -56,8 +56,9 @@ def slerp(q0: np.ndarray, q1: np.ndarray, a: float) -> np.ndarray:
     return q / np.linalg.norm(q)
 
 
-def look_rotation(forward: Sequence[float], up: Sequence[float] = (0.0, 1.0, 0.0),
-                  roll_rad: float = 0.0) -> np.ndarray:
+def look_rotation(
+    forward: Sequence[float], up: Sequence[float] = (0.0, 1.0, 0.0), roll_rad: float = 0.0
+) -> np.ndarray:
     """Camera-to-world rotation [3, 3] looking along ``forward`` with world ``up`` (the
     convention of :meth:`Camera.look_at`), rolled by ``roll_rad`` about the view axis."""
     f = np.asarray(forward, np.float64)
@@ -103,8 +104,10 @@ class ViewpointTrace:
         if n == 0:
             raise ValueError("a viewpoint trace needs at least one sample")
         if p.shape != (n, 3) or q.shape != (n, 4):
-            raise ValueError(f"trace arrays: positions {p.shape}, quats {q.shape}, "
-                             f"expected ({n}, 3) and ({n}, 4)")
+            raise ValueError(
+                f"trace arrays: positions {p.shape}, quats {q.shape}, "
+                f"expected ({n}, 3) and ({n}, 4)"
+            )
         if n > 1 and not (np.diff(t) > 0).all():
             raise ValueError("trace times must be strictly increasing")
         norm = np.linalg.norm(q, axis=1, keepdims=True)
@@ -144,7 +147,11 @@ class ViewpointTrace:
         a = (t_s - t[i]) / (t[i + 1] - t[i])
         pos = self.positions[i] + a * (self.positions[i + 1] - self.positions[i])
         quat = slerp(self.quats[i], self.quats[i + 1], a)
-        fov = None if self.fovs is None else float(self.fovs[i] + a * (self.fovs[i + 1] - self.fovs[i]))
+        fov = (
+            None
+            if self.fovs is None
+            else float(self.fovs[i] + a * (self.fovs[i + 1] - self.fovs[i]))
+        )
         return pos, quat, fov
 
     def _fov(self, i: int) -> float | None:
@@ -153,13 +160,18 @@ class ViewpointTrace:
     def camera_at(self, t_s: float, width: int, height: int, fov_deg: float = 60.0) -> Camera:
         """The viewer's camera at ``t_s``; the trace's own FOV wins over ``fov_deg``."""
         pos, quat, fov = self.pose_at(t_s)
-        return Camera.from_pose(pos, quat, width=width, height=height,
-                                fov_x_deg=fov if fov is not None else fov_deg,
-                                name=f"t={t_s:.4f}")
+        return Camera.from_pose(
+            pos,
+            quat,
+            width=width,
+            height=height,
+            fov_x_deg=fov if fov is not None else fov_deg,
+            name=f"t={t_s:.4f}",
+        )
 
     # -- files ---------------------------------------------------------------------------
     @staticmethod
-    def from_csv(path: str | Path) -> "ViewpointTrace":
+    def from_csv(path: str | Path) -> ViewpointTrace:
         """Read a trace CSV; any problem is a one-line :class:`UserError` naming the file,
         the line and the column."""
         path = Path(path)
@@ -173,55 +185,80 @@ class ViewpointTrace:
         except UnicodeDecodeError:
             raise UserError("not a text file (a viewpoint trace is CSV)", where=where) from None
         except OSError as e:
-            raise UserError(f"cannot read viewpoint trace ({e.strerror or e})", where=where) from None
+            raise UserError(
+                f"cannot read viewpoint trace ({e.strerror or e})", where=where
+            ) from None
         rows = list(csv.reader(text.splitlines()))
         rows = [(k + 1, r) for k, r in enumerate(rows) if r and any(c.strip() for c in r)]
         if not rows:
-            raise UserError(f"empty viewpoint trace (expected header {','.join(COLUMNS)})",
-                            where=where)
+            raise UserError(
+                f"empty viewpoint trace (expected header {','.join(COLUMNS)})", where=where
+            )
         line, header = rows[0]
         header = [h.strip() for h in header]
         with_fov = header == list(COLUMNS) + [FOV_COLUMN]
         if header != list(COLUMNS) and not with_fov:
-            raise UserError(f"line {line}: header must be {','.join(COLUMNS)}[,{FOV_COLUMN}] "
-                            f"(got {','.join(header)})", where=where)
+            raise UserError(
+                f"line {line}: header must be {','.join(COLUMNS)}[,{FOV_COLUMN}] "
+                f"(got {','.join(header)})",
+                where=where,
+            )
         if len(rows) < 2:
             raise UserError("viewpoint trace has a header but no samples", where=where)
         data = np.empty((len(rows) - 1, len(header)))
         for k, (line, row) in enumerate(rows[1:]):
             if len(row) != len(header):
-                raise UserError(f"line {line}: expected {len(header)} columns, got {len(row)}",
-                                where=where)
+                raise UserError(
+                    f"line {line}: expected {len(header)} columns, got {len(row)}", where=where
+                )
             for j, cell in enumerate(row):
                 try:
                     v = float(cell)
                 except ValueError:
-                    raise UserError(f"line {line}, column {header[j]}: expected a number, "
-                                    f"got {cell.strip()!r}", where=where) from None
+                    raise UserError(
+                        f"line {line}, column {header[j]}: expected a number, got {cell.strip()!r}",
+                        where=where,
+                    ) from None
                 if not math.isfinite(v):
-                    raise UserError(f"line {line}, column {header[j]}: not finite ({cell.strip()})",
-                                    where=where)
+                    raise UserError(
+                        f"line {line}, column {header[j]}: not finite ({cell.strip()})", where=where
+                    )
                 data[k, j] = v
             if k and data[k, 0] <= data[k - 1, 0]:
-                raise UserError(f"line {line}, column time_s: times must be strictly "
-                                f"increasing ({data[k, 0]:g} after {data[k - 1, 0]:g})", where=where)
+                raise UserError(
+                    f"line {line}, column time_s: times must be strictly "
+                    f"increasing ({data[k, 0]:g} after {data[k - 1, 0]:g})",
+                    where=where,
+                )
             if not abs(data[k, 0]) <= L.MAX_TRACE_TIME_S:
-                raise UserError(f"line {line}, column time_s: {data[k, 0]:g} is beyond "
-                                f"±{L.MAX_TRACE_TIME_S:g} s", where=where)
+                raise UserError(
+                    f"line {line}, column time_s: {data[k, 0]:g} is beyond "
+                    f"±{L.MAX_TRACE_TIME_S:g} s",
+                    where=where,
+                )
             if np.abs(data[k, 1:4]).max() > L.MAX_COORD_M:
-                raise UserError(f"line {line}, columns px..pz: a position beyond "
-                                f"±{L.MAX_COORD_M:g} m", where=where)
+                raise UserError(
+                    f"line {line}, columns px..pz: a position beyond ±{L.MAX_COORD_M:g} m",
+                    where=where,
+                )
             if not np.any(data[k, 4:8]):
                 raise UserError(f"line {line}, columns qw..qz: zero quaternion", where=where)
             qlen = math.hypot(*data[k, 4:8])
             if not 1e-6 <= qlen <= 1e6:
-                raise UserError(f"line {line}, columns qw..qz: quaternion length {qlen:.3g} "
-                                "(expected about 1; 1e-6..1e6 is accepted and normalised)", where=where)
+                raise UserError(
+                    f"line {line}, columns qw..qz: quaternion length {qlen:.3g} "
+                    "(expected about 1; 1e-6..1e6 is accepted and normalised)",
+                    where=where,
+                )
             if with_fov and not 1.0 < data[k, 8] < 179.0:
-                raise UserError(f"line {line}, column {FOV_COLUMN}: expected 1 < fov < 179 "
-                                f"degrees (got {data[k, 8]:g})", where=where)
-        return ViewpointTrace(data[:, 0], data[:, 1:4], data[:, 4:8],
-                              data[:, 8] if with_fov else None, source=where)
+                raise UserError(
+                    f"line {line}, column {FOV_COLUMN}: expected 1 < fov < 179 "
+                    f"degrees (got {data[k, 8]:g})",
+                    where=where,
+                )
+        return ViewpointTrace(
+            data[:, 0], data[:, 1:4], data[:, 4:8], data[:, 8] if with_fov else None, source=where
+        )
 
     def to_csv(self, path: str | Path) -> None:
         """Write the trace as CSV (9 significant digits: lossless for what generators make
@@ -236,8 +273,13 @@ class ViewpointTrace:
         Path(path).write_text("\n".join(lines) + "\n")
 
 
-def _trace(times: np.ndarray, positions: np.ndarray, rotations: Sequence[np.ndarray],
-           source: str, fov_deg: float | None = None) -> ViewpointTrace:
+def _trace(
+    times: np.ndarray,
+    positions: np.ndarray,
+    rotations: Sequence[np.ndarray],
+    source: str,
+    fov_deg: float | None = None,
+) -> ViewpointTrace:
     quats = np.stack([rotmat_to_quat(r) for r in rotations])
     # Keep consecutive quaternions in one hemisphere so the CSV reads smoothly.
     for i in range(1, len(quats)):
@@ -286,7 +328,9 @@ def orbit(
     if sweep_deg is None:
         az = math.radians(start_deg) + 2 * math.pi * t / period_s
     else:
-        az = math.radians(start_deg) + math.radians(sweep_deg) / 2 * np.sin(2 * math.pi * t / period_s)
+        az = math.radians(start_deg) + math.radians(sweep_deg) / 2 * np.sin(
+            2 * math.pi * t / period_s
+        )
     pos = c + radius * (np.cos(az)[:, None] * front + np.sin(az)[:, None] * side) + height * u
     rots = [look_rotation(tgt - p, u) for p in pos]
     return _trace(t, pos, rots, "orbit", fov_deg)
@@ -357,8 +401,13 @@ def walk(
             to = np.asarray(look_at, np.float64) - pos[i]
             fwd = (1 - look_weight) * fwd + look_weight * to / np.linalg.norm(to)
         yaw = math.radians(2.0) * math.sin(2 * math.pi * 0.3 * t[i] + phase[0])
-        rots.append(look_rotation(_yaw_pitch(fwd, u, yaw, 0.0), u,
-                                  math.radians(1.0) * math.sin(math.pi * step_hz * t[i] + phase[1])))
+        rots.append(
+            look_rotation(
+                _yaw_pitch(fwd, u, yaw, 0.0),
+                u,
+                math.radians(1.0) * math.sin(math.pi * step_hz * t[i] + phase[1]),
+            )
+        )
     pos = pos + bob_m * np.abs(np.sin(math.pi * step_hz * t + phase[2]))[:, None] * u
     return _trace(t, pos, rots, "walk", fov_deg)
 
@@ -393,15 +442,15 @@ def seated(
     # Head sway: a few incommensurate sines per axis (0.1-0.5 Hz), breathing at ~0.25 Hz.
     freqs = rng.uniform(0.1, 0.5, (3, 3))
     phases = rng.uniform(0, 2 * math.pi, (3, 3))
-    sway = (np.sin(2 * math.pi * freqs[None] * t[:, None, None] + phases[None]).sum(2)
-            * sway_m / 3)
+    sway = np.sin(2 * math.pi * freqs[None] * t[:, None, None] + phases[None]).sum(2) * sway_m / 3
     breath = 0.004 * np.sin(2 * math.pi * rng.uniform(0.2, 0.3) * t + rng.uniform(0, 6.3))
     pos = e + sway + breath[:, None] * u
     gaze_f = rng.uniform(0.05, 0.3, (2, 3))
     gaze_p = rng.uniform(0, 2 * math.pi, (2, 3))
     yaw = math.radians(look_deg) * np.sin(2 * math.pi * gaze_f[0] * t[:, None] + gaze_p[0]).mean(1)
-    pitch = math.radians(look_deg / 2) * np.sin(2 * math.pi * gaze_f[1] * t[:, None]
-                                                 + gaze_p[1]).mean(1)
+    pitch = math.radians(look_deg / 2) * np.sin(
+        2 * math.pi * gaze_f[1] * t[:, None] + gaze_p[1]
+    ).mean(1)
     # Quick turns: exponential gaps, a smooth (raised-cosine) turn whose peak angular speed
     # is turn_speed_dps, a hold, and the same turn back.
     clock = rng.uniform(1.0, 3.0)
@@ -437,8 +486,11 @@ class _RigView:
     az_span: float  # 2π for a rig all round the scene
 
     def point(self, az: float, radius: float, height: float) -> np.ndarray:
-        return self.center + radius * (math.cos(az) * self.front + math.sin(az) * self.side) \
+        return (
+            self.center
+            + radius * (math.cos(az) * self.front + math.sin(az) * self.side)
             + height * self.up
+        )
 
 
 def _rig_view(scene) -> _RigView | None:
@@ -467,12 +519,21 @@ def _rig_view(scene) -> _RigView | None:
         first = az[(k + 1) % len(az)]
         span = float((az[k] - first) % (2 * math.pi))
         mid = float(first + span / 2)
-    return _RigView(center, up, front, side, float(np.median(np.linalg.norm(flat, axis=1))),
-                    float(np.median(rel @ up)), mid, span)
+    return _RigView(
+        center,
+        up,
+        front,
+        side,
+        float(np.median(np.linalg.norm(flat, axis=1))),
+        float(np.median(rel @ up)),
+        mid,
+        span,
+    )
 
 
-def default_viewpoint(scene, duration_s: float, seed: int = 0, *,
-                      rate_hz: float = DEFAULT_RATE_HZ) -> ViewpointTrace:
+def default_viewpoint(
+    scene, duration_s: float, seed: int = 0, *, rate_hz: float = DEFAULT_RATE_HZ
+) -> ViewpointTrace:
     """An orbit for a scene that ships no trace, derived from its training rig: around the
     point the rig's cameras look at, at their median distance and height, sweeping over the
     rig's azimuth range (a full circle when the rig surrounds the scene). Without a usable
@@ -482,11 +543,27 @@ def default_viewpoint(scene, duration_s: float, seed: int = 0, *,
     rv = _rig_view(scene)
     if rv is not None:
         if rv.az_span >= 2 * math.pi - 1e-9:
-            return orbit(rv.center, rv.radius, rv.height, period, duration_s, up=rv.up,
-                         rate_hz=rate_hz, start_deg=float(rng.uniform(0, 360)))
-        return orbit(rv.center, rv.radius, rv.height, period, duration_s, up=rv.up,
-                     rate_hz=rate_hz, start_deg=math.degrees(rv.az_mid),
-                     sweep_deg=max(math.degrees(rv.az_span), 20.0))
+            return orbit(
+                rv.center,
+                rv.radius,
+                rv.height,
+                period,
+                duration_s,
+                up=rv.up,
+                rate_hz=rate_hz,
+                start_deg=float(rng.uniform(0, 360)),
+            )
+        return orbit(
+            rv.center,
+            rv.radius,
+            rv.height,
+            period,
+            duration_s,
+            up=rv.up,
+            rate_hz=rate_hz,
+            start_deg=math.degrees(rv.az_mid),
+            sweep_deg=max(math.degrees(rv.az_span), 20.0),
+        )
     lo, hi = scene.bounds()
     center = (lo + hi) / 2
     radius = 1.5 * float(np.linalg.norm(hi - lo)) / 2

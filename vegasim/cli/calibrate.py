@@ -30,9 +30,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("measurements", nargs="?", help="CSV of measured task runs (not with --host)")
     p.add_argument("--device", help="name of the new device profile (--host: host)")
     p.add_argument("--out", help="profile TOML to write (--host: the cache's profiles/host.toml)")
-    p.add_argument("--base", default="galaxy-s24", help="profile giving processors, power and unfitted models")
-    p.add_argument("--host", action="store_true", help="measure this machine's kernels instead of reading a CSV")
-    p.add_argument("--repeats", type=int, default=5, help="--host: timed runs per size (the median is kept)")
+    p.add_argument(
+        "--base", default="galaxy-s24", help="profile giving processors, power and unfitted models"
+    )
+    p.add_argument(
+        "--host",
+        action="store_true",
+        help="measure this machine's kernels instead of reading a CSV",
+    )
+    p.add_argument(
+        "--repeats", type=int, default=5, help="--host: timed runs per size (the median is kept)"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -44,11 +52,15 @@ def run(args: argparse.Namespace) -> int:
         outdir.check_file(args.out, outdir.CALIBRATION)  # before any measuring or fitting
     if args.host:
         if args.measurements:
-            raise UserError("--host measures this machine; give no measurements file", where="calibrate")
+            raise UserError(
+                "--host measures this machine; give no measurements file", where="calibrate"
+            )
         from ..tasks.host import measure_host
 
-        rows = measure_host(repeats=max(1, args.repeats),
-                            progress=lambda msg: sys.stderr.write(f"measuring {msg}\n"))
+        rows = measure_host(
+            repeats=max(1, args.repeats),
+            progress=lambda msg: sys.stderr.write(f"measuring {msg}\n"),
+        )
         source = "host kernels"
         args.device = args.device or "host"
         args.out = args.out or str(host_profile_path())
@@ -58,7 +70,9 @@ def run(args: argparse.Namespace) -> int:
             raise UserError("the profile is TOML", where=str(args.out))
     else:
         if not args.measurements or not args.device or not args.out:
-            raise UserError("give MEASUREMENTS.csv, --device and --out (or --host)", where="calibrate")
+            raise UserError(
+                "give MEASUREMENTS.csv, --device and --out (or --host)", where="calibrate"
+            )
         rows = read_measurements(args.measurements)
         source = args.measurements
         fits = fit_models(rows, where=args.measurements)
@@ -78,8 +92,10 @@ def run(args: argparse.Namespace) -> int:
         terms = " + ".join(f"{b:.4g}·{k}" for k, b in f.model.coef.items())
         w(
             f"{task + '.' + proc:18s} {f.n_rows:5d} {f.r2:8.4f} {f.rmse_ms:9.4g} {f.max_abs_residual_ms:13.4g}  "
-            f"t = {f.model.a_ms:.4g}" + (f" + {terms}" if terms else "")
-            + (f"  (held at 0: {', '.join(f.clamped)})" if f.clamped else "") + "\n"
+            f"t = {f.model.a_ms:.4g}"
+            + (f" + {terms}" if terms else "")
+            + (f"  (held at 0: {', '.join(f.clamped)})" if f.clamped else "")
+            + "\n"
         )
     w(f"wrote {out}\n")
     return 0

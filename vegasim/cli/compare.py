@@ -18,28 +18,61 @@ HELP = "run policies × devices on a scenario and write a comparison report"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", help="scenario file, or a shipped scenario's name (quickstart, kitchen, court)")
-    p.add_argument("--policies", required=True, help="comma-separated policy names, e.g. vega,random,all")
+    p.add_argument(
+        "scenario", help="scenario file, or a shipped scenario's name (quickstart, kitchen, court)"
+    )
+    p.add_argument(
+        "--policies", required=True, help="comma-separated policy names, e.g. vega,random,all"
+    )
     p.add_argument("--devices", help="comma-separated device profiles; none given: the scenario's")
-    p.add_argument("--configs", help="comma-separated processor configurations, e.g. cpu,cpu+gpu,cpu+gpu+npu "
-                   "; none given: the scenario's")
-    p.add_argument("--seeds", type=int, default=1, help="replicates of the run with seeds s, s+1, … (s: the scenario's seed) "
-                   "on one stream (scene.seed and encoder.seed stay fixed)")
-    p.add_argument("--traces", help="comma-separated viewpoint traces (CSV files, or orbit/walk/seated) "
-                   "as further replicates; none given: the scenario's")
+    p.add_argument(
+        "--configs",
+        help="comma-separated processor configurations, e.g. cpu,cpu+gpu,cpu+gpu+npu "
+        "; none given: the scenario's",
+    )
+    p.add_argument(
+        "--seeds",
+        type=int,
+        default=1,
+        help="replicates of the run with seeds s, s+1, … (s: the scenario's seed) "
+        "on one stream (scene.seed and encoder.seed stay fixed)",
+    )
+    p.add_argument(
+        "--traces",
+        help="comma-separated viewpoint traces (CSV files, or orbit/walk/seated) "
+        "as further replicates; none given: the scenario's",
+    )
     p.add_argument("--frames", type=int, help="use the first N video frames")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a scenario key for every run (repeatable)")
-    p.add_argument("--show-frames", help="comma-separated video frames for the image grid "
-                   "; none given: two, at 40%% and 80%% of the video")
-    p.add_argument("--reference", help="policy the report's PSNR gaps are taken from (none given: vega, else the "
-                   "first policy)")
-    p.add_argument("--gantt-frames", type=int, default=4, help="frames per policy in the timeline chart")
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scenario key for every run (repeatable)",
+    )
+    p.add_argument(
+        "--show-frames",
+        help="comma-separated video frames for the image grid "
+        "; none given: two, at 40%% and 80%% of the video",
+    )
+    p.add_argument(
+        "--reference",
+        help="policy the report's PSNR gaps are taken from (none given: vega, else the "
+        "first policy)",
+    )
+    p.add_argument(
+        "--gantt-frames", type=int, default=4, help="frames per policy in the timeline chart"
+    )
     p.add_argument("--no-render", action="store_true", help="timeline only: no images or quality")
     p.add_argument("--force", action="store_true", help="rerun every cell even when its run exists")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--out", required=True, help="output folder (report.html, report.md, figures/, runs/): "
-                   "empty, or an earlier report's; a folder holding anything else is refused")
+    p.add_argument(
+        "--out",
+        required=True,
+        help="output folder (report.html, report.md, figures/, runs/): "
+        "empty, or an earlier report's; a folder holding anything else is refused",
+    )
 
 
 def _list(text: str | None) -> list[str]:
@@ -54,7 +87,9 @@ def parse_frames(text: str | None, where: str) -> list[int] | None:
     try:
         return [int(x) for x in text.split(",") if x.strip()]
     except ValueError:
-        raise UserError(f"expected comma-separated frame numbers, got {text!r}", where=where) from None
+        raise UserError(
+            f"expected comma-separated frame numbers, got {text!r}", where=where
+        ) from None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -69,12 +104,25 @@ def run(args: argparse.Namespace) -> int:
         overrides["scene.frames"] = args.frames
     if args.gantt_frames < 1:
         raise UserError("must be at least 1", where="--gantt-frames")
-    res = compare(args.scenario, args.out, policies=[args.policies], devices=_list(args.devices),
-                  configs=_list(args.configs), seeds=args.seeds, traces=_list(args.traces), overrides=overrides,
-                  show_frames=parse_frames(args.show_frames, "--show-frames"), gantt_frames=args.gantt_frames,
-                  progress=not args.no_progress and sys.stderr.isatty(), force=args.force,
-                  render=not args.no_render, reference=args.reference)
+    res = compare(
+        args.scenario,
+        args.out,
+        policies=[args.policies],
+        devices=_list(args.devices),
+        configs=_list(args.configs),
+        seeds=args.seeds,
+        traces=_list(args.traces),
+        overrides=overrides,
+        show_frames=parse_frames(args.show_frames, "--show-frames"),
+        gantt_frames=args.gantt_frames,
+        progress=not args.no_progress and sys.stderr.isatty(),
+        force=args.force,
+        render=not args.no_render,
+        reference=args.reference,
+    )
     w = sys.stdout.write
-    w(f"{res.ran} run(s) simulated, {res.reused} reused, {len(res.figures)} figures in {res.seconds:.1f} s\n")
+    w(
+        f"{res.ran} run(s) simulated, {res.reused} reused, {len(res.figures)} figures in {res.seconds:.1f} s\n"
+    )
     w(f"report: {res.html}\n        {res.markdown}\n")
     return 0

@@ -19,10 +19,18 @@ DEVICE = "galaxy-s24"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--out", default="runs/demo", help="output folder (empty, or an earlier report's)")
+    p.add_argument(
+        "--out", default="runs/demo", help="output folder (empty, or an earlier report's)"
+    )
     p.add_argument("--frames", type=int, help="use the first N video frames (none given: all 90)")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a scenario key, e.g. --set scene.scale=0.25 (repeatable)")
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scenario key, e.g. --set scene.scale=0.25 (repeatable)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -37,12 +45,20 @@ def run(args: argparse.Namespace) -> int:
             raise UserError("must be a positive number of frames", where="--frames")
         overrides["scene.frames"] = args.frames
     w = sys.stdout.write
-    w(f"vegasim demo: quickstart, policies {', '.join(POLICIES)} on {DEVICE}\n"
-      "  (the first time, encoding the stream and compiling kernels takes several minutes)\n")
+    w(
+        f"vegasim demo: quickstart, policies {', '.join(POLICIES)} on {DEVICE}\n"
+        "  (the first time, encoding the stream and compiling kernels takes several minutes)\n"
+    )
     sys.stdout.flush()
     t0 = time.perf_counter()
-    res = compare("quickstart", args.out, policies=list(POLICIES), devices=[DEVICE], overrides=overrides,
-                  progress=not args.no_progress and sys.stderr.isatty())
+    res = compare(
+        "quickstart",
+        args.out,
+        policies=list(POLICIES),
+        devices=[DEVICE],
+        overrides=overrides,
+        progress=not args.no_progress and sys.stderr.isatty(),
+    )
     w(f"{res.ran} run(s) simulated, {res.reused} reused, in {time.perf_counter() - t0:.0f} s\n")
     w(f"open the report: {res.html}\n  (Markdown with PNGs: {res.markdown})\n")
     return 0

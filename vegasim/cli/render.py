@@ -24,7 +24,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--index", type=int, default=0, help="camera entry to render")
     p.add_argument("--out", required=True, help="output path without extension")
     p.add_argument("--background", default="0,0,0", help="background RGB as r,g,b in [0, 1]")
-    p.add_argument("--backend", choices=["fast", "torch", "oracle"], default="fast", help="renderer backend")
+    p.add_argument(
+        "--backend", choices=["fast", "torch", "oracle"], default="fast", help="renderer backend"
+    )
 
 
 def parse_background(text: str) -> tuple[float, float, float]:
@@ -37,7 +39,9 @@ def parse_background(text: str) -> tuple[float, float, float]:
     except ValueError:
         vals = ()
     if len(vals) != 3 or not all(math.isfinite(v) for v in vals):
-        raise UserError(f"expected three numbers r,g,b (e.g. 1,1,1), got {text!r}", where="--background")
+        raise UserError(
+            f"expected three numbers r,g,b (e.g. 1,1,1), got {text!r}", where="--background"
+        )
     return vals  # type: ignore[return-value]
 
 
@@ -54,7 +58,9 @@ def run(args: argparse.Namespace) -> int:
     if not cams:
         raise UserError("no cameras in the file", where=str(args.cameras))
     if not 0 <= args.index < len(cams):
-        raise UserError(f"camera index {args.index} out of range 0..{len(cams) - 1}", where=str(args.cameras))
+        raise UserError(
+            f"camera index {args.index} out of range 0..{len(cams) - 1}", where=str(args.cameras)
+        )
     gaussians = read_ply(args.ply)
     out = render(gaussians, cams[args.index], background=bg, backend=args.backend)
     stem = Path(args.out)

@@ -21,7 +21,13 @@ HELP = "check or show scenario files"
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("action", choices=["check", "show", "keys"], help="what to do")
     p.add_argument("files", nargs="*", help="scenario files or shipped scenario names")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a key (repeatable)")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a key (repeatable)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -43,7 +49,9 @@ def run(args: argparse.Namespace) -> int:
         s = load_scenario(f, overrides)
         if args.action == "check":
             est = check_scenario(s)
-            w(f"{f}: ok ({s.name}, scene {s.scene.source}:{s.scene.preset if s.scene.source == 'preset' else s.scene.path}, hash {s.content_hash()})\n")
+            w(
+                f"{f}: ok ({s.name}, scene {s.scene.source}:{s.scene.preset if s.scene.source == 'preset' else s.scene.path}, hash {s.content_hash()})\n"
+            )
             w(f"  {est.line()}\n")
         else:
             w(f"# {f}, resolved (content hash {s.content_hash()})\n")

@@ -42,8 +42,14 @@ def run(args: argparse.Namespace) -> int:
         return 2
     if args.action == "verify":
         total = sum(g.nbytes for g in m.govs)
-        digest = "manifest digest verified" if r.digest_verified else f"format {m.version}: the manifest has no digest"
-        sys.stdout.write(f"{args.stream}: ok ({len(m.govs)} chunks, {total:,} bytes, sha256 verified; {digest})\n")
+        digest = (
+            "manifest digest verified"
+            if r.digest_verified
+            else f"format {m.version}: the manifest has no digest"
+        )
+        sys.stdout.write(
+            f"{args.stream}: ok ({len(m.govs)} chunks, {total:,} bytes, sha256 verified; {digest})\n"
+        )
         return 0
     if args.json:
         out = {

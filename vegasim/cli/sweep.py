@@ -27,27 +27,67 @@ MAX_EXIT = 100
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", help="scenario file, or a shipped scenario's name (quickstart, kitchen, court)")
-    p.add_argument("--grid", dest="axes", action="append", default=[], metavar="KEY=V1,V2,...",
-                   help="an axis: a scenario key and its values (repeatable; the grid is their product)")
-    p.add_argument("--grid-file", metavar="GRID.toml", help="axes, zipped axes, fixed keys and seeds from a file")
-    p.add_argument("--seeds", type=int, help="replicates of every cell with seeds s, s+1, ... (s: the scenario's "
-                   "seed); none given: the grid file's, else 1")
-    p.add_argument("--vary-seeds", choices=("run", "stream", "scene"), help="what --seeds varies: the run alone "
-                   "(replicates on one stream), the stream too (an encode per seed) or the scene as well; none "
-                   "given: the grid file's, else run")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a scenario key for every run (repeatable)")
+    p.add_argument(
+        "scenario", help="scenario file, or a shipped scenario's name (quickstart, kitchen, court)"
+    )
+    p.add_argument(
+        "--grid",
+        dest="axes",
+        action="append",
+        default=[],
+        metavar="KEY=V1,V2,...",
+        help="an axis: a scenario key and its values (repeatable; the grid is their product)",
+    )
+    p.add_argument(
+        "--grid-file",
+        metavar="GRID.toml",
+        help="axes, zipped axes, fixed keys and seeds from a file",
+    )
+    p.add_argument(
+        "--seeds",
+        type=int,
+        help="replicates of every cell with seeds s, s+1, ... (s: the scenario's "
+        "seed); none given: the grid file's, else 1",
+    )
+    p.add_argument(
+        "--vary-seeds",
+        choices=("run", "stream", "scene"),
+        help="what --seeds varies: the run alone "
+        "(replicates on one stream), the stream too (an encode per seed) or the scene as well; none "
+        "given: the grid file's, else run",
+    )
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scenario key for every run (repeatable)",
+    )
     p.add_argument("--frames", type=int, help="use the first N video frames")
     p.add_argument("--no-render", action="store_true", help="timeline only: no images or quality")
-    p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="an existing Dask scheduler (none given: a local "
-                   "cluster)")
-    p.add_argument("--workers", type=int, help="worker processes of the local cluster (none given: one per core)")
-    p.add_argument("--in-process", action="store_true", help="run every task in this process, one after another, "
-                   "without Dask")
-    p.add_argument("--force", action="store_true", help="rerun every cell even when its run is finished")
+    p.add_argument(
+        "--scheduler",
+        metavar="tcp://HOST:PORT",
+        help="an existing Dask scheduler (none given: a local cluster)",
+    )
+    p.add_argument(
+        "--workers",
+        type=int,
+        help="worker processes of the local cluster (none given: one per core)",
+    )
+    p.add_argument(
+        "--in-process",
+        action="store_true",
+        help="run every task in this process, one after another, without Dask",
+    )
+    p.add_argument(
+        "--force", action="store_true", help="rerun every cell even when its run is finished"
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--out", required=True, help="output folder (runs/, results.parquet, results.csv)")
+    p.add_argument(
+        "--out", required=True, help="output folder (runs/, results.parquet, results.csv)"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -61,7 +101,10 @@ def run(args: argparse.Namespace) -> int:
             raise UserError("must be a positive number of frames", where="--frames")
         overrides["scene.frames"] = args.frames
     if not args.axes and not args.grid_file and not args.seeds:
-        raise UserError("give at least one --grid KEY=V1,V2,..., a --grid-file or --seeds", where="vegasim sweep")
+        raise UserError(
+            "give at least one --grid KEY=V1,V2,..., a --grid-file or --seeds",
+            where="vegasim sweep",
+        )
     axes = [parse_axis(a) for a in args.axes]
     w = sys.stdout.write
 
@@ -69,18 +112,33 @@ def run(args: argparse.Namespace) -> int:
         w(f"running on {what}\n")
         sys.stdout.flush()
 
-    res = sweep(args.scenario, args.out, axes=axes, grid_file=args.grid_file, seeds=args.seeds,
-                vary_seeds=args.vary_seeds, overrides=overrides,
-                scheduler=args.scheduler, workers=args.workers, in_process=args.in_process,
-                render=not args.no_render, force=args.force,
-                progress=not args.no_progress and sys.stderr.isatty(), on_start=started)
-    w(f"{len(res.table)} cell(s): {res.ran} run now, {res.reused} reused, {res.failed} failed; "
-      f"{res.streams} stream task(s); {res.seconds:.1f} s\n")
+    res = sweep(
+        args.scenario,
+        args.out,
+        axes=axes,
+        grid_file=args.grid_file,
+        seeds=args.seeds,
+        vary_seeds=args.vary_seeds,
+        overrides=overrides,
+        scheduler=args.scheduler,
+        workers=args.workers,
+        in_process=args.in_process,
+        render=not args.no_render,
+        force=args.force,
+        progress=not args.no_progress and sys.stderr.isatty(),
+        on_start=started,
+    )
+    w(
+        f"{len(res.table)} cell(s): {res.ran} run now, {res.reused} reused, {res.failed} failed; "
+        f"{res.streams} stream task(s); {res.seconds:.1f} s\n"
+    )
     w(f"results: {res.parquet}\n         {res.csv}\n")
     if res.failed:
         bad = res.table[res.table.status != "ok"]
         for cell, err in zip(bad.cell.head(5), bad.error.head(5)):
             sys.stderr.write(f"vegasim sweep: failed: {cell}: {err}\n")
         if res.failed > 5:
-            sys.stderr.write(f"vegasim sweep: ... and {res.failed - 5} more (results.csv, DIR/failed/)\n")
+            sys.stderr.write(
+                f"vegasim sweep: ... and {res.failed - 5} more (results.csv, DIR/failed/)\n"
+            )
     return min(res.failed, MAX_EXIT)

@@ -22,14 +22,31 @@ HELP = "draw a run's frame in 3D (boxes by state, frustum, trajectory), animate 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("run_dir", help="a run directory (vegasim run / compare output)")
-    p.add_argument("--frame", type=int, help="shown frame (none given: the slowest missed frame, else the middle one)")
-    p.add_argument("--out", help="PNG to write (none given: RUN_DIR/viz-frameNNNNN.png or RUN_DIR/timeline-frameNNNNN.png)")
-    p.add_argument("--timeline", action="store_true", help="processor lanes × time around the frame, and why it "
-                   "missed its deadline, instead of the 3D view")
+    p.add_argument(
+        "--frame",
+        type=int,
+        help="shown frame (none given: the slowest missed frame, else the middle one)",
+    )
+    p.add_argument(
+        "--out",
+        help="PNG to write (none given: RUN_DIR/viz-frameNNNNN.png or RUN_DIR/timeline-frameNNNNN.png)",
+    )
+    p.add_argument(
+        "--timeline",
+        action="store_true",
+        help="processor lanes × time around the frame, and why it "
+        "missed its deadline, instead of the 3D view",
+    )
     p.add_argument("--context", type=int, default=1, help="frames either side in the timeline")
-    p.add_argument("--animate", metavar="OUT.mp4|OUT.gif", help="write an animation of the 3D view instead")
-    p.add_argument("--range", dest="frame_range", metavar="A:B", help="shown frames A..B (inclusive) to animate "
-                   "(none given: all)")
+    p.add_argument(
+        "--animate", metavar="OUT.mp4|OUT.gif", help="write an animation of the 3D view instead"
+    )
+    p.add_argument(
+        "--range",
+        dest="frame_range",
+        metavar="A:B",
+        help="shown frames A..B (inclusive) to animate (none given: all)",
+    )
     p.add_argument("--fps", type=float, default=10.0, help="animation frame rate")
     p.add_argument("--size", help="image size WxH (none given: 1280x720, 960x540 for animations)")
 
@@ -79,8 +96,10 @@ def run(args: argparse.Namespace) -> int:
         r = load_run(run_dir, need=("summary.json", "frames.csv", "objects.csv", "trace.json"))
         check_tables(r)
         if args.frame is not None and args.frame not in set(r.frames["frame"]):
-            raise UserError(f"frame {args.frame} was not shown (frames 0..{int(r.frames['frame'].max())})",
-                            where="--frame")
+            raise UserError(
+                f"frame {args.frame} was not shown (frames 0..{int(r.frames['frame'].max())})",
+                where="--frame",
+            )
         fig, k = fig_frame_timeline(r, args.frame, context=max(0, args.context))
         out = Path(args.out) if args.out else run_dir / f"timeline-frame{k:05d}.png"
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -100,8 +119,14 @@ def run(args: argparse.Namespace) -> int:
 
             bar = tqdm(total=len(ks or view.frame_ids()), unit="frame", desc="animate")
         try:
-            out = animate(run_dir, args.animate, ks, size=_size(args.size, (960, 540)), fps=args.fps,
-                          progress=bar.update if bar else None)
+            out = animate(
+                run_dir,
+                args.animate,
+                ks,
+                size=_size(args.size, (960, 540)),
+                fps=args.fps,
+                progress=bar.update if bar else None,
+            )
         finally:
             if bar is not None:
                 bar.close()

@@ -44,8 +44,9 @@ class AblationResult:
     streams: dict[str, Path]
 
 
-def run_ablation(scenario: Any, *, out: str | Path | None = None, force: bool = False,
-                 progress: bool = True) -> AblationResult:
+def run_ablation(
+    scenario: Any, *, out: str | Path | None = None, force: bool = False, progress: bool = True
+) -> AblationResult:
     """Encode every rung (cached like any stream) and write the table (markdown + JSON) to
     ``out`` (with copies of the streams in ``out/<codec>``) or to the cache."""
     from .encoder import encode_scenario
@@ -62,19 +63,28 @@ def run_ablation(scenario: Any, *, out: str | Path | None = None, force: bool = 
     if out is not None:
         folder = outdir.prepare(out, outdir.ABLATION)
         streams = {}
-        for codec, r in results.items():
-            streams[codec] = encode_scenario(scenario, codec=codec, out=folder / codec, progress=False).path
+        for codec, _r in results.items():
+            streams[codec] = encode_scenario(
+                scenario, codec=codec, out=folder / codec, progress=False
+            ).path
     else:
         blob = json.dumps({c: r.summary["cache_key"] for c, r in results.items()}, sort_keys=True)
-        folder = cache_dir("streams") / f"ablation-{vega.manifest.scene['name']}-{hashlib.sha256(blob.encode()).hexdigest()[:12]}"
+        folder = (
+            cache_dir("streams")
+            / f"ablation-{vega.manifest.scene['name']}-{hashlib.sha256(blob.encode()).hexdigest()[:12]}"
+        )
         folder.mkdir(parents=True, exist_ok=True)
         streams = {c: r.path for c, r in results.items()}
     table = _table(results)
     md = _markdown(table, vega.manifest)
     mdp, jp = folder / "ablation.md", folder / "ablation.json"
     outdir.write_file(mdp, md, what="ablation table")
-    outdir.write_file(jp, json.dumps({"rows": table, "streams": {c: str(p) for c, p in streams.items()}}, indent=1)
-                      + "\n", what="ablation table")
+    outdir.write_file(
+        jp,
+        json.dumps({"rows": table, "streams": {c: str(p) for c, p in streams.items()}}, indent=1)
+        + "\n",
+        what="ablation table",
+    )
     return AblationResult(table, md, mdp, jp, streams)
 
 
@@ -94,7 +104,9 @@ def _table(results: dict[str, Any]) -> list[dict[str, Any]]:
             "psnr_mean_db": s["encoder_psnr_mean"],
             "psnr_min_db": s["encoder_psnr_min"],
             "ssim_mean": s["encoder_ssim_mean"],
-            "size_change_vs_previous": None if prev is None or codec == "base" else s["bytes_per_frame_mean"] / prev - 1,
+            "size_change_vs_previous": None
+            if prev is None or codec == "base"
+            else s["bytes_per_frame_mean"] / prev - 1,
             "psnr_vs_base_db": s["encoder_psnr_mean"] - base["encoder_psnr_mean"],
         }
         rows.append(row)
@@ -104,14 +116,22 @@ def _table(results: dict[str, Any]) -> list[dict[str, Any]]:
 
 
 def _markdown(rows: list[dict[str, Any]], m: Any) -> str:
-    head = (f"Ablation ladder (paper Fig. 11) on `{m.scene['name']}`: {m.n_frames} frames, "
-            f"{len(m.objects)} objects, {m.n_gaussians:,} Gaussians; every rung with Vega's GOVs "
-            f"(key frames {', '.join(str(g.key_frame) for g in m.govs)}). PSNR/SSIM: encoder only, "
-            "against the uncompressed Gaussians.\n\n")
-    lines = ["| rung | MB/frame | key MB | residual MB | compression | size vs prev. | PSNR mean (min) dB | SSIM | dB vs Base |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    head = (
+        f"Ablation ladder (paper Fig. 11) on `{m.scene['name']}`: {m.n_frames} frames, "
+        f"{len(m.objects)} objects, {m.n_gaussians:,} Gaussians; every rung with Vega's GOVs "
+        f"(key frames {', '.join(str(g.key_frame) for g in m.govs)}). PSNR/SSIM: encoder only, "
+        "against the uncompressed Gaussians.\n\n"
+    )
+    lines = [
+        "| rung | MB/frame | key MB | residual MB | compression | size vs prev. | PSNR mean (min) dB | SSIM | dB vs Base |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
     for r in rows:
-        ch = "" if r["size_change_vs_previous"] is None else f"{100 * r['size_change_vs_previous']:+.1f} %"
+        ch = (
+            ""
+            if r["size_change_vs_previous"] is None
+            else f"{100 * r['size_change_vs_previous']:+.1f} %"
+        )
         lines.append(
             f"| {r['rung']} | {r['bytes_per_frame'] / 1e6:.3f} | {r['bytes_per_key_frame'] / 1e6:.3f} | "
             f"{r['bytes_per_residual_frame'] / 1e6:.3f} | {100 * r['compression_rate']:.2f} % | {ch} | "

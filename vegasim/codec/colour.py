@@ -18,15 +18,17 @@ Public API (used by the encoder and the player)::
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from functools import cached_property
-from typing import Any, Literal, Mapping
+from typing import Any, Literal
 
 import numpy as np
 import torch
 
 from ..errors import UserError
-from . import hashgrid, mlp as mlpmod
+from . import hashgrid
+from . import mlp as mlpmod
 from .colour_train import (
     DirSampler,
     Progress,
@@ -69,7 +71,7 @@ class ColourSpec:
             raise ValueError("MLP input width must equal the grid's L*F")
 
     @classmethod
-    def from_config(cls, cfg: Any) -> "ColourSpec":
+    def from_config(cls, cfg: Any) -> ColourSpec:
         """From an :class:`vegasim.scenario.EncoderConfig` (its defaults are the paper's sizes)."""
         grid = dict(
             levels=cfg.levels,
@@ -107,7 +109,7 @@ class ColourSpec:
         return {"big": asdict(self.big), "tiny": asdict(self.tiny), "mlp": asdict(self.mlp)}
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> "ColourSpec":
+    def from_dict(cls, d: Mapping[str, Any]) -> ColourSpec:
         """Inverse of :meth:`to_dict`."""
         try:
             return cls(GridSpec(**d["big"]), GridSpec(**d["tiny"]), MLPSpec(**d["mlp"]))
@@ -143,7 +145,7 @@ class KeyColour:
         return out
 
     @classmethod
-    def from_tensors(cls, spec: ColourSpec, d: Mapping[str, np.ndarray]) -> "KeyColour":
+    def from_tensors(cls, spec: ColourSpec, d: Mapping[str, np.ndarray]) -> KeyColour:
         """Inverse of :meth:`tensors`, checked against ``spec``."""
         big = _check_array(d, "big_table", (spec.big.n_entries, spec.big.features), np.float16)
         mlp = {}
@@ -181,7 +183,7 @@ class ResidualColour:
         return {"tiny_table": self.tiny_table}
 
     @classmethod
-    def from_tensors(cls, spec: ColourSpec, d: Mapping[str, np.ndarray]) -> "ResidualColour":
+    def from_tensors(cls, spec: ColourSpec, d: Mapping[str, np.ndarray]) -> ResidualColour:
         """Inverse of :meth:`tensors`, checked against ``spec``."""
         shape = (spec.tiny.n_entries, spec.tiny.features)
         return cls(_check_array(d, "tiny_table", shape, np.float16))
@@ -217,7 +219,7 @@ def _inputs(positions: np.ndarray, sh: np.ndarray, weights) -> tuple[torch.Tenso
 
 
 def _embed_all(
-    spec: GridSpec, table: torch.Tensor, x01: torch.Tensor, backend: "Backend" = "numba"
+    spec: GridSpec, table: torch.Tensor, x01: torch.Tensor, backend: Backend = "numba"
 ) -> torch.Tensor:
     """Embeddings [N, L·F] of every point, in chunks, without autograd."""
     enc = _encoder(backend)

@@ -105,8 +105,14 @@ def _unit(v, lo, ext):
 def _gather(t, rr, w, f):
     """Sum over the 8 corners of weight x table[row, f]."""
     return (
-        w[0] * t[rr[0], f] + w[1] * t[rr[1], f] + w[2] * t[rr[2], f] + w[3] * t[rr[3], f]
-        + w[4] * t[rr[4], f] + w[5] * t[rr[5], f] + w[6] * t[rr[6], f] + w[7] * t[rr[7], f]
+        w[0] * t[rr[0], f]
+        + w[1] * t[rr[1], f]
+        + w[2] * t[rr[2], f]
+        + w[3] * t[rr[3], f]
+        + w[4] * t[rr[4], f]
+        + w[5] * t[rr[5], f]
+        + w[6] * t[rr[6], f]
+        + w[7] * t[rr[7], f]
     )
 
 

@@ -17,8 +17,8 @@ scene within the encoder's per-frame budget (docs/codec-colour.md).
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 import numpy as np
 import torch

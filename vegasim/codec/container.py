@@ -41,9 +41,10 @@ import json
 import os
 import shutil
 import uuid
+from collections.abc import Iterable, Mapping
 from functools import cached_property
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -84,6 +85,7 @@ __all__ = [
     "parse_manifest", "part_of", "sh_key", "sha256_bytes",
 ]  # fmt: skip
 
+
 # -- writing -------------------------------------------------------------------------------
 def sha256_bytes(blob: bytes) -> str:
     return hashlib.sha256(blob).hexdigest()
@@ -117,7 +119,7 @@ class StreamWriter:
         self.frames: list[FrameEntry] = []
         self._committed = False
 
-    def __enter__(self) -> "StreamWriter":
+    def __enter__(self) -> StreamWriter:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -300,8 +302,11 @@ class StreamReader:
         entry = self.manifest.govs[g]
         p, size = I.chunk_file(self.path, entry.chunk)
         if size != entry.nbytes:
-            raise UserError(f"size mismatch: {size:,} bytes, govs[{g}].nbytes says {entry.nbytes:,} "
-                            "(truncated, or not this stream's chunk)", where=str(p))
+            raise UserError(
+                f"size mismatch: {size:,} bytes, govs[{g}].nbytes says {entry.nbytes:,} "
+                "(truncated, or not this stream's chunk)",
+                where=str(p),
+            )
         return p, size
 
     def read_chunk_bytes(self, g: int) -> bytes:
@@ -363,7 +368,7 @@ class StreamReader:
         if bad:
             raise UserError(first_problem(bad))
 
-    def load_gov(self, g: int) -> "GovData":
+    def load_gov(self, g: int) -> GovData:
         """Read GOV ``g`` (checksum verified) into memory."""
         from safetensors.numpy import load
 
@@ -373,7 +378,9 @@ class StreamReader:
         try:
             tensors = load(blob)
         except Exception as e:  # safetensors raises its own error types
-            raise UserError(f"not a safetensors chunk ({e})", where=str(self.chunk_path(g))) from None
+            raise UserError(
+                f"not a safetensors chunk ({e})", where=str(self.chunk_path(g))
+            ) from None
         return GovData(self.manifest, self.manifest.govs[g], tensors, self)
 
 
@@ -383,7 +390,9 @@ def first_problem(bad: list[str]) -> str:
     return bad[0] + (f" (and {more} more bad chunk{'s' if more > 1 else ''})" if more else "")
 
 
-def verified_manifest(path: Path, cache_key: str | None = None, *, discard_damaged: bool = False) -> Manifest | None:
+def verified_manifest(
+    path: Path, cache_key: str | None = None, *, discard_damaged: bool = False
+) -> Manifest | None:
     """The manifest of the finished, intact stream at ``path`` (manifest and every chunk
     checked, :meth:`StreamReader.check`) whose summary records ``cache_key``; None when there
     is none, it is another entry, or it is damaged. A damaged one is deleted with one warning
@@ -433,7 +442,11 @@ class GovData:
     @property
     def _where(self) -> str:
         """The chunk, for error messages."""
-        return str(self._reader.chunk_path(self.index)) if self._reader is not None else self.entry.chunk
+        return (
+            str(self._reader.chunk_path(self.index))
+            if self._reader is not None
+            else self.entry.chunk
+        )
 
     @property
     def key_frame(self) -> int:
@@ -454,7 +467,9 @@ class GovData:
 
     def _check(self, frame: int, obj: int | None = None) -> None:
         if frame not in self.entry.frames:
-            raise KeyError(f"frame {frame} is not in GOV {self.index} (frames {self.frames[0]}..{self.frames[-1]})")
+            raise KeyError(
+                f"frame {frame} is not in GOV {self.index} (frames {self.frames[0]}..{self.frames[-1]})"
+            )
         if obj is not None and obj not in self.manifest.object_ids:
             raise KeyError(f"no object {obj} in this stream")
 
@@ -474,7 +489,9 @@ class GovData:
             raise UserError(f"tensor {name!r} holds values that are not finite", where=self._where)
         return v
 
-    def geometry(self, frame: int, obj: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def geometry(
+        self, frame: int, obj: int
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(means [n,3], quats [n,4], scales [n,3], opacities [n]) of ``obj`` at ``frame``,
         float32; what a residual frame does not store is the key frame's."""
         self._check(frame, obj)
@@ -518,7 +535,7 @@ class GovData:
         """The raw tensors of a frame's ``key`` or ``residual`` colour (None if absent)."""
         self._check(frame)
         pre = colour_prefix(frame, part)
-        d = {k[len(pre):]: v for k, v in self.tensors.items() if k.startswith(pre)}
+        d = {k[len(pre) :]: v for k, v in self.tensors.items() if k.startswith(pre)}
         return d or None
 
     @property

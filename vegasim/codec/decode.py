@@ -69,8 +69,10 @@ class ColourDecoder:
         self.table = np.ascontiguousarray(key.big_table, np.float32)  # [P, F], once per GOV
         self.big = spec.big.level_arrays()
         self.tiny = spec.tiny.level_arrays()
-        model = build_fp32(spec.mlp, key.mlp) if mlp == "fp32" else build_int8(
-            spec.mlp, key.mlp, key.act_range
+        model = (
+            build_fp32(spec.mlp, key.mlp)
+            if mlp == "fp32"
+            else build_int8(spec.mlp, key.mlp, key.act_range)
         )
         self.threads = threads or default_threads()
         self.net = OnnxMLP(model, self.threads)

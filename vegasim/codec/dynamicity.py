@@ -40,8 +40,9 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -83,10 +84,12 @@ class Dynamicity:
         return {o: float(d) for o, d in zip(self.object_ids, self.dyn)}
 
     @staticmethod
-    def static(object_ids: Sequence[int], method: str) -> "Dynamicity":
+    def static(object_ids: Sequence[int], method: str) -> Dynamicity:
         """Every object static (e.g. a GOV without residual frames)."""
         z = np.zeros(len(object_ids))
-        return Dynamicity(method, tuple(object_ids), {a: z for a in ATTRS}, {a: z for a in ATTRS}, z)
+        return Dynamicity(
+            method, tuple(object_ids), {a: z for a in ATTRS}, {a: z for a in ATTRS}, z
+        )
 
 
 def normalise(
@@ -108,7 +111,13 @@ def normalise(
         dyn = np.max([per[a] for a in used], axis=0)
     else:
         dyn = np.mean([per[a] for a in used], axis=0)
-    return Dynamicity(method, tuple(int(o) for o in object_ids), {a: np.asarray(raw[a], np.float64) for a in ATTRS}, per, dyn)
+    return Dynamicity(
+        method,
+        tuple(int(o) for o in object_ids),
+        {a: np.asarray(raw[a], np.float64) for a in ATTRS},
+        per,
+        dyn,
+    )
 
 
 def _object_means(values: np.ndarray, object_ids: np.ndarray, ids: Sequence[int]) -> np.ndarray:
@@ -116,14 +125,20 @@ def _object_means(values: np.ndarray, object_ids: np.ndarray, ids: Sequence[int]
     sums = np.zeros(len(ids))
     counts = np.zeros(len(ids))
     pos = {int(o): i for i, o in enumerate(ids)}
-    idx = np.array([pos[int(o)] for o in object_ids], np.int64) if len(object_ids) else np.zeros(0, np.int64)
+    idx = (
+        np.array([pos[int(o)] for o in object_ids], np.int64)
+        if len(object_ids)
+        else np.zeros(0, np.int64)
+    )
     np.add.at(sums, idx, values.astype(np.float64))
     np.add.at(counts, idx, 1.0)
     return np.divide(sums, counts, out=np.zeros_like(sums), where=counts > 0)
 
 
 # -- displacement ------------------------------------------------------------------------
-def displacement_dynamicity(key: Gaussians, frame: Gaussians, object_ids: Sequence[int]) -> Dynamicity:
+def displacement_dynamicity(
+    key: Gaussians, frame: Gaussians, object_ids: Sequence[int]
+) -> Dynamicity:
     """Dynamicity from the attributes' change between the key frame and ``frame`` (same
     Gaussians in the same order, as the scene contract guarantees)."""
     if key.n != frame.n or not np.array_equal(key.object_ids, frame.object_ids):
@@ -163,7 +178,9 @@ def ssim_torch(img: Any, ref: Any, *, size: int = 11, sigma: float = 1.5) -> Any
     import torch.nn.functional as F
 
     if img.shape != ref.shape or img.ndim != 3 or img.shape[2] != 3:
-        raise ValueError(f"expected two [H, W, 3] images, got {tuple(img.shape)} and {tuple(ref.shape)}")
+        raise ValueError(
+            f"expected two [H, W, 3] images, got {tuple(img.shape)} and {tuple(ref.shape)}"
+        )
     if img.shape[0] < size or img.shape[1] < size:
         raise ValueError(f"images must be at least {size}x{size} for SSIM")
     w1 = torch.as_tensor(gaussian_window(size, sigma), dtype=img.dtype)
@@ -240,16 +257,27 @@ def gradient_dynamicity(
     try:
         means = torch.tensor(key.means, dtype=torch.float32, requires_grad=True)
         quats = torch.tensor(key.quats, dtype=torch.float32, requires_grad=True)
-        log_s = torch.tensor(np.log(np.maximum(key.scales, SCALE_FLOOR)), dtype=torch.float32, requires_grad=True)
+        log_s = torch.tensor(
+            np.log(np.maximum(key.scales, SCALE_FLOOR)), dtype=torch.float32, requires_grad=True
+        )
         op = np.clip(key.opacities.astype(np.float64), 1e-6, 1 - 1e-6)
         logit_o = torch.tensor(np.log(op / (1 - op)), dtype=torch.float32, requires_grad=True)
         params = {"means": means, "quats": quats, "scales": log_s, "opacities": logit_o}
         sh = torch.tensor(key.sh, dtype=torch.float32)
-        lrs = {"means": LR["means"] * extent, "quats": LR["quats"], "scales": LR["scales"],
-               "opacities": LR["opacities"]}
-        tgt = [torch.from_numpy(np.clip(np.ascontiguousarray(t, np.float32), 0, 1)) for t in targets]
+        lrs = {
+            "means": LR["means"] * extent,
+            "quats": LR["quats"],
+            "scales": LR["scales"],
+            "opacities": LR["opacities"],
+        }
+        tgt = [
+            torch.from_numpy(np.clip(np.ascontiguousarray(t, np.float32), 0, 1)) for t in targets
+        ]
         used = sorted({k % len(cameras) for k in range(iters)})
-        if _max_mse_fast(key, [cameras[v] for v in used], [targets[v] for v in used], background) < NOISE_MSE:
+        if (
+            _max_mse_fast(key, [cameras[v] for v in used], [targets[v] for v in used], background)
+            < NOISE_MSE
+        ):
             log.info("dynamicity: the frame matches its key frame in every view: all static")
             return Dynamicity.static(object_ids, method)
         acc = {a: np.zeros(key.n) for a in ATTRS}
@@ -265,11 +293,21 @@ def gradient_dynamicity(
                 d = d / d.norm(dim=1, keepdim=True).clamp_min(1e-12)
                 colours = (eval_sh(sh, d) + 0.5).clamp_min(0.0)
                 offset = torch.zeros_like(colours, requires_grad=True)
-                raw = render(means, q, log_s.exp(), torch.sigmoid(logit_o), colours + offset, cameras[v], background)
+                raw = render(
+                    means,
+                    q,
+                    log_s.exp(),
+                    torch.sigmoid(logit_o),
+                    colours + offset,
+                    cameras[v],
+                    background,
+                )
                 (w,) = torch.autograd.grad(raw.sum(), [offset], retain_graph=True)
                 weight_v = w.detach().double().mean(dim=1).numpy()
             else:
-                raw = render(means, q, log_s.exp(), torch.sigmoid(logit_o), sh, cameras[v], background)
+                raw = render(
+                    means, q, log_s.exp(), torch.sigmoid(logit_o), sh, cameras[v], background
+                )
             loss = photometric_loss(raw.clamp(0.0, 1.0), tgt[v])
             loss.backward()
             with torch.no_grad():
@@ -278,7 +316,9 @@ def gradient_dynamicity(
                         continue
                     gn = p.grad.double().reshape(key.n, -1).norm(dim=1)
                     if per_pixel:
-                        acc[a] += np.where(weight_v > W_FLOOR, gn.numpy() / np.maximum(weight_v, W_FLOOR), 0.0)
+                        acc[a] += np.where(
+                            weight_v > W_FLOOR, gn.numpy() / np.maximum(weight_v, W_FLOOR), 0.0
+                        )
                     else:
                         acc[a] += gn.numpy()
                     # Globally normalised gradient step: the most wrong Gaussian moves by the
@@ -297,7 +337,10 @@ def gradient_dynamicity(
 
 
 def _max_mse_fast(
-    key: Gaussians, cameras: Sequence[Camera], targets: Sequence[np.ndarray], background: Sequence[float]
+    key: Gaussians,
+    cameras: Sequence[Camera],
+    targets: Sequence[np.ndarray],
+    background: Sequence[float],
 ) -> float:
     """Largest MSE over the views between the key frame (fast renderer) and the targets."""
     from ..render import render

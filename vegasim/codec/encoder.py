@@ -26,9 +26,10 @@ import logging
 import shutil
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -96,7 +97,9 @@ def _display(scenario: Any) -> list:
     return [r.width, r.height, list(r.background)]
 
 
-def stream_key(scenario: Any, scene: Any, codec: str, key_frames: Sequence[int] | None = None) -> str:
+def stream_key(
+    scenario: Any, scene: Any, codec: str, key_frames: Sequence[int] | None = None
+) -> str:
     """The cache key of a stream: a hash of everything that determines its bytes."""
     blob = json.dumps(
         {
@@ -140,7 +143,9 @@ def encode_scenario(
     from ..scene import build_scene
 
     if codec not in MODES:
-        raise UserError(f"unknown codec {codec!r} (expected one of {', '.join(MODES)})", where="--codec")
+        raise UserError(
+            f"unknown codec {codec!r} (expected one of {', '.join(MODES)})", where="--codec"
+        )
     if codec in ("base", "big", "tiny") and key_frames is None:
         # Ablation rungs always take Vega's GOVs, so that they differ from it only in coding.
         vega = encode_scenario(scenario, codec="vega", progress=progress)
@@ -154,7 +159,9 @@ def encode_scenario(
         m = _cached_ok(target, key)
         if m is not None:
             return EncodeResult(target, m, True, None)
-        raise UserError("exists and holds a different stream (use --force to replace it)", where=str(target))
+        raise UserError(
+            "exists and holds a different stream (use --force to replace it)", where=str(target)
+        )
     m = None if force else _cached_ok(cached, key, cache=True)
     timings = None
     was_cached = m is not None
@@ -182,10 +189,20 @@ def _bars(enabled: bool):
     from tqdm import tqdm
 
     def main(desc: str, total: int):
-        return tqdm(total=total, desc=desc, unit="frame", file=sys.stderr, dynamic_ncols=True, position=0)
+        return tqdm(
+            total=total, desc=desc, unit="frame", file=sys.stderr, dynamic_ncols=True, position=0
+        )
 
     def sub(desc: str, total: int):
-        return tqdm(total=total, desc=desc, unit="it", file=sys.stderr, dynamic_ncols=True, leave=False, position=1)
+        return tqdm(
+            total=total,
+            desc=desc,
+            unit="it",
+            file=sys.stderr,
+            dynamic_ncols=True,
+            leave=False,
+            position=1,
+        )
 
     return main, sub
 
@@ -215,11 +232,20 @@ def _encode(scenario, scene, codec, key, path, progress, key_frames) -> tuple[C.
         if bar is not None:
             bar.close()
         t_enc = time.perf_counter() - t_start
-        settings = {"encoder": cfg.model_dump(mode="json"), "codec": codec,
-                    "colour_spec": spec.to_dict() if spec is not None else None,
-                    "render": _display(scenario), "seed": scenario.encoder_seed}
-        scene_info = {"name": scene.name, "content_hash": scene.content_hash(), "fps": scene.fps,
-                      "n_frames": n, "sh_degree": int(coder.frame(0).sh_degree)}
+        settings = {
+            "encoder": cfg.model_dump(mode="json"),
+            "codec": codec,
+            "colour_spec": spec.to_dict() if spec is not None else None,
+            "render": _display(scenario),
+            "seed": scenario.encoder_seed,
+        }
+        scene_info = {
+            "name": scene.name,
+            "content_hash": scene.content_hash(),
+            "fps": scene.fps,
+            "n_frames": n,
+            "sh_degree": int(coder.frame(0).sh_degree),
+        }
         objects = [C.ObjectEntry(o.id, o.name, o.n_gaussians) for o in scene.objects]
 
         def manifest(summary: dict) -> dict:
@@ -267,7 +293,9 @@ def _plan(coder: GovCoder, n: int, cfg: Any, codec: str, key_frames: Sequence[in
     return plan_rd(n, coder, lam=cfg.rd_lambda, window=cfg.rd_window, max_len=cfg.gov_length)
 
 
-def _summary(m: C.Manifest, q: Any, plan: Plan, coder: GovCoder, cfg: Any, codec: str, key: str) -> dict:
+def _summary(
+    m: C.Manifest, q: Any, plan: Plan, coder: GovCoder, cfg: Any, codec: str, key: str
+) -> dict:
     s = summarise(m)
     s.update(q.stats())
     s["encoder_psnr_db"] = [round(x, 3) for x in q.psnr_db]
@@ -275,14 +303,22 @@ def _summary(m: C.Manifest, q: Any, plan: Plan, coder: GovCoder, cfg: Any, codec
     s["quality_cameras"] = q.cameras
     s["cache_key"] = key
     s["codec"] = codec
-    s["gov_planner"] = "given" if plan.decisions and plan.decisions[0].reason == "given" else (
-        "fixed" if codec == "3dgs" or cfg.gov == "fixed" else "rd")
+    s["gov_planner"] = (
+        "given"
+        if plan.decisions and plan.decisions[0].reason == "given"
+        else ("fixed" if codec == "3dgs" or cfg.gov == "fixed" else "rd")
+    )
     s["rd_lambda"] = cfg.rd_lambda
     s["rd_window"] = cfg.rd_window
     s["rd_costs"] = [
-        {"frame": d.frame, "kind": d.kind, "reason": d.reason,
-         "cost": round(d.cost, 1), "estimate": None if d.estimate is None else round(d.estimate, 1),
-         "c_key": None if d.c_key is None else round(d.c_key, 1)}
+        {
+            "frame": d.frame,
+            "kind": d.kind,
+            "reason": d.reason,
+            "cost": round(d.cost, 1),
+            "estimate": None if d.estimate is None else round(d.estimate, 1),
+            "c_key": None if d.c_key is None else round(d.c_key, 1),
+        }
         for d in plan.decisions
     ]
     s["distortion_sse"] = [t["distortion_sse"] for t in coder.timings]

@@ -42,8 +42,9 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -163,7 +164,9 @@ class GovCoder:
         self.ids = [o.id for o in scene.objects]
         self.counts = [o.n_gaussians for o in scene.objects]
         starts = np.concatenate([[0], np.cumsum(self.counts)]).astype(np.int64)
-        self.slices = {o: slice(int(a), int(b)) for o, a, b in zip(self.ids, starts[:-1], starts[1:])}
+        self.slices = {
+            o: slice(int(a), int(b)) for o, a, b in zip(self.ids, starts[:-1], starts[1:])
+        }
         self.boxes = np.zeros((scene.n_frames, len(self.ids), 2, 3), np.float32)
         self.gov: _Gov | None = None
         self.timings: list[dict[str, Any]] = []
@@ -182,7 +185,9 @@ class GovCoder:
         if g.n != sum(self.counts) or not np.array_equal(order, np.arange(g.n)):
             g = g.take(order)
         if g.n != sum(self.counts):
-            raise ValueError(f"frame {i} has {g.n} Gaussians, the scene's objects {sum(self.counts)}")
+            raise ValueError(
+                f"frame {i} has {g.n} Gaussians, the scene's objects {sum(self.counts)}"
+            )
         return g
 
     def _ground_truth(self, g: Gaussians, cams: Sequence[Camera]) -> list[np.ndarray]:
@@ -206,10 +211,8 @@ class GovCoder:
         gov.stored[i] = list(self.ids)
         t1 = time.perf_counter()
         if job.mode.colour == "hash":
-            from .colour import train_key
+            from .colour import colour_psnr, train_key
             from .decode import ColourDecoder
-
-            from .colour import colour_psnr
 
             # Every key frame after the first starts from the previous key's tables and, by
             # default, trains as long as the first: a shorter warm run leaves the objects that
@@ -226,8 +229,14 @@ class GovCoder:
             _close(bar)
             self._prev_key_colour = key
             fit = colour_psnr(job.spec, key, g.means, g.sh, max_points=KEY_EVAL_POINTS, seed=0)
-            self.key_quality.append({"frame": i, "iters": iters, "warm": warm is not None,
-                                     "colour_psnr_db": _finite(fit)})
+            self.key_quality.append(
+                {
+                    "frame": i,
+                    "iters": iters,
+                    "warm": warm is not None,
+                    "colour_psnr_db": _finite(fit),
+                }
+            )
             gov.key_colour = key
             for k, v in key.tensors().items():
                 gov.tensors[C.colour_prefix(i, "key") + k] = v
@@ -258,7 +267,12 @@ class GovCoder:
         gov.residuals.append(i)
         stored = list(gov.dynamic) if mode.filter else list(self.ids)
         quant = "none" if mode.store_all else cfg.quantize
-        rec = {a: np.array(v) for a, v in zip(C.ATTRS, (gov.key.means, gov.key.quats, gov.key.scales, gov.key.opacities))}
+        rec = {
+            a: np.array(v)
+            for a, v in zip(
+                C.ATTRS, (gov.key.means, gov.key.quats, gov.key.scales, gov.key.opacities)
+            )
+        }
         cur = dict(zip(C.ATTRS, (g.means, g.quats, g.scales, g.opacities)))
         # Without object filtering, a frame carries every object's copy of each attribute
         # that changed anywhere in the scene, as a per-frame model that moves every Gaussian
@@ -276,8 +290,14 @@ class GovCoder:
                     gov.tensors[name + suffix] = arr
                 dec = C.decode_attr(attr, enc[""], enc.get(".range"))
                 rec[attr][s] = dec.reshape(rec[attr][s].shape)
-        recon = Gaussians(rec["means"], rec["quats"], rec["scales"], rec["opacities"],
-                          g.sh if mode.colour == "sh" else gov.key.sh[:, :1], gov.key.object_ids)
+        recon = Gaussians(
+            rec["means"],
+            rec["quats"],
+            rec["scales"],
+            rec["opacities"],
+            g.sh if mode.colour == "sh" else gov.key.sh[:, :1],
+            gov.key.object_ids,
+        )
         t1 = time.perf_counter()
         emb, decoder, stored = self._residual_colour(gov, i, g, stored)
         gov.stored[i] = stored
@@ -285,7 +305,16 @@ class GovCoder:
         self._boxes(i, recon)
         d = self._distortion(i, g, recon, emb, decoder)
         r = self._rate(i)
-        self._log(i, "residual", t0, train_s=t2 - t1, dyn_s=dyn_s, distortion_s=time.perf_counter() - t2, r=r, d=d)
+        self._log(
+            i,
+            "residual",
+            t0,
+            train_s=t2 - t1,
+            dyn_s=dyn_s,
+            distortion_s=time.perf_counter() - t2,
+            r=r,
+            d=d,
+        )
         return FrameCost(r, d)
 
     def close(self) -> None:
@@ -293,7 +322,9 @@ class GovCoder:
         gov = self.gov
         if gov is None:
             return
-        dyn = gov.dyn if gov.dyn is not None else Dynamicity.static(self.ids, self.job.cfg.dynamicity)
+        dyn = (
+            gov.dyn if gov.dyn is not None else Dynamicity.static(self.ids, self.job.cfg.dynamicity)
+        )
         self.w.write_gov(
             gov.index, key_frame=gov.key_frame, residual_frames=gov.residuals,
             tensors=gov.tensors, stored_objects=gov.stored,
@@ -313,7 +344,9 @@ class GovCoder:
         method = "displacement" if job.mode.codec == "3dgs" else cfg.dynamicity
         if method in ("gradient", "gradient-pixel"):
             targets = self._ground_truth(g, job.rig.dyn)
-            bar = job.sub_bar(f"GOV {gov.index}: dynamicity", cfg.dyn_iters) if job.sub_bar else None
+            bar = (
+                job.sub_bar(f"GOV {gov.index}: dynamicity", cfg.dyn_iters) if job.sub_bar else None
+            )
             dyn = gradient_dynamicity(
                 gov.key, targets, job.rig.dyn, self.ids, iters=cfg.dyn_iters,
                 background=job.background, extent=job.extent, threads=self.threads,
@@ -326,16 +359,18 @@ class GovCoder:
         gov.dyn = dyn
         gov.dynamic = dyn.dynamic(cfg.dyn_threshold)
         other = disp if method != "displacement" else None
-        self.dyn_report.append({
-            "gov": gov.index,
-            "frame": gov.key_frame + len(gov.residuals) + 1,
-            "method": method,
-            "dyn": [round(float(x), 4) for x in dyn.dyn],
-            "dynamic": list(gov.dynamic),
-            "displacement_dyn": [round(float(x), 4) for x in disp.dyn],
-            "displacement_dynamic": list(disp.dynamic(cfg.dyn_threshold)),
-            "spearman": None if other is None else _finite(spearman(dyn.dyn, disp.dyn)),
-        })
+        self.dyn_report.append(
+            {
+                "gov": gov.index,
+                "frame": gov.key_frame + len(gov.residuals) + 1,
+                "method": method,
+                "dyn": [round(float(x), 4) for x in dyn.dyn],
+                "dynamic": list(gov.dynamic),
+                "displacement_dyn": [round(float(x), 4) for x in disp.dyn],
+                "displacement_dynamic": list(disp.dynamic(cfg.dyn_threshold)),
+                "spearman": None if other is None else _finite(spearman(dyn.dyn, disp.dyn)),
+            }
+        )
 
     def _residual_colour(
         self, gov: _Gov, i: int, g: Gaussians, stored: list[int]
@@ -391,7 +426,11 @@ class GovCoder:
         if not any(o in recoloured for o in domain):
             return gov.emb_key, gov.decoder, stored
         idx = self._indices(domain) if TINY_TRAINING == "domain" else np.arange(g.n)
-        bar = job.sub_bar(f"frame {i}: tiny hash ({len(recoloured)} recoloured)", cfg.residual_iters) if job.sub_bar else None
+        bar = (
+            job.sub_bar(f"frame {i}: tiny hash ({len(recoloured)} recoloured)", cfg.residual_iters)
+            if job.sub_bar
+            else None
+        )
         res = train_residual(
             job.spec, gov.key_colour, pos[idx], g.sh[idx], iters=cfg.residual_iters, lr=cfg.lr,
             batch=cfg.batch, seed=_seed(job.seed, i, 4), view_origins=job.rig.origins,
@@ -425,21 +464,29 @@ class GovCoder:
         from ..render.common import eval_sh
 
         s = self.slices[o]
-        pick = np.linspace(s.start, s.stop - 1, min(s.stop - s.start, HELPS_POINTS)).round().astype(np.int64)
+        pick = (
+            np.linspace(s.start, s.stop - 1, min(s.stop - s.start, HELPS_POINTS))
+            .round()
+            .astype(np.int64)
+        )
         with_tiny, key_only = emb_tiny[pick - s.start], gov.emb_key[pick]
         err_tiny = err_key = 0.0
         for cam in self.job.rig.rd:
             dirs = unit_dirs(gov.key.means[pick], cam.position)
-            truth = np.clip(eval_sh(g.sh[pick], unit_dirs(g.means[pick], cam.position)) + 0.5, 0.0, 1.0)
+            truth = np.clip(
+                eval_sh(g.sh[pick], unit_dirs(g.means[pick], cam.position)) + 0.5, 0.0, 1.0
+            )
 
-            def err(emb: np.ndarray) -> float:
+            def err(emb: np.ndarray, dirs: np.ndarray = dirs, truth: np.ndarray = truth) -> float:
                 return float(np.mean((np.clip(gov.decoder.mlp(emb, dirs), 0.0, 1.0) - truth) ** 2))
 
             err_tiny += err(with_tiny)
             err_key += err(key_only)
         return err_tiny < err_key
 
-    def _distortion(self, i: int, truth: Gaussians, recon: Gaussians, emb: np.ndarray | None, decoder: Any) -> float:
+    def _distortion(
+        self, i: int, truth: Gaussians, recon: Gaussians, emb: np.ndarray | None, decoder: Any
+    ) -> float:
         """D: 8-bit SSE of the reconstruction against the ground truth over the rd views."""
         from ..render import render
 
@@ -471,10 +518,17 @@ class GovCoder:
 
     def _log(self, i: int, kind: str, t0: float, *, r: float, d: float, **parts: float) -> None:
         cpu = time.process_time()
-        self.timings.append({"frame": i, "kind": kind, "seconds": round(time.perf_counter() - t0, 4),
-                             "cpu_s": round(cpu - self._cpu, 4),
-                             **{k: round(v, 4) for k, v in parts.items()},
-                             "rate_bytes": r, "distortion_sse": d})
+        self.timings.append(
+            {
+                "frame": i,
+                "kind": kind,
+                "seconds": round(time.perf_counter() - t0, 4),
+                "cpu_s": round(cpu - self._cpu, 4),
+                **{k: round(v, 4) for k, v in parts.items()},
+                "rate_bytes": r,
+                "distortion_sse": d,
+            }
+        )
         self._cpu = cpu
         bar = self.job.bar
         if bar is not None:
@@ -497,7 +551,9 @@ def _finite(x: float) -> float | None:
     return None if not np.isfinite(x) else round(float(x), 4)
 
 
-def key_report(key_quality: Sequence[dict[str, Any]], image_psnr: Sequence[float], key_iters: int) -> list[dict[str, Any]]:
+def key_report(
+    key_quality: Sequence[dict[str, Any]], image_psnr: Sequence[float], key_iters: int
+) -> list[dict[str, Any]]:
     """Each key frame's record (``frame``, training ``iters``, ``warm``, ``colour_psnr_db``:
     per-Gaussian colour PSNR on the same stride of 20,000 Gaussians and directions for every
     key) with its ``image_psnr_db`` (``image_psnr[frame]``, the encoder-only quality) and
@@ -520,15 +576,23 @@ def key_report(key_quality: Sequence[dict[str, Any]], image_psnr: Sequence[float
 
 def _key_reason(k: dict[str, Any], first: dict[str, Any], short: float, key_iters: int) -> str:
     """Why key frame ``k``'s image PSNR is ``short`` dB below the ``first`` key frame's."""
-    fit, fit0 = (math.inf if x is None else float(x) for x in (k["colour_psnr_db"], first["colour_psnr_db"]))
+    fit, fit0 = (
+        math.inf if x is None else float(x) for x in (k["colour_psnr_db"], first["colour_psnr_db"])
+    )
     dc = fit0 - fit if math.isfinite(fit0) else 0.0
     if dc > KEY_TOLERANCE_DB and k["iters"] < key_iters:
-        return (f"trained {k['iters']} warm steps, fewer than key_iters = {key_iters} "
-                f"(encoder.key_warm_iters): its colour fit is {dc:.2f} dB below the first key frame's")
+        return (
+            f"trained {k['iters']} warm steps, fewer than key_iters = {key_iters} "
+            f"(encoder.key_warm_iters): its colour fit is {dc:.2f} dB below the first key frame's"
+        )
     if dc > KEY_TOLERANCE_DB:
-        return (f"trained as long as the first key frame ({k['iters']} steps) and its colour fit "
-                f"is still {dc:.2f} dB below the first's: this frame's colours are harder to fit "
-                "in that many steps")
-    return (f"its colour fit is within {KEY_TOLERANCE_DB} dB of the first key frame's "
-            f"({fit:.2f} against {fit0:.2f} dB per Gaussian): the {short:.2f} dB are in what the "
-            "quality cameras see at this frame, not in the key colour")
+        return (
+            f"trained as long as the first key frame ({k['iters']} steps) and its colour fit "
+            f"is still {dc:.2f} dB below the first's: this frame's colours are harder to fit "
+            "in that many steps"
+        )
+    return (
+        f"its colour fit is within {KEY_TOLERANCE_DB} dB of the first key frame's "
+        f"({fit:.2f} against {fit0:.2f} dB per Gaussian): the {short:.2f} dB are in what the "
+        "quality cameras see at this frame, not in the key colour"
+    )

@@ -112,7 +112,7 @@ class GridSpec:
         """Stored size in bytes (fp16 entries)."""
         return self.n_params * 2
 
-    def same_levels(self, other: "GridSpec") -> bool:
+    def same_levels(self, other: GridSpec) -> bool:
         """Whether two grids share level structure (so their embeddings add elementwise)."""
         return (self.levels, self.features, self.resolutions) == (
             other.levels,

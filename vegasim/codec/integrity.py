@@ -29,9 +29,10 @@ import os
 import re
 import stat
 import struct
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping, NoReturn
+from typing import Any, NoReturn
 
 from ..errors import UserError
 from .manifest import ATTR_DIMS, ATTRS, DIGEST, FORMAT_NAME, MANIFEST, GovEntry, Manifest, part_of
@@ -66,7 +67,9 @@ def read_regular(path: Path, limit: int, what: str) -> bytes:
     if not stat.S_ISREG(st.st_mode):
         raise UserError(f"is not a regular file (a {what} must be one)", where=str(path))
     if st.st_size > limit:
-        raise UserError(f"{st.st_size:,} bytes: larger than any {what} ({limit:,} at most)", where=str(path))
+        raise UserError(
+            f"{st.st_size:,} bytes: larger than any {what} ({limit:,} at most)", where=str(path)
+        )
     try:
         with open(path, "rb") as f:
             return f.read(limit + 1)
@@ -104,8 +107,11 @@ def check_digest(root: Path, manifest_blob: bytes, version: int) -> bool:
     path = root / DIGEST
     if not path.exists() and not path.is_symlink():
         if version >= 2:
-            raise UserError(f"no {DIGEST}: the manifest's digest is missing (format {version} streams "
-                            "have one); re-encode or copy the whole stream folder", where=str(root))
+            raise UserError(
+                f"no {DIGEST}: the manifest's digest is missing (format {version} streams "
+                "have one); re-encode or copy the whole stream folder",
+                where=str(root),
+            )
         return False
     text = read_regular(path, 4096, "manifest digest")
     m = DIGEST_LINE.fullmatch(text)
@@ -113,8 +119,11 @@ def check_digest(root: Path, manifest_blob: bytes, version: int) -> bool:
         raise UserError(f"not a digest line ('<64 hex digits>  {MANIFEST}')", where=str(path))
     found = sha256_hex(manifest_blob)
     if m.group(1).decode() != found:
-        raise UserError(f"does not match {DIGEST} (sha256 {found}, recorded {m.group(1).decode()}): "
-                        "the manifest was edited or damaged; re-encode the stream", where=str(root / MANIFEST))
+        raise UserError(
+            f"does not match {DIGEST} (sha256 {found}, recorded {m.group(1).decode()}): "
+            "the manifest was edited or damaged; re-encode the stream",
+            where=str(root / MANIFEST),
+        )
     return True
 
 
@@ -132,7 +141,9 @@ def chunk_file(root: Path, name: str) -> tuple[Path, int]:
     except FileNotFoundError:
         raise UserError("chunk file missing", where=str(p)) from None
     except (OSError, RuntimeError) as e:  # RuntimeError: a symlink loop (resolve, Python < 3.13)
-        raise UserError(f"cannot read chunk ({getattr(e, 'strerror', None) or e})", where=str(p)) from None
+        raise UserError(
+            f"cannot read chunk ({getattr(e, 'strerror', None) or e})", where=str(p)
+        ) from None
     if not stat.S_ISREG(st.st_mode):
         raise UserError("not a regular file (a chunk must be one)", where=str(p))
     return p, st.st_size
@@ -160,7 +171,9 @@ def read_header(path: Path, size: int, where: str) -> bytes:
     return head
 
 
-def parse_header(blob: bytes, where: str, size: int | None = None) -> tuple[dict[str, TensorInfo], dict[str, str]]:
+def parse_header(
+    blob: bytes, where: str, size: int | None = None
+) -> tuple[dict[str, TensorInfo], dict[str, str]]:
     """(tensors, metadata) of a safetensors file, its layout checked: a bounded JSON header,
     known dtypes, sizes that match the shapes, data ranges that tile the data section exactly.
     ``blob`` is the whole file, or (with the file's ``size``) its first bytes through the
@@ -184,8 +197,13 @@ def parse_header(blob: bytes, where: str, size: int | None = None) -> tuple[dict
     tensors: dict[str, TensorInfo] = {}
     spans = []
     for name, t in head.items():
-        if not (isinstance(t, dict) and t.get("dtype") in DTYPES and isinstance(t.get("shape"), list)
-                and isinstance(t.get("data_offsets"), list) and len(t["data_offsets"]) == 2):
+        if not (
+            isinstance(t, dict)
+            and t.get("dtype") in DTYPES
+            and isinstance(t.get("shape"), list)
+            and isinstance(t.get("data_offsets"), list)
+            and len(t["data_offsets"]) == 2
+        ):
             raise UserError(f"tensor {name!r}: malformed header entry", where=where)
         shape = t["shape"]
         a, b = t["data_offsets"]
@@ -195,7 +213,9 @@ def parse_header(blob: bytes, where: str, size: int | None = None) -> tuple[dict
         for x in shape:
             count *= x
         if count * DTYPES[t["dtype"]] != b - a:
-            raise UserError(f"tensor {name!r}: {b - a} bytes for shape {shape} of {t['dtype']}", where=where)
+            raise UserError(
+                f"tensor {name!r}: {b - a} bytes for shape {shape} of {t['dtype']}", where=where
+            )
         tensors[name] = TensorInfo(t["dtype"], tuple(shape), b - a)
         spans.append((a, b))
     end = 0
@@ -219,11 +239,20 @@ def colour_shapes(spec: Any) -> dict[str, dict[str, tuple[str, tuple[int, ...]]]
     for i, (n_in, n_out) in enumerate(spec.mlp.shapes):
         key[f"mlp.w{i}"] = ("F32", (n_in, n_out))
         key[f"mlp.b{i}"] = ("F32", (n_out,))
-    return {"key": key, "residual": {"tiny_table": ("F16", (spec.tiny.n_entries, spec.tiny.features))}}
+    return {
+        "key": key,
+        "residual": {"tiny_table": ("F16", (spec.tiny.n_entries, spec.tiny.features))},
+    }
 
 
-def check_chunk(m: Manifest, g: GovEntry, tensors: Mapping[str, TensorInfo], meta: Mapping[str, str],
-                where: str, spec: Any = None) -> None:
+def check_chunk(
+    m: Manifest,
+    g: GovEntry,
+    tensors: Mapping[str, TensorInfo],
+    meta: Mapping[str, str],
+    where: str,
+    spec: Any = None,
+) -> None:
     """Check one GOV's chunk header against the manifest (module docstring, step 4).
     ``spec``: the stream's ColourSpec (``hash`` streams)."""
 
@@ -232,7 +261,9 @@ def check_chunk(m: Manifest, g: GovEntry, tensors: Mapping[str, TensorInfo], met
 
     want_meta = f"{FORMAT_NAME} {m.version} gov {g.index}"
     if meta.get("vegasim") != want_meta:
-        fail(f"chunk metadata says {meta.get('vegasim')!r}, expected {want_meta!r} (a chunk of another GOV or stream?)")
+        fail(
+            f"chunk metadata says {meta.get('vegasim')!r}, expected {want_meta!r} (a chunk of another GOV or stream?)"
+        )
     counts = {o.id: o.n_gaussians for o in m.objects}
     frames = set(g.frames)
     parts: dict[int, dict[str, int]] = {f: {} for f in g.frames}
@@ -249,7 +280,9 @@ def check_chunk(m: Manifest, g: GovEntry, tensors: Mapping[str, TensorInfo], met
         except ValueError:
             fail(f"tensor {name!r} is not a stream tensor name")
         if f not in frames:
-            fail(f"tensor {name!r}: frame {f} is not in GOV {g.index} (frames {g.frames[0]}..{g.frames[-1]})")
+            fail(
+                f"tensor {name!r}: frame {f} is not in GOV {g.index} (frames {g.frames[0]}..{g.frames[-1]})"
+            )
         parts[f][part] = parts[f].get(part, 0) + t.nbytes
         if (mg := GEOM.fullmatch(name)) is not None:
             o, attr, is_range = int(mg.group(2)), mg.group(3), mg.group(4) is not None
@@ -263,8 +296,10 @@ def check_chunk(m: Manifest, g: GovEntry, tensors: Mapping[str, TensorInfo], met
             n = counts[o]
             ok = t.shape in ((n,), (n, 1)) if attr == "opacities" else t.shape == (n, d)
             if t.dtype not in ("F32", "F16", "I16") or not ok:
-                fail(f"tensor {name!r}: {t.dtype} {list(t.shape)}, expected F32/F16/I16 "
-                     f"[{n}{', ' + str(d) if attr != 'opacities' else ''}] (object {o} has {n} Gaussians)")
+                fail(
+                    f"tensor {name!r}: {t.dtype} {list(t.shape)}, expected F32/F16/I16 "
+                    f"[{n}{', ' + str(d) if attr != 'opacities' else ''}] (object {o} has {n} Gaussians)"
+                )
             geom[(f, o, attr)] = t.dtype
         elif (ms := SH.fullmatch(name)) is not None:
             o = int(ms.group(2))
@@ -272,8 +307,16 @@ def check_chunk(m: Manifest, g: GovEntry, tensors: Mapping[str, TensorInfo], met
             if m.colour != "sh":
                 fail(f"tensor {name!r}: explicit SH in a {m.colour!r}-colour stream")
             n = counts[o]
-            if t.dtype != "F32" or len(t.shape) != 3 or t.shape[0] != n or t.shape[1] not in (1, 4, 9, 16) or t.shape[2] != 3:
-                fail(f"tensor {name!r}: {t.dtype} {list(t.shape)}, expected F32 [{n}, K, 3] with K in 1, 4, 9, 16")
+            if (
+                t.dtype != "F32"
+                or len(t.shape) != 3
+                or t.shape[0] != n
+                or t.shape[1] not in (1, 4, 9, 16)
+                or t.shape[2] != 3
+            ):
+                fail(
+                    f"tensor {name!r}: {t.dtype} {list(t.shape)}, expected F32 [{n}, K, 3] with K in 1, 4, 9, 16"
+                )
             sh.add((f, o))
         elif (mc := COLOUR.fullmatch(name)) is not None:
             which, sub = mc.group(2), mc.group(3)
@@ -281,16 +324,22 @@ def check_chunk(m: Manifest, g: GovEntry, tensors: Mapping[str, TensorInfo], met
                 fail(f"tensor {name!r}: colour tensors in a {m.colour!r}-colour stream")
             exp = shapes[which].get(sub)
             if exp is None:
-                fail(f"tensor {name!r}: not a {which} colour tensor (expected {', '.join(shapes[which])})")
+                fail(
+                    f"tensor {name!r}: not a {which} colour tensor (expected {', '.join(shapes[which])})"
+                )
             if (t.dtype, t.shape) != exp:
-                fail(f"tensor {name!r}: {t.dtype} {list(t.shape)}, expected {exp[0]} {list(exp[1])} "
-                     "(the stream's colour settings)")
+                fail(
+                    f"tensor {name!r}: {t.dtype} {list(t.shape)}, expected {exp[0]} {list(exp[1])} "
+                    "(the stream's colour settings)"
+                )
             colours.setdefault((f, which), set()).add(sub)
         else:
             fail(f"tensor {name!r} is not a stream tensor name")
     for (f, o, attr), dt in geom.items():
         if (dt == "I16") != ((f, o, attr) in ranges):
-            fail(f"tensor {name_of(f, o, attr)!r}: an int16 attribute needs its .range and only it has one")
+            fail(
+                f"tensor {name_of(f, o, attr)!r}: an int16 attribute needs its .range and only it has one"
+            )
     for key in ranges:
         if key not in geom:
             fail(f"tensor {name_of(*key)}.range without its attribute")
@@ -312,14 +361,18 @@ def check_chunk(m: Manifest, g: GovEntry, tensors: Mapping[str, TensorInfo], met
         want = m.frames[f].parts
         got = parts[f]
         if got != want:
-            fail(f"frame {f} holds {dict(sorted(got.items()))} bytes by part, frames[{f}].parts says {dict(sorted(want.items()))}")
+            fail(
+                f"frame {f} holds {dict(sorted(got.items()))} bytes by part, frames[{f}].parts says {dict(sorted(want.items()))}"
+            )
 
 
 def name_of(f: int, o: int, attr: str) -> str:
     return f"geom/{f}/{o}/{attr}"
 
 
-def _object(fail: Any, name: str, o: int, counts: Mapping[int, int], f: int, g: GovEntry, m: Manifest) -> None:
+def _object(
+    fail: Any, name: str, o: int, counts: Mapping[int, int], f: int, g: GovEntry, m: Manifest
+) -> None:
     if o not in counts:
         fail(f"tensor {name!r}: object {o} is not in the manifest's objects")
     if f != g.key_frame and o not in m.frames[f].stored_objects:

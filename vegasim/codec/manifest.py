@@ -13,8 +13,9 @@ from __future__ import annotations
 import json
 import math
 import re
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Mapping, NoReturn
+from typing import Any, NoReturn
 
 import numpy as np
 
@@ -259,7 +260,11 @@ def format_version(data: Any, where: str) -> int:
     if type(version) is not int or version not in SUPPORTED_VERSIONS:
         known = ", ".join(map(str, SUPPORTED_VERSIONS))
         if type(version) is not int:  # "1" or 1.0: the type is what is wrong, not the number
-            got = "no version key" if "version" not in data else f"{_kind(version)}, {json.dumps(version)}"
+            got = (
+                "no version key"
+                if "version" not in data
+                else f"{_kind(version)}, {json.dumps(version)}"
+            )
             raise UserError(f"version: expected an integer ({known}), got {got}", where=where)
         raise UserError(
             f"stream format version {version!r} is not supported (this vegasim reads {known}); "
@@ -280,7 +285,9 @@ def parse_manifest(data: Any, where: str) -> Manifest:
         raise UserError(f"codec: unknown codec {codec!r} (known: {', '.join(CODECS)})", where=where)
     colour = v.text(v.key(data, "colour", "colour"), "colour")
     if colour != CODEC_COLOUR[codec]:
-        v.fail("colour", f"{colour!r} does not fit codec {codec!r} (expected {CODEC_COLOUR[codec]!r})")
+        v.fail(
+            "colour", f"{colour!r} does not fit codec {codec!r} (expected {CODEC_COLOUR[codec]!r})"
+        )
     settings = v.mapping(v.key(data, "settings", "settings"), "settings")
     if colour == "hash" or "encoder" in settings:  # sh streams record theirs too (informational)
         colour_spec_from(settings, where)
@@ -297,10 +304,15 @@ def parse_manifest(data: Any, where: str) -> Manifest:
             for k, n in frames[f].parts.items():
                 total[k] = total.get(k, 0) + n
         if total != g.parts:
-            v.fail(f"govs[{g.index}].parts", f"{g.parts} is not the sum of its frames' parts {total}")
+            v.fail(
+                f"govs[{g.index}].parts", f"{g.parts} is not the sum of its frames' parts {total}"
+            )
         payload = sum(frames[f].nbytes for f in g.frames)
         if payload > g.nbytes:
-            v.fail(f"govs[{g.index}].nbytes", f"{g.nbytes} is less than its frames' {payload} bytes of tensor data")
+            v.fail(
+                f"govs[{g.index}].nbytes",
+                f"{g.nbytes} is less than its frames' {payload} bytes of tensor data",
+            )
     bboxes = _bboxes(v, v.key(data, "bboxes", "bboxes"), len(frames), len(objects))
     summary = v.mapping(data.get("summary") or {}, "summary")
     m = Manifest(
@@ -364,7 +376,10 @@ class _Checker:
         return x
 
     def ids(self, x: Any, path: str, known: set[int], lo: int = 0) -> tuple[int, ...]:
-        out = tuple(self.integer(o, f"{path}[{i}]", 0, MAX_ID) for i, o in enumerate(self.seq(x, path, lo, MAX_OBJECTS)))
+        out = tuple(
+            self.integer(o, f"{path}[{i}]", 0, MAX_ID)
+            for i, o in enumerate(self.seq(x, path, lo, MAX_OBJECTS))
+        )
         if len(set(out)) != len(out):
             self.fail(path, "lists an object twice")
         unknown = sorted(set(out) - known)
@@ -381,8 +396,15 @@ class _Checker:
 
 
 def _kind(x: Any) -> str:
-    return {bool: "a boolean", type(None): "null", str: "a string", list: "a list", dict: "an object",
-            int: "an integer", float: "a number"}.get(type(x), type(x).__name__)
+    return {
+        bool: "a boolean",
+        type(None): "null",
+        str: "a string",
+        list: "a list",
+        dict: "an object",
+        int: "an integer",
+        float: "a number",
+    }.get(type(x), type(x).__name__)
 
 
 def _objects(v: _Checker, raw: Any) -> tuple[ObjectEntry, ...]:
@@ -394,12 +416,16 @@ def _objects(v: _Checker, raw: Any) -> tuple[ObjectEntry, ...]:
         if out and oid <= out[-1].id:
             v.fail(f"{p}.id", f"{oid}: ids must be unique and ascending")
         name = v.text(v.key(o, "name", f"{p}.name"), f"{p}.name")
-        n = v.integer(v.key(o, "n_gaussians", f"{p}.n_gaussians"), f"{p}.n_gaussians", 0, MAX_GAUSSIANS)
+        n = v.integer(
+            v.key(o, "n_gaussians", f"{p}.n_gaussians"), f"{p}.n_gaussians", 0, MAX_GAUSSIANS
+        )
         out.append(ObjectEntry(oid, name, n))
     return tuple(out)
 
 
-def _govs(v: _Checker, raw: Any, n_frames: int, objects: tuple[ObjectEntry, ...]) -> tuple[GovEntry, ...]:
+def _govs(
+    v: _Checker, raw: Any, n_frames: int, objects: tuple[ObjectEntry, ...]
+) -> tuple[GovEntry, ...]:
     ids = {o.id for o in objects}
     out: list[GovEntry] = []
     chunks: set[str] = set()
@@ -411,8 +437,11 @@ def _govs(v: _Checker, raw: Any, n_frames: int, objects: tuple[ObjectEntry, ...]
             v.fail(f"{p}.index", f"expected {i} (GOVs in order)")
         chunk = v.text(v.key(g, "chunk", f"{p}.chunk"), f"{p}.chunk")
         if not CHUNK_NAME.fullmatch(chunk) or chunk in RESERVED:
-            v.fail(f"{p}.chunk", f"{chunk!r} is not a plain file name inside the stream "
-                   "(letters, digits, '_', '-', '.'; no path, no leading dot)")
+            v.fail(
+                f"{p}.chunk",
+                f"{chunk!r} is not a plain file name inside the stream "
+                "(letters, digits, '_', '-', '.'; no path, no leading dot)",
+            )
         if chunk in chunks:
             v.fail(f"{p}.chunk", f"{chunk!r} is named by another GOV too")
         chunks.add(chunk)
@@ -423,19 +452,29 @@ def _govs(v: _Checker, raw: Any, n_frames: int, objects: tuple[ObjectEntry, ...]
         key = v.integer(v.key(g, "key_frame", f"{p}.key_frame"), f"{p}.key_frame", 0, MAX_FRAMES)
         if key != start:
             v.fail(f"{p}.key_frame", f"{key}: expected {start} (GOVs cover the frames in order)")
-        res_raw = v.seq(v.key(g, "residual_frames", f"{p}.residual_frames"), f"{p}.residual_frames", 0, n_frames)
-        res = tuple(v.integer(x, f"{p}.residual_frames[{j}]", 0, MAX_FRAMES) for j, x in enumerate(res_raw))
+        res_raw = v.seq(
+            v.key(g, "residual_frames", f"{p}.residual_frames"), f"{p}.residual_frames", 0, n_frames
+        )
+        res = tuple(
+            v.integer(x, f"{p}.residual_frames[{j}]", 0, MAX_FRAMES) for j, x in enumerate(res_raw)
+        )
         if res != tuple(range(key + 1, key + 1 + len(res))):
-            v.fail(f"{p}.residual_frames", "must be the frames right after the key frame, ascending")
+            v.fail(
+                f"{p}.residual_frames", "must be the frames right after the key frame, ascending"
+            )
         start = key + 1 + len(res)
         if start > n_frames:
             v.fail(f"{p}.residual_frames", f"runs past the last frame ({n_frames - 1})")
         dyn_raw = v.key(g, "dynamicity", f"{p}.dynamicity")
         dyn = None
         if dyn_raw is not None:
-            dyn = tuple(v.number(x, f"{p}.dynamicity[{j}]", 0.0, 1.0)
-                        for j, x in enumerate(v.seq(dyn_raw, f"{p}.dynamicity", len(objects), len(objects))))
-        dynamic = v.ids(v.key(g, "dynamic_objects", f"{p}.dynamic_objects"), f"{p}.dynamic_objects", ids)
+            dyn = tuple(
+                v.number(x, f"{p}.dynamicity[{j}]", 0.0, 1.0)
+                for j, x in enumerate(v.seq(dyn_raw, f"{p}.dynamicity", len(objects), len(objects)))
+            )
+        dynamic = v.ids(
+            v.key(g, "dynamic_objects", f"{p}.dynamic_objects"), f"{p}.dynamic_objects", ids
+        )
         parts = v.parts(v.key(g, "parts", f"{p}.parts"), f"{p}.parts")
         out.append(GovEntry(i, chunk, sha, nbytes, key, res, dyn, dynamic, parts))
     if start != n_frames:
@@ -443,7 +482,9 @@ def _govs(v: _Checker, raw: Any, n_frames: int, objects: tuple[ObjectEntry, ...]
     return tuple(out)
 
 
-def _frames(v: _Checker, raw: list[Any], govs: tuple[GovEntry, ...], ids: set[int]) -> tuple[FrameEntry, ...]:
+def _frames(
+    v: _Checker, raw: list[Any], govs: tuple[GovEntry, ...], ids: set[int]
+) -> tuple[FrameEntry, ...]:
     gov_of = [g for g in govs for _ in g.frames]
     out: list[FrameEntry] = []
     for i, f in enumerate(raw):
@@ -458,7 +499,9 @@ def _frames(v: _Checker, raw: list[Any], govs: tuple[GovEntry, ...], ids: set[in
         want = "key" if i == g.key_frame else "residual"
         if kind != want:
             v.fail(f"{p}.kind", f"{kind!r}: expected {want!r}")
-        stored = v.ids(v.key(f, "stored_objects", f"{p}.stored_objects"), f"{p}.stored_objects", ids)
+        stored = v.ids(
+            v.key(f, "stored_objects", f"{p}.stored_objects"), f"{p}.stored_objects", ids
+        )
         if kind == "key" and set(stored) != ids:
             v.fail(f"{p}.stored_objects", "a key frame stores every object")
         nbytes = v.integer(v.key(f, "nbytes", f"{p}.nbytes"), f"{p}.nbytes")
@@ -472,7 +515,10 @@ def _frames(v: _Checker, raw: list[Any], govs: tuple[GovEntry, ...], ids: set[in
 def _scene(v: _Checker, scene: dict[str, Any], n_frames: int) -> None:
     if "fps" in scene:
         v.number(scene["fps"], "scene.fps", 1e-3, MAX_FPS)
-    if "n_frames" in scene and v.integer(scene["n_frames"], "scene.n_frames", 1, MAX_FRAMES) != n_frames:
+    if (
+        "n_frames" in scene
+        and v.integer(scene["n_frames"], "scene.n_frames", 1, MAX_FRAMES) != n_frames
+    ):
         v.fail("scene.n_frames", f"{scene['n_frames']}, but frames lists {n_frames}")
     if "sh_degree" in scene:
         v.integer(scene["sh_degree"], "scene.sh_degree", 0, 3)
@@ -502,8 +548,12 @@ def _bboxes(v: _Checker, raw: Any, n_frames: int, n_objects: int) -> np.ndarray:
     return b
 
 
-QUALITY_KEYS = {"encoder_psnr_mean": (0.0, 1000.0), "encoder_psnr_min": (0.0, 1000.0),
-                "encoder_ssim_mean": (-1.0, 1.0), "encoder_ssim_min": (-1.0, 1.0)}
+QUALITY_KEYS = {
+    "encoder_psnr_mean": (0.0, 1000.0),
+    "encoder_psnr_min": (0.0, 1000.0),
+    "encoder_ssim_mean": (-1.0, 1.0),
+    "encoder_ssim_min": (-1.0, 1.0),
+}
 
 
 def _summary(v: _Checker, m: Manifest) -> None:
@@ -515,7 +565,10 @@ def _summary(v: _Checker, m: Manifest) -> None:
     s = m.summary
     for k, want in summarise(m).items():
         if k in s and not _same(s[k], want):
-            v.fail(f"summary.{k}", f"{_short(s[k])} does not match the GOVs and frames ({_short(want)})")
+            v.fail(
+                f"summary.{k}",
+                f"{_short(s[k])} does not match the GOVs and frames ({_short(want)})",
+            )
     for k, (lo, hi) in QUALITY_KEYS.items():
         if k in s:
             v.number(s[k], f"summary.{k}", lo, hi, nan=True)
@@ -550,8 +603,14 @@ def _short(x: Any) -> str:
     return t if len(t) <= 60 else t[:57] + "..."
 
 
-COLOUR_LIMITS = {"levels": 64, "features": 64, "mlp_layers": 64, "mlp_hidden": 65_536,
-                 "base_resolution": 2**24, "finest_resolution": 2**24}
+COLOUR_LIMITS = {
+    "levels": 64,
+    "features": 64,
+    "mlp_layers": 64,
+    "mlp_hidden": 65_536,
+    "base_resolution": 2**24,
+    "finest_resolution": 2**24,
+}
 """Bounds on a stream's colour settings beyond the scenario schema's (far above any codec)."""
 
 
@@ -565,7 +624,10 @@ def colour_spec_from(settings: Mapping[str, Any], where: str) -> Any:
 
     enc = settings.get("encoder")
     if not isinstance(enc, dict):
-        raise UserError("settings.encoder: a hash-colour stream needs its encoder settings (an object)", where=where)
+        raise UserError(
+            "settings.encoder: a hash-colour stream needs its encoder settings (an object)",
+            where=where,
+        )
     for k, hi in COLOUR_LIMITS.items():  # the spec's sizes are computed level by level
         x = enc.get(k)
         if type(x) is int and x > hi:
@@ -577,7 +639,7 @@ def colour_spec_from(settings: Mapping[str, Any], where: str) -> Any:
         loc = ".".join(str(x) for x in err["loc"])
         raise UserError(f"settings.encoder.{loc}: {err['msg']}", where=where) from None
     except UserError as e:
-        msg = str(e)[len(e.where) + 2:] if e.where else str(e)
+        msg = str(e)[len(e.where) + 2 :] if e.where else str(e)
         raise UserError(f"settings.encoder: {msg}", where=where) from None
     except (ValueError, TypeError, OverflowError) as e:
         raise UserError(f"settings.encoder: {e}", where=where) from None

@@ -37,8 +37,8 @@ predict (the tolerances are multiples of it); the tests hold onnxruntime to both
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Mapping
 
 import numpy as np
 import onnx

@@ -11,8 +11,9 @@ of its summary table (which the manifest's reader checks against it).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -50,9 +51,15 @@ class FrameDecoder:
     def __init__(self, gov: GovData, mlp: str = "fp32") -> None:
         self.gov = gov
         self.ids = gov.manifest.object_ids
-        self.key_pos = np.concatenate([gov.key_positions(o) for o in self.ids]) if self.ids else np.zeros((0, 3), np.float32)
+        self.key_pos = (
+            np.concatenate([gov.key_positions(o) for o in self.ids])
+            if self.ids
+            else np.zeros((0, 3), np.float32)
+        )
         ends = np.cumsum([len(gov.key_positions(o)) for o in self.ids]).astype(np.int64)
-        self.slices = {o: slice(int(b - len(gov.key_positions(o))), int(b)) for o, b in zip(self.ids, ends)}
+        self.slices = {
+            o: slice(int(b - len(gov.key_positions(o))), int(b)) for o, b in zip(self.ids, ends)
+        }
         self._mlp = mlp
         self._decoders: dict[int, Any] = {}
         self._emb_key: dict[int, np.ndarray] = {}
@@ -62,12 +69,20 @@ class FrameDecoder:
         ``sh`` streams and a zero DC placeholder for ``hash`` streams."""
         parts = [self.gov.geometry(frame, o) for o in self.ids]
         n = sum(len(p[3]) for p in parts)
-        oid = np.concatenate([np.full(len(p[3]), o, np.int32) for o, p in zip(self.ids, parts)]) if parts else np.zeros(0, np.int32)
+        oid = (
+            np.concatenate([np.full(len(p[3]), o, np.int32) for o, p in zip(self.ids, parts)])
+            if parts
+            else np.zeros(0, np.int32)
+        )
         if self.gov.colour == "sh":
             sh = np.concatenate([self.gov.sh(frame, o) for o in self.ids])
         else:
             sh = np.zeros((n, 1, 3), np.float32)
-        cat = (lambda i: np.concatenate([p[i] for p in parts])) if parts else (lambda i: np.zeros((0, 3)))
+        cat = (
+            (lambda i: np.concatenate([p[i] for p in parts]))
+            if parts
+            else (lambda i: np.zeros((0, 3)))
+        )
         return Gaussians(cat(0), cat(1), cat(2), cat(3), sh, oid)
 
     def _decoder(self, frame: int) -> Any:
@@ -76,7 +91,9 @@ class FrameDecoder:
         big_frame = frame if self.gov.colour_tensors(frame, "key") else self.gov.key_frame
         dec = self._decoders.get(big_frame)
         if dec is None:
-            self._decoders = {big_frame: ColourDecoder(self.gov.spec, self.gov.big_colour(frame), mlp=self._mlp)}
+            self._decoders = {
+                big_frame: ColourDecoder(self.gov.spec, self.gov.big_colour(frame), mlp=self._mlp)
+            }
             dec = self._decoders[big_frame]
         return dec
 
@@ -191,7 +208,9 @@ def summarise(m: Manifest) -> dict[str, Any]:
         for k, v in f.parts.items():
             parts[k] = parts.get(k, 0) + v
     colour = sum(v for k, v in parts.items() if k in ("big_hash", "tiny_hash", "mlp", "sh"))
-    dyn = [len(g.dynamic_objects) / max(1, len(m.objects)) for g in m.govs if g.dynamicity is not None]
+    dyn = [
+        len(g.dynamic_objects) / max(1, len(m.objects)) for g in m.govs if g.dynamicity is not None
+    ]
     mean = total / n if n else 0.0
     return {
         "frames": n,

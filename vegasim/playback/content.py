@@ -54,7 +54,9 @@ def key_frame_shape(reader: Any, mhash: str) -> tuple[np.ndarray, np.ndarray]:
                 scales, samples = z["scales"], z["samples"]
             if scales.shape == (n_obj,) and samples.shape == (n_obj, SAMPLES, 3):
                 return scales, samples
-            raise ValueError(f"shapes {scales.shape} and {samples.shape} are not those of {n_obj} objects")
+            raise ValueError(
+                f"shapes {scales.shape} and {samples.shape} are not those of {n_obj} objects"
+            )
         except Exception as e:  # noqa: BLE001 (whatever a damaged zip raises: it is only a cache)
             discard(path, f"{path}: {type(e).__name__}: {e}")
     m = reader.manifest
@@ -68,7 +70,9 @@ def key_frame_shape(reader: Any, mhash: str) -> tuple[np.ndarray, np.ndarray]:
         means, _, sc = (np.asarray(a) for a in gov.geometry(gov.key_frame, o.id)[:3])
         scales[k] = float(sc.max(axis=1).mean())
         samples[k] = means[_stride(len(means))] - 0.5 * (box0[k, 0] + box0[k, 1])
-    write_atomic(path, lambda f: np.savez(f, scales=scales, samples=samples))  # safe with concurrent runs
+    write_atomic(
+        path, lambda f: np.savez(f, scales=scales, samples=samples)
+    )  # safe with concurrent runs
     return scales, samples
 
 
@@ -94,8 +98,10 @@ def layout_from_reader(reader: Any, name: str = "") -> StreamLayout:
     for gi, g in enumerate(m.govs):
         frames = g.frames
         if list(frames) != list(range(g.key_frame, g.key_frame + len(frames))):
-            raise UserError(f"govs[{gi}]: frames must be contiguous and start at the key frame",
-                            where=str(reader.path))
+            raise UserError(
+                f"govs[{gi}]: frames must be contiguous and start at the key frame",
+                where=str(reader.path),
+            )
         gov_start.append(g.key_frame)
         chunk_bytes.append(g.nbytes)
         if g.dynamicity is not None:
@@ -145,8 +151,14 @@ def check_chunks(reader: Any) -> dict[int, str]:
     return bad
 
 
-def layout_from_scene(scene: Any, *, gov_length: int = 30, key_bytes: int = 24_425_000,
-                      residual_bytes: int = 131_072, frames: int | None = None) -> StreamLayout:
+def layout_from_scene(
+    scene: Any,
+    *,
+    gov_length: int = 30,
+    key_bytes: int = 24_425_000,
+    residual_bytes: int = 131_072,
+    frames: int | None = None,
+) -> StreamLayout:
     """An approximate layout straight from a scene source, without encoding: exact Gaussian
     counts, boxes (from every frame's means) and mean scales; fixed GOVs of ``gov_length``;
     Vega-like chunk sizes (a big hash per GOV, a tiny hash per residual frame, the moving
@@ -177,10 +189,21 @@ def layout_from_scene(scene: Any, *, gov_length: int = 30, key_bytes: int = 24_4
     stored = np.repeat(moving[None], n, 0)
     stored[starts] = True
     return StreamLayout(
-        name=f"{scene.name}-approx", content_hash=f"{scene.content_hash()}-approx{gov_length}", fps=scene.fps,
+        name=f"{scene.name}-approx",
+        content_hash=f"{scene.content_hash()}-approx{gov_length}",
+        fps=scene.fps,
         scene_hash=scene.content_hash(),
-        object_ids=ids, gaussians=counts, mean_scale=scales, boxes=boxes, gov_start=starts,
-        chunk_bytes=chunk.astype(np.int64), dyn=np.repeat(moving[None].astype(float), len(starts), 0),
-        stored=stored, colour_key=starts[gov], colour_key_bytes=np.full(n, key_bytes), colour="hash",
-        samples=samples, object_names=tuple(o.name for o in objs),
+        object_ids=ids,
+        gaussians=counts,
+        mean_scale=scales,
+        boxes=boxes,
+        gov_start=starts,
+        chunk_bytes=chunk.astype(np.int64),
+        dyn=np.repeat(moving[None].astype(float), len(starts), 0),
+        stored=stored,
+        colour_key=starts[gov],
+        colour_key_bytes=np.full(n, key_bytes),
+        colour="hash",
+        samples=samples,
+        object_names=tuple(o.name for o in objs),
     )

@@ -11,8 +11,9 @@ pipeline's slot order).
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from itertools import count
-from typing import Any, Callable, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -24,7 +25,9 @@ from .steps import Plan, SerialPart
 
 FRAME_KEY: QueueKey = (-1,)
 
-_Fixed = tuple[str, str, LatencyModel, Mapping[str, float], int, float, int, tuple[ObjectTask, ...], str]
+_Fixed = tuple[
+    str, str, LatencyModel, Mapping[str, float], int, float, int, tuple[ObjectTask, ...], str
+]
 """An object task's parts that are the same every frame (see :meth:`Dispatcher._fix`)."""
 """Queue key of the serial part and the raster."""
 
@@ -34,10 +37,24 @@ class FrameTasks:
     to ``act_ns`` and ``est_ns`` by processor as it ends). ``tracing``: keep each object's
     last task (``last_end``), which only the trace's arrows into the raster need."""
 
-    __slots__ = ("k", "v", "truth", "preroll", "tracing", "outstanding", "done", "act_ns", "est_ns", "last_end",
-                 "raster", "raster_cb")
+    __slots__ = (
+        "k",
+        "v",
+        "truth",
+        "preroll",
+        "tracing",
+        "outstanding",
+        "done",
+        "act_ns",
+        "est_ns",
+        "last_end",
+        "raster",
+        "raster_cb",
+    )
 
-    def __init__(self, k: int, v: int, env: Environment, preroll: bool, truth: int, *, tracing: bool = True) -> None:
+    def __init__(
+        self, k: int, v: int, env: Environment, preroll: bool, truth: int, *, tracing: bool = True
+    ) -> None:
         self.k, self.v, self.truth, self.preroll, self.tracing = k, v, truth, preroll, tracing
         self.outstanding = 0
         self.done = env.event()
@@ -63,29 +80,60 @@ class FrameTasks:
 
     def observed(self) -> dict[str, float | None]:
         """Actual over estimated time by processor (what the next frame's view shows)."""
-        return {p: a / e if (e := self.est_ns.get(p, 0)) > 0 else None for p, a in self.act_ns.items()}
+        return {
+            p: a / e if (e := self.est_ns.get(p, 0)) > 0 else None for p, a in self.act_ns.items()
+        }
 
 
 class Dispatcher:
     """Submits a frame's tasks (see the module docstring)."""
 
-    def __init__(self, lanes: Lanes, routing: Routing, estimates: Estimates, trace: Any, *, tracing: bool) -> None:
-        self.lanes, self.routing, self.est, self.trace, self.tracing = lanes, routing, estimates, trace, tracing
+    def __init__(
+        self, lanes: Lanes, routing: Routing, estimates: Estimates, trace: Any, *, tracing: bool
+    ) -> None:
+        self.lanes, self.routing, self.est, self.trace, self.tracing = (
+            lanes,
+            routing,
+            estimates,
+            trace,
+            tracing,
+        )
         self.models = estimates.models
         self._flow = count(1)
         self._fixed: dict[tuple[str, int, str], _Fixed] = {}
 
-    def task(self, run: FrameTasks, name: str, proc: str, feats: Mapping[str, float], key: QueueKey, obj: int,
-             then: Callable[[Task], None], i: int = -1) -> Task:
+    def task(
+        self,
+        run: FrameTasks,
+        name: str,
+        proc: str,
+        feats: Mapping[str, float],
+        key: QueueKey,
+        obj: int,
+        then: Callable[[Task], None],
+        i: int = -1,
+    ) -> Task:
         """A task of ``run``; per-object tasks (object index ``i``) take their estimate from
         the run's table."""
         est = self.est.table.get((name, proc, i)) if i >= 0 else None
-        return Task(name, proc, self.models[(name, proc)], feats, key, run.k, obj, int(feats.get("gaussians", 0)),
-                    then, run, est)
+        return Task(
+            name,
+            proc,
+            self.models[(name, proc)],
+            feats,
+            key,
+            run.k,
+            obj,
+            int(feats.get("gaussians", 0)),
+            then,
+            run,
+            est,
+        )
 
     def serial(self, run: FrameTasks, part: SerialPart, ended: Event) -> float:
         """Submit the serial part (``ended`` succeeds when its last task ends, at once when
         it has none); returns its estimate in ms."""
+
         def end(_t: Task) -> None:
             ended.succeed()
 
@@ -94,8 +142,18 @@ class Dispatcher:
         last = len(tasks) - 1
         for j, s in enumerate(tasks):
             then = end if j == last else _noop
-            t = self.lanes.submit(self.task(run, s.name, self.routing.serial_on[s.name], s.features, FRAME_KEY, s.obj,
-                                            then, s.obj_index))
+            t = self.lanes.submit(
+                self.task(
+                    run,
+                    s.name,
+                    self.routing.serial_on[s.name],
+                    s.features,
+                    FRAME_KEY,
+                    s.obj,
+                    then,
+                    s.obj_index,
+                )
+            )
             ms += t.est_ns / 1e6
         if not tasks:
             ended.succeed()
@@ -111,8 +169,16 @@ class Dispatcher:
             for spec in roots:
                 submit(self._task(run, spec, i, rank, o.id, p, None))
 
-    def _task(self, run: FrameTasks, spec: ObjectTask, i: int, rank: int, oid: int, placed: str,
-              parent: Task | None) -> Task:
+    def _task(
+        self,
+        run: FrameTasks,
+        spec: ObjectTask,
+        i: int,
+        rank: int,
+        oid: int,
+        placed: str,
+        parent: Task | None,
+    ) -> Task:
         """Object ``oid``'s (index ``i``) task ``spec``, released by ``parent`` (None: at
         dispatch); its continuation traces the dependency and releases the task's own
         dependents before counting it finished."""
@@ -123,13 +189,30 @@ class Dispatcher:
         if parent is None and not children:
             then: Callable[[Task], None] = run.finished
         else:
+
             def then(t: Task) -> None:
                 if parent is not None and self.tracing:
-                    self.trace.flow(next(self._flow), parent.track, parent.start_ns, t.track, t.start_ns, arrow)
+                    self.trace.flow(
+                        next(self._flow), parent.track, parent.start_ns, t.track, t.start_ns, arrow
+                    )
                 for c in children:
                     self.lanes.submit(self._task(run, c, i, rank, oid, placed, t))
                 run.finished(t)
-        return Task(name, proc, model, feats, (rank, spec.slot), run.k, oid, gaussians, then, run, est_ms, est_ns)
+
+        return Task(
+            name,
+            proc,
+            model,
+            feats,
+            (rank, spec.slot),
+            run.k,
+            oid,
+            gaussians,
+            then,
+            run,
+            est_ms,
+            est_ns,
+        )
 
     def _fix(self, spec: ObjectTask, i: int, placed: str) -> _Fixed:
         """What task ``spec`` of object index ``i`` placed on ``placed`` is in every frame:
@@ -143,18 +226,37 @@ class Dispatcher:
         est = self.est.table.get((name, proc, i))
         if est is None:
             est = model.predict_ms(**feats)
-        fixed = (name, proc, model, feats, int(feats.get("gaussians", 0)), est, int(round(est * 1e6)),
-                 self.routing.children[name], f"{spec.after}->{name}")
+        fixed = (
+            name,
+            proc,
+            model,
+            feats,
+            int(feats.get("gaussians", 0)),
+            est,
+            int(round(est * 1e6)),
+            self.routing.children[name],
+            f"{spec.after}->{name}",
+        )
         self._fixed[(name, i, placed)] = fixed
         return fixed
 
     def raster(self, run: FrameTasks, feats: Mapping[str, float]) -> None:
         """Submit the frame's raster; the frame is done when it ends."""
+
         def shown(_r: Task) -> None:
             run.done.succeed()
 
-        run.raster = self.lanes.submit(self.task(run, self.routing.pipeline.raster, self.routing.raster_on, feats,
-                                                 FRAME_KEY, -1, shown))
+        run.raster = self.lanes.submit(
+            self.task(
+                run,
+                self.routing.pipeline.raster,
+                self.routing.raster_on,
+                feats,
+                FRAME_KEY,
+                -1,
+                shown,
+            )
+        )
 
     def flows_into_raster(self, run: FrameTasks) -> None:
         """Trace arrows from each object's last task into the raster."""
@@ -162,8 +264,14 @@ class Dispatcher:
         if not self.tracing or r is None:
             return
         for t in run.last_end.values():
-            self.trace.flow(next(self._flow), t.track, t.end_ns - 1 if t.end_ns > t.start_ns else t.end_ns,
-                            r.track, r.start_ns, "into raster")
+            self.trace.flow(
+                next(self._flow),
+                t.track,
+                t.end_ns - 1 if t.end_ns > t.start_ns else t.end_ns,
+                r.track,
+                r.start_ns,
+                "into raster",
+            )
 
 
 def _noop(_t: Task) -> None:

@@ -28,7 +28,8 @@ through :class:`Sink`; its totals come back from :meth:`Engine.run` as a
 from __future__ import annotations
 
 import math
-from typing import Any, Callable, Generator, Protocol, Sequence, TypeVar
+from collections.abc import Callable, Generator, Sequence
+from typing import Any, Protocol, TypeVar
 
 from ..camera import Camera
 from ..core import AnyOf, Environment, Event
@@ -77,8 +78,16 @@ class QualityHooks(Protocol):
     def compute(self, frame: int, video_frame: int, camera: Camera, objects: Sequence[int]) -> None:
         """Decode and sort ``objects`` at this frame and view (the policy computed them)."""
 
-    def show(self, frame: int, video_frame: int, camera: Camera, visible: Sequence[int],
-             drawn: Sequence[int], computed: Sequence[int], truth_frame: int) -> Quality | None:
+    def show(
+        self,
+        frame: int,
+        video_frame: int,
+        camera: Camera,
+        visible: Sequence[int],
+        drawn: Sequence[int],
+        computed: Sequence[int],
+        truth_frame: int,
+    ) -> Quality | None:
         """Rasterize the drawn objects of ``video_frame`` in pipeline order and measure them
         against the ground truth of ``truth_frame``, the media frame the viewer should see
         (the same frame unless ``video_frame`` conceals a corrupt GOV)."""
@@ -95,13 +104,33 @@ class Engine:
     run's totals when playback ends; rows go to ``sink``, the trace to ``trace`` (a
     :class:`~vegasim.trace.NullTrace` turns tracing off)."""
 
-    def __init__(self, env: Environment, device: Device, layout: StreamLayout, policy: Any,
-                 cameras: CameraSource, settings: PlayerSettings, bandwidth: BandwidthTrace, *,
-                 seed: int, sink: Sink, trace: Any, quality: QualityHooks | None = None,
-                 progress: Callable[[int], None] | None = None, corrupt: dict[int, str] | None = None,
-                 on_corrupt: str = "stop", pipeline: Pipeline = VEGA) -> None:
+    def __init__(
+        self,
+        env: Environment,
+        device: Device,
+        layout: StreamLayout,
+        policy: Any,
+        cameras: CameraSource,
+        settings: PlayerSettings,
+        bandwidth: BandwidthTrace,
+        *,
+        seed: int,
+        sink: Sink,
+        trace: Any,
+        quality: QualityHooks | None = None,
+        progress: Callable[[int], None] | None = None,
+        corrupt: dict[int, str] | None = None,
+        on_corrupt: str = "stop",
+        pipeline: Pipeline = VEGA,
+    ) -> None:
         self.env, self.device, self.layout, self.policy = env, device, layout, policy
-        self.cameras, self.s, self.sink, self.trace, self.quality = cameras, settings, sink, trace, quality
+        self.cameras, self.s, self.sink, self.trace, self.quality = (
+            cameras,
+            settings,
+            sink,
+            trace,
+            quality,
+        )
         self.progress = progress
         self.corrupt = dict(corrupt or {})
         self.on_corrupt = on_corrupt
@@ -121,9 +150,18 @@ class Engine:
         self.observed: dict[str, float | None] = {p: None for p in device.processors}
         self.total_frames = layout.n_frames * settings.loops
         self.stats = RunStats(policy=getattr(policy, "name", None), video_frames=self.total_frames)
-        self.link = Link(env, self._chunks(), bandwidth, rtt_ms=settings.rtt_ms, buffer_s=settings.buffer_s,
-                         on_level=self._on_level, on_arrival=self._on_arrival)
-        self.bound_ns = self._media_ns(self.total_frames) + int(round(settings.stall_allowance_s * NS))
+        self.link = Link(
+            env,
+            self._chunks(),
+            bandwidth,
+            rtt_ms=settings.rtt_ms,
+            buffer_s=settings.buffer_s,
+            on_level=self._on_level,
+            on_arrival=self._on_arrival,
+        )
+        self.bound_ns = self._media_ns(self.total_frames) + int(
+            round(settings.stall_allowance_s * NS)
+        )
         self.player = env.process(self._player(), name="player")
 
     def _chunks(self) -> list[Chunk]:
@@ -134,8 +172,15 @@ class Engine:
         for loop in range(self.s.loops):
             for i in range(g):
                 a, b = lay.gov_frames(i)
-                chunks.append(Chunk(loop * g + i, int(lay.chunk_bytes[i]), self._media_ns(loop * f + a),
-                                    self._media_ns(loop * f + b), lay.chunk_names[i]))
+                chunks.append(
+                    Chunk(
+                        loop * g + i,
+                        int(lay.chunk_bytes[i]),
+                        self._media_ns(loop * f + a),
+                        self._media_ns(loop * f + b),
+                        lay.chunk_names[i],
+                    )
+                )
         return chunks
 
     # ---------------------------------------------------------------- clock helpers
@@ -163,8 +208,14 @@ class Engine:
 
     def _on_arrival(self, a: Any) -> None:
         c = self.link.chunks[a.index]
-        self.trace.slice("network", f"chunk {c.name}", a.request_ns, a.end_ns,
-                         {"chunk": a.index, "bytes": a.nbytes}, cat="network")
+        self.trace.slice(
+            "network",
+            f"chunk {c.name}",
+            a.request_ns,
+            a.end_ns,
+            {"chunk": a.index, "bytes": a.nbytes},
+            cat="network",
+        )
 
     def _await(self, chunk: int) -> Proc[bool]:
         """Wait for ``chunk`` (or give up at the run's bound); returns whether it arrived."""
@@ -202,11 +253,14 @@ class Engine:
         if g not in self.corrupt:
             return v
         if self.on_corrupt != "conceal":
-            raise UserError(f"{self.corrupt[g]}; set network.on_corrupt = \"conceal\" to play on",
-                            where="stream")
+            raise UserError(
+                f'{self.corrupt[g]}; set network.on_corrupt = "conceal" to play on', where="stream"
+            )
         good = [i for i in range(g - 1, -1, -1) if i not in self.corrupt]
         if not good:
-            raise UserError(f"{self.corrupt[g]}; no earlier good GOV to conceal it with", where="stream")
+            raise UserError(
+                f"{self.corrupt[g]}; no earlier good GOV to conceal it with", where="stream"
+            )
         self.stats.concealed_govs.add(g)
         self.stats.frames_concealed += 1
         return lay.gov_frames(good[0])[1] - 1
@@ -218,8 +272,10 @@ class Engine:
         if ok:
             self._shown_frame(0)
             yield from self._frame(-1, 0, 0, self.cameras.camera_at(0.0), preroll=True)
-            need = next((c.index for c in self.link.chunks if c.media_end_ns >= int(self.s.startup_s * NS)),
-                        len(self.link.chunks) - 1)
+            need = next(
+                (c.index for c in self.link.chunks if c.media_end_ns >= int(self.s.startup_s * NS)),
+                len(self.link.chunks) - 1,
+            )
             ok = yield from self._await(need)
         return ok
 
@@ -264,7 +320,9 @@ class Engine:
                 chunk = self.held.chunk  # concealed: nothing new to reconstruct or switch to
             cam = self.cameras.camera_at((env.now - t0) / NS)
             start = env.now
-            rec = yield from self._frame(k, v_show, chunk, cam, stall_ms=stall_ns / 1e6, truth=v_abs % lay.n_frames)
+            rec = yield from self._frame(
+                k, v_show, chunk, cam, stall_ms=stall_ns / 1e6, truth=v_abs % lay.n_frames
+            )
             assert rec is not None  # only the pre-roll has no record
             yield from self._pace(start, rec.display_ns)
             k += 1
@@ -287,17 +345,32 @@ class Engine:
                 yield env.timeout(earliest - env.now)
 
     # ---------------------------------------------------------------- one frame
-    def _frame(self, k: int, v: int, chunk: int, cam: Camera, *, preroll: bool = False,
-               stall_ms: float = 0.0, truth: int | None = None) -> Proc[FrameRecord | None]:
+    def _frame(
+        self,
+        k: int,
+        v: int,
+        chunk: int,
+        cam: Camera,
+        *,
+        preroll: bool = False,
+        stall_ms: float = 0.0,
+        truth: int | None = None,
+    ) -> Proc[FrameRecord | None]:
         """One frame showing video frame ``v``; ``truth`` is the media frame it stands for
         (``v`` itself unless ``v`` conceals a corrupt GOV), what its quality is scored on.
         Returns its record (None for the pre-roll)."""
         env = self.env
         run = FrameTasks(k, v, env, preroll, v if truth is None else truth, tracing=self.tracing)
         start = env.now
-        part = serial_part(self.layout, self.held, v, chunk, early_cull=self.s.early_cull,
-                           reconstruct_features=self.est.features[self.routing.pipeline.reconstruct],
-                           order=self.routing.pipeline.serial)
+        part = serial_part(
+            self.layout,
+            self.held,
+            v,
+            chunk,
+            early_cull=self.s.early_cull,
+            reconstruct_features=self.est.features[self.routing.pipeline.reconstruct],
+            order=self.routing.pipeline.serial,
+        )
         ended = env.event()
         serial_ms = self.dispatch.serial(run, part, ended)
         self.held = part.playhead
@@ -314,20 +387,49 @@ class Engine:
         timing = FrameTiming(start, decide_ns, end, self._display(end))
         return self._finish(run, cam, ranked, view, plan, drawn, timing, stall_ms, part.switch)
 
-    def _decide(self, k: int, v: int, cam: Camera, serial_ms: float, preroll: bool) -> tuple[Ranked, View, Plan]:
+    def _decide(
+        self, k: int, v: int, cam: Camera, serial_ms: float, preroll: bool
+    ) -> tuple[Ranked, View, Plan]:
         """Cull, rank, budget, view and the policy's plan for frame ``k``."""
         lay, s, r = self.layout, self.s, self.routing
         vis = cull(lay, v, cam, early_cull=s.early_cull)
-        ranked = rank(lay, v, k, vis, cam, proximity_by=s.proximity, has_result=self.results.has_result,
-                      last_k=self.results.last_k)
-        feats = raster_features(int(lay.gaussians[vis].sum()), float(ranked.tile_pairs.sum()), self.pixels, len(vis))
+        ranked = rank(
+            lay,
+            v,
+            k,
+            vis,
+            cam,
+            proximity_by=s.proximity,
+            has_result=self.results.has_result,
+            last_k=self.results.last_k,
+        )
+        feats = raster_features(
+            int(lay.gaussians[vis].sum()), float(ranked.tile_pairs.sum()), self.pixels, len(vis)
+        )
         raster_ms = self.est.models[(r.pipeline.raster, r.raster_on)].predict_ms(**feats)
         period_ms = self.period_ns / 1e6
-        budget = frame_budget(serial_ms, raster_ms, period_ms=period_ms, placement=r.placement,
-                              safety_margin=s.safety_margin)
-        view = make_view(k, v, lay, ranked, budget, est_ms=self.est.view_ms, own_ms=self.est.own_ms,
-                         reuse_error=self.reuse.error, placement=r.placement, offload=r.offload,
-                         period_ms=period_ms, safety_margin=s.safety_margin, observed=self.observed)
+        budget = frame_budget(
+            serial_ms,
+            raster_ms,
+            period_ms=period_ms,
+            placement=r.placement,
+            safety_margin=s.safety_margin,
+        )
+        view = make_view(
+            k,
+            v,
+            lay,
+            ranked,
+            budget,
+            est_ms=self.est.view_ms,
+            own_ms=self.est.own_ms,
+            reuse_error=self.reuse.error,
+            placement=r.placement,
+            offload=r.offload,
+            period_ms=period_ms,
+            safety_margin=s.safety_margin,
+            observed=self.observed,
+        )
         plan = decide(self.policy, self.policy_state, view, name=self.policy_name, preroll=preroll)
         return ranked, view, plan
 
@@ -355,27 +457,78 @@ class Engine:
             run.raster_cb = raster
         return drawn
 
-    def _finish(self, run: FrameTasks, cam: Camera, ranked: Ranked, view: View, plan: Plan, drawn: Drawn,
-                timing: FrameTiming, stall_ms: float, switch: bool) -> FrameRecord:
+    def _finish(
+        self,
+        run: FrameTasks,
+        cam: Camera,
+        ranked: Ranked,
+        view: View,
+        plan: Plan,
+        drawn: Drawn,
+        timing: FrameTiming,
+        stall_ms: float,
+        switch: bool,
+    ) -> FrameRecord:
         """Measure the shown frame (rendering runs), learn from it, write its rows, count it."""
         lay, k, v = self.layout, run.k, run.v
         q = None
         if self.quality is not None:
-            q = self.quality.show(k, v, cam, [o.id for o in view.objects], list(drawn.ids),
-                                  [o.id for o in plan.computed], run.truth)
+            q = self.quality.show(
+                k,
+                v,
+                cam,
+                [o.id for o in view.objects],
+                list(drawn.ids),
+                [o.id for o in plan.computed],
+                run.truth,
+            )
         if q is not None:
             self.reuse.learn(q.object_share, plan.decision)
-        rec = frame_record(k=k, v=v, gov=lay.gov_of(v), timing=timing, period_ns=self.period_ns, stall_ms=stall_ms,
-                           n_objects=lay.n_objects, view=view, plan=plan, drawn=drawn, switch=switch,
-                           busy_ns=run.act_ns, placeable=self.placeable, processors=self.processors,
-                           buffer_s=self.link.buffered_ns / NS, quality=q)
+        rec = frame_record(
+            k=k,
+            v=v,
+            gov=lay.gov_of(v),
+            timing=timing,
+            period_ns=self.period_ns,
+            stall_ms=stall_ms,
+            n_objects=lay.n_objects,
+            view=view,
+            plan=plan,
+            drawn=drawn,
+            switch=switch,
+            busy_ns=run.act_ns,
+            placeable=self.placeable,
+            processors=self.processors,
+            buffer_s=self.link.buffered_ns / NS,
+            quality=q,
+        )
         self.sink.frame(rec)
-        self.sink.objects(object_records(k, v, lay, view, plan.decision, drawn, ranked.distance_all,
-                                         q.object_mse if q is not None else {}))
+        self.sink.objects(
+            object_records(
+                k,
+                v,
+                lay,
+                view,
+                plan.decision,
+                drawn,
+                ranked.distance_all,
+                q.object_mse if q is not None else {},
+            )
+        )
         if self.tracing:
-            self.trace.slice("frames", f"frame {k}", timing.start_ns, timing.display_ns,
-                             {"video_frame": v, "latency_ms": round(rec.latency_ms, 6),
-                              "deadline_met": rec.deadline_met, "computed": rec.objects_computed,
-                              "visible": rec.objects_visible}, cat="frame")
+            self.trace.slice(
+                "frames",
+                f"frame {k}",
+                timing.start_ns,
+                timing.display_ns,
+                {
+                    "video_frame": v,
+                    "latency_ms": round(rec.latency_ms, 6),
+                    "deadline_met": rec.deadline_met,
+                    "computed": rec.objects_computed,
+                    "visible": rec.objects_visible,
+                },
+                cat="frame",
+            )
         self.stats.add_frame(rec, q, drawn.tile_pairs)
         return rec

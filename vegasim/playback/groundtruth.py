@@ -20,8 +20,9 @@ discarded with a warning and rendered again.
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -90,10 +91,16 @@ def _load(path: Path, camera: Camera) -> tuple[np.ndarray, np.ndarray] | None:
     try:
         with np.load(path, allow_pickle=False) as z:
             img, omap = z["image"], z["object_map"]
-        if img.dtype != np.uint16 or img.shape != (*shape, 3) or omap.dtype not in (np.int16, np.int32) \
-                or omap.shape != shape:
-            raise ValueError(f"holds {img.dtype} {img.shape} and {omap.dtype} {omap.shape}, "
-                             f"not a {shape[1]}x{shape[0]} frame")
+        if (
+            img.dtype != np.uint16
+            or img.shape != (*shape, 3)
+            or omap.dtype not in (np.int16, np.int32)
+            or omap.shape != shape
+        ):
+            raise ValueError(
+                f"holds {img.dtype} {img.shape} and {omap.dtype} {omap.shape}, "
+                f"not a {shape[1]}x{shape[0]} frame"
+            )
     # Whatever a damaged zip raises (BadZipFile, EOFError, zlib.error, OSError, ValueError,
     # KeyError, ...), the entry is only a cache: it is rendered again.
     except Exception as e:  # noqa: BLE001

@@ -19,9 +19,10 @@ tests/test_lanes.py checks these servers against that reference where the two ag
 
 from __future__ import annotations
 
+from collections.abc import Callable, Generator, Mapping
 from heapq import heappop, heappush
 from itertools import count
-from typing import Any, Callable, Generator, Mapping, Protocol
+from typing import Any, Protocol
 
 from ..core import Environment, Event
 from ..soc.latency import LatencyModel
@@ -49,12 +50,39 @@ class HasProcessors(Protocol):
 class Task:
     """One task run: what, where, its features and queue key, and its continuation."""
 
-    __slots__ = ("task", "proc", "model", "feats", "key", "frame", "obj", "gaussians", "est_ms",
-                 "est_ns", "then", "start_ns", "end_ns", "track", "run")
+    __slots__ = (
+        "task",
+        "proc",
+        "model",
+        "feats",
+        "key",
+        "frame",
+        "obj",
+        "gaussians",
+        "est_ms",
+        "est_ns",
+        "then",
+        "start_ns",
+        "end_ns",
+        "track",
+        "run",
+    )
 
-    def __init__(self, task: str, proc: str, model: LatencyModel, feats: Mapping[str, float], key: QueueKey,
-                 frame: int, obj: int, gaussians: int, then: Callable[[Task], None], run: TaskBook,
-                 est_ms: float | None = None, est_ns: int | None = None) -> None:
+    def __init__(
+        self,
+        task: str,
+        proc: str,
+        model: LatencyModel,
+        feats: Mapping[str, float],
+        key: QueueKey,
+        frame: int,
+        obj: int,
+        gaussians: int,
+        then: Callable[[Task], None],
+        run: TaskBook,
+        est_ms: float | None = None,
+        est_ns: int | None = None,
+    ) -> None:
         self.task = task
         self.proc = proc
         self.model = model
@@ -90,7 +118,9 @@ class Lanes:
     (default: unless ``trace`` is a :class:`~vegasim.trace.NullTrace`) writes each task's
     slice and the queue depths; off, nothing is formatted that nobody would write."""
 
-    def __init__(self, env: Environment, device: HasProcessors, trace: Any, *, tracing: bool | None = None) -> None:
+    def __init__(
+        self, env: Environment, device: HasProcessors, trace: Any, *, tracing: bool | None = None
+    ) -> None:
         self.env, self.trace = env, trace
         self.tracing = not isinstance(trace, NullTrace) if tracing is None else tracing
         self._seq = count()
@@ -133,8 +163,13 @@ class Lanes:
             run.act_ns[q.name] = run.act_ns.get(q.name, 0) + dur
             run.est_ns[q.name] = run.est_ns.get(q.name, 0) + t.est_ns
             if tracing:
-                trace.slice(track, t.task, t.start_ns, t.end_ns,
-                            {"frame": t.frame, "object": t.obj, "gaussians": t.gaussians})
+                trace.slice(
+                    track,
+                    t.task,
+                    t.start_ns,
+                    t.end_ns,
+                    {"frame": t.frame, "object": t.obj, "gaussians": t.gaussians},
+                )
             t.then(t)
 
     def _depth(self, q: _Queue, now: int, flush: bool = False) -> None:

@@ -12,8 +12,9 @@ tests and benchmarks.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal, Sequence
+from typing import Literal
 
 import numpy as np
 
@@ -69,31 +70,50 @@ class StreamLayout:
         k = len(self.object_ids)
         f = int(np.asarray(self.boxes).shape[0])
         g = len(self.gov_start)
-        for name, dtype in (("object_ids", np.int64), ("gaussians", np.int64), ("mean_scale", np.float64),
-                            ("boxes", np.float64), ("gov_start", np.int64), ("chunk_bytes", np.int64),
-                            ("dyn", np.float64), ("stored", bool), ("colour_key", np.int64),
-                            ("colour_key_bytes", np.int64)):
+        for name, dtype in (
+            ("object_ids", np.int64),
+            ("gaussians", np.int64),
+            ("mean_scale", np.float64),
+            ("boxes", np.float64),
+            ("gov_start", np.int64),
+            ("chunk_bytes", np.int64),
+            ("dyn", np.float64),
+            ("stored", bool),
+            ("colour_key", np.int64),
+            ("colour_key_bytes", np.int64),
+        ):
             object.__setattr__(self, name, _ro(getattr(self, name), dtype))
-        assert self.gaussians.shape == (k,) and self.mean_scale.shape == (k,), "gaussians, mean_scale: [K]"
+        assert self.gaussians.shape == (k,) and self.mean_scale.shape == (k,), (
+            "gaussians, mean_scale: [K]"
+        )
         assert self.boxes.shape == (f, k, 2, 3), f"boxes: [F, K, 2, 3], got {self.boxes.shape}"
-        assert g >= 1 and self.gov_start[0] == 0 and (np.diff(self.gov_start) > 0).all(), "gov_start"
+        assert g >= 1 and self.gov_start[0] == 0 and (np.diff(self.gov_start) > 0).all(), (
+            "gov_start"
+        )
         assert self.gov_start[-1] < f, "every GOV needs a frame"
         assert self.chunk_bytes.shape == (g,), "chunk_bytes: [G]"
         assert self.dyn.shape == (g, k), "dyn: [G, K]"
         assert self.stored.shape == (f, k), "stored: [F, K]"
-        assert self.colour_key.shape == (f,) and self.colour_key_bytes.shape == (f,), "colour_key(_bytes): [F]"
+        assert self.colour_key.shape == (f,) and self.colour_key_bytes.shape == (f,), (
+            "colour_key(_bytes): [F]"
+        )
         if self.samples is None:
             lo, hi = self.boxes[0, :, 0], self.boxes[0, :, 1]  # [K, 3]
             half = 0.5 * (hi - lo)
-            signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)] + [[0, 0, 0]], float)
+            signs = np.array(
+                [[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)] + [[0, 0, 0]], float
+            )
             object.__setattr__(self, "samples", signs[None] * half[:, None])
         object.__setattr__(self, "samples", _ro(self.samples, np.float64))
-        assert self.samples.ndim == 3 and self.samples.shape[0] == k and self.samples.shape[2] == 3, \
-            f"samples: [K, S, 3], got {self.samples.shape}"
+        assert (
+            self.samples.ndim == 3 and self.samples.shape[0] == k and self.samples.shape[2] == 3
+        ), f"samples: [K, S, 3], got {self.samples.shape}"
         assert not self.object_names or len(self.object_names) == k, "object_names: [K] or empty"
         if not self.chunk_names:
             object.__setattr__(self, "chunk_names", tuple(f"gov{i:04d}" for i in range(g)))
-        object.__setattr__(self, "_gov_of", np.repeat(np.arange(g), np.diff(np.append(self.gov_start, f))))
+        object.__setattr__(
+            self, "_gov_of", np.repeat(np.arange(g), np.diff(np.append(self.gov_start, f)))
+        )
 
     @property
     def n_frames(self) -> int:
@@ -157,7 +177,11 @@ def synthetic_layout(
     Chunk bytes default to a Vega-like GOV: 24.4 MB big hash + 0.125 MB per residual frame.
     """
     k = n_objects
-    counts = np.full(k, gaussians, np.int64) if np.isscalar(gaussians) else np.asarray(gaussians, np.int64)
+    counts = (
+        np.full(k, gaussians, np.int64)
+        if np.isscalar(gaussians)
+        else np.asarray(gaussians, np.int64)
+    )
     dyn_v = np.linspace(1.0, 0.0, k) if dyn is None else np.asarray(dyn, np.float64)
     starts = np.arange(0, n_frames, gov_length)
     g = len(starts)
@@ -173,7 +197,11 @@ def synthetic_layout(
         lens = np.diff(np.append(starts, n_frames))
         cb = switch_bytes + (lens - 1) * 125_000
     else:
-        cb = np.full(g, chunk_bytes, np.int64) if np.isscalar(chunk_bytes) else np.asarray(chunk_bytes)
+        cb = (
+            np.full(g, chunk_bytes, np.int64)
+            if np.isscalar(chunk_bytes)
+            else np.asarray(chunk_bytes)
+        )
     gov = np.repeat(np.arange(g), np.diff(np.append(starts, n_frames)))
     key = starts[gov]
     stored = np.repeat(moving[None], n_frames, 0)

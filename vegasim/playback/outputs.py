@@ -22,8 +22,9 @@ from __future__ import annotations
 import csv
 import json
 import math
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 from ..outdir import RUN, StagedDir
 from .records import OBJECT_COLUMNS, SHIPPED_COLUMNS, FrameColumns, FrameRecord, ObjectRecord
@@ -49,7 +50,9 @@ class CsvSink:
     """Streams frame and object rows to frames.csv and objects.csv; ``columns`` are the
     device's (:func:`vegasim.playback.pipeline.record_processors`)."""
 
-    def __init__(self, frames_path: Path, objects_path: Path, columns: FrameColumns = SHIPPED_COLUMNS) -> None:
+    def __init__(
+        self, frames_path: Path, objects_path: Path, columns: FrameColumns = SHIPPED_COLUMNS
+    ) -> None:
         self._ff = open(frames_path, "w", newline="", encoding="utf-8")
         self._of = open(objects_path, "w", newline="", encoding="utf-8")
         self._fw = csv.writer(self._ff, lineterminator="\n")

@@ -17,9 +17,9 @@ a lane (hash, MLP, sort of one object, objects by rank).
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -77,13 +77,17 @@ class Pipeline:
     def __post_init__(self) -> None:
         unknown = [n for n in self.serial if n not in SERIAL_TASKS]
         if unknown:
-            raise ValueError(f"pipeline: serial task(s) {unknown}; known: {', '.join(SERIAL_TASKS)}")
+            raise ValueError(
+                f"pipeline: serial task(s) {unknown}; known: {', '.join(SERIAL_TASKS)}"
+            )
         names = [t.name for t in self.objects]
         if len(set(names)) != len(names):
             raise ValueError(f"pipeline: object tasks named twice in {names}")
         for t in self.objects:
             if t.after is not None and t.after not in names:
-                raise ValueError(f"pipeline: {t.name!r} comes after {t.after!r}, which is not an object task")
+                raise ValueError(
+                    f"pipeline: {t.name!r} comes after {t.after!r}, which is not an object task"
+                )
         if len({t.slot for t in self.objects}) != len(self.objects):
             raise ValueError("pipeline: two object tasks share a queue slot")
 
@@ -142,8 +146,11 @@ class Routing:
 def route(pipeline: Pipeline, config: ProcessorConfig, hash_colour: bool) -> Routing:
     """``pipeline`` under processor configuration ``config`` for a stream with hash-coded
     colour or not."""
-    missing = [n for n in (*pipeline.serial, *(t.name for t in pipeline.objects), pipeline.raster)
-               if n not in config.allowed]
+    missing = [
+        n
+        for n in (*pipeline.serial, *(t.name for t in pipeline.objects), pipeline.raster)
+        if n not in config.allowed
+    ]
     if missing:
         raise ValueError(f"configuration {config.name!r} says nothing of task(s) {missing}")
     tasks = tuple(t for t in pipeline.objects if hash_colour or not t.hash_colour)
@@ -167,7 +174,9 @@ def route(pipeline: Pipeline, config: ProcessorConfig, hash_colour: bool) -> Rou
     )
 
 
-def record_processors(profile: DeviceProfile, pipeline: Pipeline = VEGA) -> tuple[tuple[str, ...], tuple[str, ...]]:
+def record_processors(
+    profile: DeviceProfile, pipeline: Pipeline = VEGA
+) -> tuple[tuple[str, ...], tuple[str, ...]]:
     """The processors frames.csv has columns for, from a device profile: (those a policy
     could place an object on: a latency model for every placed task of ``pipeline``; every
     processor), each in the profile's order. For the shipped profiles: (cpu, gpu) and (cpu,
@@ -185,9 +194,12 @@ class Estimates:
     __slots__ = ("models", "features", "table", "view_ms", "own_ms")
 
     def __init__(self, device: Device, routing: Routing, gaussians: np.ndarray) -> None:
-        self.models: dict[tuple[str, str], LatencyModel] = {key: device.model(*key) for key in device.profile.models}
+        self.models: dict[tuple[str, str], LatencyModel] = {
+            key: device.model(*key) for key in device.profile.models
+        }
         self.features: dict[str, list[dict[str, float]]] = {
-            name: [f(int(n)) for n in gaussians] for name, f in routing.features.items()}
+            name: [f(int(n)) for n in gaussians] for name, f in routing.features.items()
+        }
         # Every per-object task on every processor it has a model for, in ms.
         self.table: dict[tuple[str, str, int], float] = {}
         for name, feats in self.features.items():
@@ -200,11 +212,14 @@ class Estimates:
         tab = self.table
         self.view_ms: list[Mapping[str, float]] = [
             MappingProxyType({p: sum(tab[(t.name, p, i)] for t in here) for p in routing.placement})
-            for i in range(len(gaussians))]
+            for i in range(len(gaussians))
+        ]
         """Object index -> placement processor -> the tasks that run there, summed (ms)."""
         self.own_ms: list[float] | None = None
         """Object index -> the offloaded tasks on their own processor, summed (ms); None when
         no task is offloaded."""
         if away:
-            self.own_ms = [sum(tab[(t.name, routing.own[t.name] or "", i)] for t in away)
-                           for i in range(len(gaussians))]
+            self.own_ms = [
+                sum(tab[(t.name, routing.own[t.name] or "", i)] for t in away)
+                for i in range(len(gaussians))
+            ]

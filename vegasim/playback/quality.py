@@ -25,8 +25,9 @@ from __future__ import annotations
 
 import time
 from collections import OrderedDict
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -46,15 +47,33 @@ class _Result:
     __slots__ = ("colours", "order", "keys", "geom", "video_frame")
 
     def __init__(self, colours, order, keys, geom, video_frame):
-        self.colours, self.order, self.keys, self.geom, self.video_frame = colours, order, keys, geom, video_frame
+        self.colours, self.order, self.keys, self.geom, self.video_frame = (
+            colours,
+            order,
+            keys,
+            geom,
+            video_frame,
+        )
 
 
 class FrameQuality:
     """Implements the engine's quality hooks for one run (see the module docstring)."""
 
-    def __init__(self, reader: Any, layout: StreamLayout, ground_truth: Any, *, mlp: str, reuse: str,
-                 order: str, background: Sequence[float], fresh_every: int, frames_dir: Path | None = None,
-                 threads: int | None = None, save_at: Sequence[int] | None = None) -> None:
+    def __init__(
+        self,
+        reader: Any,
+        layout: StreamLayout,
+        ground_truth: Any,
+        *,
+        mlp: str,
+        reuse: str,
+        order: str,
+        background: Sequence[float],
+        fresh_every: int,
+        frames_dir: Path | None = None,
+        threads: int | None = None,
+        save_at: Sequence[int] | None = None,
+    ) -> None:
         self.reader, self.layout, self.gt = reader, layout, ground_truth
         self.mlp_kind, self.reuse, self.order = mlp, reuse, order
         self.background = tuple(background)
@@ -70,7 +89,13 @@ class FrameQuality:
         self._res_frame: tuple[int, int] | None = None
         self._res: Any = None
         self._truth: tuple[np.ndarray, Reference] | None = None
-        self.wall = {"decode_s": 0.0, "render_s": 0.0, "ground_truth_s": 0.0, "metrics_s": 0.0, "fresh_s": 0.0}
+        self.wall = {
+            "decode_s": 0.0,
+            "render_s": 0.0,
+            "ground_truth_s": 0.0,
+            "metrics_s": 0.0,
+            "fresh_s": 0.0,
+        }
         self.decoded_objects = 0
 
     # -- stream access -------------------------------------------------------------------
@@ -93,7 +118,9 @@ class FrameQuality:
         key = (gov.index, int(self.layout.colour_key[v]))
         dec = self._decoders.get(key)
         if dec is None:
-            dec = EmbeddingCache(ColourDecoder(gov.spec, gov.big_colour(v), mlp=self.mlp_kind, threads=self.threads))
+            dec = EmbeddingCache(
+                ColourDecoder(gov.spec, gov.big_colour(v), mlp=self.mlp_kind, threads=self.threads)
+            )
             self._decoders[key] = dec
             while len(self._decoders) > 2:
                 self._decoders.popitem(last=False)
@@ -136,8 +163,16 @@ class FrameQuality:
             self.results[obj] = self._fresh_result(video_frame, obj, camera)
         self.wall["decode_s"] += time.perf_counter() - t
 
-    def show(self, frame: int, video_frame: int, camera: Camera, visible: Sequence[int], drawn: Sequence[int],
-             computed: Sequence[int], truth_frame: int) -> Quality:
+    def show(
+        self,
+        frame: int,
+        video_frame: int,
+        camera: Camera,
+        visible: Sequence[int],
+        drawn: Sequence[int],
+        computed: Sequence[int],
+        truth_frame: int,
+    ) -> Quality:
         """Render what the player shows (``video_frame``'s decoded objects) and score it against
         the ground truth of ``truth_frame``: the media frame the viewer should see then. They
         differ on a concealed frame, which must cost what showing a stale frame costs, not be
@@ -147,7 +182,11 @@ class FrameQuality:
         parts = []
         for obj in drawn:
             r = self.results[obj]
-            geom = r.geom if (self.reuse == "object" and r.geom is not None) else self._geometry(v, obj)
+            geom = (
+                r.geom
+                if (self.reuse == "object" and r.geom is not None)
+                else self._geometry(v, obj)
+            )
             parts.append((obj, geom, r))
         image, tile_pairs = self._raster(parts, camera, exact=self.order == "exact")
         t1 = time.perf_counter()
@@ -179,8 +218,18 @@ class FrameQuality:
         w["ground_truth_s"] += t2 - t1
         w["metrics_s"] += t3 - t2
         w["fresh_s"] += t4 - t3
-        return Quality(p, s, de, tile_pairs, obj_mse, obj_share, psnr_fresh_db=fresh[0], ssim_fresh=fresh[1],
-                       delta_e2000_fresh=fresh[2], wall_render_ms=(t4 - t0) * 1e3)
+        return Quality(
+            p,
+            s,
+            de,
+            tile_pairs,
+            obj_mse,
+            obj_share,
+            psnr_fresh_db=fresh[0],
+            ssim_fresh=fresh[1],
+            delta_e2000_fresh=fresh[2],
+            wall_render_ms=(t4 - t0) * 1e3,
+        )
 
     def _truth_terms(self, gt: np.ndarray) -> Reference:
         """The ground truth's own terms of the fused metrics, computed once per ground-truth
@@ -223,13 +272,20 @@ class FrameQuality:
         order = None
         if not exact:
             offsets = np.cumsum([0] + [len(gm[0]) for _, gm, _ in parts])[:-1]
-            order = merge_order(offsets, [r.order for _, _, r in parts], [r.keys for _, _, r in parts])
+            order = merge_order(
+                offsets, [r.order for _, _, r in parts], [r.keys for _, _, r in parts]
+            )
         out = render(g, camera, colors=colours, order=order, background=self.background)
         return out.image, int(out.stats.get("tile_pairs", 0))
 
 
-def _object_mse(image: np.ndarray, gt: np.ndarray, omap: np.ndarray, objects: Sequence[int],
-                err: np.ndarray | None = None) -> tuple[dict[int, float], dict[int, float]]:
+def _object_mse(
+    image: np.ndarray,
+    gt: np.ndarray,
+    omap: np.ndarray,
+    objects: Sequence[int],
+    err: np.ndarray | None = None,
+) -> tuple[dict[int, float], dict[int, float]]:
     """Per object, the MSE (over pixels and channels, images clipped to [0, 1]) over the
     pixels whose ground-truth dominant object it is, and its share of the image MSE (the same
     squared error summed over those pixels, divided by all pixels); objects that dominate no
@@ -246,7 +302,10 @@ def _object_mse(image: np.ndarray, gt: np.ndarray, omap: np.ndarray, objects: Se
     sums = np.bincount(ids, weights=err.reshape(-1)[valid], minlength=top)
     counts = np.bincount(ids, minlength=top)
     keep = [int(o) for o in objects if 0 <= o < top and counts[o] > 0]
-    return ({o: float(sums[o] / counts[o]) for o in keep}, {o: float(sums[o] / flat.size) for o in keep})
+    return (
+        {o: float(sums[o] / counts[o]) for o in keep},
+        {o: float(sums[o] / flat.size) for o in keep},
+    )
 
 
 def _save_png(path: Path, image: np.ndarray) -> None:

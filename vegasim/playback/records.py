@@ -8,10 +8,11 @@ lacks has no budget).
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from operator import attrgetter
 from types import MappingProxyType
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any
 
 from ..errors import UserError
 
@@ -105,17 +106,47 @@ class ObjectRecord:
     mse: float | None = None
 
 
-_PER_PROCESSOR = {"objects_on": "objects_{}", "budget_ms": "budget_{}_ms", "planned_ms": "planned_{}_ms",
-                  "busy_ms": "busy_{}_ms"}
+_PER_PROCESSOR = {
+    "objects_on": "objects_{}",
+    "budget_ms": "budget_{}_ms",
+    "planned_ms": "planned_{}_ms",
+    "busy_ms": "busy_{}_ms",
+}
 # frames.csv's column order: the scalar fields, with each per-processor mapping spread at its
 # place (one column per processor: "placed" ones, or "all" of the device).
 _FRAME_LAYOUT: tuple[str | tuple[str, str], ...] = (
-    "frame", "video_frame", "gov", "start_ns", "decide_ns", "end_ns", "display_ns", "latency_ms",
-    "motion_to_photon_ms", "deadline_met", "stall_before_ms", "objects_visible", "objects_computed",
-    ("objects_on", "placed"), "objects_reused", "objects_culled", "objects_undrawn", "gov_switch",
-    ("budget_ms", "placed"), ("planned_ms", "placed"), "fixed_ms", ("busy_ms", "all"), "gaussians_drawn",
-    "tile_pairs_est", "buffer_s", "tile_pairs_real", "psnr_db", "ssim", "delta_e2000", "psnr_fresh_db",
-    "ssim_fresh", "delta_e2000_fresh",
+    "frame",
+    "video_frame",
+    "gov",
+    "start_ns",
+    "decide_ns",
+    "end_ns",
+    "display_ns",
+    "latency_ms",
+    "motion_to_photon_ms",
+    "deadline_met",
+    "stall_before_ms",
+    "objects_visible",
+    "objects_computed",
+    ("objects_on", "placed"),
+    "objects_reused",
+    "objects_culled",
+    "objects_undrawn",
+    "gov_switch",
+    ("budget_ms", "placed"),
+    ("planned_ms", "placed"),
+    "fixed_ms",
+    ("busy_ms", "all"),
+    "gaussians_drawn",
+    "tile_pairs_est",
+    "buffer_s",
+    "tile_pairs_real",
+    "psnr_db",
+    "ssim",
+    "delta_e2000",
+    "psnr_fresh_db",
+    "ssim_fresh",
+    "delta_e2000_fresh",
 )
 
 
@@ -141,7 +172,10 @@ class FrameColumns:
                 get.append(_per_processor(attr, p))
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
-            raise UserError(f"processor names give frames.csv the column {dup[0]!r} twice", where="device profile")
+            raise UserError(
+                f"processor names give frames.csv the column {dup[0]!r} twice",
+                where="device profile",
+            )
         self.names: tuple[str, ...] = tuple(names)
         self.getters: tuple[Callable[[FrameRecord], Any], ...] = tuple(get)
         """One function per column: a record's value there."""

@@ -28,12 +28,20 @@ class PlayerSettings:
     proximity: str = "box"
 
     @staticmethod
-    def from_scenario(sc: "Scenario") -> "PlayerSettings":
+    def from_scenario(sc: Scenario) -> PlayerSettings:
         p, n, r = sc.player, sc.network, sc.render
         return PlayerSettings(
-            target_fps=p.target_fps, safety_margin=p.safety_margin, vsync_hz=p.vsync_hz,
-            max_fps=getattr(p, "max_fps", 0.0), width=r.width, height=r.height,
-            startup_s=n.startup_s, rtt_ms=n.rtt_ms, buffer_s=n.buffer_s,
-            stall_allowance_s=getattr(n, "stall_allowance_s", 30.0), loops=getattr(p, "loops", 1),
-            early_cull=getattr(p, "early_cull", True), proximity=getattr(p, "proximity", "box"),
+            target_fps=p.target_fps,
+            safety_margin=p.safety_margin,
+            vsync_hz=p.vsync_hz,
+            max_fps=getattr(p, "max_fps", 0.0),
+            width=r.width,
+            height=r.height,
+            startup_s=n.startup_s,
+            rtt_ms=n.rtt_ms,
+            buffer_s=n.buffer_s,
+            stall_allowance_s=getattr(n, "stall_allowance_s", 30.0),
+            loops=getattr(p, "loops", 1),
+            early_cull=getattr(p, "early_cull", True),
+            proximity=getattr(p, "proximity", "box"),
         )

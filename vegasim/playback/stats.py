@@ -13,8 +13,8 @@ of the image error the last time it was drawn reused and the last time it was co
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Mapping
 
 import numpy as np
 
@@ -63,9 +63,18 @@ class RunStats:
         if quality is not None:
             q = quality
             # Only the frame-level numbers are kept (memory stays small over long runs).
-            self.quality_rows.append(Quality(q.psnr_db, q.ssim, q.delta_e2000, q.tile_pairs_real, {},
-                                             psnr_fresh_db=q.psnr_fresh_db, ssim_fresh=q.ssim_fresh,
-                                             delta_e2000_fresh=q.delta_e2000_fresh))
+            self.quality_rows.append(
+                Quality(
+                    q.psnr_db,
+                    q.ssim,
+                    q.delta_e2000,
+                    q.tile_pairs_real,
+                    {},
+                    psnr_fresh_db=q.psnr_fresh_db,
+                    ssim_fresh=q.ssim_fresh,
+                    delta_e2000_fresh=q.delta_e2000_fresh,
+                )
+            )
             self.tile_pairs_est_sum += tile_pairs_est
 
 

@@ -21,9 +21,10 @@ Nothing here touches the DES, the trace or a file, so each step can be tested on
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Any, Mapping, NamedTuple, Sequence
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -68,9 +69,16 @@ class SerialPart:
     playhead: Playhead
 
 
-def serial_part(layout: StreamLayout, held: Playhead, v: int, chunk: int, *, early_cull: bool,
-                reconstruct_features: Sequence[Mapping[str, float]],
-                order: Sequence[str] = SERIAL_TASKS) -> SerialPart:
+def serial_part(
+    layout: StreamLayout,
+    held: Playhead,
+    v: int,
+    chunk: int,
+    *,
+    early_cull: bool,
+    reconstruct_features: Sequence[Mapping[str, float]],
+    order: Sequence[str] = SERIAL_TASKS,
+) -> SerialPart:
     """The serial part of a frame showing video frame ``v`` of ``chunk``: a GOV switch when
     the key colour changes (and has bytes to load), a reconstruction of every object on
     entering a chunk, of the objects frame ``v`` stores otherwise (none when ``v`` is shown
@@ -90,8 +98,10 @@ def serial_part(layout: StreamLayout, held: Playhead, v: int, chunk: int, *, ear
         if name == "gov_switch" and switch:
             tasks.append(SerialTask(name, gov_switch_features(int(lay.colour_key_bytes[v]))))
         elif name == "reconstruct":
-            tasks += [SerialTask(name, reconstruct_features[i], int(lay.object_ids[i]), int(i))
-                      for i in np.flatnonzero(changed).tolist()]
+            tasks += [
+                SerialTask(name, reconstruct_features[i], int(lay.object_ids[i]), int(i))
+                for i in np.flatnonzero(changed).tolist()
+            ]
         elif name == "cull" and early_cull:
             tasks.append(SerialTask(name, cull_features(lay.n_objects)))
     return SerialPart(tuple(tasks), switch, Playhead(chunk, key, v))
@@ -121,8 +131,17 @@ class Ranked:
     tile_pairs: np.ndarray  # [V] estimated Gaussian-tile pairs
 
 
-def rank(layout: StreamLayout, v: int, k: int, visible: np.ndarray, camera: Camera, *, proximity_by: str,
-         has_result: np.ndarray, last_k: np.ndarray) -> Ranked:
+def rank(
+    layout: StreamLayout,
+    v: int,
+    k: int,
+    visible: np.ndarray,
+    camera: Camera,
+    *,
+    proximity_by: str,
+    has_result: np.ndarray,
+    last_k: np.ndarray,
+) -> Ranked:
     """Eq. 8 for the visible objects of frame ``k`` (video frame ``v``): dynamicity of the
     GOV, proximity by box or by Gaussians (``player.proximity``), age since last computed."""
     lay = layout
@@ -137,7 +156,9 @@ def rank(layout: StreamLayout, v: int, k: int, visible: np.ndarray, camera: Came
     age = np.where(fresh, 0, k - last_k[visible])
     dyn = lay.dyn[lay.gov_of(v), visible]
     prio = priority(dyn, prox, age, DELTA)
-    tp = estimate_tile_pairs(lay.gaussians[visible], lay.mean_scale[visible], boxes[visible], camera)
+    tp = estimate_tile_pairs(
+        lay.gaussians[visible], lay.mean_scale[visible], boxes[visible], camera
+    )
     return Ranked(visible, dist_all, dist, prox, fresh, age, dyn, prio, tp)
 
 
@@ -150,31 +171,70 @@ class Budget:
     budgets_ms: Mapping[str, float]
 
 
-def frame_budget(serial_ms: float, raster_ms: float, *, period_ms: float, placement: Sequence[str],
-                 safety_margin: float) -> Budget:
+def frame_budget(
+    serial_ms: float,
+    raster_ms: float,
+    *,
+    period_ms: float,
+    placement: Sequence[str],
+    safety_margin: float,
+) -> Budget:
     """``budget = (period − serial − raster) · (1 − margin)`` on every placement processor."""
     fixed_ms = serial_ms + raster_ms
     raw = max(0.0, period_ms - fixed_ms)
     return Budget(fixed_ms, MappingProxyType({p: raw * (1.0 - safety_margin) for p in placement}))
 
 
-def make_view(k: int, v: int, layout: StreamLayout, ranked: Ranked, budget: Budget, *,
-              est_ms: Sequence[Mapping[str, float]], own_ms: Sequence[float] | None,
-              reuse_error: Any, placement: tuple[str, ...], offload: bool, period_ms: float,
-              safety_margin: float, observed: Mapping[str, float | None]) -> View:
+def make_view(
+    k: int,
+    v: int,
+    layout: StreamLayout,
+    ranked: Ranked,
+    budget: Budget,
+    *,
+    est_ms: Sequence[Mapping[str, float]],
+    own_ms: Sequence[float] | None,
+    reuse_error: Any,
+    placement: tuple[str, ...],
+    offload: bool,
+    period_ms: float,
+    safety_margin: float,
+    observed: Mapping[str, float | None],
+) -> View:
     """The policy's view of frame ``k``: each visible object with its terms and estimates
     (``est_ms[i]`` per placement processor, ``own_ms[i]`` on the offloaded tasks' processor,
     ``reuse_error(i)`` learnt from the images), the budgets and the last frame's ratios."""
     ids, g = layout.object_ids, layout.gaussians
     r = ranked
     objs = tuple(
-        ObjectView(int(ids[i]), float(r.dyn[j]), float(r.prox[j]), int(r.age[j]), bool(r.fresh[j]), int(g[i]),
-                   float(r.distance[j]), float(r.prio[j]), est_ms[i],
-                   float(own_ms[i]) if own_ms is not None else None, reuse_error(i))
+        ObjectView(
+            int(ids[i]),
+            float(r.dyn[j]),
+            float(r.prox[j]),
+            int(r.age[j]),
+            bool(r.fresh[j]),
+            int(g[i]),
+            float(r.distance[j]),
+            float(r.prio[j]),
+            est_ms[i],
+            float(own_ms[i]) if own_ms is not None else None,
+            reuse_error(i),
+        )
         for j, i in enumerate(r.visible)
     )
-    return View(k, v, objs, budget.budgets_ms, placement, offload, DELTA, period_ms, budget.fixed_ms,
-                safety_margin, MappingProxyType(dict(observed)))
+    return View(
+        k,
+        v,
+        objs,
+        budget.budgets_ms,
+        placement,
+        offload,
+        DELTA,
+        period_ms,
+        budget.fixed_ms,
+        safety_margin,
+        MappingProxyType(dict(observed)),
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -192,7 +252,9 @@ class Plan:
         return Plan(decision, tuple(computed), tuple([decision[o.id] for o in computed]))
 
 
-def decide(policy: Any, state: dict[str, Any], view: View, *, name: str, preroll: bool = False) -> Plan:
+def decide(
+    policy: Any, state: dict[str, Any], view: View, *, name: str, preroll: bool = False
+) -> Plan:
     """Ask the policy (the pre-roll places every visible object itself: :func:`balanced`),
     check the answer, and order the computed objects: the decision's own order, else Eq. 8's
     with fresh objects first."""
@@ -205,7 +267,9 @@ def decide(policy: Any, state: dict[str, Any], view: View, *, name: str, preroll
         by_id = view.by_id()
         computed = tuple(by_id[i] for i in order)
     else:
-        computed = tuple(fresh_first([o for o in view.objects if decision[o.id] != REUSE], key=lambda o: o.prio))
+        computed = tuple(
+            fresh_first([o for o in view.objects if decision[o.id] != REUSE], key=lambda o: o.prio)
+        )
     return Plan.of(decision, computed)
 
 
@@ -252,8 +316,11 @@ class ObjectResults:
         vis = ranked.visible
         mask = self.has_result[vis]
         ids = layout.object_ids
-        return Drawn(tuple([int(ids[i]) for i in vis if self.has_result[i]]),
-                     int(layout.gaussians[vis][mask].sum()), float(ranked.tile_pairs[mask].sum()))
+        return Drawn(
+            tuple([int(ids[i]) for i in vis if self.has_result[i]]),
+            int(layout.gaussians[vis][mask].sum()),
+            float(ranked.tile_pairs[mask].sum()),
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -267,10 +334,25 @@ class FrameTiming:
     display_ns: int
 
 
-def frame_record(*, k: int, v: int, gov: int, timing: FrameTiming, period_ns: int, stall_ms: float,
-                 n_objects: int, view: View, plan: Plan, drawn: Drawn, switch: bool, busy_ns: Mapping[str, int],
-                 placeable: Sequence[str], processors: Sequence[str], buffer_s: float,
-                 quality: Quality | None) -> FrameRecord:
+def frame_record(
+    *,
+    k: int,
+    v: int,
+    gov: int,
+    timing: FrameTiming,
+    period_ns: int,
+    stall_ms: float,
+    n_objects: int,
+    view: View,
+    plan: Plan,
+    drawn: Drawn,
+    switch: bool,
+    busy_ns: Mapping[str, int],
+    placeable: Sequence[str],
+    processors: Sequence[str],
+    buffer_s: float,
+    quality: Quality | None,
+) -> FrameRecord:
     """frames.csv's row of a shown frame; per-processor figures for ``placeable`` (objects,
     budgets, plans) and every processor (busy time)."""
     t, q = timing, quality
@@ -283,26 +365,51 @@ def frame_record(*, k: int, v: int, gov: int, timing: FrameTiming, period_ns: in
             placed[p] += 1
     n_vis = len(view.objects)
     return FrameRecord(
-        frame=k, video_frame=v, gov=gov, start_ns=t.start_ns, decide_ns=t.decide_ns, end_ns=t.end_ns,
-        display_ns=t.display_ns, latency_ms=(t.end_ns - t.start_ns) / 1e6,
-        motion_to_photon_ms=(t.display_ns - t.start_ns) / 1e6, deadline_met=(t.end_ns - t.start_ns) <= period_ns,
-        stall_before_ms=stall_ms, objects_visible=n_vis, objects_computed=len(computed),
-        objects_reused=len(drawn.ids) - len(computed), objects_culled=n_objects - n_vis,
-        objects_undrawn=n_vis - len(drawn.ids), gov_switch=bool(switch), fixed_ms=view.fixed_ms,
-        gaussians_drawn=drawn.gaussians, tile_pairs_est=round(drawn.tile_pairs, 3), buffer_s=buffer_s,
+        frame=k,
+        video_frame=v,
+        gov=gov,
+        start_ns=t.start_ns,
+        decide_ns=t.decide_ns,
+        end_ns=t.end_ns,
+        display_ns=t.display_ns,
+        latency_ms=(t.end_ns - t.start_ns) / 1e6,
+        motion_to_photon_ms=(t.display_ns - t.start_ns) / 1e6,
+        deadline_met=(t.end_ns - t.start_ns) <= period_ns,
+        stall_before_ms=stall_ms,
+        objects_visible=n_vis,
+        objects_computed=len(computed),
+        objects_reused=len(drawn.ids) - len(computed),
+        objects_culled=n_objects - n_vis,
+        objects_undrawn=n_vis - len(drawn.ids),
+        gov_switch=bool(switch),
+        fixed_ms=view.fixed_ms,
+        gaussians_drawn=drawn.gaussians,
+        tile_pairs_est=round(drawn.tile_pairs, 3),
+        buffer_s=buffer_s,
         objects_on=MappingProxyType(placed),
         budget_ms=MappingProxyType({p: view.budgets_ms.get(p) for p in placeable}),
         planned_ms=MappingProxyType({p: planned.get(p) for p in placeable}),
         busy_ms=MappingProxyType({p: busy_ns.get(p, 0) / 1e6 for p in processors}),
-        tile_pairs_real=q.tile_pairs_real if q else None, psnr_db=q.psnr_db if q else None,
-        ssim=q.ssim if q else None, delta_e2000=q.delta_e2000 if q else None,
-        psnr_fresh_db=q.psnr_fresh_db if q else None, ssim_fresh=q.ssim_fresh if q else None,
+        tile_pairs_real=q.tile_pairs_real if q else None,
+        psnr_db=q.psnr_db if q else None,
+        ssim=q.ssim if q else None,
+        delta_e2000=q.delta_e2000 if q else None,
+        psnr_fresh_db=q.psnr_fresh_db if q else None,
+        ssim_fresh=q.ssim_fresh if q else None,
         delta_e2000_fresh=q.delta_e2000_fresh if q else None,
     )
 
 
-def object_records(k: int, v: int, layout: StreamLayout, view: View, decision: Decision, drawn: Drawn,
-                   distance_all: np.ndarray, mse: Mapping[int, float]) -> list[ObjectRecord]:
+def object_records(
+    k: int,
+    v: int,
+    layout: StreamLayout,
+    view: View,
+    decision: Decision,
+    drawn: Drawn,
+    distance_all: np.ndarray,
+    mse: Mapping[int, float],
+) -> list[ObjectRecord]:
     """objects.csv's rows of a shown frame, one per object of the stream, in id order."""
     lay = layout
     by_id = {o.id: o for o in view.objects}
@@ -312,13 +419,41 @@ def object_records(k: int, v: int, layout: StreamLayout, view: View, decision: D
     for i, oid in enumerate(lay.object_ids.tolist()):
         o = by_id.get(oid)
         if o is None:
-            recs.append(ObjectRecord(frame=k, video_frame=v, object=oid, state="culled", visible=False, prio=None,
-                                     dyn=float(lay.dyn[gov, i]), prox=None, age=None, gaussians=int(lay.gaussians[i]),
-                                     distance=float(distance_all[i]), est_ms=None, mse=None))
+            recs.append(
+                ObjectRecord(
+                    frame=k,
+                    video_frame=v,
+                    object=oid,
+                    state="culled",
+                    visible=False,
+                    prio=None,
+                    dyn=float(lay.dyn[gov, i]),
+                    prox=None,
+                    age=None,
+                    gaussians=int(lay.gaussians[i]),
+                    distance=float(distance_all[i]),
+                    est_ms=None,
+                    mse=None,
+                )
+            )
             continue
         p = decision[oid]
         state = p if p != REUSE else ("reuse" if oid in drawn_set else "undrawn")
-        recs.append(ObjectRecord(frame=k, video_frame=v, object=oid, state=state, visible=True, prio=o.prio,
-                                 dyn=o.dyn, prox=o.prox, age=o.age, gaussians=o.gaussians, distance=o.distance,
-                                 est_ms=o.est_ms[p] if p != REUSE else None, mse=mse.get(oid)))
+        recs.append(
+            ObjectRecord(
+                frame=k,
+                video_frame=v,
+                object=oid,
+                state=state,
+                visible=True,
+                prio=o.prio,
+                dyn=o.dyn,
+                prox=o.prox,
+                age=o.age,
+                gaussians=o.gaussians,
+                distance=o.distance,
+                est_ms=o.est_ms[p] if p != REUSE else None,
+                mse=mse.get(oid),
+            )
+        )
     return recs

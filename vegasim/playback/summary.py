@@ -45,14 +45,25 @@ def concealment_warning(summary: dict[str, Any], layout: Any) -> str | None:
     if not n:
         return None
     govs = summary.get("concealed_govs") or []
-    names = ", ".join(f"{g} ({layout.chunk_names[g]})" if g < len(layout.chunk_names) else str(g) for g in govs)
-    return (f"{n} of {summary['frames_shown']} shown frames concealed corrupt GOV{'s' if len(govs) > 1 else ''} "
-            f"{names} with the last good frame; quality is scored against the frames they stand in for "
-            "(summary.json: frames_concealed, concealed_govs)")
+    names = ", ".join(
+        f"{g} ({layout.chunk_names[g]})" if g < len(layout.chunk_names) else str(g) for g in govs
+    )
+    return (
+        f"{n} of {summary['frames_shown']} shown frames concealed corrupt GOV{'s' if len(govs) > 1 else ''} "
+        f"{names} with the last good frame; quality is scored against the frames they stand in for "
+        "(summary.json: frames_concealed, concealed_govs)"
+    )
 
 
-def summarize(sc: Any, stats: RunStats, layout: Any, device: Any, quality: Any, bandwidth: Any,
-              wall: dict[str, float]) -> dict[str, Any]:
+def summarize(
+    sc: Any,
+    stats: RunStats,
+    layout: Any,
+    device: Any,
+    quality: Any,
+    bandwidth: Any,
+    wall: dict[str, float],
+) -> dict[str, Any]:
     """The summary of a finished run from its :class:`~.stats.RunStats` (what
     :meth:`~.engine.Engine.run` returned), the device its processors' busy time and power."""
     end = stats.end_ns
@@ -71,7 +82,9 @@ def summarize(sc: Any, stats: RunStats, layout: Any, device: Any, quality: Any, 
         "scene_hash": layout.scene_hash or None,
         "stream": layout.name,
         "stream_hash": layout.content_hash,
-        "object_names": {str(int(i)): n for i, n in zip(layout.object_ids, layout.object_names) if n},
+        "object_names": {
+            str(int(i)): n for i, n in zip(layout.object_ids, layout.object_names) if n
+        },
         "policy": stats.policy if stats.policy is not None else sc.player.policy,
         "device": device.profile.name,
         "config": device.config.name,
@@ -129,9 +142,14 @@ def _quality_figures(stats: RunStats) -> dict[str, Any]:
         "ssim_mean": _mean([r.ssim for r in q]) if q else None,
         "delta_e2000_mean": _mean([r.delta_e2000 for r in q]) if q else None,
         "psnr_fresh_mean": _mean([b for _, b in fresh_pairs]) if fresh_pairs else None,
-        "ssim_fresh_mean": _mean([r.ssim_fresh for r in q if r.ssim_fresh is not None]) if q else None,
-        "delta_e2000_fresh_mean": (_mean([r.delta_e2000_fresh for r in q if r.delta_e2000_fresh is not None])
-                                   if q else None),
+        "ssim_fresh_mean": _mean([r.ssim_fresh for r in q if r.ssim_fresh is not None])
+        if q
+        else None,
+        "delta_e2000_fresh_mean": (
+            _mean([r.delta_e2000_fresh for r in q if r.delta_e2000_fresh is not None])
+            if q
+            else None
+        ),
         "scheduling_loss_psnr_db": _mean([b - a for a, b in fresh_pairs]) if fresh_pairs else None,
         "tile_pairs_est_over_real": tile_ratio,
     }

@@ -24,17 +24,40 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+from collections.abc import Mapping
 from importlib.metadata import entry_points
-from typing import Any, Mapping
+from typing import Any
 
 from ..errors import UserError
-from .base import REUSE, Decision, ObjectView, Policy, PolicyBase, PolicyError, View, validate_decision
+from .base import (
+    REUSE,
+    Decision,
+    ObjectView,
+    Policy,
+    PolicyBase,
+    PolicyError,
+    View,
+    validate_decision,
+)
 from .check import build_view, check_policy, object_view
 
 __all__ = [
-    "REGISTRY", "ENTRY_POINT_GROUP", "list_policies", "get_policy", "describe_policy", "Decision",
-    "ObjectView", "Policy", "PolicyBase", "PolicyError", "View", "REUSE", "validate_decision",
-    "check_policy", "build_view", "object_view",
+    "REGISTRY",
+    "ENTRY_POINT_GROUP",
+    "list_policies",
+    "get_policy",
+    "describe_policy",
+    "Decision",
+    "ObjectView",
+    "Policy",
+    "PolicyBase",
+    "PolicyError",
+    "View",
+    "REUSE",
+    "validate_decision",
+    "check_policy",
+    "build_view",
+    "object_view",
 ]
 
 ENTRY_POINT_GROUP = "vegasim.policies"
@@ -69,16 +92,20 @@ def _load(target: str, name: str) -> type:
     try:
         return getattr(importlib.import_module(mod), attr)
     except (ImportError, AttributeError) as e:
-        raise UserError(f"policy {name!r} points at {target!r}, which cannot be loaded ({e})",
-                        where="player.policy") from None
+        raise UserError(
+            f"policy {name!r} points at {target!r}, which cannot be loaded ({e})",
+            where="player.policy",
+        ) from None
 
 
 def describe_policy(name: str) -> str:
     """The first line of policy ``name``'s class docstring (what reports print beside it)."""
     target = REGISTRY.get(name) or _entry_points().get(name)
     if target is None:
-        raise UserError(f"unknown policy {name!r}; valid names: {', '.join(list_policies())}",
-                        where="player.policy")
+        raise UserError(
+            f"unknown policy {name!r}; valid names: {', '.join(list_policies())}",
+            where="player.policy",
+        )
     doc = (_load(target, name).__doc__ or "").strip()
     return doc.splitlines()[0].rstrip(".") if doc else "(no description)"
 
@@ -92,24 +119,30 @@ def get_policy(policy: str | type | Any, params: Mapping[str, Any] | None = None
     if isinstance(policy, str):
         target = REGISTRY.get(policy) or _entry_points().get(policy)
         if target is None:
-            raise UserError(f"unknown policy {policy!r}; valid names: {', '.join(list_policies())}",
-                            where="player.policy")
+            raise UserError(
+                f"unknown policy {policy!r}; valid names: {', '.join(list_policies())}",
+                where="player.policy",
+            )
         cls, label = _load(target, policy), f"{policy!r}"
     elif isinstance(policy, type):
         cls, label = policy, f"{getattr(policy, 'name', policy.__name__)!r}"
     else:
         if params:
-            raise UserError(f"policy {getattr(policy, 'name', type(policy).__name__)!r} is an instance: "
-                            "set its knobs when you build it, not through player.policy_params",
-                            where="player.policy_params")
+            raise UserError(
+                f"policy {getattr(policy, 'name', type(policy).__name__)!r} is an instance: "
+                "set its knobs when you build it, not through player.policy_params",
+                where="player.policy_params",
+            )
         _check_callables(policy, type(policy).__name__)
         return policy
     if dataclasses.is_dataclass(cls):
         knobs = [f.name for f in dataclasses.fields(cls) if f.init]
         bad = [k for k in params if k not in knobs]
         if bad:
-            raise UserError(f"policy {label} has no knob(s) {', '.join(bad)}; knobs: {', '.join(knobs) or 'none'}",
-                            where="player.policy_params")
+            raise UserError(
+                f"policy {label} has no knob(s) {', '.join(bad)}; knobs: {', '.join(knobs) or 'none'}",
+                where="player.policy_params",
+            )
     try:
         instance = cls(**params)
     except (TypeError, ValueError) as e:

@@ -18,10 +18,10 @@ results yet go first in every policy) and :func:`greedy_assign` (the paper's §6
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Any, Callable, ClassVar, Iterator, Protocol, Sequence, runtime_checkable
+from typing import Any, ClassVar, Protocol, runtime_checkable
 
 from ..errors import UserError
 
@@ -95,8 +95,11 @@ class Decision(Mapping):
 
     __slots__ = ("_m", "order")
 
-    def __init__(self, assign: Mapping[int, str] | Sequence[tuple[int, str]] = (),
-                 order: Sequence[int] | None = None) -> None:
+    def __init__(
+        self,
+        assign: Mapping[int, str] | Sequence[tuple[int, str]] = (),
+        order: Sequence[int] | None = None,
+    ) -> None:
         object.__setattr__(self, "_m", MappingProxyType(dict(assign)))
         object.__setattr__(self, "order", None if order is None else tuple(int(i) for i in order))
 
@@ -157,11 +160,15 @@ def validate_decision(decision: Any, view: View, policy: str) -> Decision:
     otherwise."""
     where = f"policy {policy!r}, frame {view.frame}"
     if not isinstance(decision, Mapping):
-        raise PolicyError(f"decide() returned {type(decision).__name__}, not a Decision", where=where)
+        raise PolicyError(
+            f"decide() returned {type(decision).__name__}, not a Decision", where=where
+        )
     visible = {o.id for o in view.objects}
     extra = [k for k in decision if k not in visible]
     if extra:
-        raise PolicyError(f"decided object(s) {sorted(extra)[:5]} that are not visible", where=where)
+        raise PolicyError(
+            f"decided object(s) {sorted(extra)[:5]} that are not visible", where=where
+        )
     missing = sorted(visible - set(decision))
     if missing:
         raise PolicyError(f"no decision for visible object(s) {missing[:5]}", where=where)
@@ -169,24 +176,29 @@ def validate_decision(decision: Any, view: View, policy: str) -> Decision:
     for k, v in decision.items():
         if v not in allowed:
             raise PolicyError(
-                f"object {k}: {v!r} is not allowed here (allowed: {', '.join(sorted(allowed))})", where=where
+                f"object {k}: {v!r} is not allowed here (allowed: {', '.join(sorted(allowed))})",
+                where=where,
             )
     order = getattr(decision, "order", None)
     if order is not None:
         computed = {k for k, v in decision.items() if v != REUSE}
         if len(order) != len(set(order)) or set(order) != computed:
-            raise PolicyError("Decision.order must list every computed object once, and nothing else",
-                              where=where)
+            raise PolicyError(
+                "Decision.order must list every computed object once, and nothing else", where=where
+            )
     return decision if isinstance(decision, Decision) else Decision(decision)
 
 
-def fresh_first(objects: Sequence[ObjectView], key: Callable[[ObjectView], float]) -> list[ObjectView]:
+def fresh_first(
+    objects: Sequence[ObjectView], key: Callable[[ObjectView], float]
+) -> list[ObjectView]:
     """Objects with no results yet first, then by ``key`` descending; ties by id (stable)."""
     return sorted(objects, key=lambda o: (not o.fresh, -key(o), o.id))
 
 
-def greedy_assign(order: Sequence[ObjectView], budgets_ms: Mapping[str, float],
-                  processors: Sequence[str]) -> dict[int, str]:
+def greedy_assign(
+    order: Sequence[ObjectView], budgets_ms: Mapping[str, float], processors: Sequence[str]
+) -> dict[int, str]:
     """The paper's §6.3 greedy: walk ``order``; an object goes to the processor where it fits
     (``est_ms[p] <= remaining[p]``); when it fits on several, to the one whose
     remaining-budget / execution-time ratio is smaller (the tighter fit; ties: the first in

@@ -13,36 +13,77 @@ the engine, with defaults for everything a test does not care about.
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from types import MappingProxyType
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 from .base import REUSE, Decision, ObjectView, PolicyError, View, spent_ms, validate_decision
 
 
-def object_view(id: int, *, est_ms: Mapping[str, float], prio: float | None = None, dyn: float = 0.5,
-                prox: float = 0.5, age: int = 1, fresh: bool = False, gaussians: int = 1000,
-                distance: float = 2.0, est_mlp_npu_ms: float | None = 0.5,
-                reuse_error: float | None = None) -> ObjectView:
+def object_view(
+    id: int,
+    *,
+    est_ms: Mapping[str, float],
+    prio: float | None = None,
+    dyn: float = 0.5,
+    prox: float = 0.5,
+    age: int = 1,
+    fresh: bool = False,
+    gaussians: int = 1000,
+    distance: float = 2.0,
+    est_mlp_npu_ms: float | None = 0.5,
+    reuse_error: float | None = None,
+) -> ObjectView:
     """One visible object as a policy sees it; ``prio`` defaults to Eq. 8's ``dyn + prox +
     0.05·age`` (a fresh object has age 0)."""
     age = 0 if fresh else age
     if prio is None:
         prio = dyn + prox + 0.05 * age
-    return ObjectView(int(id), float(dyn), float(prox), int(age), bool(fresh), int(gaussians), float(distance),
-                      float(prio), MappingProxyType(dict(est_ms)), est_mlp_npu_ms, reuse_error)
+    return ObjectView(
+        int(id),
+        float(dyn),
+        float(prox),
+        int(age),
+        bool(fresh),
+        int(gaussians),
+        float(distance),
+        float(prio),
+        MappingProxyType(dict(est_ms)),
+        est_mlp_npu_ms,
+        reuse_error,
+    )
 
 
-def build_view(objects: Sequence[ObjectView], budgets_ms: Mapping[str, float], *,
-               processors: Sequence[str] | None = None, mlp_on_npu: bool = True, frame: int = 5,
-               video_frame: int | None = None, period_ms: float = 1000.0 / 30, fixed_ms: float = 5.0,
-               safety_margin: float = 0.1, delta: float = 0.05,
-               observed_ratio: Mapping[str, float | None] | None = None) -> View:
+def build_view(
+    objects: Sequence[ObjectView],
+    budgets_ms: Mapping[str, float],
+    *,
+    processors: Sequence[str] | None = None,
+    mlp_on_npu: bool = True,
+    frame: int = 5,
+    video_frame: int | None = None,
+    period_ms: float = 1000.0 / 30,
+    fixed_ms: float = 5.0,
+    safety_margin: float = 0.1,
+    delta: float = 0.05,
+    observed_ratio: Mapping[str, float | None] | None = None,
+) -> View:
     """A frame's view, as the engine builds it (``processors`` default to the budgets' keys)."""
     procs = tuple(processors if processors is not None else budgets_ms)
     ratios = observed_ratio if observed_ratio is not None else {p: None for p in (*procs, "npu")}
-    return View(int(frame), int(frame if video_frame is None else video_frame), tuple(objects),
-                MappingProxyType(dict(budgets_ms)), procs, bool(mlp_on_npu), float(delta), float(period_ms),
-                float(fixed_ms), float(safety_margin), MappingProxyType(dict(ratios)))
+    return View(
+        int(frame),
+        int(frame if video_frame is None else video_frame),
+        tuple(objects),
+        MappingProxyType(dict(budgets_ms)),
+        procs,
+        bool(mlp_on_npu),
+        float(delta),
+        float(period_ms),
+        float(fixed_ms),
+        float(safety_margin),
+        MappingProxyType(dict(ratios)),
+    )
 
 
 def _fail(policy: Any, rule: str) -> PolicyError:
@@ -66,7 +107,9 @@ def check_policy(policy: Any, *, seed: int = 7, budgeted: bool = False) -> None:
     for need in ("decide", "initialize_state"):
         if not callable(getattr(policy, need, None)):
             raise _fail(policy, f"has no {need}()")
-    fresh = [object_view(i, est_ms={"cpu": 2.0, "gpu": 1.0}, prio=0.1, fresh=True) for i in (10, 11, 12)]
+    fresh = [
+        object_view(i, est_ms={"cpu": 2.0, "gpu": 1.0}, prio=0.1, fresh=True) for i in (10, 11, 12)
+    ]
     old = [object_view(i, est_ms={"cpu": 3.0, "gpu": 2.0}, prio=2.5 - 0.1 * i) for i in range(8)]
     room = sum(o.est_ms["cpu"] + (o.est_mlp_npu_ms or 0.0) for o in fresh)
     state = policy.initialize_state(seed)
@@ -81,10 +124,20 @@ def check_policy(policy: Any, *, seed: int = 7, budgeted: bool = False) -> None:
     if dict(validate_decision(policy.decide(empty, state), empty, name)):
         raise _fail(policy, "decided something for an empty view")
 
-    views = [build_view([object_view(i, est_ms={"cpu": 1.0 + i % 3, "gpu": 0.5 + i % 2},
-                                     prio=(i * 7 + f) % 5 * 0.3) for i in range(12)],
-                        {"cpu": 6.0, "gpu": 4.0}, frame=f,
-                        observed_ratio={"cpu": 1.0 + 0.01 * f, "gpu": 0.98, "npu": 1.0}) for f in range(12)]
+    views = [
+        build_view(
+            [
+                object_view(
+                    i, est_ms={"cpu": 1.0 + i % 3, "gpu": 0.5 + i % 2}, prio=(i * 7 + f) % 5 * 0.3
+                )
+                for i in range(12)
+            ],
+            {"cpu": 6.0, "gpu": 4.0},
+            frame=f,
+            observed_ratio={"cpu": 1.0 + 0.01 * f, "gpu": 0.98, "npu": 1.0},
+        )
+        for f in range(12)
+    ]
 
     def play() -> list[tuple[dict[int, str], tuple[int, ...] | None]]:
         st = policy.initialize_state(seed)
@@ -104,5 +157,8 @@ def _check_budget(policy: Any, d: Decision, view: View) -> None:
     spent = spent_ms(d, view)
     for p in view.processors:
         if spent[p] > view.budgets_ms[p] + 1e-9:
-            raise _fail(policy, f"planned {spent[p]:.3f} ms on {p}, over its {view.budgets_ms[p]:.3f} ms budget "
-                                f"(frame {view.frame})")
+            raise _fail(
+                policy,
+                f"planned {spent[p]:.3f} ms on {p}, over its {view.budgets_ms[p]:.3f} ms budget "
+                f"(frame {view.frame})",
+            )

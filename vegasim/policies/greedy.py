@@ -19,8 +19,9 @@ prox-only   ``prox + δ·age``        ablation: what dynamicity is worth
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, ClassVar, Literal
+from typing import ClassVar, Literal
 
 from .base import Decision, ObjectView, PolicyBase, View, fresh_first, greedy_assign
 

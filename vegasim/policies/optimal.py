@@ -38,7 +38,9 @@ class OptimalPolicy(PolicyBase):
 
     def __post_init__(self) -> None:
         if not (isinstance(self.resolution, int) and 10 <= self.resolution <= 2000):
-            raise ValueError(f"resolution must be an integer from 10 to 2000, not {self.resolution!r}")
+            raise ValueError(
+                f"resolution must be an integer from 10 to 2000, not {self.resolution!r}"
+            )
 
     def decide(self, view: View, state: dict) -> Decision:
         objs = sorted(view.objects, key=lambda o: o.id)
@@ -56,8 +58,13 @@ class OptimalPolicy(PolicyBase):
         return Decision(best)
 
 
-def _knapsack(objs: list[ObjectView], value: np.ndarray, procs: tuple[str, ...],
-              budgets: dict, resolution: int) -> dict[int, str]:
+def _knapsack(
+    objs: list[ObjectView],
+    value: np.ndarray,
+    procs: tuple[str, ...],
+    budgets: dict,
+    resolution: int,
+) -> dict[int, str]:
     """The DP of the module docstring; returns object id -> processor or reuse."""
     b = [max(0.0, float(budgets.get(p, 0.0))) for p in procs] + [0.0] * (2 - len(procs))
     top = max(b)

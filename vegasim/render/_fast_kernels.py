@@ -127,9 +127,30 @@ def _sh_channel(sh, i, c, k, x, y, z):  # sh [N, K, 3]
 
 @njit(parallel=True)
 def preprocess(
-    means, quats, scales, opac, sh, colors, use_colors, obj_ids, idx,  # [N,3] [N,4] [N,3] [N] [N,K,3] [N,3] bool [N] [M]
-    wv, tv, campos, fx, fy, width, height, tanfx, tanfy,  # [3,3] [3] [3]
-    rec32, rec64, rec_i32, rect, brect, depth32,  # out: [M,16] f32 (+ views), [M,4] [M,4] i32, [M] f32
+    means,
+    quats,
+    scales,
+    opac,
+    sh,
+    colors,
+    use_colors,
+    obj_ids,
+    idx,  # [N,3] [N,4] [N,3] [N] [N,K,3] [N,3] bool [N] [M]
+    wv,
+    tv,
+    campos,
+    fx,
+    fy,
+    width,
+    height,
+    tanfx,
+    tanfy,  # [3,3] [3] [3]
+    rec32,
+    rec64,
+    rec_i32,
+    rect,
+    brect,
+    depth32,  # out: [M,16] f32 (+ views), [M,4] [M,4] i32, [M] f32
 ):
     """preprocessCUDA for the Gaussians ``idx``; rows that are not drawn get an empty rect.
     ``rect`` is the CUDA rasterizer's tile rectangle (getRect of the 3-sigma radius), the
@@ -178,13 +199,27 @@ def preprocess(
         # eigenvalue is s_max^2. With 0.1% and 2 px to spare for rounding, only splats that
         # getRect gives an empty rectangle are skipped.
         sm = max(s0, max(s1, s2))
-        rb = 3.0 * math.sqrt((sm * sm * (j00 * j00 + j02 * j02 + j11 * j11 + j12 * j12)
-                              + 2.0 * COV2D_BLUR + 0.32) * 1.001) + 2.0
+        rb = (
+            3.0
+            * math.sqrt(
+                (
+                    sm * sm * (j00 * j00 + j02 * j02 + j11 * j11 + j12 * j12)
+                    + 2.0 * COV2D_BLUR
+                    + 0.32
+                )
+                * 1.001
+            )
+            + 2.0
+        )
         if mx + rb < 0.0 or my + rb < 0.0 or mx - rb > TILE * gx or my - rb > TILE * gy:
             continue
         # Sigma = R S S^T R^T from the normalised quaternion.
-        qw, qx, qy, qz = (np.float64(quats[i, 0]), np.float64(quats[i, 1]),
-                          np.float64(quats[i, 2]), np.float64(quats[i, 3]))
+        qw, qx, qy, qz = (
+            np.float64(quats[i, 0]),
+            np.float64(quats[i, 1]),
+            np.float64(quats[i, 2]),
+            np.float64(quats[i, 3]),
+        )
         qn = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
         qw, qx, qy, qz = qw / qn, qx / qn, qy / qn, qz / qn
         r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
@@ -224,7 +259,7 @@ def preprocess(
         det = a * c - b * b
         if det <= 0.0:  # only rounding gets here (det >= 0.09 in exact arithmetic)
             continue
-        ca, cb, cc = c / det, -b / det, a / det
+        ca = c / det  # A of the conic; the blend needs only A, b / c and 1 / c (below)
         mid = 0.5 * (a + c)
         lam = mid + math.sqrt(max(LAMBDA_FLOOR, mid * mid - det))
         radius = np.ceil(3.0 * math.sqrt(lam))  # a float: math.ceil would give an int64
@@ -537,9 +572,22 @@ def _splat_rows2_full(row, oid, n, ua, rpa, ub, rpb, sp, col, z, gid):
 
 @njit(parallel=True)
 def blend(
-    rec32, rec64, rec_i32, tile_start, tile_list,  # [V, PACK] records (3 views), [T+1], [pairs]
-    width, height, bg, n_work, want_depth, want_alpha, want_obj,  # bg [3]
-    image, out_depth, out_alpha, out_obj,  # out: [H,W,3] f32, [H,W] f32, [H,W] f32, [H,W] i32
+    rec32,
+    rec64,
+    rec_i32,
+    tile_start,
+    tile_list,  # [V, PACK] records (3 views), [T+1], [pairs]
+    width,
+    height,
+    bg,
+    n_work,
+    want_depth,
+    want_alpha,
+    want_obj,  # bg [3]
+    image,
+    out_depth,
+    out_alpha,
+    out_obj,  # out: [H,W,3] f32, [H,W] f32, [H,W] f32, [H,W] i32
     n_blends,  # out: [n_work] int64, blends made by each work item
 ):
     """renderCUDA on the CPU: each work item takes every ``n_work``-th tile (interleaved so
@@ -608,15 +656,19 @@ def blend(
                     rpb = np.float32(-ic2 * dy * dy)
                     ry = py - y0
                     rs = ry * ROW + off
-                    row = st[rs:rs + 2 * ROW]
+                    row = st[rs : rs + 2 * ROW]
                     if full:
                         ri = ry * TILE + off
-                        ob = oid[ri:ri + 2 * TILE]
+                        ob = oid[ri : ri + 2 * TILE]
                         if two:
                             if n == TILE:
-                                stop = _splat_rows2_full(row, ob, TILE, ua, rpa, ub, rpb, sp, col, z, gid)
+                                stop = _splat_rows2_full(
+                                    row, ob, TILE, ua, rpa, ub, rpb, sp, col, z, gid
+                                )
                             else:
-                                stop = _splat_rows2_full(row, ob, 8, ua, rpa, ub, rpb, sp, col, z, gid)
+                                stop = _splat_rows2_full(
+                                    row, ob, 8, ua, rpa, ub, rpb, sp, col, z, gid
+                                )
                         elif n == TILE:
                             stop = _splat_row_full(row, ob, TILE, ua, rpa, sp, col, z, gid)
                         else:

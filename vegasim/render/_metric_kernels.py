@@ -73,10 +73,23 @@ _COS_NO_RT = math.cos(115.0 * _RAD)
 # on a range reduced by exact powers of two. Four and three steps take the guess's relative
 # error (2.4e-2, 4.7e-3) below 1e-17; what is left is rounding, a few ulp (decoding within
 # 4e-15 of float64 pow on its whole range, the cube root 2e-15, tests/test_metrics_fused.py).
-_INV_CBRT_C = (2.7987868607689044, -8.860647053263454, 22.93195748750401, -33.09656863353663,
-               24.29086083768184, -7.065834424342358)  # t^(-1/3) on [1/8, 1.0002]
-_INV_5TH_C = (2.204012419937259, -9.206834617867964, 40.39344302231424, -99.31309154753087,
-              133.27585067055918, -91.39852781114332, 25.047509226774896)  # a^(-1/5) on [1/32, 1]
+_INV_CBRT_C = (
+    2.7987868607689044,
+    -8.860647053263454,
+    22.93195748750401,
+    -33.09656863353663,
+    24.29086083768184,
+    -7.065834424342358,
+)  # t^(-1/3) on [1/8, 1.0002]
+_INV_5TH_C = (
+    2.204012419937259,
+    -9.206834617867964,
+    40.39344302231424,
+    -99.31309154753087,
+    133.27585067055918,
+    -91.39852781114332,
+    25.047509226774896,
+)  # a^(-1/5) on [1/32, 1]
 
 
 @njit(error_model="numpy")
@@ -138,11 +151,11 @@ def lab(r, g, b):
 
 
 @njit(error_model="numpy")
-def lab_row(x, l, a, b):
-    """Lab of the interleaved RGB row ``x`` (clipped to [0, 1] here) into planes l, a, b.
+def lab_row(x, lum, a, b):
+    """Lab of the interleaved RGB row ``x`` (clipped to [0, 1] here) into planes L, a, b.
     A function of its own: inlined into a kernel's row loop, LLVM no longer vectorises it."""
-    for j in range(l.shape[0]):
-        l[j], a[j], b[j] = lab(_c(x[3 * j]), _c(x[3 * j + 1]), _c(x[3 * j + 2]))
+    for j in range(lum.shape[0]):
+        lum[j], a[j], b[j] = lab(_c(x[3 * j]), _c(x[3 * j + 1]), _c(x[3 * j + 2]))
 
 
 @njit(error_model="numpy")
@@ -224,8 +237,13 @@ def ciede2000(l1, a1, b1, l2, a2, b2, c2):
     s3h = sh * c2h + ch * s2h
     c4h = c2h * c2h - s2h * s2h
     s4h = 2.0 * s2h * c2h
-    t = (1.0 - 0.17 * (ch * _COS30 + sh * _SIN30) + 0.24 * c2h + 0.32 * (c3h * _COS6 - s3h * _SIN6)
-         - 0.20 * (c4h * _COS63 + s4h * _SIN63))
+    t = (
+        1.0
+        - 0.17 * (ch * _COS30 + sh * _SIN30)
+        + 0.24 * c2h
+        + 0.32 * (c3h * _COS6 - s3h * _SIN6)
+        - 0.20 * (c4h * _COS63 + s4h * _SIN63)
+    )
     cp_bar = (cp1 + cp2) * 0.5
     l50 = ((l1 + l2) * 0.5 - 50.0) ** 2
     s_l = 1.0 + 0.015 * l50 / math.sqrt(20.0 + l50)
@@ -251,9 +269,18 @@ def ciede2000(l1, a1, b1, l2, a2, b2, c2):
 # (Chebyshev interpolation of atan(t)/t in t^2, within 7e-16 rad of math.atan); exp(-y) for
 # y in [0, 40] as exp(-y/64)^64 by Taylor to x^19/19!; sin on [0, pi/3] by Taylor to
 # x^19/19!. R_T to 1e-13, far below what it can move ΔE by.
-_ATAN_C = (1.0000000000000002, -0.3333333333329467, 0.1999999998647968, -0.14285713018650445,
-           0.11111056873805933, -0.0908963078261168, 0.0767426110692613, -0.06508854136539335,
-           0.05030155788624033, -0.025345761550124298)
+_ATAN_C = (
+    1.0000000000000002,
+    -0.3333333333329467,
+    0.1999999998647968,
+    -0.14285713018650445,
+    0.11111056873805933,
+    -0.0908963078261168,
+    0.0767426110692613,
+    -0.06508854136539335,
+    0.05030155788624033,
+    -0.025345761550124298,
+)
 _TAN_PI_8 = math.tan(math.pi / 8.0)
 _ATAN_C = _ATAN_C[::-1]
 _EXP_C = tuple((-1.0) ** k / math.factorial(k) for k in range(19, -1, -1))  # two _poly10
@@ -350,8 +377,13 @@ def ciede2000_row(l1, a1, b1, lab2, de, redo):
         s3h = sh * c2h + ch * s2h
         c4h = c2h * c2h - s2h * s2h
         s4h = 2.0 * s2h * c2h
-        t = (1.0 - 0.17 * (ch * _COS30 + sh * _SIN30) + 0.24 * c2h + 0.32 * (c3h * _COS6 - s3h * _SIN6)
-             - 0.20 * (c4h * _COS63 + s4h * _SIN63))
+        t = (
+            1.0
+            - 0.17 * (ch * _COS30 + sh * _SIN30)
+            + 0.24 * c2h
+            + 0.32 * (c3h * _COS6 - s3h * _SIN6)
+            - 0.20 * (c4h * _COS63 + s4h * _SIN63)
+        )
         cp_bar = (cp1 + cp2) * 0.5
         l50 = ((la + lb) * 0.5 - 50.0) ** 2
         s_l = 1.0 + 0.015 * l50 / math.sqrt(20.0 + l50)
@@ -390,8 +422,20 @@ def _c(v):
 @njit(error_model="numpy")
 def _cols(v, w, t):
     """The 11-tap filter along a row of interleaved RGB ``v``, centred on element t + 15."""
-    return _sym(w, v[t + 15], v[t], v[t + 30], v[t + 3], v[t + 27], v[t + 6], v[t + 24], v[t + 9],
-                v[t + 21], v[t + 12], v[t + 18])
+    return _sym(
+        w,
+        v[t + 15],
+        v[t],
+        v[t + 30],
+        v[t + 3],
+        v[t + 27],
+        v[t + 6],
+        v[t + 24],
+        v[t + 9],
+        v[t + 21],
+        v[t + 12],
+        v[t + 18],
+    )
 
 
 # The kernels index rows through 1-D views and columns from 0 up: numba then emits no
@@ -416,8 +460,20 @@ def _moments_row(y, i, w, mean, var):
         bp5, bp4, bp3, bp2, bp1 = yp5[t], yp4[t], yp3[t], yp2[t], yp1[t]
         b0 = yr[t]
         vy[t] = _sym(w, b0, bm5, bp5, bm4, bp4, bm3, bp3, bm2, bp2, bm1, bp1)
-        vyy[t] = _sym(w, b0 * b0, bm5 * bm5, bp5 * bp5, bm4 * bm4, bp4 * bp4, bm3 * bm3, bp3 * bp3,
-                      bm2 * bm2, bp2 * bp2, bm1 * bm1, bp1 * bp1)
+        vyy[t] = _sym(
+            w,
+            b0 * b0,
+            bm5 * bm5,
+            bp5 * bp5,
+            bm4 * bm4,
+            bp4 * bp4,
+            bm3 * bm3,
+            bp3 * bp3,
+            bm2 * bm2,
+            bp2 * bp2,
+            bm1 * bm1,
+            bp1 * bp1,
+        )
     for to in range(w3 - 30):
         uy = _cols(vy, w, to)
         mean[to] = uy
@@ -445,10 +501,34 @@ def _ssim_row(x, y, i, mu, va, w, c1, c2, s_map):
         bp5, bp4, bp3, bp2, bp1 = yp5[t], yp4[t], yp3[t], yp2[t], yp1[t]
         b0 = yr[t]
         vx[t] = _sym(w, a0, am5, ap5, am4, ap4, am3, ap3, am2, ap2, am1, ap1)
-        vxx[t] = _sym(w, a0 * a0, am5 * am5, ap5 * ap5, am4 * am4, ap4 * ap4, am3 * am3, ap3 * ap3,
-                      am2 * am2, ap2 * ap2, am1 * am1, ap1 * ap1)
-        vxy[t] = _sym(w, a0 * b0, am5 * bm5, ap5 * bp5, am4 * bm4, ap4 * bp4, am3 * bm3, ap3 * bp3,
-                      am2 * bm2, ap2 * bp2, am1 * bm1, ap1 * bp1)
+        vxx[t] = _sym(
+            w,
+            a0 * a0,
+            am5 * am5,
+            ap5 * ap5,
+            am4 * am4,
+            ap4 * ap4,
+            am3 * am3,
+            ap3 * ap3,
+            am2 * am2,
+            ap2 * ap2,
+            am1 * am1,
+            ap1 * ap1,
+        )
+        vxy[t] = _sym(
+            w,
+            a0 * b0,
+            am5 * bm5,
+            ap5 * bp5,
+            am4 * bm4,
+            ap4 * bp4,
+            am3 * bm3,
+            ap3 * bp3,
+            am2 * bm2,
+            ap2 * bp2,
+            am1 * bm1,
+            ap1 * bp1,
+        )
     for to in range(w3 - 30):
         ux = _cols(vx, w, to)
         uy = mu[to]

@@ -18,8 +18,12 @@ from .common import ALPHA_MAX, ALPHA_MIN, T_STOP, TILE, CameraConsts
 
 
 def drawn_in_order(
-    means: np.ndarray, quats: np.ndarray, scales: np.ndarray,  # [N,3] [N,4] [N,3] float32
-    idx: np.ndarray, cam: CameraConsts, ordered: bool,  # [M] int64
+    means: np.ndarray,
+    quats: np.ndarray,
+    scales: np.ndarray,  # [N,3] [N,4] [N,3] float32
+    idx: np.ndarray,
+    cam: CameraConsts,
+    ordered: bool,  # [M] int64
 ) -> tuple[np.ndarray, np.ndarray]:
     """The Gaussians of ``idx`` that the rasterizer draws, in drawing order (``idx``'s own
     order when ``ordered``, else by float32 view depth, stably), with their tile rectangles:
@@ -32,11 +36,30 @@ def drawn_in_order(
     n = means.shape[0]
     with threads_for(m):
         fk.preprocess(
-            means, quats, scales, np.zeros(n, np.float32), np.zeros((1, 1, 3), np.float32),
-            np.zeros((n, 3), np.float32), True, np.zeros(n, np.int32), idx,
-            cam.world_to_view, cam.translation, cam.campos, cam.fx, cam.fy,
-            cam.width, cam.height, cam.tan_fovx, cam.tan_fovy,
-            rec, rec.view(np.float64), rec.view(np.int32), rect, brect, depth32,
+            means,
+            quats,
+            scales,
+            np.zeros(n, np.float32),
+            np.zeros((1, 1, 3), np.float32),
+            np.zeros((n, 3), np.float32),
+            True,
+            np.zeros(n, np.int32),
+            idx,
+            cam.world_to_view,
+            cam.translation,
+            cam.campos,
+            cam.fx,
+            cam.fy,
+            cam.width,
+            cam.height,
+            cam.tan_fovx,
+            cam.tan_fovy,
+            rec,
+            rec.view(np.float64),
+            rec.view(np.int32),
+            rect,
+            brect,
+            depth32,
         )
         area = (rect[:, 2] - rect[:, 0]).astype(np.int64) * (rect[:, 3] - rect[:, 1])
         drawn = np.flatnonzero(area > 0)
@@ -46,8 +69,15 @@ def drawn_in_order(
 
 
 def blend_pairs(
-    mx, my, ca, cb, cc, op,  # [V] float64 each, drawing order
-    rect: np.ndarray, width: int, height: int,  # [V, 4] int32 tiles
+    mx,
+    my,
+    ca,
+    cb,
+    cc,
+    op,  # [V] float64 each, drawing order
+    rect: np.ndarray,
+    width: int,
+    height: int,  # [V, 4] int32 tiles
 ) -> tuple[np.ndarray, np.ndarray]:
     """Every (pixel, splat) pair that blends, as ``(pixel [P], splat [P])`` int64, grouped
     by pixel in increasing order and front to back within a pixel."""
@@ -57,7 +87,9 @@ def blend_pairs(
     with threads_for(v + npix):
         nthreads = num_threads()
         n_chunks = max(1, min(4 * nthreads, v // 4096 + 1))
-        tile_start, tile_list = fk.bin_tiles(rect, np.arange(v, dtype=np.int64), gx * gy, gx, n_chunks)
+        tile_start, tile_list = fk.bin_tiles(
+            rect, np.arange(v, dtype=np.int64), gx * gy, gx, n_chunks
+        )
         n_work = min(gx * gy, 16 * nthreads)
         pix_count = np.zeros(npix, np.int64)
         pix_start = np.zeros(npix + 1, np.int64)
@@ -72,10 +104,20 @@ def blend_pairs(
 
 @njit(parallel=True)
 def list_pairs(
-    mx, my, ca, cb, cc, op,  # [V] float64, drawing order
-    tile_start, tile_list,  # [T+1], [pairs] from bin_tiles (identity positions)
-    width, height, n_work, write,
-    pix_start, out_sid,  # [H*W+1] int64 (counts in, when write), [P] int64 out
+    mx,
+    my,
+    ca,
+    cb,
+    cc,
+    op,  # [V] float64, drawing order
+    tile_start,
+    tile_list,  # [T+1], [pairs] from bin_tiles (identity positions)
+    width,
+    height,
+    n_work,
+    write,
+    pix_start,
+    out_sid,  # [H*W+1] int64 (counts in, when write), [P] int64 out
     pix_count,  # [H*W] int64 out (counting pass)
 ):
     """Two passes over the tiles. With ``write=False`` count the pairs of each pixel into

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -38,8 +38,12 @@ def render(
     :raises ValueError: on malformed arrays, an unknown backend or a bad background.
     """
     kwargs = dict(
-        colors=colors, order=order, background=background,
-        depth=depth, alpha=alpha, object_map=object_map,
+        colors=colors,
+        order=order,
+        background=background,
+        depth=depth,
+        alpha=alpha,
+        object_map=object_map,
     )
     if backend == "fast":
         from .fast import render_fast

@@ -22,7 +22,7 @@ holds it to that); the stats (drawn Gaussians, tile pairs) are the oracle's exac
 from __future__ import annotations
 
 import time
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -53,8 +53,14 @@ def render_fast(
 
 
 def _render(
-    g: Gaussians, cam: CameraConsts, colors: np.ndarray | None, order: np.ndarray | None,
-    bg: np.ndarray, depth: bool, alpha: bool, object_map: bool,
+    g: Gaussians,
+    cam: CameraConsts,
+    colors: np.ndarray | None,
+    order: np.ndarray | None,
+    bg: np.ndarray,
+    depth: bool,
+    alpha: bool,
+    object_map: bool,
 ) -> RenderOutput:
     t0 = time.perf_counter()
     idx = np.arange(g.n, dtype=np.int64) if order is None else order
@@ -65,11 +71,30 @@ def _render(
     depth32 = np.empty(m, np.float32)
     use_colors = colors is not None
     k.preprocess(
-        g.means, g.quats, g.scales, g.opacities, g.sh,
-        colors if use_colors else np.zeros((1, 3), np.float32), use_colors, g.object_ids, idx,
-        cam.world_to_view, cam.translation, cam.campos, cam.fx, cam.fy,
-        cam.width, cam.height, cam.tan_fovx, cam.tan_fovy,
-        rec, rec.view(np.float64), rec.view(np.int32), rect, brect, depth32,
+        g.means,
+        g.quats,
+        g.scales,
+        g.opacities,
+        g.sh,
+        colors if use_colors else np.zeros((1, 3), np.float32),
+        use_colors,
+        g.object_ids,
+        idx,
+        cam.world_to_view,
+        cam.translation,
+        cam.campos,
+        cam.fx,
+        cam.fy,
+        cam.width,
+        cam.height,
+        cam.tan_fovx,
+        cam.tan_fovy,
+        rec,
+        rec.view(np.float64),
+        rec.view(np.int32),
+        rect,
+        brect,
+        depth32,
     )
     area = (rect[:, 2] - rect[:, 0]).astype(np.int64) * (rect[:, 3] - rect[:, 1])
     n_drawn = int(np.count_nonzero(area))
@@ -92,8 +117,23 @@ def _render(
     n_work = min(gx * gy, 16 * num_threads())
     n_blends = np.zeros(n_work, np.int64)
     k.blend(
-        rec_s.view(np.float32), rec_s.view(np.float64), rec_s, tile_start, tile_list, w, h, bg, n_work,
-        depth, alpha, object_map, image, out_depth, out_alpha, out_obj, n_blends,
+        rec_s.view(np.float32),
+        rec_s.view(np.float64),
+        rec_s,
+        tile_start,
+        tile_list,
+        w,
+        h,
+        bg,
+        n_work,
+        depth,
+        alpha,
+        object_map,
+        image,
+        out_depth,
+        out_alpha,
+        out_obj,
+        n_blends,
     )
     t3 = time.perf_counter()
     return RenderOutput(
@@ -121,8 +161,12 @@ def warm_up() -> None:
     q = rng.normal(size=(n, 4))
     q /= np.linalg.norm(q, axis=1, keepdims=True)
     g = Gaussians(
-        rng.normal(size=(n, 3)) * 0.2 + [0, 0, 3], q, np.full((n, 3), 0.1), np.full(n, 0.5),
-        rng.normal(size=(n, 16, 3)) * 0.1, np.zeros(n, np.int32),
+        rng.normal(size=(n, 3)) * 0.2 + [0, 0, 3],
+        q,
+        np.full((n, 3), 0.1),
+        np.full(n, 0.5),
+        rng.normal(size=(n, 16, 3)) * 0.1,
+        np.zeros(n, np.int32),
     )
     cam = Camera.look_at((0, 0, 0), (0, 0, 1), width=2 * TILE, height=TILE)
     render_fast(g, cam, depth=True, alpha=True, object_map=True)

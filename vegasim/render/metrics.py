@@ -79,8 +79,13 @@ def ssim(img: np.ndarray, ref: np.ndarray) -> float:
     a, b = _pair(img, ref)
     return float(
         structural_similarity(
-            a.astype(np.float64), b.astype(np.float64), channel_axis=-1, data_range=1.0,
-            gaussian_weights=True, sigma=1.5, use_sample_covariance=False,
+            a.astype(np.float64),
+            b.astype(np.float64),
+            channel_axis=-1,
+            data_range=1.0,
+            gaussian_weights=True,
+            sigma=1.5,
+            use_sample_covariance=False,
         )
     )
 
@@ -258,10 +263,17 @@ class Reference:
         h, wd = b.shape[:2]
         r = _R
         if min(h, wd) < 2 * r + 1:
-            raise ValueError(f"SSIM's {2 * r + 1}x{2 * r + 1} window exceeds the image extent {h}x{wd}")
+            raise ValueError(
+                f"SSIM's {2 * r + 1}x{2 * r + 1} window exceeds the image extent {h}x{wd}"
+            )
         self.shape = b.shape
         if reuse is not None and reuse.shape == b.shape:
-            self.image, self.mean, self.var, self.lab = reuse.image, reuse.mean, reuse.var, reuse.lab
+            self.image, self.mean, self.var, self.lab = (
+                reuse.image,
+                reuse.mean,
+                reuse.var,
+                reuse.lab,
+            )
             np.clip(b, 0.0, 1.0, out=self.image)
         else:
             self.image = np.clip(b, 0.0, 1.0).astype(np.float64)
@@ -311,14 +323,32 @@ def score(img: np.ndarray, ref: Reference | np.ndarray, *, maps: bool = False) -
     ss = np.empty((h - 2 * r, 3))
     err_map = np.empty((h, wd) if maps else (0, 0))
     de_map = np.empty((h, wd) if maps else (0, 0))
-    K.score_rows(np.ascontiguousarray(a).reshape(h, wd * 3), ref._flat, ref.mean, ref.var, ref.lab, _SSIM_W,
-                 (SSIM_K1 * 1.0) ** 2, (SSIM_K2 * 1.0) ** 2, sse, de, ss, err_map, de_map)
+    K.score_rows(
+        np.ascontiguousarray(a).reshape(h, wd * 3),
+        ref._flat,
+        ref.mean,
+        ref.var,
+        ref.lab,
+        _SSIM_W,
+        (SSIM_K1 * 1.0) ** 2,
+        (SSIM_K2 * 1.0) ** 2,
+        sse,
+        de,
+        ss,
+        err_map,
+        de_map,
+    )
     e = math.fsum(sse) / (h * wd * 3)
     p = PSNR_CAP_DB if e <= 10.0 ** (-PSNR_CAP_DB / 10.0) else -10.0 * math.log10(e)
     n_in = (h - 2 * r) * (wd - 2 * r)
     s = sum(math.fsum(ss[:, c]) / n_in for c in range(3)) / 3.0
-    return Scores(float(p), float(s), math.fsum(de) / (h * wd),
-                  err_map if maps else None, de_map if maps else None)
+    return Scores(
+        float(p),
+        float(s),
+        math.fsum(de) / (h * wd),
+        err_map if maps else None,
+        de_map if maps else None,
+    )
 
 
 # -- FLIP (optional) ----------------------------------------------------------------------
@@ -342,7 +372,10 @@ def flip(img: np.ndarray, ref: np.ndarray, *, ppd: float = 67.0) -> float:
         raise ImportError("FLIP needs the flip-evaluator package: pip install vegasim[flip]") from e
     a, b = _pair(img, ref)
     _, mean_err, _ = flip_evaluator.evaluate(
-        np.ascontiguousarray(b, np.float32), np.ascontiguousarray(a, np.float32), "LDR",
-        applyMagma=False, parameters={"ppd": float(ppd)},
+        np.ascontiguousarray(b, np.float32),
+        np.ascontiguousarray(a, np.float32),
+        "LDR",
+        applyMagma=False,
+        parameters={"ppd": float(ppd)},
     )
     return float(mean_err)

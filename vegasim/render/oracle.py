@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -102,7 +102,9 @@ def render_oracle(
     candidates = np.arange(g.n) if order is None else order
     projected = []
     for i in candidates:
-        p = _project_one(means[i], g.quats[i].astype(np.float64), g.scales[i].astype(np.float64), cam)
+        p = _project_one(
+            means[i], g.quats[i].astype(np.float64), g.scales[i].astype(np.float64), cam
+        )
         if p is not None:
             p["index"] = int(i)
             projected.append(p)

@@ -62,7 +62,14 @@ def surface_scene(
     # Back wall at depth ~8 with bumps; floor in the lower third; spheres in between.
     depth = 8.0 + 0.6 * np.sin(3.0 * rx) * np.cos(2.0 * ry)
     # (the wall's normal tilts with its bumps; facing the camera, -z in view space)
-    normal = np.stack([0.18 * np.cos(3 * rx) * np.cos(2 * ry), -0.12 * np.sin(3 * rx) * np.sin(2 * ry), -np.ones(n_in)], 1)
+    normal = np.stack(
+        [
+            0.18 * np.cos(3 * rx) * np.cos(2 * ry),
+            -0.12 * np.sin(3 * rx) * np.sin(2 * ry),
+            -np.ones(n_in),
+        ],
+        1,
+    )
     obj = np.zeros(n_in, np.int32)
     floor_y = 1.5  # view-space y of the floor plane (y down)
     on_floor = ry > floor_y / 8.0
@@ -72,8 +79,13 @@ def surface_scene(
     normal[take] = [0.0, -1.0, 0.0]
     obj[take] = 1
     centres = np.stack(
-        [rng.uniform(-2.0, 2.0, n_spheres), rng.uniform(-1.2, 1.0, n_spheres),
-         rng.uniform(3.0, 7.0, n_spheres)], 1)
+        [
+            rng.uniform(-2.0, 2.0, n_spheres),
+            rng.uniform(-1.2, 1.0, n_spheres),
+            rng.uniform(3.0, 7.0, n_spheres),
+        ],
+        1,
+    )
     radii = rng.uniform(0.4, 1.1, n_spheres)
     for s in range(n_spheres):
         d = np.stack([rx, ry, np.ones(n_in)], 1)
@@ -93,10 +105,19 @@ def surface_scene(
     # Outside: half behind the camera, half beside the frustum.
     behind = n_out // 2
     side = n_out - behind
-    vb = np.stack([rng.uniform(-3, 3, behind), rng.uniform(-3, 3, behind), rng.uniform(-4, 0.19, behind)], 1)
+    vb = np.stack(
+        [rng.uniform(-3, 3, behind), rng.uniform(-3, 3, behind), rng.uniform(-4, 0.19, behind)], 1
+    )
     sgn = rng.choice([-1.0, 1.0], side)
     zs = rng.uniform(1.0, 9.0, side)
-    vs = np.stack([sgn * zs * rng.uniform(1.6, 3.0, side) * w / (2 * fx), rng.uniform(-1, 1, side) * zs * 0.5, zs], 1)
+    vs = np.stack(
+        [
+            sgn * zs * rng.uniform(1.6, 3.0, side) * w / (2 * fx),
+            rng.uniform(-1, 1, side) * zs * 0.5,
+            zs,
+        ],
+        1,
+    )
     view = np.concatenate([view, vb, vs])
     normal = np.concatenate([normal, rng.normal(size=(n_out, 3))])
     obj = np.concatenate([obj, np.full(n_out, 2 + n_spheres, np.int32)])
@@ -109,7 +130,11 @@ def surface_scene(
     long_axes = (sig * zpos / fx)[:, None] * np.exp(rng.normal(0.0, 0.25, (len(view), 2)))
     flat = long_axes[:, :1] * rng.uniform(0.02, 0.2, (len(view), 1))
     scales = np.concatenate([long_axes, flat], 1)
-    opac = np.where(rng.random(len(view)) < 0.6, rng.beta(5.0, 1.0, len(view)), rng.uniform(0.01, 0.5, len(view)))
+    opac = np.where(
+        rng.random(len(view)) < 0.6,
+        rng.beta(5.0, 1.0, len(view)),
+        rng.uniform(0.01, 0.5, len(view)),
+    )
     k = (sh_degree + 1) ** 2
     sh = np.zeros((len(view), k, 3))
     palette = rng.uniform(-1.2, 1.2, (2 + n_spheres + 1, 3))
@@ -117,7 +142,9 @@ def surface_scene(
     if k > 1:
         sh[:, 1:] = rng.normal(0.0, 0.08, (len(view), k - 1, 3))
     perm = rng.permutation(len(view))  # trained PLYs are in no particular order
-    return Gaussians(means[perm], quats[perm], scales[perm], opac[perm].clip(0, 1), sh[perm], obj[perm])
+    return Gaussians(
+        means[perm], quats[perm], scales[perm], opac[perm].clip(0, 1), sh[perm], obj[perm]
+    )
 
 
 def edge_case_scene(n: int, camera: Camera, *, seed: int = 0, sh_degree: int = 3) -> Gaussians:

@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -96,9 +96,13 @@ def _pairs_torch(mxd, myd, cad, cbd, ccd, opd, rect, w, h):  # [V] x6, [V, 4] ti
     # Clamped to the image in float before the conversion (a float beyond int64 has no
     # defined conversion).
     px_lo = torch.maximum(torch.ceil(mxd - ex), x0 * TILE).clamp(max=w).long()
-    px_hi = torch.minimum(torch.floor(mxd + ex), torch.clamp(x1 * TILE, max=w) - 1).clamp(min=-1).long()
+    px_hi = (
+        torch.minimum(torch.floor(mxd + ex), torch.clamp(x1 * TILE, max=w) - 1).clamp(min=-1).long()
+    )
     py_lo = torch.maximum(torch.ceil(myd - ey), y0 * TILE).clamp(max=h).long()
-    py_hi = torch.minimum(torch.floor(myd + ey), torch.clamp(y1 * TILE, max=h) - 1).clamp(min=-1).long()
+    py_hi = (
+        torch.minimum(torch.floor(myd + ey), torch.clamp(y1 * TILE, max=h) - 1).clamp(min=-1).long()
+    )
     nxp = torch.clamp(px_hi - px_lo + 1, min=0)
     nyp = torch.clamp(py_hi - py_lo + 1, min=0)
     counts = torch.where(opd >= ALPHA_MIN, nxp * nyp, torch.zeros_like(nxp))
@@ -239,25 +243,43 @@ def _check_shapes(means, quats, scales, opacities, feats) -> None:
     import torch
 
     n = means.shape[0]
-    want = {"means": (means, (n, 3)), "quats": (quats, (n, 4)), "scales": (scales, (n, 3)),
-            "opacities": (opacities, (n,))}
+    want = {
+        "means": (means, (n, 3)),
+        "quats": (quats, (n, 4)),
+        "scales": (scales, (n, 3)),
+        "opacities": (opacities, (n,)),
+    }
     for name, (t, shape) in want.items():
         if tuple(t.shape) != shape:
             raise ValueError(f"{name} has shape {tuple(t.shape)}, expected {shape}")
     ok = (feats.dim() == 2 and tuple(feats.shape) == (n, 3)) or (
-        feats.dim() == 3 and feats.shape[0] == n and feats.shape[2] == 3 and feats.shape[1] in (1, 4, 9, 16)
+        feats.dim() == 3
+        and feats.shape[0] == n
+        and feats.shape[2] == 3
+        and feats.shape[1] in (1, 4, 9, 16)
     )
     if not ok:
-        raise ValueError(f"colors_or_sh has shape {tuple(feats.shape)}, expected ({n}, 3) or ({n}, K, 3)")
+        raise ValueError(
+            f"colors_or_sh has shape {tuple(feats.shape)}, expected ({n}, 3) or ({n}, K, 3)"
+        )
     with torch.no_grad():
-        for name, t in (("means", means), ("quats", quats), ("scales", scales), ("opacities", opacities),
-                        ("colors_or_sh", feats)):
+        for name, t in (
+            ("means", means),
+            ("quats", quats),
+            ("scales", scales),
+            ("opacities", opacities),
+            ("colors_or_sh", feats),
+        ):
             if not bool(torch.isfinite(t).all()):
                 raise ValueError(f"{name} is not finite")
 
 
 def rasterize_torch(
-    means, quats, scales, opacities, colors_or_sh,  # [N,3] [N,4] [N,3] [N] [N,3]|[N,K,3]
+    means,
+    quats,
+    scales,
+    opacities,
+    colors_or_sh,  # [N,3] [N,4] [N,3] [N] [N,3]|[N,K,3]
     camera: Camera,
     background: Sequence[float] = (0.0, 0.0, 0.0),
     order=None,  # [M] int
@@ -297,8 +319,14 @@ def rasterize_torch(
             gidx, rect = _decide_numba(_np32(means), _np32(quats), _np32(scales), idx, cam, ordered)
         else:
             gidx, rect = _decide_torch(
-                means.detach(), quats.detach(), scales.detach(), torch.from_numpy(idx),
-                cam, wv, campos, ordered,
+                means.detach(),
+                quats.detach(),
+                scales.detach(),
+                torch.from_numpy(idx),
+                cam,
+                wv,
+                campos,
+                ordered,
             )
         tile_pairs = int(((rect[:, 2] - rect[:, 0]) * (rect[:, 3] - rect[:, 1])).sum().item())
 
@@ -319,8 +347,15 @@ def rasterize_torch(
     with torch.no_grad():
         lister = _pairs_numba if pairs == "numba" else _pairs_torch
         pix, sid = lister(
-            mx_s.detach(), my_s.detach(), ca.detach(), cb.detach(), cc.detach(), op.detach(),
-            rect, w, h,
+            mx_s.detach(),
+            my_s.detach(),
+            ca.detach(),
+            cb.detach(),
+            cc.detach(),
+            op.detach(),
+            rect,
+            w,
+            h,
         )
         starts = _segment_starts(pix)
     t2 = time.perf_counter()
@@ -375,7 +410,11 @@ def rasterize_torch(
 
 
 def render_torch(
-    means, quats, scales, opacities, colors_or_sh,  # [N,3] [N,4] [N,3] [N] [N,3]|[N,K,3]
+    means,
+    quats,
+    scales,
+    opacities,
+    colors_or_sh,  # [N,3] [N,4] [N,3] [N] [N,3]|[N,K,3]
     camera: Camera,
     background: Sequence[float] = (0.0, 0.0, 0.0),
     order=None,  # [M] int
@@ -386,9 +425,9 @@ def render_torch(
     [N, K, 3] (K = 1, 4, 9, 16). Quaternions are normalised inside (w, x, y, z); scales are
     linear and opacities activated, as in :class:`~vegasim.gaussians.Gaussians`.
     """
-    return rasterize_torch(means, quats, scales, opacities, colors_or_sh, camera, background, order)[
-        "image"
-    ]
+    return rasterize_torch(
+        means, quats, scales, opacities, colors_or_sh, camera, background, order
+    )["image"]
 
 
 def render_torch_output(
@@ -410,14 +449,22 @@ def render_torch_output(
     colors, order, bg = check_inputs(gaussians, colors, order, background)
     g = gaussians
 
-    def f64(a: np.ndarray) -> "torch.Tensor":
+    def f64(a: np.ndarray) -> torch.Tensor:
         return torch.from_numpy(np.asarray(a, np.float64))
 
     with torch.no_grad():
         feats = f64(colors if colors is not None else g.sh)
         out = rasterize_torch(
-            f64(g.means), f64(g.quats), f64(g.scales), f64(g.opacities),
-            feats, camera, bg, order, object_ids=g.object_ids, aux=depth or alpha or object_map,
+            f64(g.means),
+            f64(g.quats),
+            f64(g.scales),
+            f64(g.opacities),
+            feats,
+            camera,
+            bg,
+            order,
+            object_ids=g.object_ids,
+            aux=depth or alpha or object_map,
         )
     return RenderOutput(
         image=out["image"].numpy().astype(np.float32),

@@ -20,9 +20,10 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any
 
 from ..errors import UserError
 from ..scenario import Scenario, load_scenario
@@ -63,8 +64,12 @@ class Cell:
         return self.seed, self.trace
 
     def overrides(self) -> dict[str, Any]:
-        o: dict[str, Any] = {"player.policy": self.policy, "device.name": self.device,
-                             "device.config": self.config, "seed": self.seed}
+        o: dict[str, Any] = {
+            "player.policy": self.policy,
+            "device.name": self.device,
+            "device.config": self.config,
+            "seed": self.seed,
+        }
         if self.trace in GENERATORS:
             o.update({"viewpoint.generator": self.trace, "viewpoint.trace": ""})
         elif self.trace:
@@ -72,8 +77,13 @@ class Cell:
         return o
 
     def labels(self) -> dict[str, Any]:
-        return {"policy": self.policy, "device": Path(self.device).stem, "config": self.config,
-                "seed": self.seed, "trace": self.trace_label}
+        return {
+            "policy": self.policy,
+            "device": Path(self.device).stem,
+            "config": self.config,
+            "seed": self.seed,
+            "trace": self.trace_label,
+        }
 
 
 @dataclass(frozen=True)
@@ -102,10 +112,18 @@ def _split(values: Sequence[str] | None) -> list[str]:
     return out
 
 
-def plan_grid(scenario: str | Path, *, policies: Sequence[str], devices: Sequence[str] = (),
-              configs: Sequence[str] = (), seeds: int = 1, traces: Sequence[str] = (),
-              overrides: dict[str, Any] | None = None, show_frames: Sequence[int] | None = None,
-              n_show: int = 2) -> Plan:
+def plan_grid(
+    scenario: str | Path,
+    *,
+    policies: Sequence[str],
+    devices: Sequence[str] = (),
+    configs: Sequence[str] = (),
+    seeds: int = 1,
+    traces: Sequence[str] = (),
+    overrides: dict[str, Any] | None = None,
+    show_frames: Sequence[int] | None = None,
+    n_show: int = 2,
+) -> Plan:
     """Validate every name first (one line naming the bad one), then resolve each cell."""
     from ..policies import get_policy
     from ..soc import get_config, load_profile
@@ -146,10 +164,16 @@ def plan_grid(scenario: str | Path, *, policies: Sequence[str], devices: Sequenc
                         cells.append(c)
                         scenarios.append(load_scenario(scenario, {**overrides, **c.overrides()}))
     n_frames = _video_frames(base)
-    save = tuple(sorted(set(show_frames))) if show_frames else tuple(wanted_video_frames(n_frames, n_show))
+    save = (
+        tuple(sorted(set(show_frames)))
+        if show_frames
+        else tuple(wanted_video_frames(n_frames, n_show))
+    )
     bad = [v for v in save if v < 0 or (n_frames and v >= n_frames)]
     if bad:
-        raise UserError(f"video frame {bad[0]} is outside the video (0..{n_frames - 1})", where="--show-frames")
+        raise UserError(
+            f"video frame {bad[0]} is outside the video (0..{n_frames - 1})", where="--show-frames"
+        )
     return Plan(base, tuple(cells), tuple(scenarios), save)
 
 
@@ -174,12 +198,22 @@ def run_key(sc: Scenario, save_at: Sequence[int]) -> str:
     from .. import __version__
 
     files = {}
-    for key, value in (("viewpoint.trace", sc.viewpoint.trace), ("network.trace", sc.network.trace),
-                       ("device.name", sc.device.name if sc.device.name.endswith(".toml") else "")):
+    for key, value in (
+        ("viewpoint.trace", sc.viewpoint.trace),
+        ("network.trace", sc.network.trace),
+        ("device.name", sc.device.name if sc.device.name.endswith(".toml") else ""),
+    ):
         if value:
             files[key] = _digest(sc.resolve_path(value, key))
-    blob = json.dumps({"scenario": sc.content_hash(), "files": files, "version": __version__,
-                       "save_at": list(save_at)}, sort_keys=True)
+    blob = json.dumps(
+        {
+            "scenario": sc.content_hash(),
+            "files": files,
+            "version": __version__,
+            "save_at": list(save_at),
+        },
+        sort_keys=True,
+    )
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
 
@@ -208,8 +242,15 @@ class GridResult:
     reused: int
 
 
-def run_grid(plan: Plan, out: Path, *, progress: bool = True, force: bool = False,
-             render: bool = True, on_run: Callable[[Cell, bool], None] | None = None) -> GridResult:
+def run_grid(
+    plan: Plan,
+    out: Path,
+    *,
+    progress: bool = True,
+    force: bool = False,
+    render: bool = True,
+    on_run: Callable[[Cell, bool], None] | None = None,
+) -> GridResult:
     """Run every cell of ``plan`` whose run under ``out/runs`` is missing or stale, with one
     progress bar over all the video frames to play; returns where the runs are."""
     from ..run import run_scenario
@@ -231,11 +272,15 @@ def run_grid(plan: Plan, out: Path, *, progress: bool = True, force: bool = Fals
         from tqdm import tqdm
 
         total = sum(_video_frames(sc) * max(1, sc.player.loops) for _, sc, *_ in todo)
-        bar = tqdm(total=total or None, unit="frame", desc="compare", dynamic_ncols=True, mininterval=0.5)
+        bar = tqdm(
+            total=total or None, unit="frame", desc="compare", dynamic_ncols=True, mininterval=0.5
+        )
     try:
         for i, (cell, sc, d, key, save) in enumerate(todo):
             if bar is not None:
-                bar.set_description(f"run {i + 1}/{len(todo)} {cell.policy} {Path(cell.device).stem}")
+                bar.set_description(
+                    f"run {i + 1}/{len(todo)} {cell.policy} {Path(cell.device).stem}"
+                )
                 # The bar stands still while a stream is encoded (the first run of a new stream).
                 bar.set_postfix_str("encoding the stream unless cached" if i == 0 else "")
             done = [0]
@@ -248,8 +293,14 @@ def run_grid(plan: Plan, out: Path, *, progress: bool = True, force: bool = Fals
 
             (d / KEY_FILE).unlink(missing_ok=True)
             log.info("running %s", cell.name)
-            run_scenario(sc, out=d, render=render, progress=False, save_frames=list(save) if save else False,
-                         on_frame=tick)
+            run_scenario(
+                sc,
+                out=d,
+                render=render,
+                progress=False,
+                save_frames=list(save) if save else False,
+                on_frame=tick,
+            )
             (d / KEY_FILE).write_text(key + "\n")
             if bar is not None and expected > done[0]:  # skipped video frames at the end
                 bar.update(expected - done[0])

@@ -10,7 +10,8 @@ smaller error), and a zoom on the region where the policies' errors are largest.
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -34,7 +35,10 @@ def nearest_saved(run: Run, video_frame: int) -> int | None:
     if not saved:
         return None
     f = run.frames.set_index("frame")["video_frame"]
-    cand = [(abs(int(f.get(k, 1 << 30)) - video_frame), -int(f.get(k, 0) >= video_frame), k) for k in saved]
+    cand = [
+        (abs(int(f.get(k, 1 << 30)) - video_frame), -int(f.get(k, 0) >= video_frame), k)
+        for k in saved
+    ]
     return min(cand)[2]
 
 
@@ -57,8 +61,12 @@ def _crop_box(err_maps: Sequence[np.ndarray], frac: float = 0.3) -> tuple[int, i
     return int(y0), int(y0 + ch), int(x0), int(x0 + cw)
 
 
-def fig_image_grid(groups: Sequence[Group], cell: tuple[str, str], video_frame: int,
-                   all_cells: Sequence[tuple[str, str]]) -> Any | None:
+def fig_image_grid(
+    groups: Sequence[Group],
+    cell: tuple[str, str],
+    video_frame: int,
+    all_cells: Sequence[tuple[str, str]],
+) -> Any | None:
     """Rows: the policies of ``cell`` (first replicate each); columns: ground truth, render,
     |error|, zoomed truth, zoomed render. None when no run of the cell saved images."""
     from matplotlib.patches import Rectangle
@@ -82,10 +90,14 @@ def fig_image_grid(groups: Sequence[Group], cell: tuple[str, str], video_frame: 
     h, w = rows[0][4].shape[:2]
     plt = setup_matplotlib()
     col_w = 2.5  # inches per panel; every panel (crops too) has the image's aspect ratio
-    fig, axes = plt.subplots(len(rows), 5, figsize=(col_w * 5 + 0.6, 0.7 + (col_w * h / w + 0.32) * len(rows)),
-                             squeeze=False)
+    fig, axes = plt.subplots(
+        len(rows),
+        5,
+        figsize=(col_w * 5 + 0.6, 0.7 + (col_w * h / w + 0.32) * len(rows)),
+        squeeze=False,
+    )
     im = None
-    for i, (pol, r, k, rec, img, gt, err) in enumerate(rows):
+    for i, (pol, _r, k, rec, img, gt, err) in enumerate(rows):
         ax = axes[i]
         ax[0].imshow(gt)
         ax[1].imshow(np.clip(img, 0, 1))
@@ -93,7 +105,16 @@ def fig_image_grid(groups: Sequence[Group], cell: tuple[str, str], video_frame: 
         ax[3].imshow(gt[y0:y1, x0:x1], interpolation="nearest")
         ax[4].imshow(np.clip(img[y0:y1, x0:x1], 0, 1), interpolation="nearest")
         for a in (ax[0], ax[1], ax[2]):
-            a.add_patch(Rectangle((x0 - 0.5, y0 - 0.5), x1 - x0, y1 - y0, fill=False, edgecolor="#00E5FF", linewidth=1.2))
+            a.add_patch(
+                Rectangle(
+                    (x0 - 0.5, y0 - 0.5),
+                    x1 - x0,
+                    y1 - y0,
+                    fill=False,
+                    edgecolor="#00E5FF",
+                    linewidth=1.2,
+                )
+            )
         psnr = rec.get("psnr_db")
         q = f"PSNR {psnr:.2f} dB" if psnr is not None and np.isfinite(psnr) else ""
         ax[0].set_ylabel(pol, color=policy_colour(pol), fontsize=10, fontweight="bold")
@@ -109,10 +130,19 @@ def fig_image_grid(groups: Sequence[Group], cell: tuple[str, str], video_frame: 
         ax[3].set_title("zoom: truth", fontsize=8.5)
         ax[4].set_title("zoom: render", fontsize=8.5)
     # One colour bar for the whole grid (beside it, so that no column of panels shrinks).
-    cb = fig.colorbar(im, ax=axes.ravel().tolist(), location="right", shrink=min(0.9, 0.35 + 0.2 * len(rows)),
-                      aspect=25, pad=0.01)
+    cb = fig.colorbar(
+        im,
+        ax=axes.ravel().tolist(),
+        location="right",
+        shrink=min(0.9, 0.35 + 0.2 * len(rows)),
+        aspect=25,
+        pad=0.01,
+    )
     cb.set_label("mean |error| over RGB (0–1 scale)", fontsize=8)
     cb.ax.tick_params(labelsize=7)
-    fig.suptitle(f"{cell_label(cell, all_cells)}, near video frame {video_frame}: ground truth is the uncompressed "
-                 "Gaussians from each run's own viewpoint", fontsize=9.5)
+    fig.suptitle(
+        f"{cell_label(cell, all_cells)}, near video frame {video_frame}: ground truth is the uncompressed "
+        "Gaussians from each run's own viewpoint",
+        fontsize=9.5,
+    )
     return fig

@@ -20,20 +20,34 @@ fit, crowded bar labels turn upright.
 from __future__ import annotations
 
 import textwrap
-from typing import Any, Callable, Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
 from .runs import Group, Run, cell_label, cells_of, policies_of
 from .stats import band_in, estimate_in, space_of
-from .style import (PROCESSOR_COLOURS, STATE_COLOURS, STATE_LABELS, STATE_ORDER, policy_colour,
-                    setup_matplotlib)
+from .style import (
+    PROCESSOR_COLOURS,
+    STATE_COLOURS,
+    STATE_LABELS,
+    STATE_ORDER,
+    policy_colour,
+    setup_matplotlib,
+)
 
 
-def _grid(n_cells: int, rows: int = 1, width: float = 5.2, height: float = 3.2, sharey: bool | str = "row"):
+def _grid(
+    n_cells: int, rows: int = 1, width: float = 5.2, height: float = 3.2, sharey: bool | str = "row"
+):
     plt = setup_matplotlib()
-    fig, axes = plt.subplots(rows, n_cells, figsize=(max(6.0, width * n_cells), height * rows),
-                             squeeze=False, sharey=sharey)
+    fig, axes = plt.subplots(
+        rows,
+        n_cells,
+        figsize=(max(6.0, width * n_cells), height * rows),
+        squeeze=False,
+        sharey=sharey,
+    )
     return fig, axes
 
 
@@ -54,13 +68,22 @@ def _suptitle(fig: Any, text: str, fontsize: float = 10.5, **kw: Any) -> Any:
     return fig.suptitle(textwrap.fill(text, chars), fontsize=fontsize, **kw)
 
 
-def _tick_labels(ax: Any, positions: Sequence[float], labels: Sequence[str], room_in: float) -> None:
+def _tick_labels(
+    ax: Any, positions: Sequence[float], labels: Sequence[str], room_in: float
+) -> None:
     """x tick labels, turned 30° when they would run into each other (``room_in``: inches
     of axis per label)."""
     longest = max((len(x) for x in labels), default=0)
-    turn = longest * 0.075 + 0.15 > room_in * 0.8  # the axis is about 80% of its share of the figure
-    ax.set_xticks(list(positions), list(labels), rotation=30 if turn else 0, ha="right" if turn else "center",
-                  rotation_mode="anchor" if turn else "default")
+    turn = (
+        longest * 0.075 + 0.15 > room_in * 0.8
+    )  # the axis is about 80% of its share of the figure
+    ax.set_xticks(
+        list(positions),
+        list(labels),
+        rotation=30 if turn else 0,
+        ha="right" if turn else "center",
+        rotation_mode="anchor" if turn else "default",
+    )
 
 
 # -- bars ------------------------------------------------------------------------------------
@@ -68,11 +91,20 @@ def _error_kw() -> dict:
     """Error bars with a white halo: readable on a dark bar (the oracle's is black) too."""
     from matplotlib import patheffects
 
-    return {"elinewidth": 0.9, "path_effects": [patheffects.withStroke(linewidth=2.4, foreground="white")]}
+    return {
+        "elinewidth": 0.9,
+        "path_effects": [patheffects.withStroke(linewidth=2.4, foreground="white")],
+    }
 
 
-def _bars(ax: Any, groups: Sequence[Group], cells: Sequence[tuple[str, str]], key: str,
-          scale: float = 1.0, fmt: str = "{:.1f}") -> list:
+def _bars(
+    ax: Any,
+    groups: Sequence[Group],
+    cells: Sequence[tuple[str, str]],
+    key: str,
+    scale: float = 1.0,
+    fmt: str = "{:.1f}",
+) -> list:
     """Grouped bars: x = cells, one bar per policy; error bars = 95% intervals. Returns handles."""
     policies = policies_of(groups)
     by = {(g.policy, g.cell): g for g in groups}
@@ -89,7 +121,9 @@ def _bars(ax: Any, groups: Sequence[Group], cells: Sequence[tuple[str, str]], ke
             e = estimate_in(vals, space_of(key))
             if e.centre is None:
                 continue
-            mean = float(np.mean([float(v) for v in vals if v is not None and np.isfinite(float(v))]))
+            mean = float(
+                np.mean([float(v) for v in vals if v is not None and np.isfinite(float(v))])
+            )
             xs.append(j + (i - (len(policies) - 1) / 2) * width)
             ms.append(mean * scale)
             # Asymmetric where the range clips it (a share of 100% has no room above).
@@ -98,13 +132,31 @@ def _bars(ax: Any, groups: Sequence[Group], cells: Sequence[tuple[str, str]], ke
         if not xs:
             continue
         err = np.array([lo, hi]) if any(lo) or any(hi) else None
-        b = ax.bar(xs, ms, width * 0.92, yerr=err, capsize=3 if crowded < 8 else 1.5, color=policy_colour(pol),
-                   edgecolor="black", linewidth=0.4, label=pol, error_kw=_error_kw())
+        b = ax.bar(
+            xs,
+            ms,
+            width * 0.92,
+            yerr=err,
+            capsize=3 if crowded < 8 else 1.5,
+            color=policy_colour(pol),
+            edgecolor="black",
+            linewidth=0.4,
+            label=pol,
+            error_kw=_error_kw(),
+        )
         for x, m, h in zip(xs, ms, hi):
             # Upright when bars are too narrow for the number: side by side they run together.
-            ax.annotate(fmt.format(m), (x, m + h), xytext=(0, 2), textcoords="offset points",
-                        ha="center", va="bottom", fontsize=7.5 if crowded < 8 else 7, rotation=0 if crowded < 8 else 90,
-                        bbox={"boxstyle": "square,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.85})
+            ax.annotate(
+                fmt.format(m),
+                (x, m + h),
+                xytext=(0, 2),
+                textcoords="offset points",
+                ha="center",
+                va="bottom",
+                fontsize=7.5 if crowded < 8 else 7,
+                rotation=0 if crowded < 8 else 90,
+                bbox={"boxstyle": "square,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.85},
+            )
         handles.append(b)
     ax.set_xticks(range(len(cells)), [cell_label(c, cells) for c in cells])
     ax.grid(axis="x", visible=False)
@@ -120,13 +172,23 @@ def fig_fps_deadlines(groups: Sequence[Group]) -> Any:
     handles = _bars(a, groups, cells, "fps")
     target = groups[0].runs[0].summary.get("target_fps") if groups else None
     if target:  # named in the legend: a label on the plot would sit on some bar
-        handles.append(a.axhline(target, color="black", linestyle="--", linewidth=1, label=f"target {target:g} FPS"))
+        handles.append(
+            a.axhline(
+                target, color="black", linestyle="--", linewidth=1, label=f"target {target:g} FPS"
+            )
+        )
     a.set_ylabel("frame rate (frames/s)")
     a.set_title("Frames shown per second")
     _bars(b, groups, cells, "deadline_met_ratio", scale=100.0, fmt="{:.0f}")
     b.set_ylabel("deadlines met (% of shown frames)")
-    b.set_ylim(0, 112 if len(policies_of(groups)) * len(cells) < 8 else 122)  # room for upright labels
-    b.set_title(f"Frames finished within 1/{target:g} s" if target else "Frames finished within the deadline")
+    b.set_ylim(
+        0, 112 if len(policies_of(groups)) * len(cells) < 8 else 122
+    )  # room for upright labels
+    b.set_title(
+        f"Frames finished within 1/{target:g} s"
+        if target
+        else "Frames finished within the deadline"
+    )
     _legend_below(fig, handles, [h.get_label() for h in handles])
     return fig
 
@@ -135,8 +197,11 @@ def fig_utilisation(groups: Sequence[Group]) -> Any:
     """Busy share of each processor over the run, per policy (one panel per device)."""
     cells = cells_of(groups)
     fig, axes = _grid(len(cells), width=4.2, height=3.4, sharey=True)
-    procs = [p for p in ("cpu", "gpu", "npu") if any(p in (r.summary.get("utilisation") or {})
-                                                    for g in groups for r in g.runs)]
+    procs = [
+        p
+        for p in ("cpu", "gpu", "npu")
+        if any(p in (r.summary.get("utilisation") or {}) for g in groups for r in g.runs)
+    ]
     width = 0.8 / max(1, len(procs))
     handles: dict[str, Any] = {}
     for ax, cell in zip(axes[0], cells):
@@ -148,12 +213,29 @@ def fig_utilisation(groups: Sequence[Group]) -> Any:
                 if e.centre is None:
                     continue
                 x = j + (i - (len(procs) - 1) / 2) * width
-                err = None if e.lo is None or e.hi is None else [[(e.centre - e.lo) * 100], [(e.hi - e.centre) * 100]]
-                h = ax.bar(x, e.centre * 100, width * 0.92, yerr=err, capsize=2,
-                           color=PROCESSOR_COLOURS[p], edgecolor="black", linewidth=0.4, error_kw=_error_kw())
+                err = (
+                    None
+                    if e.lo is None or e.hi is None
+                    else [[(e.centre - e.lo) * 100], [(e.hi - e.centre) * 100]]
+                )
+                h = ax.bar(
+                    x,
+                    e.centre * 100,
+                    width * 0.92,
+                    yerr=err,
+                    capsize=2,
+                    color=PROCESSOR_COLOURS[p],
+                    edgecolor="black",
+                    linewidth=0.4,
+                    error_kw=_error_kw(),
+                )
                 handles[p] = h
-        _tick_labels(ax, range(len(gs)), [g.policy for g in gs],
-                     float(fig.get_size_inches()[0]) / max(1, len(cells)) / max(1, len(gs)))
+        _tick_labels(
+            ax,
+            range(len(gs)),
+            [g.policy for g in gs],
+            float(fig.get_size_inches()[0]) / max(1, len(cells)) / max(1, len(gs)),
+        )
         ax.grid(axis="x", visible=False)
         ax.set_ylim(0, 105)
         ax.set_title(cell_label(cell, cells))
@@ -180,13 +262,29 @@ def _series(run: Run, column: str, n_video: int) -> np.ndarray:
 
 
 def _n_video(groups: Sequence[Group]) -> int:
-    return int(max((r.frames["video_frame"].max() for g in groups for r in g.runs if len(r.frames)), default=0)) + 1
+    return (
+        int(
+            max(
+                (r.frames["video_frame"].max() for g in groups for r in g.runs if len(r.frames)),
+                default=0,
+            )
+        )
+        + 1
+    )
 
 
 # Policies that make the same decisions draw the same curve: a line style per policy keeps the
 # lower ones visible under the upper ones.
-LINESTYLES = ("-", (0, (5, 2)), (0, (1.5, 1.5)), (0, (6, 2, 1.5, 2)), (0, (3, 1)), (0, (1, 3)),
-              (0, (8, 2, 1.5, 2, 1.5, 2)), (0, (2, 2, 6, 2)))
+LINESTYLES = (
+    "-",
+    (0, (5, 2)),
+    (0, (1.5, 1.5)),
+    (0, (6, 2, 1.5, 2)),
+    (0, (3, 1)),
+    (0, (1, 3)),
+    (0, (8, 2, 1.5, 2, 1.5, 2)),
+    (0, (2, 2, 6, 2)),
+)
 
 
 def _band_alpha(n_policies: int) -> float:
@@ -194,8 +292,16 @@ def _band_alpha(n_policies: int) -> float:
     return 0.2 if n_policies <= 3 else 0.12
 
 
-def _line(ax: Any, g: Group, column: str, n_video: int, scale: float = 1.0, label: str | None = None,
-          index: int = 0, alpha: float = 0.2) -> Any:
+def _line(
+    ax: Any,
+    g: Group,
+    column: str,
+    n_video: int,
+    scale: float = 1.0,
+    label: str | None = None,
+    index: int = 0,
+    alpha: float = 0.2,
+) -> Any:
     """The replicates' centre line and its band, computed in the column's space (SSIM in
     log(1 − SSIM), latency in log latency: :func:`~.stats.space_of`)."""
     series = [_series(r, column, n_video) for r in g.runs]
@@ -203,15 +309,23 @@ def _line(ax: Any, g: Group, column: str, n_video: int, scale: float = 1.0, labe
     fps = g.runs[0].fps_video
     t = np.arange(n_video) / fps
     c = policy_colour(g.policy)
-    (line,) = ax.plot(t, centre * scale, color=c, linewidth=1.6 if index == 0 else 1.4,
-                      linestyle=LINESTYLES[index % len(LINESTYLES)], label=label or g.policy)
+    (line,) = ax.plot(
+        t,
+        centre * scale,
+        color=c,
+        linewidth=1.6 if index == 0 else 1.4,
+        linestyle=LINESTYLES[index % len(LINESTYLES)],
+        label=label or g.policy,
+    )
     if lo is not None and hi is not None:
         ax.fill_between(t, lo * scale, hi * scale, color=c, alpha=alpha, linewidth=0)
     return line
 
 
 def _has(groups: Sequence[Group], column: str) -> bool:
-    return any(column in r.frames and r.frames[column].notna().any() for g in groups for r in g.runs)
+    return any(
+        column in r.frames and r.frames[column].notna().any() for g in groups for r in g.runs
+    )
 
 
 def fig_quality_over_time(groups: Sequence[Group]) -> Any | None:
@@ -283,12 +397,24 @@ def fig_latency(groups: Sequence[Group]) -> Any:
             lat = lat[np.isfinite(lat)]
             if lat.size:
                 lowest = min(lowest, float(lat[0]))
-                bottom.step(lat, np.arange(1, lat.size + 1) / lat.size * 100, where="post",
-                            color=policy_colour(g.policy), linewidth=1.4, linestyle=LINESTYLES[i % len(LINESTYLES)])
+                bottom.step(
+                    lat,
+                    np.arange(1, lat.size + 1) / lat.size * 100,
+                    where="post",
+                    color=policy_colour(g.policy),
+                    linewidth=1.4,
+                    linestyle=LINESTYLES[i % len(LINESTYLES)],
+                )
         for ax in (top,):
             ax.axhline(deadline, color="black", linestyle="--", linewidth=1)
-            ax.annotate(f"deadline {deadline:.1f} ms", (0.0, deadline), xycoords=("axes fraction", "data"),
-                        xytext=(2, 3), textcoords="offset points", fontsize=8)
+            ax.annotate(
+                f"deadline {deadline:.1f} ms",
+                (0.0, deadline),
+                xycoords=("axes fraction", "data"),
+                xytext=(2, 3),
+                textcoords="offset points",
+                fontsize=8,
+            )
             _limit_to_lines(ax)  # the deadline is one of the lines: it stays in view
             ax.set_ylim(bottom=0)
         bottom.axvline(deadline, color="black", linestyle="--", linewidth=1)
@@ -317,8 +443,13 @@ def fig_object_states(groups: Sequence[Group]) -> Any:
     plt = setup_matplotlib()
     n_obj = max(int(g.runs[0].objects["object"].nunique()) for g in groups)
     h = max(1.6, min(4.0, 0.9 + 0.08 * n_obj))
-    fig, axes = plt.subplots(len(policies), len(cells), figsize=(max(7.5, 5.4 * len(cells)), h * len(policies)),
-                             squeeze=False, sharey=True)
+    fig, axes = plt.subplots(
+        len(policies),
+        len(cells),
+        figsize=(max(7.5, 5.4 * len(cells)), h * len(policies)),
+        squeeze=False,
+        sharey=True,
+    )
     cmap = ListedColormap([STATE_COLOURS[s] for s in STATE_ORDER])
     norm = BoundaryNorm(np.arange(len(STATE_ORDER) + 1) - 0.5, len(STATE_ORDER))
     code = {s: i for i, s in enumerate(STATE_ORDER)}
@@ -332,13 +463,24 @@ def fig_object_states(groups: Sequence[Group]) -> Any:
                 ax.set_visible(False)
                 continue
             o = g.runs[0].objects
-            m = o.pivot(index="object", columns="frame", values="state").map(lambda s: code.get(s, 4))
-            ax.imshow(m.to_numpy(float), aspect="auto", interpolation="nearest", cmap=cmap, norm=norm,
-                      extent=(m.columns.min() - 0.5, m.columns.max() + 0.5, len(m.index) - 0.5, -0.5))
+            m = o.pivot(index="object", columns="frame", values="state").map(
+                lambda s: code.get(s, 4)
+            )
+            ax.imshow(
+                m.to_numpy(float),
+                aspect="auto",
+                interpolation="nearest",
+                cmap=cmap,
+                norm=norm,
+                extent=(m.columns.min() - 0.5, m.columns.max() + 0.5, len(m.index) - 0.5, -0.5),
+            )
             names = g.runs[0].object_names()
             step = max(1, len(m.index) // 12)
-            ax.set_yticks(range(0, len(m.index), step),
-                          [f"{x} {names.get(int(x), '')}".strip() for x in m.index[::step]], fontsize=8)
+            ax.set_yticks(
+                range(0, len(m.index), step),
+                [f"{x} {names.get(int(x), '')}".strip() for x in m.index[::step]],
+                fontsize=8,
+            )
             # Thin lines between objects so that neighbouring rows with the same state read apart.
             for y in np.arange(len(m.index) - 1) + 0.5:
                 ax.axhline(y, color="white", linewidth=0.3)
@@ -346,8 +488,10 @@ def fig_object_states(groups: Sequence[Group]) -> Any:
             if i == len(policies) - 1:
                 ax.set_xlabel("shown frame")
         axes[i][0].set_ylabel("object")
-    patches = [Patch(facecolor=STATE_COLOURS[s], edgecolor="black", linewidth=0.4, label=STATE_LABELS[s])
-               for s in STATE_ORDER]
+    patches = [
+        Patch(facecolor=STATE_COLOURS[s], edgecolor="black", linewidth=0.4, label=STATE_LABELS[s])
+        for s in STATE_ORDER
+    ]
     _legend_below(fig, patches, [p.get_label() for p in patches], ncol=5 if len(cells) > 1 else 3)
     return fig
 

@@ -9,10 +9,11 @@ a processor lane (and per frame, per chunk download, per stall), times in ms.
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 from ..errors import UserError
 
@@ -27,7 +28,9 @@ def check_run_dir(path: str | Path, need: Sequence[str] = RUN_FILES) -> Path:
     """``path`` as a run directory holding ``need``; else a one-line UserError naming what is missing."""
     d = Path(path)
     if not d.is_dir():
-        raise UserError("no such run directory" if not d.exists() else "not a directory", where=str(d))
+        raise UserError(
+            "no such run directory" if not d.exists() else "not a directory", where=str(d)
+        )
     missing = [n for n in need if not (d / n).is_file()]
     if missing:
         raise UserError(f"not a complete run directory: missing {', '.join(missing)}", where=str(d))
@@ -107,7 +110,9 @@ class Run:
         return {int(k): str(v) for k, v in (self.summary.get("object_names") or {}).items()}
 
 
-def load_run(path: str | Path, labels: dict[str, Any] | None = None, need: Sequence[str] = RUN_FILES) -> Run:
+def load_run(
+    path: str | Path, labels: dict[str, Any] | None = None, need: Sequence[str] = RUN_FILES
+) -> Run:
     """A run directory read back (see :func:`check_run_dir` for what a bad one raises)."""
     d = check_run_dir(path, need)
     try:
@@ -128,7 +133,9 @@ def load_slices(path: str | Path):  # -> pandas.DataFrame
 
     p = Path(path)
     if not p.is_file():
-        raise UserError("missing trace.json (the run had output.trace = false?)", where=str(p.parent))
+        raise UserError(
+            "missing trace.json (the run had output.trace = false?)", where=str(p.parent)
+        )
     try:
         data = json.loads(p.read_text())
     except json.JSONDecodeError as e:
@@ -143,11 +150,35 @@ def load_slices(path: str | Path):  # -> pandas.DataFrame
         elif ph == "X":
             a = e.get("args") or {}
             ts = float(e["ts"]) / 1e3
-            rows.append((int(e["tid"]), e["name"], e.get("cat", ""), ts, ts + float(e["dur"]) / 1e3,
-                         int(a.get("frame", -1)), int(a.get("object", -1)), int(a.get("gaussians", -1)),
-                         int(a.get("video_frame", -1)), a.get("deadline_met")))
-    df = pd.DataFrame(rows, columns=["tid", "name", "cat", "start_ms", "end_ms", "frame", "object", "gaussians",
-                                     "video_frame", "deadline_met"])
+            rows.append(
+                (
+                    int(e["tid"]),
+                    e["name"],
+                    e.get("cat", ""),
+                    ts,
+                    ts + float(e["dur"]) / 1e3,
+                    int(a.get("frame", -1)),
+                    int(a.get("object", -1)),
+                    int(a.get("gaussians", -1)),
+                    int(a.get("video_frame", -1)),
+                    a.get("deadline_met"),
+                )
+            )
+    df = pd.DataFrame(
+        rows,
+        columns=[
+            "tid",
+            "name",
+            "cat",
+            "start_ms",
+            "end_ms",
+            "frame",
+            "object",
+            "gaussians",
+            "video_frame",
+            "deadline_met",
+        ],
+    )
     df.insert(0, "track", df.pop("tid").map(names).fillna("?"))
     return df
 

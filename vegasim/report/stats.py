@@ -20,8 +20,9 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import Iterable, Literal, Sequence
+from typing import Literal
 
 import numpy as np
 
@@ -64,7 +65,9 @@ def estimate(values: Iterable[float | None], level: float = LEVEL) -> Estimate:
     return Estimate(m, half, n)
 
 
-def band(series: Sequence[np.ndarray], level: float = LEVEL) -> tuple[np.ndarray, np.ndarray | None]:
+def band(
+    series: Sequence[np.ndarray], level: float = LEVEL
+) -> tuple[np.ndarray, np.ndarray | None]:
     """Pointwise mean and half-width over replicate series of equal length (``[R, T]``);
     NaNs (a replicate with no value there) are left out point by point."""
     a = np.asarray(series, float)  # [R, T]
@@ -128,9 +131,15 @@ POSITIVE = Space("log", 0.0, math.inf)  # ΔE2000, latency
 SSIM = Space("log1m", -1.0, 1.0)
 
 SPACES: dict[str, Space] = {
-    "psnr_db": NON_NEGATIVE, "ssim": SSIM, "delta_e2000": POSITIVE, "latency_ms": POSITIVE,
-    "psnr_mean": NON_NEGATIVE, "ssim_mean": SSIM, "delta_e2000_mean": POSITIVE,
-    "fps": NON_NEGATIVE, "deadline_met_ratio": SHARE,
+    "psnr_db": NON_NEGATIVE,
+    "ssim": SSIM,
+    "delta_e2000": POSITIVE,
+    "latency_ms": POSITIVE,
+    "psnr_mean": NON_NEGATIVE,
+    "ssim_mean": SSIM,
+    "delta_e2000_mean": POSITIVE,
+    "fps": NON_NEGATIVE,
+    "deadline_met_ratio": SHARE,
 }
 """The space of each per-frame column and summary key the report draws intervals of."""
 
@@ -152,7 +161,9 @@ class Interval:
     n: int
 
 
-def estimate_in(values: Iterable[float | None], space: Space = LINEAR, level: float = LEVEL) -> Interval:
+def estimate_in(
+    values: Iterable[float | None], space: Space = LINEAR, level: float = LEVEL
+) -> Interval:
     """:func:`estimate` computed in ``space`` and mapped back (see the module docstring)."""
     xs = [float(v) for v in values if v is not None and math.isfinite(float(v))]
     if not xs:
@@ -166,8 +177,9 @@ def estimate_in(values: Iterable[float | None], space: Space = LINEAR, level: fl
     return Interval(centre, min(a, b), max(a, b), e.n)
 
 
-def band_in(series: Sequence[np.ndarray] | np.ndarray, space: Space = LINEAR,
-            level: float = LEVEL) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+def band_in(
+    series: Sequence[np.ndarray] | np.ndarray, space: Space = LINEAR, level: float = LEVEL
+) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
     """Pointwise centre, lower and upper bound over replicate series ``[R, T]`` (as
     :func:`band`), computed in ``space`` and mapped back: every bound lies in the metric's
     range. Bounds are None with fewer than two replicates."""

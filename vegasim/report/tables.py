@@ -12,8 +12,9 @@ Compression is against per-frame 3DGS (59 float32 per Gaussian per frame, the pa
 from __future__ import annotations
 
 import html
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 from .runs import Group, cell_label, cells_of, policies_of
 from .stats import estimate
@@ -35,9 +36,15 @@ class Table:
         if self.groups:  # Markdown has no column groups: prefix the group to each column name
             names = []
             for label, span in self.groups:
-                names += [f"{label} {h}".strip() if label else h for h in head[len(names):len(names) + span]]
+                names += [
+                    f"{label} {h}".strip() if label else h
+                    for h in head[len(names) : len(names) + span]
+                ]
             head = names
-        lines = ["| " + " | ".join(head) + " |", "|" + "|".join(["---"] + ["---:"] * (len(head) - 1)) + "|"]
+        lines = [
+            "| " + " | ".join(head) + " |",
+            "|" + "|".join(["---"] + ["---:"] * (len(head) - 1)) + "|",
+        ]
         lines += ["| " + " | ".join(r) + " |" for r in self.rows]
         return ("\n".join(lines) + "\n") + (f"\n{self.caption}\n" if self.caption else "")
 
@@ -48,12 +55,23 @@ class Table:
             out.append(f"<caption>{e(self.caption)}</caption>")
         out.append("<thead>")
         if self.groups:
-            out.append("<tr>" + "".join(f'<th colspan="{span}" class="grp">{e(label)}</th>'
-                                        for label, span in self.groups) + "</tr>")
-        out.append("<tr>" + "".join(f"<th>{e(h)}</th>" for h in self.header) + "</tr></thead><tbody>")
+            out.append(
+                "<tr>"
+                + "".join(
+                    f'<th colspan="{span}" class="grp">{e(label)}</th>'
+                    for label, span in self.groups
+                )
+                + "</tr>"
+            )
+        out.append(
+            "<tr>" + "".join(f"<th>{e(h)}</th>" for h in self.header) + "</tr></thead><tbody>"
+        )
         for r in self.rows:
-            out.append("<tr>" + "".join(f"<td>{e(c)}</td>" if i else f"<th>{e(c)}</th>" for i, c in enumerate(r))
-                       + "</tr>")
+            out.append(
+                "<tr>"
+                + "".join(f"<td>{e(c)}</td>" if i else f"<th>{e(c)}</th>" for i, c in enumerate(r))
+                + "</tr>"
+            )
         out.append("</tbody></table>")
         return "\n".join(out)
 
@@ -86,19 +104,34 @@ def headline(groups: Sequence[Group]) -> Table:
     cells = cells_of(groups)
     devices = list(dict.fromkeys(d for d, _ in cells))
     configs = {c for _, c in cells}
-    header = ["policy (device)", "compression (%)", "PSNR (dB)", "SSIM", "ΔE2000"] + [f"FPS {d}" for d in devices]
+    header = ["policy (device)", "compression (%)", "PSNR (dB)", "SSIM", "ΔE2000"] + [
+        f"FPS {d}" for d in devices
+    ]
     rows = []
     for g in groups:
-        label = f"{g.policy} ({g.device})" if len(configs) == 1 else f"{g.policy} ({g.device}, {g.config})"
-        row = [label, estimate(compression(g)).fmt(1, 100.0), estimate(g.values("psnr_mean")).fmt(2),
-               estimate(g.values("ssim_mean")).fmt(4), estimate(g.values("delta_e2000_mean")).fmt(2)]
+        label = (
+            f"{g.policy} ({g.device})"
+            if len(configs) == 1
+            else f"{g.policy} ({g.device}, {g.config})"
+        )
+        row = [
+            label,
+            estimate(compression(g)).fmt(1, 100.0),
+            estimate(g.values("psnr_mean")).fmt(2),
+            estimate(g.values("ssim_mean")).fmt(4),
+            estimate(g.values("delta_e2000_mean")).fmt(2),
+        ]
         row += [estimate(g.values("fps")).fmt(1) if d == g.device else "–" for d in devices]
         rows.append(row)
     reps = max((len(g.runs) for g in groups), default=1)
-    cap = ("Quality is measured against the uncompressed Gaussians rendered from the same viewpoint "
-           "(the paper's Table 1 measured against captured photographs). Compression is against per-frame 3DGS.")
+    cap = (
+        "Quality is measured against the uncompressed Gaussians rendered from the same viewpoint "
+        "(the paper's Table 1 measured against captured photographs). Compression is against per-frame 3DGS."
+    )
     if reps > 1:
-        cap += f" Mean ± 95% interval (Student t) over {reps} replicates (seeds × viewpoint traces)."
+        cap += (
+            f" Mean ± 95% interval (Student t) over {reps} replicates (seeds × viewpoint traces)."
+        )
     return Table(header, rows, None, cap)
 
 
@@ -106,19 +139,47 @@ def details(groups: Sequence[Group]) -> Table:
     """One row per (policy, device, configuration): timing, work, energy and the split of
     quality loss between the encoder and the schedule."""
     cells = cells_of(groups)
-    header = ["policy", "device", "runs", "FPS", "deadlines met (%)", "latency p50 (ms)", "latency p95 (ms)",
-              "motion-to-photon p95 (ms)", "objects computed / frame", "energy (mJ/frame)", "PSNR (dB)",
-              "all-computed PSNR (dB)", "scheduling loss (dB)", "stalls"]
+    header = [
+        "policy",
+        "device",
+        "runs",
+        "FPS",
+        "deadlines met (%)",
+        "latency p50 (ms)",
+        "latency p95 (ms)",
+        "motion-to-photon p95 (ms)",
+        "objects computed / frame",
+        "energy (mJ/frame)",
+        "PSNR (dB)",
+        "all-computed PSNR (dB)",
+        "scheduling loss (dB)",
+        "stalls",
+    ]
     rows = []
     for g in groups:
-        e = lambda k, d=1, s=1.0: estimate(g.values(k)).fmt(d, s)  # noqa: E731
-        rows.append([g.policy, cell_label(g.cell, cells), str(len(g.runs)), e("fps"), e("deadline_met_ratio", 1, 100.0),
-                     e("latency_p50_ms"), e("latency_p95_ms"), e("motion_to_photon_p95_ms"),
-                     e("objects_computed_mean") + f" of {g.runs[0].summary.get('objects', '?')}",
-                     e("energy_per_frame_mj"), e("psnr_mean", 2), e("psnr_fresh_mean", 2),
-                     e("scheduling_loss_psnr_db", 2), e("stall_count", 1)])
-    cap = ("All-computed PSNR: every visible object decoded fresh (the encoder's own loss), measured every "
-           "output.fresh_every frames; scheduling loss: its mean gap to the shown image on those frames.")
+        e = lambda k, d=1, s=1.0, g=g: estimate(g.values(k)).fmt(d, s)  # noqa: E731
+        rows.append(
+            [
+                g.policy,
+                cell_label(g.cell, cells),
+                str(len(g.runs)),
+                e("fps"),
+                e("deadline_met_ratio", 1, 100.0),
+                e("latency_p50_ms"),
+                e("latency_p95_ms"),
+                e("motion_to_photon_p95_ms"),
+                e("objects_computed_mean") + f" of {g.runs[0].summary.get('objects', '?')}",
+                e("energy_per_frame_mj"),
+                e("psnr_mean", 2),
+                e("psnr_fresh_mean", 2),
+                e("scheduling_loss_psnr_db", 2),
+                e("stall_count", 1),
+            ]
+        )
+    cap = (
+        "All-computed PSNR: every visible object decoded fresh (the encoder's own loss), measured every "
+        "output.fresh_every frames; scheduling loss: its mean gap to the shown image on those frames."
+    )
     return Table(header, rows, None, cap)
 
 
@@ -147,6 +208,8 @@ def policy_gaps(groups: Sequence[Group], reference: str = "vega") -> list[str]:
             verdict = ""
             if d.half is not None:
                 verdict = " (significant)" if abs(d.mean) > d.half else " (within noise)"
-            out.append(f"{reference} − {pol} on {cell_label(cell, cells_of(groups))}: {sign}{abs(d.mean):.2f}{ci} dB "
-                       f"PSNR{verdict}")
+            out.append(
+                f"{reference} − {pol} on {cell_label(cell, cells_of(groups))}: {sign}{abs(d.mean):.2f}{ci} dB "
+                f"PSNR{verdict}"
+            )
     return out

@@ -10,9 +10,10 @@ from __future__ import annotations
 
 import base64
 import html
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 from .tables import Table
 
@@ -63,9 +64,15 @@ def save_figure(fig: Any, path: Path) -> Path:
 
 def write_html(path: Path, title: str, intro: str, note: str, sections: Sequence[Section]) -> Path:
     e = html.escape
-    out = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
-           f"<title>{e(title)}</title>", f"<style>{CSS}</style></head><body>",
-           f"<h1>{e(title)}</h1>", f"<p>{e(intro)}</p>", f'<p class="note">{e(note)}</p>']
+    out = [
+        "<!DOCTYPE html>",
+        '<html lang="en"><head><meta charset="utf-8">',
+        f"<title>{e(title)}</title>",
+        f"<style>{CSS}</style></head><body>",
+        f"<h1>{e(title)}</h1>",
+        f"<p>{e(intro)}</p>",
+        f'<p class="note">{e(note)}</p>',
+    ]
     for s in sections:
         out.append(f"<h2>{e(s.title)}</h2>")
         if s.text:
@@ -73,17 +80,23 @@ def write_html(path: Path, title: str, intro: str, note: str, sections: Sequence
         for t in s.tables:
             out.append(f'<div class="scroll">{t.html()}</div>')
         if s.bullets:
-            out.append('<ul class="gaps">' + "".join(f"<li>{e(b)}</li>" for b in s.bullets) + "</ul>")
+            out.append(
+                '<ul class="gaps">' + "".join(f"<li>{e(b)}</li>" for b in s.bullets) + "</ul>"
+            )
         for f in s.figures:
             data = base64.b64encode(f.png.read_bytes()).decode("ascii")
-            out.append(f'<figure id="{e(f.name)}"><img alt="{e(f.title)}" src="data:image/png;base64,{data}">'
-                       f"<figcaption><b>{e(f.title)}.</b> {e(f.caption)}</figcaption></figure>")
+            out.append(
+                f'<figure id="{e(f.name)}"><img alt="{e(f.title)}" src="data:image/png;base64,{data}">'
+                f"<figcaption><b>{e(f.title)}.</b> {e(f.caption)}</figcaption></figure>"
+            )
     out.append("</body></html>")
     path.write_text("\n".join(out) + "\n", encoding="utf-8")
     return path
 
 
-def write_markdown(path: Path, title: str, intro: str, note: str, sections: Sequence[Section]) -> Path:
+def write_markdown(
+    path: Path, title: str, intro: str, note: str, sections: Sequence[Section]
+) -> Path:
     out = [f"# {title}", "", intro, "", f"> {note}", ""]
     for s in sections:
         out += [f"## {s.title}", ""]

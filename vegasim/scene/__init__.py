@@ -22,7 +22,7 @@ if TYPE_CHECKING:
 __all__ = ["ObjectInfo", "SceneSource", "build_scene"]
 
 
-def build_scene(scenario: "Scenario") -> SceneSource:
+def build_scene(scenario: Scenario) -> SceneSource:
     """The scene source a scenario describes, truncated to ``scene.frames`` (0: all)."""
     sc = scenario.scene
     where = scenario.source_file or None

@@ -64,8 +64,18 @@ def _exp(x):
 
 @njit(parallel=True)
 def decode_rows(
-    block, c_mean, c_sh, c_op, c_scale, c_rot, bounds,  # [N, W] f32, column indices, [5, 2] f32
-    means, quats, scales, opac, sh,  # out: [N,3] [N,4] [N,3] [N] [N,K,3] float32
+    block,
+    c_mean,
+    c_sh,
+    c_op,
+    c_scale,
+    c_rot,
+    bounds,  # [N, W] f32, column indices, [5, 2] f32
+    means,
+    quats,
+    scales,
+    opac,
+    sh,  # out: [N,3] [N,4] [N,3] [N] [N,K,3] float32
 ):
     """Decode every row of ``block`` (the float words of the vertex table; ``c_sh[c, k]`` the
     column of SH coefficient k of channel c) into the activated arrays, and count the rows
@@ -111,7 +121,7 @@ def decode_rows(
                     v = row[dc0 + j]
                     ok &= (v >= lo_sh) & (v <= hi_sh)
                     sh[i, 0, j] = v
-                rest = row[r0:r0 + 3 * (k - 1)]
+                rest = row[r0 : r0 + 3 * (k - 1)]
                 for j in range(3 * (k - 1)):
                     v = rest[j]
                     ok &= (v >= lo_sh) & (v <= hi_sh)

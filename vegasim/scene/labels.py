@@ -34,9 +34,9 @@ object of its own (the real scene's "unlabelled" Gaussians: the background).
 from __future__ import annotations
 
 import json
+from collections.abc import Collection, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Collection, Mapping
 
 import numpy as np
 
@@ -129,8 +129,13 @@ def _check_is_file(path: Path) -> None:
     if path.is_file():
         return
     if path.is_dir():
-        raise UserError("is a folder, expected a label file (.json, .npy) or classifier weights", where=str(path))
-    raise UserError("label file not found" if not path.exists() else "not a regular file", where=str(path))
+        raise UserError(
+            "is a folder, expected a label file (.json, .npy) or classifier weights",
+            where=str(path),
+        )
+    raise UserError(
+        "label file not found" if not path.exists() else "not a regular file", where=str(path)
+    )
 
 
 def read_label_file(path: str | Path) -> Labels:

@@ -41,11 +41,11 @@ overflow float32).
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
-
 import math
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -248,7 +248,10 @@ class _Params:
             got = self.params[name]
             v = _vec3(got)
             if v is None:
-                raise self.fail(name, f"expected [x, y, z] of finite numbers within ±{MAX_PARAM:g} (got {got!r})")
+                raise self.fail(
+                    name,
+                    f"expected [x, y, z] of finite numbers within ±{MAX_PARAM:g} (got {got!r})",
+                )
         if unit:
             norm = float(np.linalg.norm(v))
             if norm == 0:
@@ -304,7 +307,10 @@ def _path(p: _Params, oid: int) -> Motion:
     for j, v in enumerate(pts):
         a = _vec3(v)
         if a is None:
-            raise p.fail(f"waypoints[{j}]", f"expected [x, y, z] of finite numbers within ±{MAX_PARAM:g} (got {v!r})")
+            raise p.fail(
+                f"waypoints[{j}]",
+                f"expected [x, y, z] of finite numbers within ±{MAX_PARAM:g} (got {v!r})",
+            )
         wp.append(a)
     ts = p.params.get("times_s")
     numbers = isinstance(ts, (list, tuple)) and all(
@@ -313,8 +319,16 @@ def _path(p: _Params, oid: int) -> Motion:
     if not numbers or len(ts) != len(wp):
         raise p.fail("times_s", f"required: a list of {len(wp)} numbers, one per waypoint")
     times = np.asarray(ts, np.float64)
-    if not np.isfinite(times).all() or times[0] < 0 or (np.diff(times) <= 0).any() or times[-1] > MAX_PARAM:
-        raise p.fail("times_s", f"expected finite, >= 0, strictly increasing times up to {MAX_PARAM:g} s (got {list(ts)})")
+    if (
+        not np.isfinite(times).all()
+        or times[0] < 0
+        or (np.diff(times) <= 0).any()
+        or times[-1] > MAX_PARAM
+    ):
+        raise p.fail(
+            "times_s",
+            f"expected finite, >= 0, strictly increasing times up to {MAX_PARAM:g} s (got {list(ts)})",
+        )
     interp = p.choice("interp", "linear", ("linear", "catmull-rom"))
     loop = p.boolean("loop", False)
     return PathMotion(oid, "path", np.stack(wp), times, interp, loop)
@@ -361,7 +375,9 @@ def parse_motion(
         has_lin, has_ang = p.has("amplitude"), p.has("amplitude_deg")
         if has_lin == has_ang:
             p.used.update({"amplitude", "amplitude_deg"})
-            raise p.fail("amplitude", "give exactly one of amplitude (world units) or amplitude_deg")
+            raise p.fail(
+                "amplitude", "give exactly one of amplitude (world units) or amplitude_deg"
+            )
         h = horizontal_axis(up)
         if has_lin:
             amp = p.number("amplitude", lo=0, lo_open=True)

@@ -50,9 +50,9 @@ from __future__ import annotations
 import math
 import os
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Mapping
 
 import numpy as np
 
@@ -362,12 +362,26 @@ def read_ply_file(path: str | Path) -> PlyFile:
     if n:
         from ._ply_kernels import decode_rows  # numba: loaded on the first read only
 
-        c_sh = np.array([[col[f"f_dc_{c}"]] + [col[rest_names[c * k1 + j]] for j in range(k1)]
-                         for c in range(3)], np.int64)
+        c_sh = np.array(
+            [
+                [col[f"f_dc_{c}"]] + [col[rest_names[c * k1 + j]] for j in range(k1)]
+                for c in range(3)
+            ],
+            np.int64,
+        )
         bad = decode_rows(
-            block, _cols(col, ["x", "y", "z"]), c_sh, col["opacity"],
-            _cols(col, ["scale_0", "scale_1", "scale_2"]), _cols(col, ["rot_0", "rot_1", "rot_2", "rot_3"]),
-            _BOUNDS, means, quats, scales, opac, sh,
+            block,
+            _cols(col, ["x", "y", "z"]),
+            c_sh,
+            col["opacity"],
+            _cols(col, ["scale_0", "scale_1", "scale_2"]),
+            _cols(col, ["rot_0", "rot_1", "rot_2", "rot_3"]),
+            _BOUNDS,
+            means,
+            quats,
+            scales,
+            opac,
+            sh,
         )
         if bad:
             _raise_first_error(block, col, float_names, rest_names, where)
@@ -378,11 +392,7 @@ def read_ply_file(path: str | Path) -> PlyFile:
     else:
         ids = np.zeros(n, np.int32)
     consumed = set(float_names) | {"object_id"}
-    extra = {
-        k: table[k].copy()
-        for k in dtypes
-        if k not in consumed and not _STANDARD_RE.match(k)
-    }
+    extra = {k: table[k].copy() for k in dtypes if k not in consumed and not _STANDARD_RE.match(k)}
     # decode_rows checked everything Gaussians' constructor would (finite values, unit
     # quaternions; exp and the sigmoid give scales >= 0 and opacities in [0, 1]).
     g = Gaussians._prechecked(means, quats, scales, opac, sh, ids)
@@ -471,8 +481,13 @@ def _cols(col: Mapping[str, int], names: list[str]) -> np.ndarray:
     return np.array([col[k] for k in names], np.int64)
 
 
-def _raise_first_error(block: np.ndarray, col: Mapping[str, int], float_names: list[str],
-                       rest_names: list[str], where: str) -> None:
+def _raise_first_error(
+    block: np.ndarray,
+    col: Mapping[str, int],
+    float_names: list[str],
+    rest_names: list[str],
+    where: str,
+) -> None:
     """The one-line error for a table that failed ``decode_rows``' checks, in their order of
     precedence: a NaN/inf value, a position, a log-scale, an SH coefficient out of range,
     then a zero rotation; each names the property and the first row."""
@@ -485,13 +500,34 @@ def _raise_first_error(block: np.ndarray, col: Mapping[str, int], float_names: l
             f"vertex property {p!r} is {block[row, col[p]]} at row {row} (NaN/inf values)",
             where=where,
         )
-    _check_range(block, col, ["x", "y", "z"], -L.MAX_COORD_M, L.MAX_COORD_M,
-                 f"a position beyond ±{L.MAX_COORD_M:g} m", where)
-    _check_range(block, col, ["scale_0", "scale_1", "scale_2"], L.LOG_SCALE_MIN, L.LOG_SCALE_MAX,
-                 f"a log-scale outside {L.LOG_SCALE_MIN:g}..{L.LOG_SCALE_MAX:.1f} "
-                 f"(scales of e^{L.LOG_SCALE_MIN:g}..{math.exp(L.LOG_SCALE_MAX):g} m)", where)
-    _check_range(block, col, ["f_dc_0", "f_dc_1", "f_dc_2"] + rest_names, -L.MAX_SH, L.MAX_SH,
-                 f"an SH coefficient beyond ±{L.MAX_SH:g}", where)
+    _check_range(
+        block,
+        col,
+        ["x", "y", "z"],
+        -L.MAX_COORD_M,
+        L.MAX_COORD_M,
+        f"a position beyond ±{L.MAX_COORD_M:g} m",
+        where,
+    )
+    _check_range(
+        block,
+        col,
+        ["scale_0", "scale_1", "scale_2"],
+        L.LOG_SCALE_MIN,
+        L.LOG_SCALE_MAX,
+        f"a log-scale outside {L.LOG_SCALE_MIN:g}..{L.LOG_SCALE_MAX:.1f} "
+        f"(scales of e^{L.LOG_SCALE_MIN:g}..{math.exp(L.LOG_SCALE_MAX):g} m)",
+        where,
+    )
+    _check_range(
+        block,
+        col,
+        ["f_dc_0", "f_dc_1", "f_dc_2"] + rest_names,
+        -L.MAX_SH,
+        L.MAX_SH,
+        f"an SH coefficient beyond ±{L.MAX_SH:g}",
+        where,
+    )
     rot = block[:, [col[k] for k in ("rot_0", "rot_1", "rot_2", "rot_3")]].astype(np.float64)
     qn = np.sqrt((rot * rot).sum(axis=1))
     if (qn == 0).any():
@@ -519,8 +555,15 @@ def _float_block(table: np.ndarray, names: list[str]) -> tuple[np.ndarray, dict[
     return out, {k: j for j, k in enumerate(names)}
 
 
-def _check_range(block: np.ndarray, col: Mapping[str, int], names: list[str], lo: float, hi: float,
-                 what: str, where: str) -> None:
+def _check_range(
+    block: np.ndarray,
+    col: Mapping[str, int],
+    names: list[str],
+    lo: float,
+    hi: float,
+    what: str,
+    where: str,
+) -> None:
     """Every value of the columns ``names`` within [lo, hi]; else a UserError naming the first
     offending property and row."""
     if not block.shape[0] or not names:
@@ -533,7 +576,9 @@ def _check_range(block: np.ndarray, col: Mapping[str, int], names: list[str], lo
     rows = np.where(bad.any(axis=0), np.argmax(bad, axis=0), block.shape[0])
     j = int(np.argmin(rows))
     row = int(rows[j])
-    raise UserError(f"vertex property {names[j]!r} is {float(sub[row, j]):g} at row {row}: {what}", where=where)
+    raise UserError(
+        f"vertex property {names[j]!r} is {float(sub[row, j]):g} at row {row}: {what}", where=where
+    )
 
 
 def _object_ids(col: np.ndarray, where: str) -> np.ndarray:

@@ -12,14 +12,16 @@ Both return :class:`vegasim.camera.Camera` s named ``cam_00``, ``cam_01``, ... b
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
 from ..camera import Camera
 
 
-def _basis(up: Sequence[float], facing: Sequence[float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _basis(
+    up: Sequence[float], facing: Sequence[float]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Unit up, front (``facing`` made orthogonal to up) and side vectors."""
     u = np.asarray(up, np.float64)
     u = u / np.linalg.norm(u)
@@ -55,8 +57,11 @@ def front_arc(
     cams = []
     for k, a in enumerate(angles):
         eye = c + radius * (math.cos(a) * f + math.sin(a) * s) + height_offset * u
-        cams.append(Camera.look_at(eye, c, width=width, height=height, fov_x_deg=fov_x_deg,
-                                   up=u, name=f"cam_{k:02d}"))
+        cams.append(
+            Camera.look_at(
+                eye, c, width=width, height=height, fov_x_deg=fov_x_deg, up=u, name=f"cam_{k:02d}"
+            )
+        )
     return cams
 
 
@@ -89,6 +94,9 @@ def dome(
         ring = math.sqrt(1 - h * h)
         a = k * golden
         eye = c + radius * (h * u + ring * (math.cos(a) * f + math.sin(a) * s))
-        cams.append(Camera.look_at(eye, c, width=width, height=height, fov_x_deg=fov_x_deg,
-                                   up=u, name=f"cam_{k:02d}"))
+        cams.append(
+            Camera.look_at(
+                eye, c, width=width, height=height, fov_x_deg=fov_x_deg, up=u, name=f"cam_{k:02d}"
+            )
+        )
     return cams

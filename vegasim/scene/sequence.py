@@ -24,8 +24,9 @@ import logging
 import math
 import re
 from collections import OrderedDict
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -127,8 +128,11 @@ class PlySequence(SceneSource):
         for side in ("cameras.json", "labels.json"):
             sp = self.folder / side
             if sp.exists() and not sp.is_file():
-                raise UserError(f"{side} is {'a folder' if sp.is_dir() else 'not a regular file'}; "
-                                "a PLY folder's sidecars must be files", where=str(self.folder))
+                raise UserError(
+                    f"{side} is {'a folder' if sp.is_dir() else 'not a regular file'}; "
+                    "a PLY folder's sidecars must be files",
+                    where=str(self.folder),
+                )
         self.name = self.folder.name
         self.fps = float(fps)
         self.n_frames = len(self.files) if frames <= 0 else min(frames, len(self.files))

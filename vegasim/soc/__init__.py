@@ -7,7 +7,20 @@ from .processor import Processor
 from .profile import TASKS, DeviceProfile, list_profiles, load_profile
 
 __all__ = [
-    "BASE_PLACEMENT", "CONFIGS", "ProcessorConfig", "get_config", "processor_config", "Device", "build_device",
-    "FEATURES", "Jitter", "LatencyModel", "n_log2_n", "Processor", "TASKS",
-    "DeviceProfile", "list_profiles", "load_profile",
+    "BASE_PLACEMENT",
+    "CONFIGS",
+    "ProcessorConfig",
+    "get_config",
+    "processor_config",
+    "Device",
+    "build_device",
+    "FEATURES",
+    "Jitter",
+    "LatencyModel",
+    "n_log2_n",
+    "Processor",
+    "TASKS",
+    "DeviceProfile",
+    "list_profiles",
+    "load_profile",
 ]

@@ -17,9 +17,9 @@ from __future__ import annotations
 
 import csv
 import math
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Mapping
 
 import numpy as np
 
@@ -57,10 +57,17 @@ def read_measurements(path: str | Path) -> list[dict[str, float | str]]:
     cols = reader.fieldnames or []
     for need in ("task", "processor", "latency_ms"):
         if need not in cols:
-            raise UserError(f"missing column {need!r} (have: {', '.join(cols) or 'none'})", where=str(path))
-    unknown = [c for c in cols if c not in FEATURES and c not in ("task", "processor", "latency_ms")]
+            raise UserError(
+                f"missing column {need!r} (have: {', '.join(cols) or 'none'})", where=str(path)
+            )
+    unknown = [
+        c for c in cols if c not in FEATURES and c not in ("task", "processor", "latency_ms")
+    ]
     if unknown:
-        raise UserError(f"unknown column(s) {', '.join(unknown)}; features: {', '.join(FEATURES)}", where=str(path))
+        raise UserError(
+            f"unknown column(s) {', '.join(unknown)}; features: {', '.join(FEATURES)}",
+            where=str(path),
+        )
     rows = []
     for i, r in enumerate(reader, start=2):
         where = f"{path}:{i}"
@@ -80,7 +87,12 @@ def read_measurements(path: str | Path) -> list[dict[str, float | str]]:
             if not math.isfinite(x) or x < 0:
                 raise UserError(f"column {c}: {v!r} must be a finite number >= 0", where=where)
             row[c] = x
-        if r["task"] == "sort" and "gaussians_log2" not in row and "gaussians" in row and r["processor"].startswith("cpu"):
+        if (
+            r["task"] == "sort"
+            and "gaussians_log2" not in row
+            and "gaussians" in row
+            and r["processor"].startswith("cpu")
+        ):
             row["gaussians_log2"] = n_log2_n(float(row["gaussians"]))
         rows.append(row)
     if not rows:
@@ -88,7 +100,9 @@ def read_measurements(path: str | Path) -> list[dict[str, float | str]]:
     return rows
 
 
-def fit_models(rows: Iterable[Mapping[str, float | str]], where: str = "measurements") -> dict[tuple[str, str], Fit]:
+def fit_models(
+    rows: Iterable[Mapping[str, float | str]], where: str = "measurements"
+) -> dict[tuple[str, str], Fit]:
     """Fit one model per (task, processor) group; too few rows or a singular design is a
     UserError naming the group."""
     from scipy.optimize import nnls
@@ -122,18 +136,32 @@ def fit_models(rows: Iterable[Mapping[str, float | str]], where: str = "measurem
         ss_tot = float(((y - y.mean()) ** 2).sum())
         r2 = 1.0 - float((resid**2).sum()) / ss_tot if ss_tot > 0 else 1.0
         clamped = tuple(n for n, c in zip(["a_ms", *feats], coef) if c == 0.0)
-        model = LatencyModel(float(coef[0]), {f: float(c) for f, c in zip(feats, coef[1:])}, task=task, processor=proc)
-        fits[(task, proc)] = Fit(model, len(grp), r2, float(np.sqrt((resid**2).mean())), float(np.abs(resid).max()), clamped)
+        model = LatencyModel(
+            float(coef[0]),
+            {f: float(c) for f, c in zip(feats, coef[1:])},
+            task=task,
+            processor=proc,
+        )
+        fits[(task, proc)] = Fit(
+            model,
+            len(grp),
+            r2,
+            float(np.sqrt((resid**2).mean())),
+            float(np.abs(resid).max()),
+            clamped,
+        )
     return fits
 
 
-def profile_toml(name: str, base: DeviceProfile, fits: Mapping[tuple[str, str], Fit], source: str) -> str:
+def profile_toml(
+    name: str, base: DeviceProfile, fits: Mapping[tuple[str, str], Fit], source: str
+) -> str:
     """A profile TOML: ``base``'s processors, thermal model and models, with the fitted
     models replacing (or adding to) its own. Each fitted number carries its provenance."""
     import tomli_w
 
     procs = {n: p.model_dump() for n, p in base.processors.items()}
-    for task, proc in fits:
+    for _task, proc in fits:
         if proc not in procs:
             raise UserError(
                 f"processor {proc!r} is not in the base profile {base.name!r} (it has: {', '.join(procs)})",

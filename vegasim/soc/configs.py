@@ -15,9 +15,9 @@ GPU, MLP on the NPU, raster on the GPU.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Mapping
 
 from ..errors import UserError
 
@@ -51,7 +51,9 @@ class ProcessorConfig:
         if placed is not None and (not allowed or placed in allowed):
             return placed
         if not allowed:
-            raise ValueError(f"configuration {self.name!r}: task {task!r} follows a placement, and has none")
+            raise ValueError(
+                f"configuration {self.name!r}: task {task!r} follows a placement, and has none"
+            )
         return allowed[0]
 
     def own_processor(self, task: str) -> str | None:
@@ -63,8 +65,15 @@ class ProcessorConfig:
         return allowed[0]
 
 
-def processor_config(name: str, description: str, compute: tuple[str, ...], mlp: tuple[str, ...] = (), *,
-                     serial: str = "cpu", raster: str = "gpu") -> ProcessorConfig:
+def processor_config(
+    name: str,
+    description: str,
+    compute: tuple[str, ...],
+    mlp: tuple[str, ...] = (),
+    *,
+    serial: str = "cpu",
+    raster: str = "gpu",
+) -> ProcessorConfig:
     """A configuration: hash and sort on ``compute`` (the policy picks one per object), the
     MLP on ``mlp`` (empty: with the object's hash), the serial part (reconstruction, GOV
     switch, culling) on ``serial`` and the raster on ``raster``."""
@@ -82,16 +91,24 @@ def processor_config(name: str, description: str, compute: tuple[str, ...], mlp:
 
 CONFIGS: Mapping[str, ProcessorConfig] = MappingProxyType(
     {
-        "cpu": processor_config("cpu", "hash, MLP and sort on the CPU; raster on the GPU", ("cpu",)),
-        "cpu+gpu": processor_config("cpu+gpu", "hash, MLP and sort on CPU or GPU; raster on the GPU", ("cpu", "gpu")),
+        "cpu": processor_config(
+            "cpu", "hash, MLP and sort on the CPU; raster on the GPU", ("cpu",)
+        ),
+        "cpu+gpu": processor_config(
+            "cpu+gpu", "hash, MLP and sort on CPU or GPU; raster on the GPU", ("cpu", "gpu")
+        ),
         "cpu+gpu+npu": processor_config(
-            "cpu+gpu+npu", "hash and sort on CPU or GPU, MLP on the NPU; raster on the GPU (Vega's target)",
-            ("cpu", "gpu"), ("npu",),
+            "cpu+gpu+npu",
+            "hash and sort on CPU or GPU, MLP on the NPU; raster on the GPU (Vega's target)",
+            ("cpu", "gpu"),
+            ("npu",),
         ),
     }
 )
 
-BASE_PLACEMENT: Mapping[str, str] = MappingProxyType({"hash": "gpu", "sort": "gpu", "mlp": "npu", "raster": "gpu"})
+BASE_PLACEMENT: Mapping[str, str] = MappingProxyType(
+    {"hash": "gpu", "sort": "gpu", "mlp": "npu", "raster": "gpu"}
+)
 
 
 def get_config(name: str) -> ProcessorConfig:
@@ -99,5 +116,7 @@ def get_config(name: str) -> ProcessorConfig:
     try:
         return CONFIGS[name]
     except KeyError:
-        raise UserError(f"unknown configuration {name!r}; valid names: {', '.join(CONFIGS)}",
-                        where="device.config") from None
+        raise UserError(
+            f"unknown configuration {name!r}; valid names: {', '.join(CONFIGS)}",
+            where="device.config",
+        ) from None

@@ -12,9 +12,9 @@ so that the mean latency stays the calibrated one whatever σ is.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Mapping
 
 import numpy as np
 
@@ -49,7 +49,9 @@ class LatencyModel:
         where = f"{self.task}.{self.processor}" if self.task else "latency model"
         unknown = set(self.coef) - set(FEATURES)
         if unknown:
-            raise ValueError(f"{where}: unknown feature(s) {sorted(unknown)}; known: {sorted(FEATURES)}")
+            raise ValueError(
+                f"{where}: unknown feature(s) {sorted(unknown)}; known: {sorted(FEATURES)}"
+            )
         for k, v in [("a_ms", self.a_ms), *self.coef.items()]:
             if not math.isfinite(v):
                 raise ValueError(f"{where}: {k} = {v} is not finite")
@@ -61,7 +63,9 @@ class LatencyModel:
             t += b * features.get(k, 0.0)
         if not (t >= 0.0 and math.isfinite(t)):
             where = f"{self.task}.{self.processor}" if self.task else "latency model"
-            raise ValueError(f"{where}: predicted latency {t} ms for {features} is not a finite non-negative number")
+            raise ValueError(
+                f"{where}: predicted latency {t} ms for {features} is not a finite non-negative number"
+            )
         return t
 
     def predict_ns(self, **features: float) -> int:

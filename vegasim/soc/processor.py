@@ -21,7 +21,7 @@ Accounting:
 from __future__ import annotations
 
 import math
-from typing import Mapping
+from collections.abc import Mapping
 
 from ..core import Environment
 from .latency import Jitter, LatencyModel
@@ -32,7 +32,17 @@ class Processor:
     """A CPU, GPU, NPU (or any processor a profile names): ``lanes`` slots, busy time, power
     and heat."""
 
-    __slots__ = ("env", "name", "spec", "thermal", "busy_ns", "_jitter", "_heat", "_heat_t", "_heat_busy")
+    __slots__ = (
+        "env",
+        "name",
+        "spec",
+        "thermal",
+        "busy_ns",
+        "_jitter",
+        "_heat",
+        "_heat_t",
+        "_heat_busy",
+    )
 
     def __init__(
         self,
@@ -80,7 +90,9 @@ class Processor:
         """The thermal heat state h in [0, 1] (0 when the thermal model is off)."""
         return self._heat
 
-    def duration_ns(self, model: LatencyModel, features: Mapping[str, float], base_ms: float | None = None) -> int:
+    def duration_ns(
+        self, model: LatencyModel, features: Mapping[str, float], base_ms: float | None = None
+    ) -> int:
         """Actual time of a task here: the model's time × jitter ÷ thermal speed, in ns.
         ``base_ms`` is the model's prediction when the caller already has it (the player
         precomputes its per-object estimates once)."""

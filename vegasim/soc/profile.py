@@ -22,10 +22,11 @@ from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
-from typing import Annotated, Literal, Mapping
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
@@ -149,8 +150,10 @@ def load_profile(name_or_path: str | Path) -> DeviceProfile:
         if not p.exists() and str(name_or_path) == HOST:
             p = host_profile_path()
             if not p.exists():
-                raise UserError("no host profile yet: run `vegasim calibrate --host` to measure this machine",
-                                where="device")
+                raise UserError(
+                    "no host profile yet: run `vegasim calibrate --host` to measure this machine",
+                    where="device",
+                )
         if not p.exists():
             raise UserError(
                 f"unknown device {name_or_path!r}; valid names: {', '.join(list_profiles())}",
@@ -159,8 +162,10 @@ def load_profile(name_or_path: str | Path) -> DeviceProfile:
     if not p.exists():
         raise UserError("file not found", where=str(p))
     if not p.is_file():
-        raise UserError("is a folder, expected a device profile TOML" if p.is_dir() else "not a regular file",
-                        where=str(p))
+        raise UserError(
+            "is a folder, expected a device profile TOML" if p.is_dir() else "not a regular file",
+            where=str(p),
+        )
     try:
         data = tomllib.loads(p.read_text())
     except tomllib.TOMLDecodeError as e:
@@ -181,7 +186,11 @@ def parse_profile(data: dict, where: str) -> DeviceProfile:
         loc = ".".join(str(x) for x in err["loc"])
         msg = "unknown key" if err["type"] == "extra_forbidden" else err["msg"]
         got = err.get("input")
-        if err["type"] != "extra_forbidden" and isinstance(got, (int, float, str)) and not isinstance(got, bool):
+        if (
+            err["type"] != "extra_forbidden"
+            and isinstance(got, (int, float, str))
+            and not isinstance(got, bool)
+        ):
             msg += f" (got {got!r})"
         raise UserError(f"{loc}: {msg}", where=where) from None
     models: dict[tuple[str, str], LatencyModel] = {}
@@ -206,14 +215,20 @@ def parse_profile(data: dict, where: str) -> DeviceProfile:
             if bad:
                 raise UserError(f"{key}.{bad[0]}: must be a finite number >= 0", where=where)
             if a > MAX_FIXED_MS:
-                raise UserError(f"{key}.a_ms: {a:g} ms is more than {MAX_FIXED_MS:g} ms per task", where=where)
+                raise UserError(
+                    f"{key}.a_ms: {a:g} ms is more than {MAX_FIXED_MS:g} ms per task", where=where
+                )
             big = [k for k, v in table.items() if v > MAX_COEF_MS]
             if big:
-                raise UserError(f"{key}.{big[0]}: {table[big[0]]:g} ms per unit is more than "
-                                f"{MAX_COEF_MS:g}", where=where)
+                raise UserError(
+                    f"{key}.{big[0]}: {table[big[0]]:g} ms per unit is more than {MAX_COEF_MS:g}",
+                    where=where,
+                )
             models[(task, proc)] = LatencyModel(a, table, task=task, processor=proc)
     if not any(p.kind == "gpu" for p in raw.processors.values()):
-        raise UserError("processors: a device needs a GPU (the final raster runs on it)", where=where)
+        raise UserError(
+            "processors: a device needs a GPU (the final raster runs on it)", where=where
+        )
     return DeviceProfile(
         raw.name,
         raw.description,

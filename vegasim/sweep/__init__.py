@@ -18,17 +18,29 @@ from __future__ import annotations
 import json
 import logging
 import time
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any
 
-from .grid import Axis, Cell, Grid, build_grid, parse_axis, read_grid_file, split_values
 from .graph import SweepGraph, build_graph
+from .grid import Axis, Cell, Grid, build_grid, parse_axis, read_grid_file, split_values
 
 log = logging.getLogger(__name__)
 
-__all__ = ["sweep", "SweepResult", "Axis", "Cell", "Grid", "build_grid", "build_graph", "parse_axis",
-           "read_grid_file", "split_values"]
+__all__ = [
+    "sweep",
+    "SweepResult",
+    "Axis",
+    "Cell",
+    "Grid",
+    "build_grid",
+    "build_graph",
+    "SweepGraph",
+    "parse_axis",
+    "read_grid_file",
+    "split_values",
+]
 
 
 @dataclass(frozen=True)
@@ -57,10 +69,23 @@ def _write_failures(out: Path, failures: Sequence[tuple[str, str]]) -> None:
         (d / f"{name}.txt").write_text(text)
 
 
-def sweep(scenario: str | Path, out: str | Path, *, axes: Sequence[Axis] = (), grid_file: str | Path | None = None,
-          seeds: int | None = None, vary_seeds: str | None = None, overrides: Mapping[str, Any] | None = None, scheduler: str | None = None,
-          workers: int | None = None, in_process: bool = False, render: bool = True, force: bool = False,
-          progress: bool = False, on_start: Callable[[str], None] | None = None) -> SweepResult:
+def sweep(
+    scenario: str | Path,
+    out: str | Path,
+    *,
+    axes: Sequence[Axis] = (),
+    grid_file: str | Path | None = None,
+    seeds: int | None = None,
+    vary_seeds: str | None = None,
+    overrides: Mapping[str, Any] | None = None,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    in_process: bool = False,
+    render: bool = True,
+    force: bool = False,
+    progress: bool = False,
+    on_start: Callable[[str], None] | None = None,
+) -> SweepResult:
     """Run the grid (``axes``, a grid file's axes after them, ``seeds`` replicates varying
     the stages ``vary_seeds`` names: ``run``, ``stream`` or ``scene``) into ``out`` and write its table; see the module docstring. ``on_start`` is told, once, what
     runs the sweep (the dashboard's address when there is one)."""
@@ -71,8 +96,13 @@ def sweep(scenario: str | Path, out: str | Path, *, axes: Sequence[Axis] = (), g
 
     t0 = time.perf_counter()
     if workers is not None and (workers < 1 or scheduler or in_process):
-        raise UserError("must be at least 1" if workers < 1 else "sizes the local cluster only; leave it out with "
-                        f"{'--scheduler' if scheduler else '--in-process'}", where="--workers")
+        raise UserError(
+            "must be at least 1"
+            if workers < 1
+            else "sizes the local cluster only; leave it out with "
+            f"{'--scheduler' if scheduler else '--in-process'}",
+            where="--workers",
+        )
     if scheduler and in_process:
         raise UserError("runs without Dask: leave out --scheduler", where="--in-process")
     out = Path(out).resolve()
@@ -84,18 +114,29 @@ def sweep(scenario: str | Path, out: str | Path, *, axes: Sequence[Axis] = (), g
         fixed = {**f_fixed, **fixed}
         seeds = f_seeds if seeds is None else seeds
         vary_seeds = f_vary if vary_seeds is None else vary_seeds
-    grid = build_grid(scenario, axes=axes, overrides=fixed, seeds=seeds or 1, vary_seeds=vary_seeds or "run")
+    grid = build_grid(
+        scenario, axes=axes, overrides=fixed, seeds=seeds or 1, vary_seeds=vary_seeds or "run"
+    )
     # Only an empty folder, an earlier sweep or a comparison is written into (a folder holding
     # anything else is refused before any run); it is marked as vegasim's.
     outdir.check(out, outdir.REPORT)
     graph = build_graph(grid, out, render=render, force=force)
     outdir.prepare(out, outdir.REPORT)
-    outdir.write_file(out / "sweep.json", json.dumps({**grid.describe(), "render": render}, indent=1,
-                                                     default=str) + "\n", what="sweep record")
+    outdir.write_file(
+        out / "sweep.json",
+        json.dumps({**grid.describe(), "render": render}, indent=1, default=str) + "\n",
+        what="sweep record",
+    )
 
-    rows: list[tuple[int, dict]] = [(c.index, make_row(c, out, d, {"status": "ok",
-                                     "summary": json.loads((d / "summary.json").read_text())}))
-                                    for c, d in graph.finished]
+    rows: list[tuple[int, dict]] = [
+        (
+            c.index,
+            make_row(
+                c, out, d, {"status": "ok", "summary": json.loads((d / "summary.json").read_text())}
+            ),
+        )
+        for c, d in graph.finished
+    ]
     failures: list[tuple[str, str]] = []
     bar = ex.Progress(len(grid.cells))
 
@@ -116,8 +157,10 @@ def sweep(scenario: str | Path, out: str | Path, *, axes: Sequence[Axis] = (), g
             views = check_storage(cluster.client, out)
             n_workers, dashboard = len(views), cluster.dashboard
             if on_start is not None:
-                on_start(f"{len(views)} worker(s) at {cluster.scheduler}; dashboard: "
-                         f"{dashboard or 'not served (the scheduler needs bokeh)'}")
+                on_start(
+                    f"{len(views)} worker(s) at {cluster.scheduler}; dashboard: "
+                    f"{dashboard or 'not served (the scheduler needs bokeh)'}"
+                )
             bar.start(progress, len(graph.finished))
             ex.run_on_dask(graph, cluster, threads_per_worker(views), on_done, bar)
         elif graph.runs:
@@ -133,5 +176,15 @@ def sweep(scenario: str | Path, out: str | Path, *, axes: Sequence[Axis] = (), g
     df = table(rows, grid.keys)
     parquet, csv = write_results(df, out)
     failed = int((df["status"] != "ok").sum()) if len(df) else 0
-    return SweepResult(df, parquet, csv, len(graph.runs), len(graph.finished), failed, len(graph.streams),
-                       time.perf_counter() - t0, n_workers, dashboard)
+    return SweepResult(
+        df,
+        parquet,
+        csv,
+        len(graph.runs),
+        len(graph.finished),
+        failed,
+        len(graph.streams),
+        time.perf_counter() - t0,
+        n_workers,
+        dashboard,
+    )

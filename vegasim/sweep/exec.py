@@ -21,9 +21,10 @@ from __future__ import annotations
 import logging
 import os
 import time
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Any, Callable, Iterator, Mapping
+from typing import Any
 
 from ..errors import UserError
 from .graph import RunTask, StreamTask, SweepGraph, build_stream, run_cell
@@ -81,7 +82,9 @@ def _my_threads(plan: Mapping[str, int]) -> int:
     return plan.get(w.address) or max(1, machine_cores() // max(1, w.state.nthreads))
 
 
-def stream_on_worker(task: StreamTask, plan: Mapping[str, int], needed: Mapping[str, Any] | None = None) -> dict:
+def stream_on_worker(
+    task: StreamTask, plan: Mapping[str, int], needed: Mapping[str, Any] | None = None
+) -> dict:
     with task_threads(_my_threads(plan)):
         return build_stream(task, needed)
 
@@ -108,8 +111,15 @@ class Progress:
 
             from tqdm import tqdm
 
-            self.bar = tqdm(total=self.total, initial=reused, unit="run", desc="sweep", file=sys.stderr,
-                            dynamic_ncols=True, mininterval=0.5)
+            self.bar = tqdm(
+                total=self.total,
+                initial=reused,
+                unit="run",
+                desc="sweep",
+                file=sys.stderr,
+                dynamic_ncols=True,
+                mininterval=0.5,
+            )
             self._post()
 
     def finished(self, failed: bool) -> None:
@@ -183,7 +193,9 @@ def quiet_dask() -> None:
         logging.getLogger("distributed").setLevel(logging.ERROR)
 
 
-def connect(scheduler: str | None = None, workers: int | None = None, *, wait_s: float = 30.0) -> Cluster:
+def connect(
+    scheduler: str | None = None, workers: int | None = None, *, wait_s: float = 30.0
+) -> Cluster:
     """A client of the cluster at ``scheduler``, or of a new local one with ``workers``
     single-slot worker processes (default: one per core), each given its share of the cores."""
     from distributed import Client, LocalCluster
@@ -193,7 +205,9 @@ def connect(scheduler: str | None = None, workers: int | None = None, *, wait_s:
         try:
             client = Client(scheduler, timeout=f"{int(wait_s)}s")
         except (OSError, TimeoutError) as e:
-            raise UserError(f"cannot connect to the scheduler ({type(e).__name__}: {e})", where=scheduler) from None
+            raise UserError(
+                f"cannot connect to the scheduler ({type(e).__name__}: {e})", where=scheduler
+            ) from None
         try:
             client.wait_for_workers(1, timeout=wait_s)
         except TimeoutError:
@@ -205,10 +219,19 @@ def connect(scheduler: str | None = None, workers: int | None = None, *, wait_s:
     if n < 1:
         raise UserError("must be at least 1", where="--workers")
     threads = max(1, cores // n)
-    env = {"OMP_NUM_THREADS": str(threads), "MKL_NUM_THREADS": str(threads),
-           "NUMBA_NUM_THREADS": str(threads)}
-    local = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
-                         env=env, silence_logs=logging.ERROR)
+    env = {
+        "OMP_NUM_THREADS": str(threads),
+        "MKL_NUM_THREADS": str(threads),
+        "NUMBA_NUM_THREADS": str(threads),
+    }
+    local = LocalCluster(
+        n_workers=n,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=":0",
+        env=env,
+        silence_logs=logging.ERROR,
+    )
     return Cluster(Client(local), local, local.scheduler_address)
 
 
@@ -225,12 +248,22 @@ def _lost(e: BaseException) -> bool:
 
 def _lost_scheduler(cluster: Cluster, e: BaseException | None) -> UserError:
     why = f" ({type(e).__name__})" if e is not None else ""
-    return UserError(f"lost the scheduler{why}; the finished cells are kept: run the same command again (with a "
-                     "scheduler) to do the rest", where=cluster.scheduler)
+    return UserError(
+        f"lost the scheduler{why}; the finished cells are kept: run the same command again (with a "
+        "scheduler) to do the rest",
+        where=cluster.scheduler,
+    )
 
 
-def run_on_dask(graph: SweepGraph, cluster: Cluster, plan: Mapping[str, int], on_done: OnDone,
-                progress: Progress, poll_s: float = 0.5, lost_after_s: float = 30.0) -> None:
+def run_on_dask(
+    graph: SweepGraph,
+    cluster: Cluster,
+    plan: Mapping[str, int],
+    on_done: OnDone,
+    progress: Progress,
+    poll_s: float = 0.5,
+    lost_after_s: float = 30.0,
+) -> None:
     """Submit the graph and collect the runs as they finish (failed ones as rows)."""
     from distributed import wait
 
@@ -238,8 +271,9 @@ def run_on_dask(graph: SweepGraph, cluster: Cluster, plan: Mapping[str, int], on
     futures: dict[str, Any] = {}
     for s in graph.streams:
         needed = futures.get(s.needs) if s.needs else None
-        futures[s.key] = client.submit(stream_on_worker, s, plan, needed, key=s.key, retries=RETRIES,
-                                       priority=10)
+        futures[s.key] = client.submit(
+            stream_on_worker, s, plan, needed, key=s.key, retries=RETRIES, priority=10
+        )
     by_future: dict[Any, RunTask] = {}
     for r in graph.runs:
         f = client.submit(run_on_worker, r, plan, futures[r.stream], key=r.key, retries=RETRIES)
@@ -254,13 +288,18 @@ def run_on_dask(graph: SweepGraph, cluster: Cluster, plan: Mapping[str, int], on
             except TimeoutError:
                 done = set()
             except BaseException as e:  # noqa: BLE001  (asyncio's CancelledError is a BaseException)
-                if _lost(e) or (not isinstance(e, KeyboardInterrupt) and client.status != "running"):
+                if _lost(e) or (
+                    not isinstance(e, KeyboardInterrupt) and client.status != "running"
+                ):
                     raise _lost_scheduler(cluster, e) from None
                 raise
             # A scheduler that went away leaves the client reconnecting, and the futures pending.
             if client.status != "running":
                 lost_since = lost_since or time.monotonic()
-                if client.status in ("closed", "failed") or time.monotonic() - lost_since > lost_after_s:
+                if (
+                    client.status in ("closed", "failed")
+                    or time.monotonic() - lost_since > lost_after_s
+                ):
                     raise _lost_scheduler(cluster, None)
             else:
                 lost_since = None
@@ -270,7 +309,9 @@ def run_on_dask(graph: SweepGraph, cluster: Cluster, plan: Mapping[str, int], on
                     try:
                         res = f.result()
                     except BaseException as e:  # noqa: BLE001
-                        if _lost(e) or (not isinstance(e, KeyboardInterrupt) and client.status != "running"):
+                        if _lost(e) or (
+                            not isinstance(e, KeyboardInterrupt) and client.status != "running"
+                        ):
                             raise _lost_scheduler(cluster, e) from None
                         raise
                 elif f.status == "cancelled":
@@ -289,7 +330,9 @@ def run_on_dask(graph: SweepGraph, cluster: Cluster, plan: Mapping[str, int], on
                 f.release()
             try:
                 processing = client.processing()
-                progress.set_running(sum(1 for keys in processing.values() for k in keys if k in run_keys))
+                progress.set_running(
+                    sum(1 for keys in processing.values() for k in keys if k in run_keys)
+                )
             except Exception:  # noqa: BLE001 - the count is a convenience
                 pass
     finally:

@@ -26,9 +26,10 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 from ..scenario import Scenario
 from .grid import Cell, Grid
@@ -83,10 +84,18 @@ def stream_identity(sc: Scenario, codec: str) -> str:
         files["scene.labels"] = str(sc.resolve_path(sc.scene.labels, "scene.labels").resolve())
     scene = {k: v for k, v in d["scene"].items() if k != "seed"}
     encoder = {k: v for k, v in d["encoder"].items() if k != "seed"}
-    blob = json.dumps({"scene": scene, "files": files, "scene_seed": sc.scene_seed, "encoder": encoder,
-                       "encoder_seed": sc.encoder_seed,
-                       "display": [d["render"]["width"], d["render"]["height"], d["render"]["background"]],
-                       "codec": codec}, sort_keys=True)
+    blob = json.dumps(
+        {
+            "scene": scene,
+            "files": files,
+            "scene_seed": sc.scene_seed,
+            "encoder": encoder,
+            "encoder_seed": sc.encoder_seed,
+            "display": [d["render"]["width"], d["render"]["height"], d["render"]["background"]],
+            "codec": codec,
+        },
+        sort_keys=True,
+    )
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
@@ -118,7 +127,9 @@ def write_key(run_dir: Path, key: str) -> None:
     write_file(run_dir / KEY_FILE, key + "\n", what="run key")
 
 
-def build_graph(grid: Grid, out: str | Path, *, render: bool = True, force: bool = False) -> SweepGraph:
+def build_graph(
+    grid: Grid, out: str | Path, *, render: bool = True, force: bool = False
+) -> SweepGraph:
     """The tasks for ``grid`` with its runs under ``out/runs`` (finished cells left out
     unless ``force``)."""
     out = Path(out).resolve()
@@ -172,12 +183,22 @@ def build_stream(task: StreamTask, needed: Mapping[str, Any] | None = None) -> d
         key_frames = None
         if task.codec in RUNG_CODECS and needed is not None:
             key_frames = needed["key_frames"]
-        res = encode_scenario(task.scenario, codec=task.codec, progress=False, key_frames=key_frames)
-        return {"ok": True, "path": str(res.path), "cached": res.cached,
-                "key_frames": [g.key_frame for g in res.manifest.govs], "seconds": time.perf_counter() - t0}
+        res = encode_scenario(
+            task.scenario, codec=task.codec, progress=False, key_frames=key_frames
+        )
+        return {
+            "ok": True,
+            "path": str(res.path),
+            "cached": res.cached,
+            "key_frames": [g.key_frame for g in res.manifest.govs],
+            "seconds": time.perf_counter() - t0,
+        }
     except Exception as e:  # noqa: BLE001 - every failure is reported through the runs' rows
-        return {"ok": False, "error": f"stream {task.codec} not built: {one_line(e)}",
-                "traceback": traceback.format_exc()}
+        return {
+            "ok": False,
+            "error": f"stream {task.codec} not built: {one_line(e)}",
+            "traceback": traceback.format_exc(),
+        }
 
 
 def run_cell(task: RunTask, stream: Mapping[str, Any]) -> dict[str, Any]:
@@ -194,8 +215,14 @@ def run_cell(task: RunTask, stream: Mapping[str, Any]) -> dict[str, Any]:
             from ..run import run_scenario
 
             (task.run_dir / KEY_FILE).unlink(missing_ok=True)
-            run_scenario(task.scenario, out=task.run_dir, render=task.render, progress=False,
-                         save_frames=False, stream=StreamReader(Path(stream["path"])))
+            run_scenario(
+                task.scenario,
+                out=task.run_dir,
+                render=task.render,
+                progress=False,
+                save_frames=False,
+                stream=StreamReader(Path(stream["path"])),
+            )
             write_key(task.run_dir, task.run_key)
         summary = json.loads((task.run_dir / "summary.json").read_text())
         return {"status": "ok", "summary": summary}

@@ -37,15 +37,20 @@ import itertools
 import json
 import re
 import tomllib
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any
 
 from ..errors import UserError
 from ..scenario import Scenario, find_scenario, load_scenario, parse_override
 
 SEED = "seed"
-SEED_STAGES = {"run": (SEED,), "stream": (SEED, "encoder.seed"), "scene": (SEED, "encoder.seed", "scene.seed")}
+SEED_STAGES = {
+    "run": (SEED,),
+    "stream": (SEED, "encoder.seed"),
+    "scene": (SEED, "encoder.seed", "scene.seed"),
+}
 """What ``--seeds N`` varies: the run only (replicates on one stream, what a policy comparison
 needs), the stream too (a new encode per seed), or the scene as well."""
 
@@ -85,7 +90,11 @@ class Cell:
         """The run directory's name: the values, readable, then the key (unique in any grid)."""
         parts = []
         for k, v in self.values:
-            text = f"s{v}" if k == SEED else (Path(v).stem if isinstance(v, str) and "/" in v else _label(v))
+            text = (
+                f"s{v}"
+                if k == SEED
+                else (Path(v).stem if isinstance(v, str) and "/" in v else _label(v))
+            )
             parts.append(re.sub(r"[^A-Za-z0-9+.=_-]+", "_", text).strip("_")[:40] or "x")
         return "-".join(parts + [self.key])
 
@@ -112,9 +121,14 @@ class Grid:
 
     def describe(self) -> dict[str, Any]:
         """The grid as plain data (DIR/sweep.json)."""
-        return {"scenario": str(self.scenario_path), "overrides": self.overrides,
-                "axes": [{"keys": list(a.keys), "points": [list(p) for p in a.points]} for a in self.axes],
-                "cells": len(self.cells)}
+        return {
+            "scenario": str(self.scenario_path),
+            "overrides": self.overrides,
+            "axes": [
+                {"keys": list(a.keys), "points": [list(p) for p in a.points]} for a in self.axes
+            ],
+            "cells": len(self.cells),
+        }
 
 
 # -- parsing -----------------------------------------------------------------------------
@@ -178,11 +192,15 @@ def read_grid_file(path: str | Path) -> tuple[list[Axis], dict[str, Any], int | 
         raise UserError("not a TOML text file", where=str(p)) from None
     unknown = sorted(set(data) - {"seeds", "vary_seeds", "set", "axes", "zip"})
     if unknown:
-        raise UserError(f"unknown key {unknown[0]!r} (expected seeds, vary_seeds, [set], [axes], [[zip]])",
-                        where=str(p))
+        raise UserError(
+            f"unknown key {unknown[0]!r} (expected seeds, vary_seeds, [set], [axes], [[zip]])",
+            where=str(p),
+        )
     vary = data.get("vary_seeds")
     if vary is not None and vary not in SEED_STAGES:
-        raise UserError(f"expected one of {', '.join(SEED_STAGES)} (got {vary!r})", where=f"{p}: vary_seeds")
+        raise UserError(
+            f"expected one of {', '.join(SEED_STAGES)} (got {vary!r})", where=f"{p}: vary_seeds"
+        )
     seeds = data.get("seeds")
     if seeds is not None and (not isinstance(seeds, int) or isinstance(seeds, bool) or seeds < 1):
         raise UserError(f"seeds must be a positive integer (got {seeds!r})", where=f"{p}: seeds")
@@ -194,7 +212,9 @@ def read_grid_file(path: str | Path) -> tuple[list[Axis], dict[str, Any], int | 
         raise UserError("[axes] must be a table of KEY = [VALUES]", where=f"{p}: axes")
     for key, values in _flatten(data.get("axes", {})).items():
         if not isinstance(values, list) or not values:
-            raise UserError(f"must be a non-empty array of values (got {values!r})", where=f"{p}: axes.{key}")
+            raise UserError(
+                f"must be a non-empty array of values (got {values!r})", where=f"{p}: axes.{key}"
+            )
         axes.append(Axis((key,), tuple((v,) for v in values), f"{p}: axes.{key}"))
     zips = data.get("zip", [])
     if not isinstance(zips, list) or not all(isinstance(z, Mapping) for z in zips):
@@ -219,7 +239,7 @@ def read_grid_file(path: str | Path) -> tuple[list[Axis], dict[str, Any], int | 
 # -- validation --------------------------------------------------------------------------
 def _inner(e: UserError) -> str:
     text = str(e)
-    return text[len(e.where) + 2:] if e.where and text.startswith(f"{e.where}: ") else text
+    return text[len(e.where) + 2 :] if e.where and text.startswith(f"{e.where}: ") else text
 
 
 def _check_names(sc: Scenario) -> None:
@@ -228,8 +248,14 @@ def _check_names(sc: Scenario) -> None:
     check_names(sc)
 
 
-def build_grid(scenario: str | Path, *, axes: Sequence[Axis] = (), overrides: Mapping[str, Any] | None = None,
-               seeds: int = 1, vary_seeds: str = "run") -> Grid:
+def build_grid(
+    scenario: str | Path,
+    *,
+    axes: Sequence[Axis] = (),
+    overrides: Mapping[str, Any] | None = None,
+    seeds: int = 1,
+    vary_seeds: str = "run",
+) -> Grid:
     """Validate the axes' values and every cell (module docstring); the cells in axis order."""
     path = find_scenario(scenario).resolve()
     fixed = dict(overrides or {})
@@ -244,16 +270,22 @@ def build_grid(scenario: str | Path, *, axes: Sequence[Axis] = (), overrides: Ma
     if seeds < 1:
         raise UserError("must be at least 1", where="--seeds")
     if vary_seeds not in SEED_STAGES:
-        raise UserError(f"expected one of {', '.join(SEED_STAGES)}, got {vary_seeds!r}", where="--vary-seeds")
+        raise UserError(
+            f"expected one of {', '.join(SEED_STAGES)}, got {vary_seeds!r}", where="--vary-seeds"
+        )
     if SEED in seen and seeds > 1:
         raise UserError("seed is a grid axis: leave --seeds at 1", where="--seeds")
     if SEED not in seen:
         keys = SEED_STAGES[vary_seeds]
         clash = [k for k in keys if k in seen]
         if clash:
-            raise UserError(f"{clash[0]} is a grid axis: --vary-seeds {vary_seeds} would vary it too",
-                            where="--vary-seeds")
-        axes.append(Axis(keys, tuple((base.seed + i,) * len(keys) for i in range(seeds)), "--seeds"))
+            raise UserError(
+                f"{clash[0]} is a grid axis: --vary-seeds {vary_seeds} would vary it too",
+                where="--vary-seeds",
+            )
+        axes.append(
+            Axis(keys, tuple((base.seed + i,) * len(keys) for i in range(seeds)), "--seeds")
+        )
     # The scene's and the encoder's seeds stay what the base scenario says unless an axis or
     # --set varies them: replicates of the run then share one stream.
     varied = {k for a in axes for k in a.keys}
@@ -272,7 +304,9 @@ def build_grid(scenario: str | Path, *, axes: Sequence[Axis] = (), overrides: Ma
                     checked.add(ident)
             except UserError as e:
                 shown = point[0] if len(point) == 1 else point
-                raise UserError(f"value {shown!r} is not valid: {_inner(e)}", where=a.where) from None
+                raise UserError(
+                    f"value {shown!r} is not valid: {_inner(e)}", where=a.where
+                ) from None
     cells, scenarios = [], []
     for i, combo in enumerate(itertools.product(*(a.points for a in axes))):
         values = tuple((k, v) for a, point in zip(axes, combo) for k, v in zip(a.keys, point))
@@ -284,19 +318,29 @@ def build_grid(scenario: str | Path, *, axes: Sequence[Axis] = (), overrides: Ma
                 _check_names(sc)
                 checked.add(ident)
         except UserError as e:
-            raise UserError(f"cell {_describe(values)} is not valid: {_inner(e)}", where="--grid") from None
+            raise UserError(
+                f"cell {_describe(values)} is not valid: {_inner(e)}", where="--grid"
+            ) from None
         cells.append(Cell(i, tuple((k, _resolved(sc, k, v)) for k, v in values)))
         scenarios.append(sc)
     names = [c.name for c in cells]
     if len(set(names)) != len(names):
-        raise UserError("two cells have the same values (a value repeated in an axis?)", where="--grid")
+        raise UserError(
+            "two cells have the same values (a value repeated in an axis?)", where="--grid"
+        )
     return Grid(path, base, fixed, tuple(axes), tuple(cells), tuple(scenarios))
 
 
 def _names_ident(sc: Scenario) -> tuple:
     p = sc.player
-    return (p.policy, json.dumps(p.policy_params, sort_keys=True), sc.device.name, sc.device.config,
-            sc.network.trace, p.stream)
+    return (
+        p.policy,
+        json.dumps(p.policy_params, sort_keys=True),
+        sc.device.name,
+        sc.device.config,
+        sc.network.trace,
+        p.stream,
+    )
 
 
 def _describe(values: Iterable[tuple[str, Any]]) -> str:

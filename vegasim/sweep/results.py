@@ -21,8 +21,9 @@ renamed into place.
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 from .grid import Cell
 
@@ -59,8 +60,14 @@ def make_row(cell: Cell, out: Path, run_dir: Path, result: Mapping[str, Any]) ->
         rel = run_dir.resolve().relative_to(out.resolve()).as_posix()
     except ValueError:
         rel = str(run_dir)
-    row.update({"cell": cell.name, "run_dir": rel, "status": result.get("status", "failed"),
-                "error": result.get("error") or ""})
+    row.update(
+        {
+            "cell": cell.name,
+            "run_dir": rel,
+            "status": result.get("status", "failed"),
+            "error": result.get("error") or "",
+        }
+    )
     for k, v in flatten_summary(result.get("summary") or {}).items():
         row.setdefault(k, v)
     return row

@@ -48,20 +48,29 @@ def probe(dir_token: str, cache_token_name: str, secret: str) -> dict[str, Any]:
         out["cores"] = len(os.sched_getaffinity(0))
     except AttributeError:  # pragma: no cover  (not Linux)
         out["cores"] = os.cpu_count() or 1
-    for label, token in (("the sweep folder", Path(dir_token)), ("the cache", root / cache_token_name)):
+    for label, token in (
+        ("the sweep folder", Path(dir_token)),
+        ("the cache", root / cache_token_name),
+    ):
         try:
             seen = token.read_text()
         except OSError:
             seen = None
         if seen != secret:
             where = token.parent if label == "the sweep folder" else root
-            return {**out, "problem": f"does not see {label} the client wrote ({token.name} is missing under {where})"}
+            return {
+                **out,
+                "problem": f"does not see {label} the client wrote ({token.name} is missing under {where})",
+            }
         mine = token.parent / f".{token.name}.{os.getpid()}-{uuid.uuid4().hex[:6]}"
         try:
             mine.write_text(secret)
             mine.unlink()
         except OSError as e:
-            return {**out, "problem": f"cannot write into {label} at {token.parent} ({e.strerror or e})"}
+            return {
+                **out,
+                "problem": f"cannot write into {label} at {token.parent} ({e.strerror or e})",
+            }
     return out
 
 
@@ -88,17 +97,26 @@ def check_storage(client: Any, out: Path) -> list[WorkerView]:
     for addr in sorted(replies):
         r = replies[addr]
         if isinstance(r, BaseException):
-            raise UserError(f"cannot run vegasim there ({type(r).__name__}: {r}); install the same vegasim "
-                            "on every worker", where=f"worker {addr}")
+            raise UserError(
+                f"cannot run vegasim there ({type(r).__name__}: {r}); install the same vegasim "
+                "on every worker",
+                where=f"worker {addr}",
+            )
         if r.get("problem"):
             hint = ""
             if "cache" in r["problem"]:
-                hint = (f" (its cache root is {r['cache_root']}, the client's {root}: set VEGASIM_CACHE to a folder "
-                        "every worker mounts)")
-            raise UserError(r["problem"] + hint + "; a sweep needs a filesystem every worker mounts",
-                            where=f"worker {addr} on {r['host']}")
+                hint = (
+                    f" (its cache root is {r['cache_root']}, the client's {root}: set VEGASIM_CACHE to a folder "
+                    "every worker mounts)"
+                )
+            raise UserError(
+                r["problem"] + hint + "; a sweep needs a filesystem every worker mounts",
+                where=f"worker {addr} on {r['host']}",
+            )
         if r.get("version") != __version__:
-            raise UserError(f"runs vegasim {r.get('version')}, the client {__version__}", where=f"worker {addr}")
+            raise UserError(
+                f"runs vegasim {r.get('version')}, the client {__version__}", where=f"worker {addr}"
+            )
         nthreads = int(info.get(addr, {}).get("nthreads", 1))
         views.append(WorkerView(addr, r["host"], r["cache_root"], int(r["cores"]), nthreads))
     return views

@@ -27,8 +27,9 @@ def view_dirs(means: np.ndarray, camera: Camera) -> np.ndarray:
     return (d / np.where(n > 0, n, 1.0)).astype(np.float32)
 
 
-def decode_colours(decoder: Any, key_positions: np.ndarray, residual: Any, means: np.ndarray,
-                   camera: Camera) -> np.ndarray:
+def decode_colours(
+    decoder: Any, key_positions: np.ndarray, residual: Any, means: np.ndarray, camera: Camera
+) -> np.ndarray:
     """RGB [N, 3] float32 of one object: hash at ``key_positions`` [N, 3] (+ ``residual``'s
     tiny table), MLP along the view directions to the current ``means`` [N, 3]."""
     emb = decoder.embed(key_positions, residual)
@@ -74,8 +75,22 @@ class EmbeddingCache:
         mask = np.int64(dec.spec.tiny.table_size - 1)
         t = dec.tiny
         # The tiny grid as the kernel's only grid (the second one unused).
-        ck.embed(pos, dec.lo, dec.ext, t["res"], t["dense"], t["offset"], mask, self._tiny_f32,
-                 t["dense"], t["offset"], mask, self._tiny_f32, False, out)
+        ck.embed(
+            pos,
+            dec.lo,
+            dec.ext,
+            t["res"],
+            t["dense"],
+            t["offset"],
+            mask,
+            self._tiny_f32,
+            t["dense"],
+            t["offset"],
+            mask,
+            self._tiny_f32,
+            False,
+            out,
+        )
         return out
 
 

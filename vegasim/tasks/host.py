@@ -24,7 +24,7 @@ its kernel speeds in the phone's pipeline, not a model of its own GPU.
 from __future__ import annotations
 
 import time
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -52,9 +52,12 @@ def _random_key_colour(spec, rng: np.random.Generator):
     return KeyColour(big, mlp, np.array([[-1, -1, -1], [1, 1, 1]], np.float32), act)
 
 
-def measure_host(sizes: tuple[int, ...] = (2000, 5000, 10000, 20000, 40000), repeats: int = 5,
-                 progress: Callable[[str], None] | None = None,
-                 raster_sizes: tuple[int, ...] = (5000, 20000, 60000)) -> list[dict[str, float | str]]:
+def measure_host(
+    sizes: tuple[int, ...] = (2000, 5000, 10000, 20000, 40000),
+    repeats: int = 5,
+    progress: Callable[[str], None] | None = None,
+    raster_sizes: tuple[int, ...] = (5000, 20000, 60000),
+) -> list[dict[str, float | str]]:
     """Measurement rows (``task``, ``processor``, features, ``latency_ms``) for
     :func:`vegasim.soc.calibrate.fit_models` (see the module docstring)."""
     from ..camera import Camera
@@ -71,7 +74,9 @@ def measure_host(sizes: tuple[int, ...] = (2000, 5000, 10000, 20000, 40000), rep
     rng = np.random.default_rng(np.random.SeedSequence(0xCA11B))
     spec = ColourSpec.from_config(EncoderConfig())
     key = _random_key_colour(spec, rng)
-    tiny = ResidualColour((rng.standard_normal((spec.tiny.n_entries, spec.tiny.features)) * 1e-2).astype(np.float16))
+    tiny = ResidualColour(
+        (rng.standard_normal((spec.tiny.n_entries, spec.tiny.features)) * 1e-2).astype(np.float16)
+    )
     fp32 = ColourDecoder(spec, key, mlp="fp32")
     int8 = ColourDecoder(spec, key, mlp="int8")
     cam = Camera.look_at((0, 0, -3), (0, 0, 0), width=640, height=360, fov_x_deg=60)
@@ -93,16 +98,31 @@ def measure_host(sizes: tuple[int, ...] = (2000, 5000, 10000, 20000, 40000), rep
         f = sort_features(n)
         add("sort", ("cpu",), t, gaussians_log2=f["gaussians_log2"])
         add("sort", ("gpu",), t, gaussians=n)
-        attrs = [pos, rng.standard_normal((n, 4)).astype(np.float32), np.full((n, 3), 0.01, np.float32),
-                 np.full(n, 0.5, np.float32)]
-        add("reconstruct", ("cpu",), _median_ms(lambda: [a.copy() for a in attrs], repeats), gaussians=n)
+        attrs = [
+            pos,
+            rng.standard_normal((n, 4)).astype(np.float32),
+            np.full((n, 3), 0.01, np.float32),
+            np.full(n, 0.5, np.float32),
+        ]
+        add(
+            "reconstruct",
+            ("cpu",),
+            _median_ms(lambda: [a.copy() for a in attrs], repeats),
+            gaussians=n,
+        )
     say("raster")
     for n in raster_sizes:
         for s in (0.004, 0.02):
             q = rng.standard_normal((n, 4))
             q /= np.linalg.norm(q, axis=1, keepdims=True)
-            g = Gaussians(rng.uniform(-1, 1, (n, 3)), q, np.full((n, 3), s), np.full(n, 0.6),
-                          np.zeros((n, 1, 3)), np.zeros(n, np.int32))
+            g = Gaussians(
+                rng.uniform(-1, 1, (n, 3)),
+                q,
+                np.full((n, 3), s),
+                np.full(n, 0.6),
+                np.zeros((n, 1, 3)),
+                np.zeros(n, np.int32),
+            )
             colours = rng.uniform(0, 1, (n, 3)).astype(np.float32)
             for w, h in ((320, 180), (640, 360)):
                 c = cam.with_size(w, h)
@@ -116,6 +136,10 @@ def measure_host(sizes: tuple[int, ...] = (2000, 5000, 10000, 20000, 40000), rep
         add("cull", ("cpu",), _median_ms(lambda: visible_boxes(boxes, planes), repeats), objects=k)
     for mb in (1, 6, 24):
         table = np.zeros((mb * 2**20 // 4, 2), np.float16)
-        add("gov_switch", ("cpu",), _median_ms(lambda: np.ascontiguousarray(table, np.float32), repeats),
-            bytes=table.nbytes)
+        add(
+            "gov_switch",
+            ("cpu",),
+            _median_ms(lambda: np.ascontiguousarray(table, np.float32), repeats),
+            bytes=table.nbytes,
+        )
     return rows

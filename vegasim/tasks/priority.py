@@ -45,6 +45,12 @@ def proximity(distance: np.ndarray) -> np.ndarray:
     return 1.0 - (d - lo) / (hi - lo)
 
 
-def priority(dyn: np.ndarray, prox: np.ndarray, age: np.ndarray, delta: float = DELTA) -> np.ndarray:
+def priority(
+    dyn: np.ndarray, prox: np.ndarray, age: np.ndarray, delta: float = DELTA
+) -> np.ndarray:
     """Eq. 8 elementwise: ``dyn + prox + delta·age`` (all [V])."""
-    return np.asarray(dyn, np.float64) + np.asarray(prox, np.float64) + delta * np.asarray(age, np.float64)
+    return (
+        np.asarray(dyn, np.float64)
+        + np.asarray(prox, np.float64)
+        + delta * np.asarray(age, np.float64)
+    )

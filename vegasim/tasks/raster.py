@@ -29,7 +29,7 @@ it was sorted (stale for a reused object); the raster merges those sorted lists 
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -40,10 +40,16 @@ NEAR_Z = 0.2
 COV2D_BLUR = 0.3
 
 
-def raster_features(n_gaussians: int, tile_pairs: float, pixels: int, n_objects: int) -> dict[str, float]:
+def raster_features(
+    n_gaussians: int, tile_pairs: float, pixels: int, n_objects: int
+) -> dict[str, float]:
     """Cost features of one raster of the frame's drawn objects."""
-    return {"gaussians": float(n_gaussians), "tile_pairs": float(tile_pairs),
-            "pixels": float(pixels), "objects": float(n_objects)}
+    return {
+        "gaussians": float(n_gaussians),
+        "tile_pairs": float(tile_pairs),
+        "pixels": float(pixels),
+        "objects": float(n_objects),
+    }
 
 
 def frustum_solid_angle_fraction(camera: Camera) -> float:
@@ -59,7 +65,7 @@ def screen_fraction(boxes: np.ndarray, camera: Camera) -> np.ndarray:
     angle fraction instead."""
     boxes = np.asarray(boxes, np.float64)
     k = boxes.shape[0]
-    sel = np.array([[i, j, l] for i in (0, 1) for j in (0, 1) for l in (0, 1)])  # [8, 3]
+    sel = np.array([[i, j, m] for i in (0, 1) for j in (0, 1) for m in (0, 1)])  # [8, 3]
     corners = np.stack([boxes[:, sel[:, a], a] for a in range(3)], axis=-1)  # [K, 8, 3]
     v = (corners - camera.position) @ camera.rotation  # [K, 8, 3] view space
     z = v[..., 2]
@@ -77,8 +83,9 @@ def screen_fraction(boxes: np.ndarray, camera: Camera) -> np.ndarray:
     return out
 
 
-def estimate_tile_pairs(gaussians: np.ndarray, mean_scale: np.ndarray, boxes: np.ndarray,
-                        camera: Camera) -> np.ndarray:
+def estimate_tile_pairs(
+    gaussians: np.ndarray, mean_scale: np.ndarray, boxes: np.ndarray, camera: Camera
+) -> np.ndarray:
     """Estimated Gaussian-tile pairs [V] of visible objects (see the module docstring).
 
     :param gaussians: [V] Gaussian counts. :param mean_scale: [V] mean largest linear scale.
@@ -98,7 +105,9 @@ def estimate_tile_pairs(gaussians: np.ndarray, mean_scale: np.ndarray, boxes: np
     return n * screen_fraction(boxes, camera) * span * span
 
 
-def merge_order(offsets: Sequence[int], orders: Sequence[np.ndarray], keys: Sequence[np.ndarray]) -> np.ndarray:
+def merge_order(
+    offsets: Sequence[int], orders: Sequence[np.ndarray], keys: Sequence[np.ndarray]
+) -> np.ndarray:
     """One front-to-back sequence from per-object sorted lists.
 
     :param offsets: where each object's Gaussians start in the concatenated frame.

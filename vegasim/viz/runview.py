@@ -28,7 +28,15 @@ from ..errors import UserError
 from ..report.runs import Run, check_run_dir, load_run
 
 VIZ_FILES = ("summary.json", "frames.csv", "objects.csv", "scenario.json")
-FRAME_COLUMNS = ("frame", "video_frame", "start_ns", "end_ns", "display_ns", "latency_ms", "deadline_met")
+FRAME_COLUMNS = (
+    "frame",
+    "video_frame",
+    "start_ns",
+    "end_ns",
+    "display_ns",
+    "latency_ms",
+    "deadline_met",
+)
 """The frames.csv columns the views read; every row has them filled."""
 OBJECT_COLUMNS = ("frame", "object", "state")
 """The objects.csv columns the views read (``prio`` may be empty: culled objects have none)."""
@@ -39,7 +47,10 @@ def check_tables(run: Run) -> None:
     else a one-line :class:`UserError` naming the file."""
     import pandas as pd
 
-    for name, attr, cols in (("frames.csv", "frames", FRAME_COLUMNS), ("objects.csv", "objects", OBJECT_COLUMNS)):
+    for name, attr, cols in (
+        ("frames.csv", "frames", FRAME_COLUMNS),
+        ("objects.csv", "objects", OBJECT_COLUMNS),
+    ):
         path = run.path / name
         where = str(path)
         with open(path, "rb") as f:
@@ -48,15 +59,27 @@ def check_tables(run: Run) -> None:
                 raise UserError("is empty (the run was cut short?)", where=where)
             f.seek(size - 1)
             if f.read(1) != b"\n":
-                raise UserError("is truncated: its last line is incomplete (the run was cut short?)", where=where)
+                raise UserError(
+                    "is truncated: its last line is incomplete (the run was cut short?)",
+                    where=where,
+                )
         try:
             df = getattr(run, attr)
-        except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError, ValueError) as e:
-            raise UserError(f"is not a readable CSV table ({str(e).splitlines()[0] if str(e) else e})",
-                            where=where) from None
+        except (
+            pd.errors.ParserError,
+            pd.errors.EmptyDataError,
+            UnicodeDecodeError,
+            ValueError,
+        ) as e:
+            raise UserError(
+                f"is not a readable CSV table ({str(e).splitlines()[0] if str(e) else e})",
+                where=where,
+            ) from None
         missing = [c for c in cols if c not in df.columns]
         if missing:
-            raise UserError(f"has no column {missing[0]!r} (not a vegasim run table, or truncated)", where=where)
+            raise UserError(
+                f"has no column {missing[0]!r} (not a vegasim run table, or truncated)", where=where
+            )
         if not len(df):
             raise UserError("has no rows (no frame was shown)", where=where)
         for c in cols:
@@ -65,11 +88,18 @@ def check_tables(run: Run) -> None:
             elif c == "deadline_met":
                 ok = df[c].dtype == bool
             else:
-                ok = df[c].dtype.kind in "iuf" and bool(np.isfinite(df[c].to_numpy(np.float64)).all())
+                ok = df[c].dtype.kind in "iuf" and bool(
+                    np.isfinite(df[c].to_numpy(np.float64)).all()
+                )
             if not ok:
-                raise UserError(f"column {c!r} has empty or non-numeric values (a damaged row?)", where=where)
+                raise UserError(
+                    f"column {c!r} has empty or non-numeric values (a damaged row?)", where=where
+                )
         if attr == "frames" and not (np.diff(df["frame"].to_numpy()) > 0).all():
-            raise UserError("shown frames are not strictly increasing (a damaged row?)", where=where)
+            raise UserError(
+                "shown frames are not strictly increasing (a damaged row?)", where=where
+            )
+
 
 SH_C0 = 0.28209479177387814
 
@@ -106,11 +136,15 @@ class RunView:
         try:
             data = dict(self.run.scenario or {})
         except (ValueError, OSError) as e:  # json.JSONDecodeError is a ValueError
-            raise UserError(f"scenario.json is not readable JSON ({e})", where=str(self.path)) from None
+            raise UserError(
+                f"scenario.json is not readable JSON ({e})", where=str(self.path)
+            ) from None
         try:
             return Scenario.model_validate(data)
         except Exception as e:  # noqa: BLE001 - pydantic's message is long; the first line says it
-            raise UserError(f"scenario.json does not validate ({str(e).splitlines()[0]})", where=str(self.path)) from None
+            raise UserError(
+                f"scenario.json does not validate ({str(e).splitlines()[0]})", where=str(self.path)
+            ) from None
 
     @cached_property
     def scene(self) -> Any:
@@ -134,14 +168,19 @@ class RunView:
     def check_frame(self, k: int) -> int:
         ids = self.frames.index
         if k not in ids:
-            raise UserError(f"frame {k} was not shown (frames {int(ids.min())}..{int(ids.max())})", where="--frame")
+            raise UserError(
+                f"frame {k} was not shown (frames {int(ids.min())}..{int(ids.max())})",
+                where="--frame",
+            )
         return int(k)
 
     def camera(self, k: int) -> Any:
         sc = self.scenario
         t0_ns = float(self.run.summary.get("startup_ms") or 0.0) * 1e6
         t = (float(self.frames.loc[k, "start_ns"]) - t0_ns) / 1e9
-        return self.trace.camera_at(max(0.0, t), sc.render.width, sc.render.height, sc.render.fov_deg)
+        return self.trace.camera_at(
+            max(0.0, t), sc.render.width, sc.render.height, sc.render.fov_deg
+        )
 
     def state(self, k: int, max_points: int = 200_000) -> FrameState:
         """Everything to draw shown frame ``k`` (at most ``max_points`` points, evenly thinned)."""
@@ -149,8 +188,11 @@ class RunView:
         rec = self.frames.loc[k].to_dict()
         v = int(rec["video_frame"])
         if not 0 <= v < self.scene.n_frames:
-            raise UserError(f"frames.csv: shown frame {k} plays video frame {v}, but the scene has "
-                            f"{self.scene.n_frames}", where=str(self.path))
+            raise UserError(
+                f"frames.csv: shown frame {k} plays video frame {v}, but the scene has "
+                f"{self.scene.n_frames}",
+                where=str(self.path),
+            )
         g = self.scene.frame(v)
         step = max(1, int(np.ceil(g.n / max_points)))
         idx = np.arange(0, g.n, step)
@@ -163,9 +205,13 @@ class RunView:
         o = self.run.objects
         o = o[o["frame"] == k]
         states = {int(r.object): str(r.state) for r in o.itertuples()}
-        prio = {int(r.object): (None if r.prio != r.prio else float(r.prio)) for r in o.itertuples()}
+        prio = {
+            int(r.object): (None if r.prio != r.prio else float(r.prio)) for r in o.itertuples()
+        }
         traj = np.array([self.camera(int(j)).position for j in self.frames.index if j <= k])
-        return FrameState(k, v, pts, (rgb * 255).astype(np.uint8), boxes, states, prio, self.camera(k), traj, rec)
+        return FrameState(
+            k, v, pts, (rgb * 255).astype(np.uint8), boxes, states, prio, self.camera(k), traj, rec
+        )
 
     def object_names(self) -> dict[int, str]:
         try:

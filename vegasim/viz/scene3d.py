@@ -15,8 +15,9 @@ enough out to hold the scene and the whole trajectory, and stays fixed over an a
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -43,11 +44,17 @@ def frustum_lines(cam: Any, depth: float) -> np.ndarray:
     return np.asarray(segs)
 
 
-def overview_camera(view: RunView, extent: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def overview_camera(
+    view: RunView, extent: tuple[np.ndarray, np.ndarray]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(position, focal point, view up) of the fixed overview camera (see the module docstring)."""
     lo, hi = extent
     centre = (lo + hi) / 2
-    up = np.array([0.0, 1.0, 0.0]) if view.scenario.scene.source == "preset" else -np.asarray(view.scenario.scene.up, float)
+    up = (
+        np.array([0.0, 1.0, 0.0])
+        if view.scenario.scene.source == "preset"
+        else -np.asarray(view.scenario.scene.up, float)
+    )
     up = up / np.linalg.norm(up)
     first = view.camera(view.frame_ids()[0])
     back = first.position - centre
@@ -63,7 +70,9 @@ def overview_camera(view: RunView, extent: tuple[np.ndarray, np.ndarray]) -> tup
 class FrameRenderer:
     """Draws frames of one run; keeps one offscreen plotter so an animation stays fast."""
 
-    def __init__(self, view: RunView, size: tuple[int, int] = (1280, 720), max_points: int = 200_000) -> None:
+    def __init__(
+        self, view: RunView, size: tuple[int, int] = (1280, 720), max_points: int = 200_000
+    ) -> None:
         self.view, self.size, self.max_points = view, size, max_points
         self.pv = pyvista()
         self.names = view.object_names()
@@ -88,18 +97,31 @@ class FrameRenderer:
         if len(st.points):
             cloud = pv.PolyData(st.points)
             cloud["rgb"] = st.colours
-            p.add_mesh(cloud, scalars="rgb", rgb=True, point_size=2.0, render_points_as_spheres=False,
-                       show_scalar_bar=False)
+            p.add_mesh(
+                cloud,
+                scalars="rgb",
+                rgb=True,
+                point_size=2.0,
+                render_points_as_spheres=False,
+                show_scalar_bar=False,
+            )
         label_pts, labels = [], []
         for oid, (lo, hi) in sorted(st.boxes.items()):
             s = st.states.get(oid, "culled")
             box = pv.Box(bounds=(lo[0], hi[0], lo[1], hi[1], lo[2], hi[2])).outline()
-            p.add_mesh(box, color=BOX_COLOURS.get(s, "#999999"),
-                       line_width={"cpu": 3.5, "gpu": 3.5, "culled": 1.2}.get(s, 2.2))
+            p.add_mesh(
+                box,
+                color=BOX_COLOURS.get(s, "#999999"),
+                line_width={"cpu": 3.5, "gpu": 3.5, "culled": 1.2}.get(s, 2.2),
+            )
             pr = st.prio.get(oid)
             name = self.names.get(oid, "")
-            labels.append(f"{oid} {name}".strip() + (f"  prio {pr:.2f}" if pr is not None else "  culled"))
-            label_pts.append([(lo[0] + hi[0]) / 2, hi[1], (lo[2] + hi[2]) / 2])  # top centre of the box
+            labels.append(
+                f"{oid} {name}".strip() + (f"  prio {pr:.2f}" if pr is not None else "  culled")
+            )
+            label_pts.append(
+                [(lo[0] + hi[0]) / 2, hi[1], (lo[2] + hi[2]) / 2]
+            )  # top centre of the box
         # Labels are drawn in 2D after the render (:func:`draw_labels`): VTK's label mapper drops
         # labels that overlap, which hid exactly the small moving objects (ball, flame).
         self._labels = list(zip(label_pts, labels))
@@ -109,20 +131,38 @@ class FrameRenderer:
         p.add_mesh(pv.line_segments_from_points(seg), color="black", line_width=2.5)
         if len(st.trajectory) >= 2:
             p.add_mesh(pv.lines_from_points(st.trajectory), color="#0072B2", line_width=3)
-        p.add_mesh(pv.PolyData(st.camera.position[None]), color="black", point_size=10,
-                   render_points_as_spheres=True)
+        p.add_mesh(
+            pv.PolyData(st.camera.position[None]),
+            color="black",
+            point_size=10,
+            render_points_as_spheres=True,
+        )
         r = st.record
         period = 1e3 / float(self.view.run.summary.get("target_fps") or 30)
         met = bool(r["deadline_met"])
         run = self.view.run
-        p.add_text(f"{run.policy} on {run.device} ({run.config}): frame {st.frame}, video frame {st.video_frame}\n"
-                   f"latency {float(r['latency_ms']):.1f} ms, deadline {period:.1f} ms: {'met' if met else 'MISSED'};"
-                   f"  {int(r['objects_cpu'])} CPU, {int(r['objects_gpu'])} GPU, {int(r['objects_reused'])} reused, "
-                   f"{int(r['objects_culled'])} culled", position="upper_left", font_size=11, color="black")
+        p.add_text(
+            f"{run.policy} on {run.device} ({run.config}): frame {st.frame}, video frame {st.video_frame}\n"
+            f"latency {float(r['latency_ms']):.1f} ms, deadline {period:.1f} ms: {'met' if met else 'MISSED'};"
+            f"  {int(r['objects_cpu'])} CPU, {int(r['objects_gpu'])} GPU, {int(r['objects_reused'])} reused, "
+            f"{int(r['objects_culled'])} culled",
+            position="upper_left",
+            font_size=11,
+            color="black",
+        )
         if self._camera is None:
             pos, focal, up = overview_camera(self.view, extent)
             p.camera_position = [tuple(pos), tuple(focal), tuple(up)]
-            p.reset_camera(bounds=(extent[0][0], extent[1][0], extent[0][1], extent[1][1], extent[0][2], extent[1][2]))
+            p.reset_camera(
+                bounds=(
+                    extent[0][0],
+                    extent[1][0],
+                    extent[0][1],
+                    extent[1][1],
+                    extent[0][2],
+                    extent[1][2],
+                )
+            )
             p.camera.zoom(1.15)
             self._camera = p.camera_position
         else:
@@ -140,7 +180,13 @@ class FrameRenderer:
             ren.WorldToDisplay()
             x, y, z = ren.GetDisplayPoint()
             if 0.0 <= z <= 1.0:  # in front of the overview camera
-                anchors.append((x * img.shape[1] / self.size[0], img.shape[0] - y * img.shape[0] / self.size[1], text))
+                anchors.append(
+                    (
+                        x * img.shape[1] / self.size[0],
+                        img.shape[0] - y * img.shape[0] / self.size[1],
+                        text,
+                    )
+                )
         return draw_legend(draw_labels(img, anchors))
 
     def close(self) -> None:
@@ -175,7 +221,13 @@ def draw_labels(img: np.ndarray, anchors: Sequence[tuple[float, float, str]]) ->
         x0 = min(max(2.0, ax - tw / 2 - pad), w - tw - 2 * pad - 2)
         y0 = ay - th - 2 * pad - 4
         box = [x0, y0, x0 + tw + 2 * pad, y0 + th + 2 * pad]
-        while any(not (box[2] < b[0] or box[0] > b[2] or box[3] < b[1] or box[1] > b[3]) for b in placed) and box[1] > 0:
+        while (
+            any(
+                not (box[2] < b[0] or box[0] > b[2] or box[3] < b[1] or box[1] > b[3])
+                for b in placed
+            )
+            and box[1] > 0
+        ):
             box[1] -= th / 2
             box[3] -= th / 2
         if box[3] < ay - th - 2 * pad - 3:
@@ -191,8 +243,10 @@ def draw_legend(img: np.ndarray) -> np.ndarray:
     colours the text like the swatch, which makes the light greys unreadable)."""
     from PIL import Image, ImageDraw
 
-    entries = [(STATE_LABELS[s], BOX_COLOURS[s]) for s in STATE_ORDER] + [("viewer trajectory", "#0072B2"),
-                                                                          ("viewer camera (frustum)", "#000000")]
+    entries = [(STATE_LABELS[s], BOX_COLOURS[s]) for s in STATE_ORDER] + [
+        ("viewer trajectory", "#0072B2"),
+        ("viewer camera (frustum)", "#000000"),
+    ]
     h, w = img.shape[:2]
     size = max(11, h // 42)
     font = _font(size)
@@ -205,12 +259,16 @@ def draw_legend(img: np.ndarray) -> np.ndarray:
     d.rectangle([x0, y0, x0 + bw, y0 + bh], fill="white", outline="#888888")
     for i, (text, colour) in enumerate(entries):
         y = y0 + size // 2 + i * line
-        d.rectangle([x0 + size // 2, y + 2, x0 + size // 2 + size, y + size], fill=colour, outline="#444444")
+        d.rectangle(
+            [x0 + size // 2, y + 2, x0 + size // 2 + size, y + size], fill=colour, outline="#444444"
+        )
         d.text((x0 + size * 2, y), text, fill="black", font=font)
     return np.asarray(im)
 
 
-def render_frame(run_dir: str | Path, frame: int | None, out: str | Path, size: tuple[int, int] = (1280, 720)) -> Path:
+def render_frame(
+    run_dir: str | Path, frame: int | None, out: str | Path, size: tuple[int, int] = (1280, 720)
+) -> Path:
     """Write shown frame ``frame`` (None: the worst missed frame, else the middle one) as a PNG."""
     from PIL import Image
 
@@ -236,8 +294,14 @@ def pick_frame(view: RunView) -> int:
     return int(f.index[len(f) // 2])
 
 
-def animate(run_dir: str | Path, out: str | Path, frames: Sequence[int] | None = None,
-            size: tuple[int, int] = (960, 540), fps: float = 10.0, progress: Any = None) -> Path:
+def animate(
+    run_dir: str | Path,
+    out: str | Path,
+    frames: Sequence[int] | None = None,
+    size: tuple[int, int] = (960, 540),
+    fps: float = 10.0,
+    progress: Any = None,
+) -> Path:
     """Write an animation of ``frames`` (default: every shown frame) to ``out`` (.mp4 through
     imageio-ffmpeg's bundled ffmpeg, or .gif)."""
     import imageio.v2 as imageio
@@ -253,8 +317,9 @@ def animate(run_dir: str | Path, out: str | Path, frames: Sequence[int] | None =
     out.parent.mkdir(parents=True, exist_ok=True)
     r = FrameRenderer(view, size, max_points=120_000)
     if ext == ".mp4":
-        writer = imageio.get_writer(out, fps=fps, codec="libx264", quality=7, macro_block_size=2,
-                                    ffmpeg_log_level="error")
+        writer = imageio.get_writer(
+            out, fps=fps, codec="libx264", quality=7, macro_block_size=2, ffmpeg_log_level="error"
+        )
     else:
         writer = imageio.get_writer(out, mode="I", duration=1.0 / fps, loop=0)
     try:

@@ -10,8 +10,8 @@ them in the world (a path and a heading).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
@@ -31,8 +31,15 @@ def _deg(a: float) -> float:
 
 
 # -- root paths -----------------------------------------------------------------------------
-def ellipse_path(center: tuple[float, float], rx: float, rz: float, period_s: float,
-                 phase: float = 0.0, height: float = 0.0, clockwise: bool = False) -> Path:
+def ellipse_path(
+    center: tuple[float, float],
+    rx: float,
+    rz: float,
+    period_s: float,
+    phase: float = 0.0,
+    height: float = 0.0,
+    clockwise: bool = False,
+) -> Path:
     """Walk around an ellipse in the x-z plane, facing the direction of travel."""
     sgn = -1.0 if clockwise else 1.0
 
@@ -45,12 +52,15 @@ def ellipse_path(center: tuple[float, float], rx: float, rz: float, period_s: fl
     return f
 
 
-def standing(pos: tuple[float, float, float], yaw_deg: float, sway_deg: float = 0.0,
-             period_s: float = 6.0) -> Path:
+def standing(
+    pos: tuple[float, float, float], yaw_deg: float, sway_deg: float = 0.0, period_s: float = 6.0
+) -> Path:
     """Stand at ``pos`` facing ``yaw_deg`` (0 faces +z), turning gently by ``sway_deg``."""
 
     def f(t: float) -> tuple[np.ndarray, float]:
-        return np.asarray(pos, float), _deg(yaw_deg + sway_deg * math.sin(2 * math.pi * t / period_s))
+        return np.asarray(pos, float), _deg(
+            yaw_deg + sway_deg * math.sin(2 * math.pi * t / period_s)
+        )
 
     return f
 
@@ -136,20 +146,29 @@ def humanoid_parts(o: Outfit) -> list[Part]:
         Part(sphere(0.068), shirt, (-0.185, 0.425, 0), bone=1),
         Part(cylinder(0.05, 0.12, bottom=False, top=False), sk, (0, -0.02, 0), bone=2),
         Part(sphere(1.0), sk, (0, 0.19, 0.01), scale=(0.095, 0.115, 0.105), bone=2, weight=1.5),
-        Part(sphere(1.0, y0=-0.05), hair, (0, 0.20, -0.008), scale=(0.102, 0.122, 0.112),
-             bone=2, weight=1.5),
+        Part(
+            sphere(1.0, y0=-0.05),
+            hair,
+            (0, 0.20, -0.008),
+            scale=(0.102, 0.122, 0.112),
+            bone=2,
+            weight=1.5,
+        ),
         # The back of the head: a hair shell shifted back, hidden inside the face at the front.
-        Part(sphere(1.0, y0=-0.7, y1=0.2), hair, (0, 0.185, -0.025), scale=(0.1, 0.118, 0.1),
-             bone=2),
+        Part(
+            sphere(1.0, y0=-0.7, y1=0.2), hair, (0, 0.185, -0.025), scale=(0.1, 0.118, 0.1), bone=2
+        ),
         Part(sphere(0.011), dark, (0.033, 0.21, 0.1), bone=2, weight=3),
         Part(sphere(0.011), dark, (-0.033, 0.21, 0.1), bone=2, weight=3),
         Part(sphere(1.0), sk, (0, 0.17, 0.11), scale=(0.018, 0.03, 0.02), bone=2, weight=2),
     ]
     if o.apron is not None:
         apron = Material(fabric(o.apron, None), gloss=0.02)
-        parts.append(Part(Box((0.30, 0.70, 0.01), skip=("-z",)), apron, (0, -0.02, 0.118),
-                          bone=1))
-    for side, (ua, fa, hd, th, sh_, ft) in {1: (3, 4, 5, 9, 10, 11), -1: (6, 7, 8, 12, 13, 14)}.items():
+        parts.append(Part(Box((0.30, 0.70, 0.01), skip=("-z",)), apron, (0, -0.02, 0.118), bone=1))
+    for _side, (ua, fa, hd, th, sh_, ft) in {
+        1: (3, 4, 5, 9, 10, 11),
+        -1: (6, 7, 8, 12, 13, 14),
+    }.items():
         parts += [
             Part(capsule(0.05, 0.26), shirt, rot=DOWN, bone=ua),
             Part(capsule(0.042, 0.23), sk if o.short_sleeves else shirt, rot=DOWN, bone=fa),
@@ -166,8 +185,9 @@ def _arm(swing: float, abduct: float, side: int) -> np.ndarray:
     return rot_z(side * _deg(abduct)) @ rot_x(-_deg(swing))
 
 
-def human_pose(style: str, freq_hz: float = 1.0, phase: float = 0.0
-               ) -> Callable[[float], tuple[list[np.ndarray], float]]:
+def human_pose(
+    style: str, freq_hz: float = 1.0, phase: float = 0.0
+) -> Callable[[float], tuple[list[np.ndarray], float]]:
     """Periodic joint angles for ``style``: walk, run, wave, cook, seated_wave or dribble."""
     eye = np.eye(3)
 
@@ -238,8 +258,14 @@ def human_pose(style: str, freq_hz: float = 1.0, phase: float = 0.0
     return pose
 
 
-def humanoid(style: str, path: Path, *, freq_hz: float = 1.0, phase: float = 0.0,
-             seat_height: float | None = None) -> Skeletal:
+def humanoid(
+    style: str,
+    path: Path,
+    *,
+    freq_hz: float = 1.0,
+    phase: float = 0.0,
+    seat_height: float | None = None,
+) -> Skeletal:
     """A humanoid motion: ``style`` joint angles, ``path`` for the root (``seat_height``
     lowers the pelvis to sit)."""
     parents = tuple(p for _, p, _ in HUMAN_BONES)
@@ -276,10 +302,22 @@ def dog_parts(coat=(0.62, 0.42, 0.20), belly=(0.85, 0.75, 0.60)) -> list[Part]:
         Part(sphere(0.012), dark, (0.04, 0.09, 0.12), bone=1, weight=3),
         Part(sphere(0.012), dark, (-0.04, 0.09, 0.12), bone=1, weight=3),
         # Floppy ears hanging at the sides of the head.
-        Part(sphere(1.0), dark_fur, (0.085, 0.06, 0.02), rot=rot_z(_deg(20)),
-             scale=(0.018, 0.075, 0.04), bone=1),
-        Part(sphere(1.0), dark_fur, (-0.085, 0.06, 0.02), rot=rot_z(_deg(-20)),
-             scale=(0.018, 0.075, 0.04), bone=1),
+        Part(
+            sphere(1.0),
+            dark_fur,
+            (0.085, 0.06, 0.02),
+            rot=rot_z(_deg(20)),
+            scale=(0.018, 0.075, 0.04),
+            bone=1,
+        ),
+        Part(
+            sphere(1.0),
+            dark_fur,
+            (-0.085, 0.06, 0.02),
+            rot=rot_z(_deg(-20)),
+            scale=(0.018, 0.075, 0.04),
+            bone=1,
+        ),
         Part(capsule(0.025, 0.22), fur, rot=rot_x(-1.0), bone=6),
     ]
     for b in (2, 3, 4, 5):
@@ -335,8 +373,15 @@ class Rigid(Motion):
         return dc if self.colour is None else self.colour(t, dc, means)
 
 
-def bouncing(start: tuple[float, float], end: tuple[float, float], radius: float,
-             height: float, bounce_s: float, travel_s: float, base_y: float = 0.0) -> Rigid:
+def bouncing(
+    start: tuple[float, float],
+    end: tuple[float, float],
+    radius: float,
+    height: float,
+    bounce_s: float,
+    travel_s: float,
+    base_y: float = 0.0,
+) -> Rigid:
     """A ball bouncing (``height`` > 0) or rolling (0) back and forth between two points
     (x, z) of a surface at ``base_y``, spinning as it rolls (angle = distance / radius)."""
     a = np.array([start[0], base_y, start[1]], float)
@@ -354,8 +399,14 @@ def bouncing(start: tuple[float, float], end: tuple[float, float], radius: float
     return Rigid(fn)
 
 
-def shaking(pos: tuple[float, float, float], amp_m: float = 0.03, freq_hz: float = 1.2,
-            tilt_deg: float = 4.0, offset=(0.0, 0.0, 0.0), colour=None) -> Rigid:
+def shaking(
+    pos: tuple[float, float, float],
+    amp_m: float = 0.03,
+    freq_hz: float = 1.2,
+    tilt_deg: float = 4.0,
+    offset=(0.0, 0.0, 0.0),
+    colour=None,
+) -> Rigid:
     """A pan shaken back and forth on the hob (``offset``: a passenger's place in it)."""
     p0, off = np.asarray(pos, float), np.asarray(offset, float)
 
@@ -379,8 +430,9 @@ def spinning(pos: tuple[float, float, float], axis_rot: np.ndarray, period_s: fl
     return Rigid(lambda t: (base @ rot_z(-2 * math.pi * t / period_s), p))
 
 
-def browning(rate_per_s: float, start=(0.75, 0.30, 0.28), end=(0.35, 0.20, 0.12)
-             ) -> Callable[[float, np.ndarray, np.ndarray], np.ndarray]:
+def browning(
+    rate_per_s: float, start=(0.75, 0.30, 0.28), end=(0.35, 0.20, 0.12)
+) -> Callable[[float, np.ndarray, np.ndarray], np.ndarray]:
     """A recolouring that cooks a steak from raw red to brown (residual colour)."""
     s_, e_ = np.asarray(start), np.asarray(end)
 
@@ -429,7 +481,9 @@ class Flame(Motion):
 
     def recolour(self, t, dc, means):
         h = np.clip(means[:, 1] / self.height, 0, 1)
-        flick = 0.85 + 0.12 * self._wave(t, 4, 9.0) + 0.08 * np.sin(13 * h - 17 * t + self.phases[5])
+        flick = (
+            0.85 + 0.12 * self._wave(t, 4, 9.0) + 0.08 * np.sin(13 * h - 17 * t + self.phases[5])
+        )
         rgb = dc * C0 + 0.5
         rgb = rgb * flick[:, None]
         rgb[:, 1] *= 1 - 0.25 * h * (0.5 + 0.5 * self._wave(t, 5, 3.1))  # tips redden
@@ -438,24 +492,50 @@ class Flame(Motion):
 
 def flame_parts(height: float = 0.22, radius: float = 0.06) -> list[Part]:
     """A flame's body: a teardrop of elongated, emissive, semi-transparent blobs."""
-    glow = Material(gradient((1.0, 0.95, 0.55), (1.0, 0.40, 0.08), 0.0, height, 0.05),
-                    gloss=0.0, opacity=0.55, emissive=True, flat_ratio=1.5)
-    core = Material(gradient((0.55, 0.75, 1.0), (1.0, 0.9, 0.6), 0.0, height * 0.3, 0.02),
-                    gloss=0.0, opacity=0.6, emissive=True, flat_ratio=1.5)
-    return [Part(Blob(radius, height), glow),
-            Part(Blob(radius * 0.45, height * 0.35), core, weight=0.6)]
+    glow = Material(
+        gradient((1.0, 0.95, 0.55), (1.0, 0.40, 0.08), 0.0, height, 0.05),
+        gloss=0.0,
+        opacity=0.55,
+        emissive=True,
+        flat_ratio=1.5,
+    )
+    core = Material(
+        gradient((0.55, 0.75, 1.0), (1.0, 0.9, 0.6), 0.0, height * 0.3, 0.02),
+        gloss=0.0,
+        opacity=0.6,
+        emissive=True,
+        flat_ratio=1.5,
+    )
+    return [
+        Part(Blob(radius, height), glow),
+        Part(Blob(radius * 0.45, height * 0.35), core, weight=0.6),
+    ]
 
 
-def ball_parts(radius: float, c1=(0.85, 0.35, 0.10), c2=(0.10, 0.08, 0.06),
-               period_m: float | None = None) -> list[Part]:
+def ball_parts(
+    radius: float, c1=(0.85, 0.35, 0.10), c2=(0.10, 0.08, 0.06), period_m: float | None = None
+) -> list[Part]:
     """A ball: a basketball-like seam pattern (``c2`` bands) over ``c1``."""
     period = period_m or radius * 0.9
-    return [Part(sphere(radius), Material(stripes(c2, c1, period, axis=0, duty=0.12),
-                                          gloss=0.12))]
+    return [Part(sphere(radius), Material(stripes(c2, c1, period, axis=0, duty=0.12), gloss=0.12))]
 
 
 __all__ = [
-    "Outfit", "humanoid", "humanoid_parts", "dog", "dog_parts", "bouncing", "shaking",
-    "swinging", "spinning", "browning", "Flame", "flame_parts", "ball_parts", "ellipse_path",
-    "standing", "Rigid", "Skeletal",
+    "Outfit",
+    "humanoid",
+    "humanoid_parts",
+    "dog",
+    "dog_parts",
+    "bouncing",
+    "shaking",
+    "swinging",
+    "spinning",
+    "browning",
+    "Flame",
+    "flame_parts",
+    "ball_parts",
+    "ellipse_path",
+    "standing",
+    "Rigid",
+    "Skeletal",
 ]

@@ -14,9 +14,8 @@ colours (a flame's emission, a steak browning): what residual colour has to carr
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 
@@ -41,7 +40,10 @@ class Motion(ABC):
         """Per-bone rotations [B, 3, 3] and translations [B, 3] (local -> world) at ``t`` s."""
 
     def deform(
-        self, t: float, means: np.ndarray, scales: np.ndarray  # [n, 3], [n, 3]
+        self,
+        t: float,
+        means: np.ndarray,
+        scales: np.ndarray,  # [n, 3], [n, 3]
     ) -> tuple[np.ndarray, np.ndarray]:
         """Local means and scales at ``t`` from the canonical ones (default: unchanged)."""
         return means, scales
@@ -114,7 +116,7 @@ def build_object(
     place_r = np.asarray(spec.rot, np.float64)
     static = spec.motion is None
     chunks: list[tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
-    for k, (part, m) in enumerate(zip(spec.parts, part_counts(spec.parts, n))):
+    for _k, (part, m) in enumerate(zip(spec.parts, part_counts(spec.parts, n))):
         s: Surfels = part.shape.sample(m, rng).transformed(part.rot, part.pos, part.scale)
         tex_seed = int(rng.integers(0, 2**31 - 1))
         albedo = part.material.albedo(s.points, s.uv, tex_seed)

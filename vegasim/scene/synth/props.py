@@ -15,8 +15,20 @@ import numpy as np
 from .objects import Part
 from .surfaces import Box, Lathe, Rect, cone, cylinder, disk, sphere, torus
 from .textures import (
-    Material, ceramic, fabric, fbm, foliage, gradient, lines, matte, metal, panels, solid,
-    steel, value_noise, wood,
+    Material,
+    ceramic,
+    fabric,
+    fbm,
+    foliage,
+    gradient,
+    lines,
+    matte,
+    metal,
+    panels,
+    solid,
+    steel,
+    value_noise,
+    wood,
 )
 from .xform import rot_x, rot_y, rot_z
 
@@ -51,8 +63,15 @@ def ceiling(w: float, d: float, h: float, material: Material) -> list[Part]:
     return [Part(Rect(w, d), material, (0, h, 0), rot=FACING_DOWN)]
 
 
-def walls(w: float, d: float, h: float, material: Material, *, backsplash: Material | None = None,
-          splash_y: tuple[float, float] = (0.9, 1.5)) -> list[Part]:
+def walls(
+    w: float,
+    d: float,
+    h: float,
+    material: Material,
+    *,
+    backsplash: Material | None = None,
+    splash_y: tuple[float, float] = (0.9, 1.5),
+) -> list[Part]:
     """Four walls around a ``w`` × ``d`` room centred at the origin, facing inwards; an
     optional tiled band on the back wall (a kitchen's backsplash)."""
     parts = [
@@ -63,15 +82,25 @@ def walls(w: float, d: float, h: float, material: Material, *, backsplash: Mater
     ]
     if backsplash is not None:
         y0, y1 = splash_y
-        parts.append(Part(Rect(w, y1 - y0), backsplash, (0, (y0 + y1) / 2, -d / 2 + DECAL_GAP),
-                          rot=FACING_Z, weight=1.5))
+        parts.append(
+            Part(
+                Rect(w, y1 - y0),
+                backsplash,
+                (0, (y0 + y1) / 2, -d / 2 + DECAL_GAP),
+                rot=FACING_Z,
+                weight=1.5,
+            )
+        )
     return parts
 
 
 def window(w: float, h: float, *, frame_rgb=(0.92, 0.92, 0.90)) -> list[Part]:
     """A window facing +z: a bright sky pane (emissive) in a frame with a cross bar."""
-    sky = Material(gradient((0.85, 0.90, 0.95), (0.55, 0.72, 0.95), -h / 2, h / 2, 0.04),
-                   gloss=0.0, emissive=True)
+    sky = Material(
+        gradient((0.85, 0.90, 0.95), (0.55, 0.72, 0.95), -h / 2, h / 2, 0.04),
+        gloss=0.0,
+        emissive=True,
+    )
     fr = matte(frame_rgb, 0.02)
     t = 0.06
     parts = [Part(Rect(w, h), sky, (0, 0, 0.0))]
@@ -90,8 +119,13 @@ def table(w: float = 1.4, d: float = 0.8, h: float = 0.75, material: Material = 
     parts = [Part(Box((w, 0.04, d)), material, (0, h - 0.02, 0), weight=1.3)]
     for sx in (-1, 1):
         for sz in (-1, 1):
-            parts.append(Part(Box((0.06, h - 0.04, 0.06), skip=("-y", "+y")), material,
-                              (sx * (w / 2 - 0.08), (h - 0.04) / 2, sz * (d / 2 - 0.08))))
+            parts.append(
+                Part(
+                    Box((0.06, h - 0.04, 0.06), skip=("-y", "+y")),
+                    material,
+                    (sx * (w / 2 - 0.08), (h - 0.04) / 2, sz * (d / 2 - 0.08)),
+                )
+            )
     parts.append(Part(Box((w - 0.2, 0.08, 0.02)), material, (0, h - 0.08, d / 2 - 0.09)))
     parts.append(Part(Box((w - 0.2, 0.08, 0.02)), material, (0, h - 0.08, -d / 2 + 0.09)))
     return parts
@@ -103,16 +137,18 @@ def chair(material: Material = DARK_WOOD, cushion: Material | None = None) -> li
     parts = [Part(Box((0.44, 0.05, 0.42)), seat, (0, 0.45, 0))]
     for sx in (-1, 1):
         for sz in (-1, 1):
-            parts.append(Part(Box((0.04, 0.43, 0.04), skip=("-y",)), material,
-                              (sx * 0.19, 0.215, sz * 0.18)))
+            parts.append(
+                Part(Box((0.04, 0.43, 0.04), skip=("-y",)), material, (sx * 0.19, 0.215, sz * 0.18))
+            )
         parts.append(Part(Box((0.04, 0.48, 0.04)), material, (sx * 0.19, 0.71, -0.19)))
     for y in (0.62, 0.76, 0.90):
         parts.append(Part(Box((0.38, 0.06, 0.025)), material, (0, y, -0.19)))
     return parts
 
 
-def cabinet(w: float, h: float, d: float, body: Material, *, top: Material | None = None,
-            doors: float = 0.6) -> list[Part]:
+def cabinet(
+    w: float, h: float, d: float, body: Material, *, top: Material | None = None, doors: float = 0.6
+) -> list[Part]:
     """A cabinet block (base counter or wall unit) with door seams, handles and a top."""
     front = Material(panels(_base_rgb(body), (0.25, 0.24, 0.22), doors, 0.008), gloss=body.gloss)
     parts = [
@@ -124,11 +160,18 @@ def cabinet(w: float, h: float, d: float, body: Material, *, top: Material | Non
     hm = steel((0.6, 0.6, 0.62))
     for i in range(n_doors):
         x = -w / 2 + (i + 0.5) * w / n_doors
-        parts.append(Part(Box((0.12, 0.018, 0.025)), hm, (x, h - 0.1 if h < 1.2 else h * 0.55,
-                                                          d / 2 + 0.015), weight=2))
+        parts.append(
+            Part(
+                Box((0.12, 0.018, 0.025)),
+                hm,
+                (x, h - 0.1 if h < 1.2 else h * 0.55, d / 2 + 0.015),
+                weight=2,
+            )
+        )
     if top is not None:
-        parts.append(Part(Box((w + 0.04, 0.04, d + 0.04), skip=("-y",)), top,
-                          (0, h + 0.02, 0), weight=1.4))
+        parts.append(
+            Part(Box((w + 0.04, 0.04, d + 0.04), skip=("-y",)), top, (0, h + 0.02, 0), weight=1.4)
+        )
     return parts
 
 
@@ -143,8 +186,14 @@ def fridge(w: float = 0.8, h: float = 1.85, d: float = 0.7) -> list[Part]:
     parts = [Part(Box((w, h, d), skip=("-y",)), body, (0, h / 2, 0))]
     parts.append(Part(Box((w - 0.02, 0.01, 0.01)), matte((0.2, 0.2, 0.2)), (0, 1.2, d / 2 + 0.004)))
     for y0, y1 in ((0.3, 1.0), (1.35, 1.75)):
-        parts.append(Part(cylinder(0.015, y1 - y0), steel((0.85, 0.85, 0.86)),
-                          (w / 2 - 0.08, y0, d / 2 + 0.05), weight=2))
+        parts.append(
+            Part(
+                cylinder(0.015, y1 - y0),
+                steel((0.85, 0.85, 0.86)),
+                (w / 2 - 0.08, y0, d / 2 + 0.05),
+                weight=2,
+            )
+        )
     return parts
 
 
@@ -169,8 +218,15 @@ def hood(w: float = 0.8, chimney: float = 0.42) -> list[Part]:
     ]
 
 
-def shelf_unit(w: float, h: float, d: float, rng: np.random.Generator, *, books: int = 56,
-               material: Material = WOOD) -> list[Part]:
+def shelf_unit(
+    w: float,
+    h: float,
+    d: float,
+    rng: np.random.Generator,
+    *,
+    books: int = 56,
+    material: Material = WOOD,
+) -> list[Part]:
     """An open shelf unit with rows of books of random colours and sizes."""
     parts = [Part(Box((0.03, h, d)), material, (x, h / 2, 0)) for x in (-w / 2, w / 2)]
     parts.append(Part(Rect(w, h), material, (0, h / 2, -d / 2), weight=0.5))
@@ -188,17 +244,27 @@ def shelf_unit(w: float, h: float, d: float, rng: np.random.Generator, *, books:
             col = tuple(rng.uniform(0.15, 0.85, 3) * np.array([1.0, 0.8, 0.7]))
             # Only a book's spine and top show (its neighbours hide the sides), sampled
             # denser than the boards: a spine is only a few centimetres wide.
-            parts.append(Part(Box((bw, bh, d * 0.8), skip=("-y", "-z", "+x", "-x")),
-                              matte(col, 0.05),
-                              (x + bw / 2, levels[row] + 0.0125 + bh / 2, 0.0), weight=2.5))
+            parts.append(
+                Part(
+                    Box((bw, bh, d * 0.8), skip=("-y", "-z", "+x", "-x")),
+                    matte(col, 0.05),
+                    (x + bw / 2, levels[row] + 0.0125 + bh / 2, 0.0),
+                    weight=2.5,
+                )
+            )
             x += bw + rng.uniform(0.0, 0.008)
     return parts
 
 
 def rug(w: float, d: float, rgb, stripe) -> list[Part]:
     # As thick as a decal's gap, so the floor's Gaussians stay under it.
-    return [Part(Box((w, DECAL_GAP, d), skip=("-y",)), Material(fabric(rgb, stripe, 0.12, 0.02),
-                                                                gloss=0.0), (0, DECAL_GAP / 2, 0))]
+    return [
+        Part(
+            Box((w, DECAL_GAP, d), skip=("-y",)),
+            Material(fabric(rgb, stripe, 0.12, 0.02), gloss=0.0),
+            (0, DECAL_GAP / 2, 0),
+        )
+    ]
 
 
 def dog_bed(r: float = 0.4, rgb=(0.55, 0.25, 0.25)) -> list[Part]:
@@ -229,8 +295,10 @@ def bowl(r: float = 0.08, rgb=(0.85, 0.55, 0.35)) -> list[Part]:
 
 def cup(r: float = 0.04, h: float = 0.09, rgb=(0.9, 0.9, 0.88)) -> list[Part]:
     m = ceramic(rgb)
-    return [Part(cylinder(r, h, top=False), m),
-            Part(torus(0.025, 0.007), m, (r + 0.01, h / 2, 0), rot=rot_x(math.pi / 2))]
+    return [
+        Part(cylinder(r, h, top=False), m),
+        Part(torus(0.025, 0.007), m, (r + 0.01, h / 2, 0), rot=rot_x(math.pi / 2)),
+    ]
 
 
 def pot(r: float = 0.12, h: float = 0.14, rgb=(0.72, 0.72, 0.74), lid: bool = True) -> list[Part]:
@@ -242,8 +310,10 @@ def pot(r: float = 0.12, h: float = 0.14, rgb=(0.72, 0.72, 0.74), lid: bool = Tr
         Part(Box((0.05, 0.02, 0.03)), matte((0.1, 0.1, 0.1)), (-r - 0.02, h * 0.8, 0), weight=2),
     ]
     if lid:
-        parts += [Part(disk(r * 1.02), m, (0, h + 0.005, 0)),
-                  Part(sphere(0.018), matte((0.1, 0.1, 0.1)), (0, h + 0.02, 0), weight=2)]
+        parts += [
+            Part(disk(r * 1.02), m, (0, h + 0.005, 0)),
+            Part(sphere(0.018), matte((0.1, 0.1, 0.1)), (0, h + 0.02, 0), weight=2),
+        ]
     return parts
 
 
@@ -253,9 +323,12 @@ def pan(r: float = 0.14) -> list[Part]:
     prof = np.array([[0.0, 0.0], [r * 0.85, 0.0], [r, 0.045]])
     return [
         Part(Lathe(prof), m),
-        Part(cylinder(0.013, 0.24, bottom=True), Material(solid((0.08, 0.07, 0.06), 0.05),
-                                                             gloss=0.1),
-             (r, 0.035, 0), rot=rot_z(-math.pi / 2 + 0.15)),
+        Part(
+            cylinder(0.013, 0.24, bottom=True),
+            Material(solid((0.08, 0.07, 0.06), 0.05), gloss=0.1),
+            (r, 0.035, 0),
+            rot=rot_z(-math.pi / 2 + 0.15),
+        ),
     ]
 
 
@@ -265,8 +338,9 @@ def steak() -> list[Part]:
 
 
 def bottle(r: float, h: float, rgb) -> list[Part]:
-    prof = np.array([[0.0, 0.0], [r, 0.0], [r, h * 0.62], [r * 0.35, h * 0.82],
-                     [r * 0.3, h], [0.0, h]])
+    prof = np.array(
+        [[0.0, 0.0], [r, 0.0], [r, h * 0.62], [r * 0.35, h * 0.82], [r * 0.3, h], [0.0, h]]
+    )
     return [Part(Lathe(prof), Material(solid(rgb, 0.03), gloss=0.35, opacity=0.9, shininess=12))]
 
 
@@ -275,31 +349,44 @@ def kettle(rgb=(0.75, 0.15, 0.12)) -> list[Part]:
     prof = np.array([[0.0, 0.0], [0.09, 0.0], [0.1, 0.08], [0.07, 0.18], [0.03, 0.2], [0.0, 0.2]])
     return [
         Part(Lathe(prof), m),
-        Part(torus(0.06, 0.012), matte((0.1, 0.1, 0.1)), (0, 0.22, 0), rot=rot_x(math.pi / 2),
-             scale=(1.0, 0.8, 1.0)),
+        Part(
+            torus(0.06, 0.012),
+            matte((0.1, 0.1, 0.1)),
+            (0, 0.22, 0),
+            rot=rot_x(math.pi / 2),
+            scale=(1.0, 0.8, 1.0),
+        ),
         Part(cone(0.02, 0.01, 0.1, bottom=False), m, (0.08, 0.06, 0), rot=rot_z(-0.8)),
     ]
 
 
 def toaster() -> list[Part]:
     m = steel((0.80, 0.80, 0.82))
-    return [Part(Box((0.28, 0.19, 0.16), skip=("-y",)), m, (0, 0.095, 0)),
-            Part(Box((0.2, 0.005, 0.03)), matte((0.05, 0.05, 0.05)), (0, 0.193, 0.035)),
-            Part(Box((0.2, 0.005, 0.03)), matte((0.05, 0.05, 0.05)), (0, 0.193, -0.035))]
+    return [
+        Part(Box((0.28, 0.19, 0.16), skip=("-y",)), m, (0, 0.095, 0)),
+        Part(Box((0.2, 0.005, 0.03)), matte((0.05, 0.05, 0.05)), (0, 0.193, 0.035)),
+        Part(Box((0.2, 0.005, 0.03)), matte((0.05, 0.05, 0.05)), (0, 0.193, -0.035)),
+    ]
 
 
 def microwave() -> list[Part]:
     body = matte((0.9, 0.9, 0.9), 0.02)
     door = Material(solid((0.08, 0.08, 0.09), 0.02), gloss=0.4)
-    return [Part(Box((0.5, 0.3, 0.38), skip=("-y",)), body, (0, 0.15, 0)),
-            Part(Rect(0.33, 0.22), door, (-0.05, 0.15, 0.192), weight=1.5),
-            Part(Rect(0.09, 0.24), matte((0.2, 0.2, 0.22)), (0.19, 0.15, 0.192), weight=1.5)]
+    return [
+        Part(Box((0.5, 0.3, 0.38), skip=("-y",)), body, (0, 0.15, 0)),
+        Part(Rect(0.33, 0.22), door, (-0.05, 0.15, 0.192), weight=1.5),
+        Part(Rect(0.09, 0.24), matte((0.2, 0.2, 0.22)), (0.19, 0.15, 0.192), weight=1.5),
+    ]
 
 
 def cutting_board() -> list[Part]:
-    return [Part(Box((0.4, 0.025, 0.28), skip=("-y",)), Material(wood((0.78, 0.6, 0.4),
-                                                                   (0.6, 0.42, 0.26), 0.006),
-                                                              gloss=0.05), (0, 0.0125, 0))]
+    return [
+        Part(
+            Box((0.4, 0.025, 0.28), skip=("-y",)),
+            Material(wood((0.78, 0.6, 0.4), (0.6, 0.42, 0.26), 0.006), gloss=0.05),
+            (0, 0.0125, 0),
+        )
+    ]
 
 
 def fruit_bowl(rng: np.random.Generator) -> list[Part]:
@@ -307,13 +394,19 @@ def fruit_bowl(rng: np.random.Generator) -> list[Part]:
     for k in range(5):
         a = 2 * math.pi * k / 5 + rng.uniform(-0.2, 0.2)
         col = [(0.75, 0.1, 0.08), (0.55, 0.75, 0.2), (0.95, 0.55, 0.1)][k % 3]
-        parts.append(Part(sphere(0.038), Material(solid(col, 0.1, 30), gloss=0.2),
-                          (0.055 * math.cos(a), 0.07, 0.055 * math.sin(a))))
+        parts.append(
+            Part(
+                sphere(0.038),
+                Material(solid(col, 0.1, 30), gloss=0.2),
+                (0.055 * math.cos(a), 0.07, 0.055 * math.sin(a)),
+            )
+        )
     return parts
 
 
-def plant(rng: np.random.Generator, *, height: float = 0.6, pot_r: float = 0.13,
-          leaves: int = 14) -> list[Part]:
+def plant(
+    rng: np.random.Generator, *, height: float = 0.6, pot_r: float = 0.13, leaves: int = 14
+) -> list[Part]:
     """A potted plant: terracotta pot, soil, a stem and flattened leaves fanning out."""
     terra = Material(solid((0.66, 0.33, 0.2), 0.08, 20), gloss=0.04)
     leaf = Material(foliage(), gloss=0.12)
@@ -331,8 +424,9 @@ def plant(rng: np.random.Generator, *, height: float = 0.6, pot_r: float = 0.13,
         length = rng.uniform(0.10, 0.16) * height / 0.6
         rot = rot_y(yaw) @ rot_x(-tilt)
         centre = np.array([0.0, y, 0.0]) + rot @ np.array([0.0, 0.0, length * 0.8])
-        parts.append(Part(sphere(1.0), leaf, tuple(centre), rot=rot,
-                          scale=(length * 0.45, 0.008, length)))
+        parts.append(
+            Part(sphere(1.0), leaf, tuple(centre), rot=rot, scale=(length * 0.45, 0.008, length))
+        )
     return parts
 
 
@@ -347,29 +441,50 @@ def picture(w: float, h: float, rng: np.random.Generator) -> list[Part]:
         return base * (1 - sky[:, None]) + (pal[2] * 0.5 + 0.45) * sky[:, None]
 
     fr = Material(wood((0.3, 0.2, 0.1), (0.2, 0.12, 0.06)), gloss=0.1)
-    return [Part(Rect(w, h), Material(paint, gloss=0.05), (0, 0, 0.01), weight=1.5)] + [
-        Part(Box((w + 0.08, 0.04, 0.03)), fr, (0, y, 0.01)) for y in (-h / 2 - 0.02, h / 2 + 0.02)
-    ] + [Part(Box((0.04, h, 0.03)), fr, (x, 0, 0.01)) for x in (-w / 2 - 0.02, w / 2 + 0.02)]
+    return (
+        [Part(Rect(w, h), Material(paint, gloss=0.05), (0, 0, 0.01), weight=1.5)]
+        + [
+            Part(Box((w + 0.08, 0.04, 0.03)), fr, (0, y, 0.01))
+            for y in (-h / 2 - 0.02, h / 2 + 0.02)
+        ]
+        + [Part(Box((0.04, h, 0.03)), fr, (x, 0, 0.01)) for x in (-w / 2 - 0.02, w / 2 + 0.02)]
+    )
 
 
 def clock_face(r: float = 0.16) -> list[Part]:
     """A wall clock facing +z (hands are a separate, moving object)."""
-    face = Material(lines(solid((0.95, 0.95, 0.92), 0.01), (0.1, 0.1, 0.1),
-                          segments=[(r * math.cos(a) * 0.8 + r, r * math.sin(a) * 0.8 + r,
-                                     r * math.cos(a) * 0.92 + r, r * math.sin(a) * 0.92 + r)
-                                    for a in np.linspace(0, 2 * math.pi, 12, endpoint=False)],
-                          width_m=0.012), gloss=0.2)
+    face = Material(
+        lines(
+            solid((0.95, 0.95, 0.92), 0.01),
+            (0.1, 0.1, 0.1),
+            segments=[
+                (
+                    r * math.cos(a) * 0.8 + r,
+                    r * math.sin(a) * 0.8 + r,
+                    r * math.cos(a) * 0.92 + r,
+                    r * math.sin(a) * 0.92 + r,
+                )
+                for a in np.linspace(0, 2 * math.pi, 12, endpoint=False)
+            ],
+            width_m=0.012,
+        ),
+        gloss=0.2,
+    )
     rim = Material(solid((0.15, 0.15, 0.15), 0.02), gloss=0.3)
-    return [Part(Rect(2 * r, 2 * r), face, (0, 0, 0.01), weight=1.5),
-            Part(torus(r, 0.015), rim, (0, 0, 0.015), rot=rot_x(math.pi / 2))]
+    return [
+        Part(Rect(2 * r, 2 * r), face, (0, 0, 0.01), weight=1.5),
+        Part(torus(r, 0.015), rim, (0, 0, 0.015), rot=rot_x(math.pi / 2)),
+    ]
 
 
 def clock_hands(r: float = 0.16) -> list[Part]:
     """Two hands in the local x-y plane, pointing up (+y), pivoting at the origin."""
     m = matte((0.08, 0.08, 0.08), 0.0)
-    return [Part(Box((0.012, r * 0.85, 0.004)), m, (0, r * 0.38, 0)),
-            Part(Box((0.018, r * 0.55, 0.004)), m, (0, r * 0.25, 0.005), rot=rot_z(2.0)),
-            Part(disk(0.015), m, (0, 0, 0.008), rot=rot_x(math.pi / 2))]
+    return [
+        Part(Box((0.012, r * 0.85, 0.004)), m, (0, r * 0.38, 0)),
+        Part(Box((0.018, r * 0.55, 0.004)), m, (0, r * 0.25, 0.005), rot=rot_z(2.0)),
+        Part(disk(0.015), m, (0, 0, 0.008), rot=rot_x(math.pi / 2)),
+    ]
 
 
 def pendant_lamp(drop: float = 0.7, rgb=(0.15, 0.35, 0.3)) -> list[Part]:
@@ -388,8 +503,13 @@ def stool(rgb=(0.2, 0.2, 0.22)) -> list[Part]:
     parts = [Part(cylinder(0.17, 0.04), WOOD, (0, 0.64, 0))]
     for k in range(3):
         a = 2 * math.pi * k / 3
-        parts.append(Part(cylinder(0.015, 0.66, bottom=False, top=False), m,
-                          (0.12 * math.cos(a), 0.0, 0.12 * math.sin(a))))
+        parts.append(
+            Part(
+                cylinder(0.015, 0.66, bottom=False, top=False),
+                m,
+                (0.12 * math.cos(a), 0.0, 0.12 * math.sin(a)),
+            )
+        )
     return parts
 
 
@@ -404,8 +524,13 @@ def sink() -> list[Part]:
 
 
 def towel(rgb=(0.85, 0.3, 0.25)) -> list[Part]:
-    return [Part(Box((0.3, 0.45, 0.012)), Material(fabric(rgb, (0.95, 0.95, 0.95), 0.05),
-                                                 gloss=0.0), (0, -0.225, 0))]
+    return [
+        Part(
+            Box((0.3, 0.45, 0.012)),
+            Material(fabric(rgb, (0.95, 0.95, 0.95), 0.05), gloss=0.0),
+            (0, -0.225, 0),
+        )
+    ]
 
 
 # -- the court ----------------------------------------------------------------------------
@@ -419,8 +544,9 @@ def planks(light=(0.80, 0.58, 0.35), width_m: float = 0.08):
         off = value_noise(np.stack([row + 0.5, zero, zero], 1), 1.0, seed) * 3.0
         col = np.floor(uv[:, 0] / 1.2 + off)
         tint = value_noise(np.stack([row + 0.5, col + 0.5, zero], 1), 1.0, seed + 1) - 0.5
-        streak = value_noise(np.stack([uv[:, 0] * 3.0, uv[:, 1] * 90.0, zero], 1), 1.0,
-                             seed + 2) - 0.5
+        streak = (
+            value_noise(np.stack([uv[:, 0] * 3.0, uv[:, 1] * 90.0, zero], 1), 1.0, seed + 2) - 0.5
+        )
         seam = np.minimum((uv[:, 1] / width_m) % 1.0, 1 - (uv[:, 1] / width_m) % 1.0)
         shade = (1 + 0.16 * tint + 0.07 * streak) * (0.8 + 0.2 * np.clip(seam / 0.08, 0, 1))
         return np.asarray(light, np.float64)[None] * shade[:, None]
@@ -431,11 +557,16 @@ def planks(light=(0.80, 0.58, 0.35), width_m: float = 0.08):
 def court_floor(w: float, d: float) -> list[Part]:
     """A basketball half court (``w`` × ``d``; uv origin at a corner) with painted lines."""
     cx, cz = w / 2, d / 2
-    segs = [(0.3, 0.3, w - 0.3, 0.3), (0.3, d - 0.3, w - 0.3, d - 0.3),
-            (0.3, 0.3, 0.3, d - 0.3), (w - 0.3, 0.3, w - 0.3, d - 0.3),
-            (cx, 0.3, cx, d - 0.3),
-            (0.3, cz - 1.0, 2.6, cz - 1.0), (0.3, cz + 1.0, 2.6, cz + 1.0),
-            (2.6, cz - 1.0, 2.6, cz + 1.0)]
+    segs = [
+        (0.3, 0.3, w - 0.3, 0.3),
+        (0.3, d - 0.3, w - 0.3, d - 0.3),
+        (0.3, 0.3, 0.3, d - 0.3),
+        (w - 0.3, 0.3, w - 0.3, d - 0.3),
+        (cx, 0.3, cx, d - 0.3),
+        (0.3, cz - 1.0, 2.6, cz - 1.0),
+        (0.3, cz + 1.0, 2.6, cz + 1.0),
+        (2.6, cz - 1.0, 2.6, cz + 1.0),
+    ]
     circles = [(cx, cz, 1.2), (2.6, cz, 0.9)]
     tex = lines(planks(), (0.95, 0.95, 0.92), segs, circles, width_m=0.06)
     paint = Material(tex, gloss=0.14, shininess=8)
@@ -450,16 +581,29 @@ def dome(radius: float) -> list[Part]:
         k = 0.7 + 0.3 * np.clip(p[:, 1] / radius, 0, 1)
         return pan(p, uv, seed) * k[:, None]
 
-    return [Part(sphere(radius, flip=True, y0=-0.05), Material(shade, gloss=0.02)),
-            Part(disk(radius), matte((0.25, 0.25, 0.27), 0.1), (0, -0.2, 0), weight=0.4)]
+    return [
+        Part(sphere(radius, flip=True, y0=-0.05), Material(shade, gloss=0.02)),
+        Part(disk(radius), matte((0.25, 0.25, 0.27), 0.1), (0, -0.2, 0), weight=0.4),
+    ]
 
 
 def hoop() -> list[Part]:
     """A basketball hoop standing at the origin, the ring towards +z."""
     pole = Material(solid((0.15, 0.2, 0.35), 0.03), gloss=0.2)
-    board = Material(lines(solid((0.95, 0.95, 0.95), 0.01), (0.8, 0.15, 0.1),
-                           [(0.6, 0.35, 0.6, 0.8), (1.2, 0.35, 1.2, 0.8), (0.6, 0.35, 1.2, 0.35),
-                            (0.6, 0.8, 1.2, 0.8)], width_m=0.05), gloss=0.25)
+    board = Material(
+        lines(
+            solid((0.95, 0.95, 0.95), 0.01),
+            (0.8, 0.15, 0.1),
+            [
+                (0.6, 0.35, 0.6, 0.8),
+                (1.2, 0.35, 1.2, 0.8),
+                (0.6, 0.35, 1.2, 0.35),
+                (0.6, 0.8, 1.2, 0.8),
+            ],
+            width_m=0.05,
+        ),
+        gloss=0.25,
+    )
     rim = Material(solid((0.9, 0.35, 0.05), 0.03), gloss=0.3)
     net = Material(solid((0.95, 0.95, 0.95), 0.05), gloss=0.0, opacity=0.45)
     return [

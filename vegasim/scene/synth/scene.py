@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 import numpy as np
 
@@ -58,7 +58,7 @@ class SynthScene(SceneSource):
         fps: float,
         n_frames: int,
         rig: Callable[[int, int], list[Camera]],
-        lighting: Lighting = Lighting(),
+        lighting: Lighting = Lighting(),  # noqa: B008 (a frozen dataclass)
         params: dict | None = None,
     ) -> None:
         t0 = time.perf_counter()
@@ -67,8 +67,13 @@ class SynthScene(SceneSource):
         self.n_frames = int(n_frames)
         self._rig = rig
         self._params = {
-            "generator": "vegasim.synth", "version": GENERATOR_VERSION, "preset": name,
-            "seed": int(seed), "scale": float(scale), "frames": self.n_frames, "fps": self.fps,
+            "generator": "vegasim.synth",
+            "version": GENERATOR_VERSION,
+            "preset": name,
+            "seed": int(seed),
+            "scale": float(scale),
+            "frames": self.n_frames,
+            "fps": self.fps,
             **(params or {}),
         }
         canons: list[CanonObject] = []
@@ -82,19 +87,26 @@ class SynthScene(SceneSource):
         starts = np.cumsum([0] + [c.n for c in canons])
         self._dyn = tuple(
             _Dyn(k, int(starts[k]), c, s)
-            for k, (s, c) in enumerate(zip(specs, canons)) if s.motion is not None
+            for k, (s, c) in enumerate(zip(specs, canons))
+            if s.motion is not None
         )
         cat = lambda f: _readonly(np.concatenate([getattr(c, f) for c in canons]))  # noqa: E731
         self._means, self._quats, self._scales = cat("means"), cat("quats"), cat("scales")
         self._opacities, self._sh = cat("opacities"), cat("sh")
-        self._ids = _readonly(np.repeat(np.arange(len(canons), dtype=np.int32),
-                                        [c.n for c in canons]))
+        self._ids = _readonly(
+            np.repeat(np.arange(len(canons), dtype=np.int32), [c.n for c in canons])
+        )
         self._deforms = any(d.spec.motion.deforms for d in self._dyn)
         self._recolours = any(d.spec.motion.recolours for d in self._dyn)
         self._last: tuple[int, Gaussians] | None = None
         self.build_s = time.perf_counter() - t0
-        log.info("built %s: %d objects, %d Gaussians in %.2f s", name, len(canons),
-                 self.n_gaussians, self.build_s)
+        log.info(
+            "built %s: %d objects, %d Gaussians in %.2f s",
+            name,
+            len(canons),
+            self.n_gaussians,
+            self.build_s,
+        )
 
     # -- SceneSource --------------------------------------------------------------------
     @property
@@ -130,9 +142,9 @@ class SynthScene(SceneSource):
         lm = c.means
         if m.deforms:
             lm, ls = m.deform(t, c.means, c.scales)
-            scales[d.start:d.start + c.n] = ls
+            scales[d.start : d.start + c.n] = ls
         if m.recolours:
-            sh[d.start:d.start + c.n, 0] = m.recolour(t, c.sh[:, 0], c.means)
+            sh[d.start : d.start + c.n, 0] = m.recolour(t, c.sh[:, 0], c.means)
         rots, trans = m.bones(t)
         qs = rotmats_to_quats(rots)
         for b, (a, z) in enumerate(c.bone_slices):
@@ -147,8 +159,10 @@ class SynthScene(SceneSource):
     @property
     def canonical_nbytes(self) -> int:
         """Bytes held for the whole video: the canonical arrays (one frame's worth)."""
-        return sum(a.nbytes for a in (self._means, self._quats, self._scales,
-                                      self._opacities, self._sh, self._ids))
+        return sum(
+            a.nbytes
+            for a in (self._means, self._quats, self._scales, self._opacities, self._sh, self._ids)
+        )
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Bounds of every frame's means: static Gaussians directly; moving objects by the
@@ -156,7 +170,7 @@ class SynthScene(SceneSource):
         if not hasattr(self, "_bounds"):
             moving = np.zeros(len(self._ids), bool)
             for d in self._dyn:
-                moving[d.start:d.start + d.canon.n] = True
+                moving[d.start : d.start + d.canon.n] = True
             pts = [self._means[~moving]] if (~moving).any() else []
             times = np.arange(self.n_frames) / self.fps
             for d in self._dyn:
@@ -178,8 +192,16 @@ class SynthScene(SceneSource):
             if m.deforms:  # a flame stretches and sways: pad its box by half its size
                 pad = 0.5 * (hi - lo)
                 lo, hi = lo - pad, hi + pad
-            boxes.append(np.array([[x, y, z_] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
-                                   for z_ in (lo[2], hi[2])]))
+            boxes.append(
+                np.array(
+                    [
+                        [x, y, z_]
+                        for x in (lo[0], hi[0])
+                        for y in (lo[1], hi[1])
+                        for z_ in (lo[2], hi[2])
+                    ]
+                )
+            )
         for t in times:
             rots, trans = m.bones(float(t))
             for b, box in enumerate(boxes):

@@ -23,10 +23,22 @@ from .textures import Material
 
 C0 = 0.28209479177387814
 C1 = 0.4886025119029199
-C2 = (1.0925484305920792, -1.0925484305920792, 0.31539156525252005, -1.0925484305920792,
-      0.5462742152960396)
-C3 = (-0.5900435899266435, 2.890611442640554, -0.4570457994644658, 0.3731763325901154,
-      -0.4570457994644658, 1.445305721320277, -0.5900435899266435)
+C2 = (
+    1.0925484305920792,
+    -1.0925484305920792,
+    0.31539156525252005,
+    -1.0925484305920792,
+    0.5462742152960396,
+)
+C3 = (
+    -0.5900435899266435,
+    2.890611442640554,
+    -0.4570457994644658,
+    0.3731763325901154,
+    -0.4570457994644658,
+    1.445305721320277,
+    -0.5900435899266435,
+)
 
 
 def sh_basis(dirs: np.ndarray) -> np.ndarray:
@@ -37,12 +49,21 @@ def sh_basis(dirs: np.ndarray) -> np.ndarray:
     return np.stack(
         [
             np.full_like(x, C0),
-            -C1 * y, C1 * z, -C1 * x,
-            C2[0] * x * y, C2[1] * y * z, C2[2] * (2 * zz - xx - yy), C2[3] * x * z,
+            -C1 * y,
+            C1 * z,
+            -C1 * x,
+            C2[0] * x * y,
+            C2[1] * y * z,
+            C2[2] * (2 * zz - xx - yy),
+            C2[3] * x * z,
             C2[4] * (xx - yy),
-            C3[0] * y * (3 * xx - yy), C3[1] * x * y * z, C3[2] * y * (4 * zz - xx - yy),
-            C3[3] * z * (2 * zz - 3 * xx - 3 * yy), C3[4] * x * (4 * zz - xx - yy),
-            C3[5] * z * (xx - yy), C3[6] * x * (xx - 3 * yy),
+            C3[0] * y * (3 * xx - yy),
+            C3[1] * x * y * z,
+            C3[2] * y * (4 * zz - xx - yy),
+            C3[3] * z * (2 * zz - 3 * xx - 3 * yy),
+            C3[4] * x * (4 * zz - xx - yy),
+            C3[5] * z * (xx - yy),
+            C3[6] * x * (xx - 3 * yy),
         ],
         axis=1,
     )
@@ -78,9 +99,12 @@ class Lighting:
         k = np.asarray(self.key_dir) / np.linalg.norm(self.key_dir)
         f = np.asarray(self.fill_dir) / np.linalg.norm(self.fill_dir)
         # Half-Lambert for the fill keeps the unlit side from going flat black.
-        return (self.ambient + self.key * np.maximum(normals @ k, 0)
-                + self.fill * (0.5 + 0.5 * (normals @ f))
-                + self.bounce * np.maximum(-normals[:, 1], 0))
+        return (
+            self.ambient
+            + self.key * np.maximum(normals @ k, 0)
+            + self.fill * (0.5 + 0.5 * (normals @ f))
+            + self.bounce * np.maximum(-normals[:, 1], 0)
+        )
 
 
 def object_sh(
@@ -111,7 +135,8 @@ def object_sh(
             tint = (1 - material.spec_tint) + material.spec_tint * albedo[a:b] * 1.4
             sh[a:b, 1:] = (coef[:, 1:, None] * tint[:, None, :]).astype(np.float32)
     noise = rng.normal(0.0, 0.006 + 0.04 * material.gloss, (n, 15, 3))
-    sh[:, 1:] += noise.astype(np.float32) * np.array(
-        [1.0] * 3 + [0.6] * 5 + [0.35] * 7, np.float32
-    )[None, :, None]
+    sh[:, 1:] += (
+        noise.astype(np.float32)
+        * np.array([1.0] * 3 + [0.6] * 5 + [0.35] * 7, np.float32)[None, :, None]
+    )
     return sh

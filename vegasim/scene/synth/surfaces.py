@@ -18,9 +18,8 @@ Two shape families cover every prop and actor:
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
-
 import math
+from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -49,7 +48,7 @@ class Surfels:
     def n(self) -> int:
         return int(self.points.shape[0])
 
-    def transformed(self, rot: np.ndarray, trans: np.ndarray, scale=None) -> "Surfels":
+    def transformed(self, rot: np.ndarray, trans: np.ndarray, scale=None) -> Surfels:
         """Apply ``p -> rot @ (scale * p) + trans`` (``scale`` [3] diagonal, optional);
         normals follow the inverse transpose, spacings stretch with the tangents."""
         p, nrm, tan, sp = self.points, self.normals, self.tangents, self.spacing
@@ -71,9 +70,13 @@ class Surfels:
         )
 
     @staticmethod
-    def concat(parts: list["Surfels"]) -> "Surfels":
-        return Surfels(*(np.concatenate([getattr(s, f) for s in parts]) for f in
-                         ("points", "normals", "tangents", "spacing", "uv")))
+    def concat(parts: list[Surfels]) -> Surfels:
+        return Surfels(
+            *(
+                np.concatenate([getattr(s, f) for s in parts])
+                for f in ("points", "normals", "tangents", "spacing", "uv")
+            )
+        )
 
 
 class Shape(ABC):

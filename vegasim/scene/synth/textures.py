@@ -12,8 +12,8 @@ numpy: no global random state, the same seed gives the same texture on every mac
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 import numpy as np
 
@@ -87,8 +87,12 @@ def solid(rgb: RGB, var: float = 0.06, freq: float = 8.0) -> Albedo:
     return f
 
 
-def wood(light: RGB = (0.62, 0.42, 0.24), dark: RGB = (0.40, 0.24, 0.12),
-         ring_m: float = 0.012, grain_axis: int = 0) -> Albedo:
+def wood(
+    light: RGB = (0.62, 0.42, 0.24),
+    dark: RGB = (0.40, 0.24, 0.12),
+    ring_m: float = 0.012,
+    grain_axis: int = 0,
+) -> Albedo:
     """Wood: growth rings around an axis along ``grain_axis``, warped by noise, with fine
     streaks along the grain."""
 
@@ -103,8 +107,14 @@ def wood(light: RGB = (0.62, 0.42, 0.24), dark: RGB = (0.40, 0.24, 0.12),
     return f
 
 
-def tiles(c1: RGB, c2: RGB | None = None, grout: RGB = (0.75, 0.74, 0.70),
-          size_m: float = 0.3, grout_m: float = 0.012, var: float = 0.08) -> Albedo:
+def tiles(
+    c1: RGB,
+    c2: RGB | None = None,
+    grout: RGB = (0.75, 0.74, 0.70),
+    size_m: float = 0.3,
+    grout_m: float = 0.012,
+    var: float = 0.08,
+) -> Albedo:
     """Square tiles on the surface coordinates, a checker when ``c2`` is given, grout lines
     between them and a per-tile tint so the floor does not look printed."""
 
@@ -128,13 +138,15 @@ def checker(c1: RGB, c2: RGB, size_m: float = 0.2) -> Albedo:
     return tiles(c1, c2, size_m=size_m, grout_m=0.0, var=0.03)
 
 
-def fabric(rgb: RGB, stripe: RGB | None = None, period_m: float = 0.08,
-           weave_m: float = 0.01) -> Albedo:
+def fabric(
+    rgb: RGB, stripe: RGB | None = None, period_m: float = 0.08, weave_m: float = 0.01
+) -> Albedo:
     """Cloth: a soft weave ripple and noise; with ``stripe`` a plaid of two colours."""
 
     def f(p: np.ndarray, uv: np.ndarray, seed: int) -> np.ndarray:
-        weave = 0.5 + 0.25 * (np.sin(2 * math.pi * uv[:, 0] / weave_m)
-                              + np.sin(2 * math.pi * uv[:, 1] / weave_m))
+        weave = 0.5 + 0.25 * (
+            np.sin(2 * math.pi * uv[:, 0] / weave_m) + np.sin(2 * math.pi * uv[:, 1] / weave_m)
+        )
         noise = fbm(p, 20.0, seed, 3)
         base = np.asarray(rgb, np.float64)[None].repeat(len(p), 0)
         if stripe is not None:
@@ -191,8 +203,13 @@ def stripes(c1: RGB, c2: RGB, period_m: float, axis: int = 1, duty: float = 0.5)
     return f
 
 
-def lines(base: Albedo, line: RGB, segments: Sequence[tuple[float, float, float, float]] = (),
-          circles: Sequence[tuple[float, float, float]] = (), width_m: float = 0.05) -> Albedo:
+def lines(
+    base: Albedo,
+    line: RGB,
+    segments: Sequence[tuple[float, float, float, float]] = (),
+    circles: Sequence[tuple[float, float, float]] = (),
+    width_m: float = 0.05,
+) -> Albedo:
     """Painted lines over another albedo, in surface coordinates: straight ``segments``
     (u0, v0, u1, v1) and ``circles`` (u, v, radius) of ``width_m`` (court markings)."""
 

@@ -106,7 +106,5 @@ def quat_mul_left(q: np.ndarray, qs: np.ndarray, out: np.ndarray | None = None) 
     """``q ⊗ qs`` for one quaternion ``q`` [4] and many ``qs`` [N, 4], as a 4x4 matrix
     product (the per-frame hot path: one BLAS call instead of sixteen array ops)."""
     w, x, y, z = (float(v) for v in q)
-    left = np.array(
-        [[w, -x, -y, -z], [x, w, -z, y], [y, z, w, -x], [z, -y, x, w]], dtype=qs.dtype
-    )
+    left = np.array([[w, -x, -y, -z], [x, w, -z, y], [y, z, w, -x], [z, -y, x, w]], dtype=qs.dtype)
     return np.matmul(qs, left.T, out=out)
