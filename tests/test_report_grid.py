@@ -1,4 +1,5 @@
-"""The comparison grid (vegasim.report.grid): names checked first, cells, run keys, reuse."""
+"""The comparison grid (vegasim.report.grid): names checked first, cells, run keys (reuse:
+test_sweep.py, which runs the grid)."""
 
 from __future__ import annotations
 
@@ -53,33 +54,3 @@ def test_run_key_follows_inputs():
     sc = p.scenarios[0]
     assert G.run_key(sc, p.save_at) == G.run_key(sc, p.save_at)
     assert G.run_key(sc, (1,)) != G.run_key(sc, p.save_at)
-
-
-def test_complete_runs_are_reused(tmp_path, monkeypatch):
-    calls = []
-
-    def fake_run(sc, *, out, render, progress, save_frames, on_frame):
-        out.mkdir(parents=True, exist_ok=True)
-        for n in ("summary.json", "frames.csv", "objects.csv", "trace.json"):
-            (out / n).write_text("{}")
-        if save_frames:
-            (out / "frames").mkdir(exist_ok=True)
-            (out / "frames" / "00005-render.png").write_bytes(b"")
-        on_frame(11)
-        calls.append(sc.player.policy)
-
-    import vegasim.run
-
-    monkeypatch.setattr(vegasim.run, "run_scenario", fake_run)
-    p = G.plan_grid("quickstart", policies=["vega", "random"], overrides=SMALL)
-    r1 = G.run_grid(p, tmp_path, progress=False)
-    assert (r1.ran, r1.reused) == (2, 0) and calls == ["vega", "random"]
-    r2 = G.run_grid(p, tmp_path, progress=False)
-    assert (r2.ran, r2.reused) == (0, 2) and len(calls) == 2
-    (r2.run_dirs[1] / "objects.csv").unlink()  # an incomplete run is run again
-    r3 = G.run_grid(p, tmp_path, progress=False)
-    assert (r3.ran, r3.reused) == (1, 1) and calls[-1] == "random"
-    p2 = G.plan_grid(
-        "quickstart", policies=["vega"], overrides={**SMALL, "player.safety_margin": 0.2}
-    )
-    assert G.run_grid(p2, tmp_path, progress=False).ran == 1  # a changed key is a new run

@@ -664,6 +664,80 @@ def test_seeds_per_stage():
     assert {s.seed for s in plan.scenarios} == {0, 1, 2} and {
         s.encoder_seed for s in plan.scenarios
     } == {0}
-    from vegasim.report.compare import seeds_note
+    from vegasim.sweep.compare import seeds_note
 
-    assert "vary the run's seed (0..2" in seeds_note(plan) and "encoder seed 0" in seeds_note(plan)
+    note = seeds_note(plan.scenarios)
+    assert "vary the run's seed (0..2" in note and "encoder seed 0" in note
+    g = build_grid("quickstart", axes=[POLICIES], overrides=TINY, seeds=2, vary_seeds="stream")
+    assert "and the encoder's (0..1: a stream each); scene seed 0" in seeds_note(g.scenarios)
+    assert seeds_note(plan.scenarios[:1]) == ""
+
+
+# -- vegasim compare on the sweep engine ----------------------------------------------------
+def test_compare_runs_its_grid_as_a_sweep(tiny_stream, tmp_path, monkeypatch):
+    """compare's cells go through the sweep (in process here): its run directories keep
+    their names, the first replicate saves the image grid's frames, finished runs are reused,
+    an incomplete one and one whose key changed run again, results.parquet is written."""
+    import vegasim.report.compare as RC
+    import vegasim.run
+    from vegasim.report.compare import ReportResult, compare
+
+    calls, reported = [], []
+
+    def fake_run(sc, *, out, render, progress, save_frames, stream):
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "summary.json").write_text(json.dumps({"policy": sc.player.policy, "fps": 30.0}))
+        for n in ("frames.csv", "objects.csv", "trace.json"):
+            (out / n).write_text("")
+        if save_frames:
+            (out / "frames").mkdir(exist_ok=True)
+            (out / "frames" / f"{save_frames[0]:05d}-render.png").write_bytes(b"")
+        calls.append((sc.player.policy, sc.seed, tuple(save_frames or ())))
+
+    def fake_report(run_dirs, out, *, labels, about, **kw):
+        reported.append(([d.name for d in run_dirs], labels, about))
+        return ReportResult(out / "report.html", out / "report.md", (), tuple(run_dirs))
+
+    monkeypatch.setattr(vegasim.run, "run_scenario", fake_run)
+    monkeypatch.setattr(RC, "build_report", fake_report)
+    kw = dict(policies=["vega,random"], seeds=2, overrides=dict(TINY), in_process=True)
+    r1 = compare("quickstart", tmp_path, **kw)
+    assert (r1.ran, r1.reused, r1.failed) == (4, 0, 0)
+    names = [
+        "vega-galaxy-s24-cpu+gpu+npu-seed0",
+        "random-galaxy-s24-cpu+gpu+npu-seed0",
+        "vega-galaxy-s24-cpu+gpu+npu-seed1",
+        "random-galaxy-s24-cpu+gpu+npu-seed1",
+    ]
+    assert reported[-1][0] == names and [lb["seed"] for lb in reported[-1][1]] == [0, 0, 1, 1]
+    assert [c[:2] for c in calls] == [("vega", 0), ("random", 0), ("vega", 1), ("random", 1)]
+    assert calls[0][2] == (2, 4) and calls[2][2] == ()  # 40% and 80% of 6 frames; replicate 0
+    assert "vary the run's seed (0..1" in reported[-1][2] and "encoder seed 0" in reported[-1][2]
+    df = pd.read_parquet(tmp_path / "results.parquet")
+    assert list(df.cell) == names and list(df.columns[:4]) == [
+        "seed",
+        "device.name",
+        "device.config",
+        "player.policy",
+    ]
+    r2 = compare("quickstart", tmp_path, **kw)
+    assert (r2.ran, r2.reused) == (0, 4) and len(calls) == 4
+    (tmp_path / "runs" / names[1] / "objects.csv").unlink()  # an incomplete run is run again
+    r3 = compare("quickstart", tmp_path, **kw)
+    assert (r3.ran, r3.reused) == (1, 3) and calls[-1][:2] == ("random", 0)
+    kw["overrides"] = {**TINY, "player.safety_margin": 0.2}  # a changed key is a new run
+    assert compare("quickstart", tmp_path, **{**kw, "seeds": 1}).ran == 2
+
+
+def test_compare_failed_runs_are_counted_and_all_failed_is_one_line(
+    tiny_stream, tmp_path, monkeypatch
+):
+    import vegasim.run
+    from vegasim.report.compare import compare
+
+    def broken(sc, **kw):
+        raise RuntimeError("disk on fire")
+
+    monkeypatch.setattr(vegasim.run, "run_scenario", broken)
+    with pytest.raises(UserError, match=r"every run failed \(1\); the first, vega-galaxy-s24"):
+        compare("quickstart", tmp_path, policies=["vega"], overrides=dict(TINY), in_process=True)

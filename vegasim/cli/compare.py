@@ -1,10 +1,14 @@
 """Compare scheduling policies on simulated phones: run the grid, then write a report.
 
-Runs every combination of --policies, --devices, --configs, --seeds and --traces (reusing
-encoded streams, ground truth and any run in DIR whose inputs have not changed), then writes
+Runs every combination of --policies, --devices, --configs, --seeds and --traces as a sweep
+(vegasim sweep's engine: a local Dask cluster sized to this machine, --workers N, or an existing
+one with --scheduler; reusing encoded streams, ground truth and any run in DIR whose inputs have
+not changed), then writes
 DIR/report.html (self-contained: open it in a browser, mail it), DIR/report.md with its
-figures in DIR/figures/, and the runs themselves under DIR/runs/. With several seeds or
-viewpoint traces every number and figure carries a 95% confidence interval.
+figures in DIR/figures/, the runs themselves under DIR/runs/ and the sweep's table
+(DIR/results.parquet, results.csv: vegasim report DIR rewrites the report from it). With several
+seeds or viewpoint traces every number and figure carries a 95% confidence interval. A run that
+fails is left out of the report; the exit code is the number of failed runs (0: all ran).
 
 Example: vegasim compare quickstart --policies vega,random,all --devices galaxy-s24,galaxy-s25 --out runs/cmp
 """
@@ -34,8 +38,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--seeds",
         type=int,
         default=1,
-        help="replicates of the run with seeds s, s+1, … (s: the scenario's seed) "
-        "on one stream (scene.seed and encoder.seed stay fixed)",
+        help="replicates with seeds s, s+1, … (s: the scenario's seed); by default of the run "
+        "on one stream (scene.seed and encoder.seed stay fixed), see --vary-seeds",
+    )
+    p.add_argument(
+        "--vary-seeds",
+        choices=("run", "stream", "scene"),
+        default="run",
+        help="what --seeds varies: the run alone (replicates on one stream), the stream too (an "
+        "encode per seed) or the scene as well",
     )
     p.add_argument(
         "--traces",
@@ -67,6 +78,21 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-render", action="store_true", help="timeline only: no images or quality")
     p.add_argument("--force", action="store_true", help="rerun every cell even when its run exists")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--scheduler",
+        metavar="tcp://HOST:PORT",
+        help="an existing Dask scheduler (none given: a local cluster)",
+    )
+    p.add_argument(
+        "--workers",
+        type=int,
+        help="worker processes of the local cluster (none given: one per core)",
+    )
+    p.add_argument(
+        "--in-process",
+        action="store_true",
+        help="run every cell in this process, one after another, without Dask",
+    )
     p.add_argument(
         "--out",
         required=True,
@@ -104,6 +130,12 @@ def run(args: argparse.Namespace) -> int:
         overrides["scene.frames"] = args.frames
     if args.gantt_frames < 1:
         raise UserError("must be at least 1", where="--gantt-frames")
+    w = sys.stdout.write
+
+    def started(what: str) -> None:
+        w(f"running on {what}\n")
+        sys.stdout.flush()
+
     res = compare(
         args.scenario,
         args.out,
@@ -111,6 +143,7 @@ def run(args: argparse.Namespace) -> int:
         devices=_list(args.devices),
         configs=_list(args.configs),
         seeds=args.seeds,
+        vary_seeds=args.vary_seeds,
         traces=_list(args.traces),
         overrides=overrides,
         show_frames=parse_frames(args.show_frames, "--show-frames"),
@@ -119,10 +152,17 @@ def run(args: argparse.Namespace) -> int:
         force=args.force,
         render=not args.no_render,
         reference=args.reference,
+        scheduler=args.scheduler,
+        workers=args.workers,
+        in_process=args.in_process,
+        on_start=started,
     )
-    w = sys.stdout.write
     w(
         f"{res.ran} run(s) simulated, {res.reused} reused, {len(res.figures)} figures in {res.seconds:.1f} s\n"
     )
     w(f"report: {res.html}\n        {res.markdown}\n")
-    return 0
+    for line in res.failures[:5]:
+        sys.stderr.write(f"vegasim compare: failed: {line}\n")
+    if res.failed > 5:
+        sys.stderr.write(f"vegasim compare: ... and {res.failed - 5} more (results.csv)\n")
+    return min(res.failed, 100)

@@ -1,6 +1,7 @@
 """``vegasim compare`` as a function: run a grid of policies × devices, then write the report.
 
-:func:`compare` plans and runs the grid (:mod:`.grid`) and calls :func:`build_report`, which
+:func:`compare` plans the grid (:mod:`.grid`), runs it as a sweep (:mod:`vegasim.sweep.compare`)
+and calls :func:`build_report`, which
 reads the run directories back and writes ``report.html``, ``report.md`` and ``figures/*.png``
 into the output folder (built in a hidden folder inside it and moved into place at the end).
 Only an empty folder or an earlier report (:data:`vegasim.outdir.REPORT`) is written into.
@@ -53,6 +54,9 @@ class ReportResult:
     ran: int = 0
     reused: int = 0
     seconds: float = 0.0
+    failed: int = 0
+    failures: tuple[str, ...] = ()
+    """``cell: error`` of each run that failed (left out of the report)."""
 
 
 def build_report(
@@ -317,19 +321,6 @@ def _rel(p: Path, base: Path) -> str:
         return str(p)
 
 
-def seeds_note(plan: Any) -> str:
-    """Which seeds vary across the grid's replicates: the run's alone, the scene's and the
-    encoder's stay fixed (:func:`vegasim.report.grid.plan_grid`)."""
-    seeds = sorted({c.seed for c in plan.cells})
-    if len(seeds) < 2:
-        return ""
-    b = plan.scenarios[0]
-    return (
-        f" Replicates vary the run's seed ({seeds[0]}..{seeds[-1]}: latency jitter, the random policy, "
-        f"viewpoint generators) on one stream: scene seed {b.scene_seed}, encoder seed {b.encoder_seed}."
-    )
-
-
 def compare(
     scenario: str | Path,
     out: str | Path,
@@ -338,6 +329,7 @@ def compare(
     devices: Sequence[str] = (),
     configs: Sequence[str] = (),
     seeds: int = 1,
+    vary_seeds: str = "run",
     traces: Sequence[str] = (),
     overrides: dict[str, Any] | None = None,
     show_frames: Sequence[int] | None = None,
@@ -346,51 +338,38 @@ def compare(
     force: bool = False,
     render: bool = True,
     reference: str | None = None,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    in_process: bool = False,
+    on_start: Callable[[str], None] | None = None,
 ) -> ReportResult:
-    """Run the grid (reusing what exists) and write the report into ``out``. ``reference``:
-    the policy the report's PSNR gaps are taken from (default ``vega``, else the first)."""
-    from ..errors import UserError
-    from .grid import _split, plan_grid, run_grid
+    """Run the grid as a sweep (:mod:`vegasim.sweep.compare`: a local Dask cluster unless
+    ``scheduler`` or ``in_process``; reusing what exists) and write the report into ``out``.
+    ``seeds`` replicates vary what ``vary_seeds`` says (``run``, ``stream`` or ``scene``);
+    ``reference``: the policy the report's PSNR gaps are taken from (default ``vega``, else
+    the first)."""
+    from ..sweep.compare import compare_sweep
 
-    t0 = time.perf_counter()
-    out = Path(out)
-    outdir.check(out, outdir.REPORT)  # a folder holding anything else is refused before any run
-    if reference is not None and reference not in _split(policies):
-        raise UserError(
-            f"policy {reference!r} is not in the grid (policies: {', '.join(_split(policies))})",
-            where="--reference",
-        )
-    plan = plan_grid(
+    return compare_sweep(
         scenario,
+        out,
         policies=policies,
         devices=devices,
         configs=configs,
         seeds=seeds,
+        vary_seeds=vary_seeds,
         traces=traces,
         overrides=overrides,
         show_frames=show_frames,
-    )
-    outdir.prepare(out, outdir.REPORT)
-    with outdir.writing(out, outdir.REPORT.label):
-        res = run_grid(plan, out, progress=progress, force=force, render=render)
-    about = f"{res.ran} run(s) simulated now, {res.reused} reused from {out / 'runs'}.{seeds_note(plan)}"
-    rep = build_report(
-        res.run_dirs,
-        out,
-        labels=[c.labels() for c in plan.cells],
-        about=about,
         gantt_frames=gantt_frames,
-        show_frames=plan.save_at,
+        progress=progress,
+        force=force,
+        render=render,
         reference=reference,
-    )
-    return ReportResult(
-        rep.html,
-        rep.markdown,
-        rep.figures,
-        rep.run_dirs,
-        res.ran,
-        res.reused,
-        time.perf_counter() - t0,
+        scheduler=scheduler,
+        workers=workers,
+        in_process=in_process,
+        on_start=on_start,
     )
 
 

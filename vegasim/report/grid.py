@@ -1,4 +1,4 @@
-"""The comparison grid: which runs a report needs, which of them already exist, running the rest.
+"""The comparison grid: which runs a report needs and the key of each (the sweep runs them).
 
 A grid cell is (policy, device, configuration, seed, viewpoint trace). Every cell's scenario
 is the base scenario with the cell's keys set, loaded from its file again so that relative
@@ -10,7 +10,7 @@ paths keep resolving against it. Each run is keyed by a hash of
 
 and a run directory under ``DIR/runs/`` holding a complete run with the same key
 (``run-key.txt`` beside summary.json, frames.csv, objects.csv, trace.json and the requested
-images) is reused as it is. Streams, ground truth and decoded objects are reused through
+images) is reused as it is. :mod:`vegasim.sweep.compare` runs the grid on the sweep engine. Streams, ground truth and decoded objects are reused through
 vegasim's cache (:mod:`vegasim.cache`) whatever happens here. A code change that alters
 results without changing any of these inputs is not detected: ``--force`` reruns every cell.
 """
@@ -19,22 +19,16 @@ from __future__ import annotations
 
 import hashlib
 import json
-import logging
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from ..errors import UserError
 from ..scenario import Scenario, load_scenario
-from .runs import RUN_FILES
-
-log = logging.getLogger(__name__)
 
 GENERATORS = ("orbit", "walk", "seated")
 """``--traces`` values that name a viewpoint generator rather than a trace file."""
-
-KEY_FILE = "run-key.txt"
 
 
 @dataclass(frozen=True)
@@ -215,98 +209,3 @@ def run_key(sc: Scenario, save_at: Sequence[int]) -> str:
         sort_keys=True,
     )
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
-
-
-def is_complete(run_dir: Path, key: str, sc: Scenario, save_at: Sequence[int]) -> bool:
-    """Whether ``run_dir`` holds a finished run with key ``key`` and everything the report reads."""
-    kf = run_dir / KEY_FILE
-    if not kf.is_file() or kf.read_text().strip() != key:
-        return False
-    need = list(RUN_FILES) + (["trace.json"] if sc.output.trace else [])
-    if any(not (run_dir / n).is_file() for n in need):
-        return False
-    if save_at and sc.output.render:
-        frames = run_dir / "frames"
-        if not frames.is_dir() or not any(frames.glob("*-render.png")):
-            return False
-    return True
-
-
-@dataclass(frozen=True)
-class GridResult:
-    """Where each cell's run is, and how many were run now versus reused."""
-
-    cells: tuple[Cell, ...]
-    run_dirs: tuple[Path, ...]
-    ran: int
-    reused: int
-
-
-def run_grid(
-    plan: Plan,
-    out: Path,
-    *,
-    progress: bool = True,
-    force: bool = False,
-    render: bool = True,
-    on_run: Callable[[Cell, bool], None] | None = None,
-) -> GridResult:
-    """Run every cell of ``plan`` whose run under ``out/runs`` is missing or stale, with one
-    progress bar over all the video frames to play; returns where the runs are."""
-    from ..run import run_scenario
-
-    runs_dir = out / "runs"
-    runs_dir.mkdir(parents=True, exist_ok=True)
-    todo, dirs = [], []
-    for cell, sc in zip(plan.cells, plan.scenarios):
-        save = plan.save_at if plan.first_replicate(cell) and render else ()
-        key = run_key(sc, save) + ("" if render else "-timeline")
-        d = runs_dir / cell.name
-        dirs.append(d)
-        if force or not is_complete(d, key, sc, save):
-            todo.append((cell, sc, d, key, save))
-        elif on_run is not None:
-            on_run(cell, False)
-    bar = None
-    if progress and todo:
-        from tqdm import tqdm
-
-        total = sum(_video_frames(sc) * max(1, sc.player.loops) for _, sc, *_ in todo)
-        bar = tqdm(
-            total=total or None, unit="frame", desc="compare", dynamic_ncols=True, mininterval=0.5
-        )
-    try:
-        for i, (cell, sc, d, key, save) in enumerate(todo):
-            if bar is not None:
-                bar.set_description(
-                    f"run {i + 1}/{len(todo)} {cell.policy} {Path(cell.device).stem}"
-                )
-                # The bar stands still while a stream is encoded (the first run of a new stream).
-                bar.set_postfix_str("encoding the stream unless cached" if i == 0 else "")
-            done = [0]
-            expected = _video_frames(sc) * max(1, sc.player.loops)
-
-            def tick(v_abs: int, done: list[int] = done) -> None:
-                if bar is not None and v_abs + 1 > done[0]:
-                    bar.update(v_abs + 1 - done[0])
-                    done[0] = v_abs + 1
-
-            (d / KEY_FILE).unlink(missing_ok=True)
-            log.info("running %s", cell.name)
-            run_scenario(
-                sc,
-                out=d,
-                render=render,
-                progress=False,
-                save_frames=list(save) if save else False,
-                on_frame=tick,
-            )
-            (d / KEY_FILE).write_text(key + "\n")
-            if bar is not None and expected > done[0]:  # skipped video frames at the end
-                bar.update(expected - done[0])
-            if on_run is not None:
-                on_run(cell, True)
-    finally:
-        if bar is not None:
-            bar.close()
-    return GridResult(plan.cells, tuple(dirs), len(todo), len(plan.cells) - len(todo))

@@ -57,6 +57,8 @@ class SweepResult:
     seconds: float
     workers: int
     dashboard: str | None
+    grid: Grid | None = None
+    """The validated grid (its cells and their scenarios, in the table's order)."""
 
 
 def _write_failures(out: Path, failures: Sequence[tuple[str, str]]) -> None:
@@ -85,10 +87,14 @@ def sweep(
     force: bool = False,
     progress: bool = False,
     on_start: Callable[[str], None] | None = None,
+    dir_name: Callable[[Cell], str] | None = None,
+    save_frames: Callable[[Cell], Sequence[int]] | None = None,
 ) -> SweepResult:
     """Run the grid (``axes``, a grid file's axes after them, ``seeds`` replicates varying
     the stages ``vary_seeds`` names: ``run``, ``stream`` or ``scene``) into ``out`` and write its table; see the module docstring. ``on_start`` is told, once, what
-    runs the sweep (the dashboard's address when there is one)."""
+    runs the sweep (the dashboard's address when there is one). ``dir_name`` and
+    ``save_frames``: :func:`~vegasim.sweep.graph.build_graph`'s (``vegasim compare``'s run
+    directories and image frames)."""
     from .. import outdir
     from ..errors import UserError
     from . import exec as ex
@@ -120,7 +126,9 @@ def sweep(
     # Only an empty folder, an earlier sweep or a comparison is written into (a folder holding
     # anything else is refused before any run); it is marked as vegasim's.
     outdir.check(out, outdir.REPORT)
-    graph = build_graph(grid, out, render=render, force=force)
+    graph = build_graph(
+        grid, out, render=render, force=force, dir_name=dir_name, save_frames=save_frames
+    )
     outdir.prepare(out, outdir.REPORT)
     outdir.write_file(
         out / "sweep.json",
@@ -143,7 +151,7 @@ def sweep(
     def on_done(task, res: Mapping[str, Any]) -> None:
         rows.append((task.cell.index, make_row(task.cell, out, task.run_dir, res)))
         if res.get("status") != "ok":
-            failures.append((task.cell.name, res.get("traceback") or res.get("error", "")))
+            failures.append((task.run_dir.name, res.get("traceback") or res.get("error", "")))
             log.warning("cell %s failed: %s", task.cell.name, res.get("error"))
         bar.finished(res.get("status") != "ok")
 
@@ -187,4 +195,5 @@ def sweep(
         time.perf_counter() - t0,
         n_workers,
         dashboard,
+        grid,
     )

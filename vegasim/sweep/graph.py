@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -61,6 +61,8 @@ class RunTask:
     run_dir: Path
     run_key: str
     render: bool
+    save_frames: tuple[int, ...] = ()
+    """Video frames whose images the run writes (``vegasim compare``'s image grid)."""
 
 
 @dataclass(frozen=True)
@@ -99,15 +101,17 @@ def stream_identity(sc: Scenario, codec: str) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
-def cell_run_key(sc: Scenario, render: bool) -> str:
-    """The run key of a cell: ``vegasim compare``'s, marked when timeline-only."""
+def cell_run_key(sc: Scenario, render: bool, save_frames: Sequence[int] = ()) -> str:
+    """The run key of a cell (:func:`vegasim.report.grid.run_key` of its scenario and the
+    frames whose images it saves), marked when timeline-only."""
     from ..report.grid import run_key
 
-    return run_key(sc, ()) + ("" if render else "-timeline")
+    return run_key(sc, tuple(save_frames) if render else ()) + ("" if render else "-timeline")
 
 
-def is_finished(run_dir: Path, key: str, sc: Scenario) -> bool:
-    """Whether ``run_dir`` holds a complete run with run key ``key``."""
+def is_finished(run_dir: Path, key: str, sc: Scenario, save_frames: Sequence[int] = ()) -> bool:
+    """Whether ``run_dir`` holds a complete run with run key ``key`` (and, when it was to
+    save images, at least one rendered image)."""
     from ..report.runs import RUN_FILES
 
     kf = run_dir / KEY_FILE
@@ -117,7 +121,11 @@ def is_finished(run_dir: Path, key: str, sc: Scenario) -> bool:
     except OSError:
         return False
     need = list(RUN_FILES) + (["trace.json"] if sc.output.trace else [])
-    return all((run_dir / n).is_file() for n in need)
+    if not all((run_dir / n).is_file() for n in need):
+        return False
+    if save_frames and sc.output.render and not key.endswith("-timeline"):
+        return any((run_dir / "frames").glob("*-render.png"))
+    return True
 
 
 def write_key(run_dir: Path, key: str) -> None:
@@ -128,10 +136,18 @@ def write_key(run_dir: Path, key: str) -> None:
 
 
 def build_graph(
-    grid: Grid, out: str | Path, *, render: bool = True, force: bool = False
+    grid: Grid,
+    out: str | Path,
+    *,
+    render: bool = True,
+    force: bool = False,
+    dir_name: Callable[[Cell], str] | None = None,
+    save_frames: Callable[[Cell], Sequence[int]] | None = None,
 ) -> SweepGraph:
     """The tasks for ``grid`` with its runs under ``out/runs`` (finished cells left out
-    unless ``force``)."""
+    unless ``force``). ``dir_name`` names a cell's run directory (default: ``cell.name``),
+    ``save_frames`` says which video frames' images a cell's run writes (default: none);
+    ``vegasim compare`` uses both to keep its run directories as they were."""
     out = Path(out).resolve()
     runs_dir = out / "runs"
     streams: dict[str, StreamTask] = {}
@@ -146,13 +162,15 @@ def build_graph(
         return key
 
     for cell, sc in zip(grid.cells, grid.scenarios):
-        d = runs_dir / cell.name
-        rk = cell_run_key(sc, render and sc.output.render)
-        if not force and is_finished(d, rk, sc):
+        d = runs_dir / (dir_name(cell) if dir_name is not None else cell.name)
+        rendering = render and sc.output.render
+        save = tuple(save_frames(cell)) if save_frames is not None and rendering else ()
+        rk = cell_run_key(sc, rendering, save)
+        if not force and is_finished(d, rk, sc, save):
             finished.append((cell, d))
             continue
         skey = stream_task(sc, sc.player.stream)
-        runs.append(RunTask(f"run-{cell.key}", cell, sc, skey, d, rk, render))
+        runs.append(RunTask(f"run-{cell.key}", cell, sc, skey, d, rk, render, save))
     return SweepGraph(out, tuple(streams.values()), tuple(runs), tuple(finished))
 
 
@@ -210,7 +228,7 @@ def run_cell(task: RunTask, stream: Mapping[str, Any]) -> dict[str, Any]:
     if not stream.get("ok"):
         return {"status": "failed", "error": stream.get("error", "stream not built")}
     try:
-        if not is_finished(task.run_dir, task.run_key, task.scenario):
+        if not is_finished(task.run_dir, task.run_key, task.scenario, task.save_frames):
             from ..codec.container import StreamReader
             from ..run import run_scenario
 
@@ -220,7 +238,7 @@ def run_cell(task: RunTask, stream: Mapping[str, Any]) -> dict[str, Any]:
                 out=task.run_dir,
                 render=task.render,
                 progress=False,
-                save_frames=False,
+                save_frames=list(task.save_frames) if task.save_frames else False,
                 stream=StreamReader(Path(stream["path"])),
             )
             write_key(task.run_dir, task.run_key)

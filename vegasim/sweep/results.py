@@ -5,7 +5,7 @@ Columns, in this order:
 * every grid key, named by its dotted path (``player.policy``, ``device.name``, ...) and
   holding the value the scenario resolved it to (the key's own type; tables and arrays as
   JSON text), the run's ``seed`` last among them;
-* ``cell`` (the run directory's name), ``run_dir`` (relative to DIR), ``status`` (``ok`` or
+* ``cell`` (the run directory's name: the cell's name, or ``vegasim compare``'s), ``run_dir`` (relative to DIR), ``status`` (``ok`` or
   ``failed``) and ``error`` (the failure in one line, empty when ``ok``);
 * every scalar of the run's summary.json, nested tables flattened with dots
   (``utilisation.cpu``, ``energy_j.gpu``, ``wall.wall_total_s``); arrays and ``object_names``
@@ -62,7 +62,7 @@ def make_row(cell: Cell, out: Path, run_dir: Path, result: Mapping[str, Any]) ->
         rel = str(run_dir)
     row.update(
         {
-            "cell": cell.name,
+            "cell": run_dir.name,
             "run_dir": rel,
             "status": result.get("status", "failed"),
             "error": result.get("error") or "",
