@@ -167,9 +167,16 @@ def test_never_over_budget(view, name):
 @settings(max_examples=200, deadline=None)
 @given(views())
 def test_every_visible_object_is_computed_or_reused(view):
+    import dataclasses
+
+    from vegasim.policies import TableProbe, needs_probe
+
     for name in POLICIES:
         pol = get_policy(name)
-        d = validate_decision(pol.decide(view, pol.initialize_state(2)), view, name)
+        v = view  # an instrument measures the images: a table stands in for them here
+        if needs_probe(pol):
+            v = dataclasses.replace(view, probe=TableProbe({o.id: o.prio for o in view.objects}))
+        d = validate_decision(pol.decide(v, pol.initialize_state(2)), v, name)
         assert sorted(d) == sorted(o.id for o in view.objects)
 
 

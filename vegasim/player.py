@@ -120,12 +120,14 @@ def play(
     from .playback.records import FrameColumns
     from .playback.settings import PlayerSettings
     from .playback.summary import concealment_warning, summarize
+    from .policies import require_rendering
     from .soc import build_device
     from .trace import NullTrace, TraceWriter
 
     wall0 = time.perf_counter()
     given = policy is not None
     policy, profile, config, bandwidth = check_names(sc, policy)
+    require_rendering(policy, render)  # an instrument policy has nothing to measure without images
     if given:  # scenario.json and summary.json name what played, with its knobs
         sc = sc.with_overrides(
             {"player.policy": policy.name, "player.policy_params": _knobs(policy)}

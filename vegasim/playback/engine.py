@@ -35,7 +35,7 @@ from ..camera import Camera
 from ..core import AnyOf, Environment, Event
 from ..errors import UserError
 from ..network import NS, BandwidthTrace, Chunk, Link
-from ..policies.base import View
+from ..policies.base import ErrorProbe, View, needs_probe, require_rendering
 from ..soc.device import Device
 from ..tasks.raster import raster_features
 from ..trace import NullTrace
@@ -92,6 +92,17 @@ class QualityHooks(Protocol):
         against the ground truth of ``truth_frame``, the media frame the viewer should see
         (the same frame unless ``video_frame`` conceals a corrupt GOV)."""
 
+    def probe(
+        self,
+        frame: int,
+        video_frame: int,
+        camera: Camera,
+        visible: Sequence[int],
+        truth_frame: int,
+    ) -> ErrorProbe:
+        """The frame's image measurements for a policy that declares ``needs_probe``, asked
+        before it decides (:mod:`vegasim.playback.probe`); host time only."""
+
 
 class Sink(Protocol):
     def frame(self, rec: FrameRecord) -> None: ...
@@ -135,6 +146,8 @@ class Engine:
         self.corrupt = dict(corrupt or {})
         self.on_corrupt = on_corrupt
         self.policy_name = getattr(policy, "name", type(policy).__name__)
+        require_rendering(policy, quality is not None)
+        self.probing = needs_probe(policy)
         self.policy_state = policy.initialize_state(seed)
         self.tracing = not isinstance(trace, NullTrace)  # skip formatting what nobody writes
         self.routing = route(pipeline, device.config, layout.colour == "hash")
@@ -376,7 +389,7 @@ class Engine:
         self.held = part.playhead
         yield ended  # the policy decides when the serial part ends
         decide_ns = env.now
-        ranked, view, plan = self._decide(k, v, cam, serial_ms, preroll)
+        ranked, view, plan = self._decide(k, v, cam, serial_ms, preroll, run.truth)
         drawn = self._dispatch(run, cam, ranked, plan)
         yield run.done
         end = env.now
@@ -388,9 +401,10 @@ class Engine:
         return self._finish(run, cam, ranked, view, plan, drawn, timing, stall_ms, part.switch)
 
     def _decide(
-        self, k: int, v: int, cam: Camera, serial_ms: float, preroll: bool
+        self, k: int, v: int, cam: Camera, serial_ms: float, preroll: bool, truth: int
     ) -> tuple[Ranked, View, Plan]:
-        """Cull, rank, budget, view and the policy's plan for frame ``k``."""
+        """Cull, rank, budget, view and the policy's plan for frame ``k`` (whose quality is
+        scored against media frame ``truth``: what a probe measures against)."""
         lay, s, r = self.layout, self.s, self.routing
         vis = cull(lay, v, cam, early_cull=s.early_cull)
         ranked = rank(
@@ -415,6 +429,9 @@ class Engine:
             placement=r.placement,
             safety_margin=s.safety_margin,
         )
+        probe = None  # only an instrument policy measures the images (host time only)
+        if self.probing and not preroll and self.quality is not None:
+            probe = self.quality.probe(k, v, cam, [int(lay.object_ids[i]) for i in vis], truth)
         view = make_view(
             k,
             v,
@@ -429,6 +446,7 @@ class Engine:
             period_ms=period_ms,
             safety_margin=s.safety_margin,
             observed=self.observed,
+            probe=probe,
         )
         plan = decide(self.policy, self.policy_state, view, name=self.policy_name, preroll=preroll)
         return ranked, view, plan
@@ -531,4 +549,5 @@ class Engine:
                 cat="frame",
             )
         self.stats.add_frame(rec, q, drawn.tile_pairs)
+        self.stats.prio_sum += sum(o.prio for o in plan.computed)  # Eq. 8's objective
         return rec

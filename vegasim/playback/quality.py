@@ -86,6 +86,8 @@ class FrameQuality:
         self._govs: OrderedDict[int, Any] = OrderedDict()
         self._decoders: OrderedDict[tuple[int, int], Any] = OrderedDict()
         self.results: dict[int, _Result] = {}
+        # Fresh results a probe (:mod:`.probe`) decoded for frame k, for compute() to take.
+        self.prepared: dict[int, dict[int, _Result]] = {}
         self._res_frame: tuple[int, int] | None = None
         self._res: Any = None
         self._truth: tuple[np.ndarray, Reference] | None = None
@@ -159,9 +161,25 @@ class FrameQuality:
     # -- hooks ---------------------------------------------------------------------------
     def compute(self, frame: int, video_frame: int, camera: Camera, objects: Sequence[int]) -> None:
         t = time.perf_counter()
+        ready = self.prepared.pop(frame, {})  # what this frame's probe already decoded
         for obj in objects:
-            self.results[obj] = self._fresh_result(video_frame, obj, camera)
+            r = ready.get(obj)
+            self.results[obj] = r if r is not None else self._fresh_result(video_frame, obj, camera)
         self.wall["decode_s"] += time.perf_counter() - t
+
+    def probe(
+        self,
+        frame: int,
+        video_frame: int,
+        camera: Camera,
+        visible: Sequence[int],
+        truth_frame: int,
+    ) -> Any:
+        """Frame ``frame``'s image measurements for a policy that declares ``needs_probe``
+        (an :class:`~.probe.ImageProbe`; nothing is rendered until it is asked)."""
+        from .probe import ImageProbe
+
+        return ImageProbe(self, frame, video_frame, camera, visible, truth_frame)
 
     def show(
         self,

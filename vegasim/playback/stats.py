@@ -43,6 +43,8 @@ class RunStats:
     mtp_ms: list[float] = field(default_factory=list)
     deadlines_met: int = 0
     computed_sum: int = 0
+    prio_sum: float = 0.0
+    """Eq. 8's objective summed over shown frames: the priority of every computed object."""
     video_frames_shown: set[int] = field(default_factory=set)
     quality_rows: list[Quality] = field(default_factory=list)
     tile_pairs_est_sum: float = 0.0

@@ -29,7 +29,15 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from ..camera import Camera
-from ..policies.base import REUSE, Decision, ObjectView, View, fresh_first, validate_decision
+from ..policies.base import (
+    REUSE,
+    Decision,
+    ErrorProbe,
+    ObjectView,
+    View,
+    fresh_first,
+    validate_decision,
+)
 from ..tasks.cull import cull_features, visible_boxes
 from ..tasks.priority import DELTA, box_distance, priority, proximity
 from ..tasks.raster import estimate_tile_pairs
@@ -200,10 +208,12 @@ def make_view(
     period_ms: float,
     safety_margin: float,
     observed: Mapping[str, float | None],
+    probe: ErrorProbe | None = None,
 ) -> View:
     """The policy's view of frame ``k``: each visible object with its terms and estimates
     (``est_ms[i]`` per placement processor, ``own_ms[i]`` on the offloaded tasks' processor,
-    ``reuse_error(i)`` learnt from the images), the budgets and the last frame's ratios."""
+    ``reuse_error(i)`` learnt from the images), the budgets and the last frame's ratios; and
+    ``probe``, the frame's image measurements for a policy that declares ``needs_probe``."""
     ids, g = layout.object_ids, layout.gaussians
     r = ranked
     objs = tuple(
@@ -234,6 +244,7 @@ def make_view(
         budget.fixed_ms,
         safety_margin,
         MappingProxyType(dict(observed)),
+        probe,
     )
 
 

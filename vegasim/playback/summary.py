@@ -16,6 +16,8 @@ Definitions (docs/player.md has the whole list):
 * ``psnr_mean`` (dB), ``ssim_mean``, ``delta_e2000_mean`` over shown frames; ``*_fresh_mean``
   over the frames where the all-computed image was measured (the encoder's own loss) and
   ``scheduling_loss_psnr_db`` the mean gap between the two on those frames;
+* ``prio_sum_mean``: Eq. 8's objective per shown frame, the total priority of the objects
+  the policy computed (what ``vega`` greedily and ``optimal`` exactly maximise);
 * ``concealed_govs`` (GOVs whose corrupt chunk was concealed, ``network.on_corrupt =
   "conceal"``) and ``frames_concealed`` (shown frames that showed the last good frame
   instead); a concealed frame's quality is scored against the frame it stands in for.
@@ -108,6 +110,7 @@ def summarize(
         "objects": layout.n_objects,
         "gaussians": int(layout.gaussians.sum()),
         "objects_computed_mean": stats.computed_sum / n if n else None,
+        "prio_sum_mean": stats.prio_sum / n if n else None,
         "startup_ms": t0 / 1e6 if t0 is not None else None,
         "stall_count": stats.stalls,
         "stall_ms": stats.stall_ns / 1e6,

@@ -17,6 +17,7 @@ the contract checks on one; docs/policies.md shows a complete one).
 ``dyn-only``   ablation: ``dyn + δ·age``
 ``prox-only``  ablation: ``prox + δ·age``
 ``critical``   ours: Eq. 8 order, budgets from observed latencies, MLP/NPU critical path
+``oracle``     an instrument: the greedy on the true image error removed per ms (rendering runs)
 =============  ==============================================================================
 """
 
@@ -32,14 +33,17 @@ from ..errors import UserError
 from .base import (
     REUSE,
     Decision,
+    ErrorProbe,
     ObjectView,
     Policy,
     PolicyBase,
     PolicyError,
     View,
+    needs_probe,
+    require_rendering,
     validate_decision,
 )
-from .check import build_view, check_policy, object_view
+from .check import TableProbe, build_view, check_policy, object_view
 
 __all__ = [
     "REGISTRY",
@@ -48,6 +52,7 @@ __all__ = [
     "get_policy",
     "describe_policy",
     "Decision",
+    "ErrorProbe",
     "ObjectView",
     "Policy",
     "PolicyBase",
@@ -55,6 +60,9 @@ __all__ = [
     "View",
     "REUSE",
     "validate_decision",
+    "needs_probe",
+    "require_rendering",
+    "TableProbe",
     "check_policy",
     "build_view",
     "object_view",
@@ -70,6 +78,7 @@ REGISTRY: dict[str, str] = {
     "dyn-only": "vegasim.policies.greedy:DynOnlyPolicy",
     "prox-only": "vegasim.policies.greedy:ProxOnlyPolicy",
     "critical": "vegasim.policies.critical:CriticalPathPolicy",
+    "oracle": "vegasim.policies.oracle:OraclePolicy",
 }
 
 

@@ -58,6 +58,20 @@ class ObjectView:
     reuse_error: float | None = None
 
 
+@runtime_checkable
+class ErrorProbe(Protocol):
+    """What an instrument policy may ask of the frame's real images (docs/policies.md,
+    "Instruments"). The engine builds one per frame for a policy whose class sets
+    ``needs_probe = True``, and only on a rendering run; asking costs host time, never
+    simulated time."""
+
+    def error_removed(self, ids: Sequence[int]) -> Mapping[int, float]:
+        """For each visible object id in ``ids``: the image MSE against this frame's ground
+        truth with every drawable object reused, less the MSE with that one object computed
+        now (the others reused). Positive: computing it helps the image; negative: it hurts."""
+        ...
+
+
 @dataclass(frozen=True, slots=True)
 class View:
     """A read-only snapshot of one frame at decision time.
@@ -80,6 +94,9 @@ class View:
     fixed_ms: float
     safety_margin: float
     observed_ratio: Mapping[str, float | None]
+    probe: ErrorProbe | None = None
+    """Measurements of the real images, handed only to a policy that declares
+    ``needs_probe`` (an instrument such as ``oracle``) on a rendering run; None otherwise."""
 
     def by_id(self) -> dict[int, ObjectView]:
         return {o.id: o for o in self.objects}
@@ -145,6 +162,9 @@ class PolicyBase(ABC):
     a ``name`` and a :meth:`decide`; fields are knobs (``player.policy_params``)."""
 
     name: ClassVar[str] = "unnamed"
+    needs_probe: ClassVar[bool] = False
+    """True for an instrument that measures the images (``View.probe``): it plays only on a
+    rendering run."""
 
     def initialize_state(self, seed: int) -> dict:
         """No state by default; override to keep some (seed any randomness from ``seed``)."""
@@ -153,6 +173,23 @@ class PolicyBase(ABC):
     @abstractmethod
     def decide(self, view: View, state: dict) -> Decision:
         """Which visible objects to compute, and where."""
+
+
+def needs_probe(policy: Any) -> bool:
+    """Whether ``policy`` declares that it measures the images (``needs_probe``)."""
+    return bool(getattr(policy, "needs_probe", False))
+
+
+def require_rendering(policy: Any, rendering: bool) -> None:
+    """A one-line :class:`PolicyError` when a policy that measures the images is asked to play
+    a timeline-only run (there are no images to measure)."""
+    if needs_probe(policy) and not rendering:
+        name = getattr(policy, "name", type(policy).__name__)
+        raise PolicyError(
+            f"policy {name!r} measures the rendered images, so it needs a rendering run: "
+            "drop --no-render (or set output.render = true)",
+            where="player.policy",
+        )
 
 
 def validate_decision(decision: Any, view: View, policy: str) -> Decision:

@@ -17,7 +17,39 @@ from collections.abc import Mapping, Sequence
 from types import MappingProxyType
 from typing import Any
 
-from .base import REUSE, Decision, ObjectView, PolicyError, View, spent_ms, validate_decision
+from .base import (
+    REUSE,
+    Decision,
+    ErrorProbe,
+    ObjectView,
+    PolicyError,
+    View,
+    needs_probe,
+    spent_ms,
+    validate_decision,
+)
+
+
+class TableProbe:
+    """An :class:`~vegasim.policies.base.ErrorProbe` that answers from a table (object id ->
+    error removed; 0 for an id it lacks) and records what it was asked: for testing an
+    instrument policy without rendering anything."""
+
+    def __init__(self, removed: Mapping[int, float]) -> None:
+        self.removed = dict(removed)
+        self.asked: list[int] = []
+
+    def error_removed(self, ids: Sequence[int]) -> dict[int, float]:
+        self.asked += [int(i) for i in ids]
+        return {int(i): float(self.removed.get(int(i), 0.0)) for i in ids}
+
+
+def _probe_for(policy: Any, objects: Sequence[ObjectView]) -> ErrorProbe | None:
+    """A table probe of fixed, distinct values for a policy that measures images (some
+    negative: computing may hurt), else None."""
+    if not needs_probe(policy):
+        return None
+    return TableProbe({o.id: ((o.id * 37) % 11 - 3) * 1e-5 for o in objects})
 
 
 def object_view(
@@ -67,6 +99,7 @@ def build_view(
     safety_margin: float = 0.1,
     delta: float = 0.05,
     observed_ratio: Mapping[str, float | None] | None = None,
+    probe: ErrorProbe | None = None,
 ) -> View:
     """A frame's view, as the engine builds it (``processors`` default to the budgets' keys)."""
     procs = tuple(processors if processors is not None else budgets_ms)
@@ -83,6 +116,7 @@ def build_view(
         float(fixed_ms),
         float(safety_margin),
         MappingProxyType(dict(ratios)),
+        probe,
     )
 
 
@@ -102,6 +136,9 @@ def check_policy(policy: Any, *, seed: int = 7, budgeted: bool = False) -> None:
     5. with ``budgeted=True`` (for a policy that promises to keep to the view's budgets, as
        ``vega`` and ``random`` do; ``all`` and ``critical`` set their own), no decision plans
        more than a processor's budget.
+
+    A policy that measures the images (``needs_probe``) gets a :class:`TableProbe` of fixed
+    values in every view.
     """
     name = str(getattr(policy, "name", type(policy).__name__))
     for need in ("decide", "initialize_state"):
@@ -114,27 +151,32 @@ def check_policy(policy: Any, *, seed: int = 7, budgeted: bool = False) -> None:
     room = sum(o.est_ms["cpu"] + (o.est_mlp_npu_ms or 0.0) for o in fresh)
     state = policy.initialize_state(seed)
     for procs in (("cpu",), ("cpu", "gpu")):
-        view = build_view(fresh + old, {p: room for p in procs})
+        objs = fresh + old
+        view = build_view(objs, {p: room for p in procs}, probe=_probe_for(policy, objs))
         d = validate_decision(policy.decide(view, state), view, name)
         if any(d[o.id] == REUSE for o in fresh):
             raise _fail(policy, f"reused a fresh object although all fresh objects fit ({procs})")
         if budgeted:
             _check_budget(policy, d, view)
-    empty = build_view([], {"cpu": 10.0, "gpu": 10.0})
+    empty = build_view([], {"cpu": 10.0, "gpu": 10.0}, probe=_probe_for(policy, []))
     if dict(validate_decision(policy.decide(empty, state), empty, name)):
         raise _fail(policy, "decided something for an empty view")
 
+    def frame_objects(f: int) -> list[ObjectView]:
+        return [
+            object_view(
+                i, est_ms={"cpu": 1.0 + i % 3, "gpu": 0.5 + i % 2}, prio=(i * 7 + f) % 5 * 0.3
+            )
+            for i in range(12)
+        ]
+
     views = [
         build_view(
-            [
-                object_view(
-                    i, est_ms={"cpu": 1.0 + i % 3, "gpu": 0.5 + i % 2}, prio=(i * 7 + f) % 5 * 0.3
-                )
-                for i in range(12)
-            ],
+            frame_objects(f),
             {"cpu": 6.0, "gpu": 4.0},
             frame=f,
             observed_ratio={"cpu": 1.0 + 0.01 * f, "gpu": 0.98, "npu": 1.0},
+            probe=_probe_for(policy, frame_objects(f)),
         )
         for f in range(12)
     ]

@@ -141,7 +141,7 @@ def _write_report(
         fig_quality_over_time,
         fig_utilisation,
     )
-    from .tables import details, headline, policy_gaps
+    from .tables import details, headline, objective, policy_gaps
     from .timeline import fig_gantt
     from .write import Figure, Section, save_figure, write_html, write_markdown
 
@@ -178,6 +178,15 @@ def _write_report(
             "(S24) and Vega (S25) rows), with its quality and its frame rate on that device.",
             tables=[headline(groups)],
             bullets=policy_gaps(groups, ref),
+        )
+    )
+    secs.append(
+        Section(
+            "Objective and headroom",
+            "Eq. 8's objective beside the image quality it is meant to buy, and (where the "
+            "grid has random and oracle) how much of the quality random leaves on the table "
+            "each policy takes.",
+            tables=[objective(groups)],
         )
     )
     secs.append(

@@ -192,3 +192,33 @@ def band_in(
         return centre, None, None
     lo, hi = space.inverse(mean - half), space.inverse(mean + half)
     return centre, np.minimum(lo, hi), np.maximum(lo, hi)
+
+
+def ratio_estimate(
+    num: Sequence[float | None], den: Sequence[float | None], level: float = LEVEL
+) -> Estimate:
+    """The ratio of means ``q = mean(a) / mean(b)`` of paired values (``num[i]`` and
+    ``den[i]`` from the same replicate; a pair with a None is left out), with its 95% interval
+    by the delta method: the Student-t interval of the residuals ``a_i − q·b_i`` divided by
+    ``|mean(b)|``. A ratio of means, not a mean of ratios: one replicate whose denominator is
+    near zero cannot blow it up. ``mean`` None when the pairs' denominators average to zero
+    or less (no headroom: there is nothing to take a share of)."""
+    pairs = [
+        (float(a), float(b))
+        for a, b in zip(num, den, strict=True)
+        if a is not None and b is not None and math.isfinite(float(a)) and math.isfinite(float(b))
+    ]
+    n = len(pairs)
+    if n == 0:
+        return Estimate(None, None, 0)
+    a = np.array([p[0] for p in pairs])
+    b = np.array([p[1] for p in pairs])
+    mb = float(b.mean())
+    if not mb > 0:
+        return Estimate(None, None, n)
+    q = float(a.mean()) / mb
+    if n < 2:
+        return Estimate(q, None, 1)
+    d = a - q * b
+    half = t_quantile(n, level) * float(d.std(ddof=1)) / math.sqrt(n) / mb
+    return Estimate(q, half, n)

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from .runs import Group, cell_label, cells_of, policies_of
-from .stats import estimate
+from .stats import Estimate, estimate, ratio_estimate
 
 BYTES_3DGS_PER_GAUSSIAN = 59 * 4
 
@@ -213,3 +213,70 @@ def policy_gaps(groups: Sequence[Group], reference: str = "vega") -> list[str]:
                 f"PSNR{verdict}"
             )
     return out
+
+
+def _by_seed(g: Group, key: str) -> dict[tuple[Any, int], Any]:
+    """``summary[key]`` of a group's replicates keyed by (seed, n): the n-th run of that seed
+    (seeds × viewpoint traces in the grid's order), so that two policies' replicates pair up."""
+    seen: dict[Any, int] = {}
+    out: dict[tuple[Any, int], Any] = {}
+    for r, v in zip(g.runs, g.values(key), strict=True):
+        s = r.summary.get("seed")
+        seen[s] = seen.get(s, -1) + 1
+        out[(s, seen[s])] = v
+    return out
+
+
+def headroom_share(policy: Group, random: Group, oracle: Group, key: str = "psnr_mean") -> Estimate:
+    """A policy's share of the headroom, ``(policy − random) / (oracle − random)`` on ``key``
+    (PSNR by default): the ratio of the paired replicates' mean gains, with its delta-method
+    95% interval (:func:`~.stats.ratio_estimate`). 0 is random's image quality, 1 the
+    oracle's; ``mean`` None when the oracle is on average no better than random."""
+    p, r, o = _by_seed(policy, key), _by_seed(random, key), _by_seed(oracle, key)
+    num, den = [], []
+    for k, x in p.items():
+        y, z = r.get(k), o.get(k)
+        if x is not None and y is not None and z is not None:
+            num.append(x - y)
+            den.append(z - y)
+    return ratio_estimate(num, den)
+
+
+def objective(groups: Sequence[Group]) -> Table:
+    """One row per (policy, device, configuration): PSNR beside Eq. 8's objective (Σ prio of
+    the computed objects per shown frame) and, in cells that have both ``random`` and
+    ``oracle``, the policy's share of the headroom between them."""
+    cells = cells_of(groups)
+    by = {(g.policy, g.cell): g for g in groups}
+    has = {c for c in cells if ("random", c) in by and ("oracle", c) in by}
+    header = ["policy", "device", "PSNR (dB)", "Σ prio / frame"]
+    if has:
+        header.append("share of headroom")
+    rows = []
+    for g in groups:
+        row = [
+            g.policy,
+            cell_label(g.cell, cells),
+            estimate(g.values("psnr_mean")).fmt(2),
+            estimate(g.values("prio_sum_mean")).fmt(2),
+        ]
+        if has:
+            share = "–"
+            if g.cell in has:
+                e = headroom_share(g, by[("random", g.cell)], by[("oracle", g.cell)])
+                share = e.fmt(2) if e.mean is not None else "n/a (no headroom)"
+            row.append(share)
+        rows.append(row)
+    cap = (
+        "Σ prio / frame: the total Eq. 8 priority of the objects computed per shown frame, the "
+        "objective the paper's greedy (and optimal, exactly) maximises; it need not follow PSNR."
+    )
+    if has:
+        cap += (
+            " Share of headroom: (policy − random) / (oracle − random) on PSNR, the ratio of the "
+            "mean paired gains (replicates paired by seed) with its 95% interval (delta method); "
+            "0 is random's quality, 1 the oracle's (a greedy on the true image error under the "
+            "same budgets: an upper reference, not a proven optimum). A policy that ignores the "
+            "budgets or sets its own (all, critical) can exceed 1."
+        )
+    return Table(header, rows, None, cap)
