@@ -70,4 +70,4 @@ def test_the_kernel_imports_nothing_of_the_rest() -> None:
     r = subprocess.run(
         [sys.executable, "-c", script], capture_output=True, text=True, timeout=60, check=True
     )
-    assert eval(r.stdout) == ["vegasim", "vegasim.core", "vegasim.resources"]
+    assert eval(r.stdout) == ["vegasim", "vegasim.core", "vegasim.events", "vegasim.resources"]
