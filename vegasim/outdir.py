@@ -135,7 +135,15 @@ ABLATION = Kind(
     folders={c: STREAM.files for c in ("vega", "base", "big", "tiny", "3dgs")},
     needs=("ablation.json",),
 )
-KINDS: dict[str, Kind] = {k.name: k for k in (RUN, STREAM, REPORT, SCENE, ABLATION)}
+# vegasim paper (vegasim.paper): its page, one CSV per table, the figures and its sweeps.
+PAPER = Kind(
+    "paper",
+    "paper reproduction",
+    files=r"paper\.md|paper\.json|(table\d|fig\d+)\.csv",
+    folders={"figures": r"[\w.+-]+\.png", "sweeps": None},
+    needs=("paper.md",),
+)
+KINDS: dict[str, Kind] = {k.name: k for k in (RUN, STREAM, REPORT, SCENE, ABLATION, PAPER)}
 
 State = Literal["absent", "empty", "ours"]
 
@@ -341,7 +349,7 @@ def _shown(name: object, roots: tuple[Path, ...], final: Path) -> str | None:
     the name as it is when it is a folder above ``final`` (creating the parents failed), or
     None when it is some other file."""
     try:
-        f = Path(os.fspath(name)).absolute()  # type: ignore[arg-type]
+        f = Path(os.fspath(name)).absolute()  # type: ignore[call-overload]
     except (TypeError, ValueError):
         return None
     for root in (*roots, final):
@@ -351,7 +359,7 @@ def _shown(name: object, roots: tuple[Path, ...], final: Path) -> str | None:
         if a in f.parents:
             return f.relative_to(a).as_posix()
     if f in final.absolute().parents:
-        return os.fspath(name)  # type: ignore[arg-type]
+        return os.fspath(name)  # type: ignore[call-overload]
     return None
 
 

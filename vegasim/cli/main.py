@@ -29,6 +29,7 @@ COMMANDS = {
     "scenario": "scenario",
     "sweep": "sweep",
     "report": "report",
+    "paper": "paper",
 }
 
 
