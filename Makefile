@@ -6,7 +6,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo test test-slow bench clean
+.PHONY: setup demo lint test test-slow bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -20,7 +20,13 @@ setup: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/vegasim demo
 
-test: $(STAMP)
+# Lint, format check and type check first (seconds, and they fail fast), then the tests.
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+	$(BIN)/python -m mypy
+
+test: lint
 	$(BIN)/python -m pytest -n 2 -q
 
 test-slow: $(STAMP)

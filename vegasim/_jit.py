@@ -85,7 +85,7 @@ def numba_threads(n: int) -> Iterator[None]:
     """Run the numba kernels inside on ``n`` threads (capped at numba's pool), restoring the
     caller's setting afterwards."""
     prev = numba.get_num_threads()
-    numba.set_num_threads(max(1, min(int(n), numba.config.NUMBA_NUM_THREADS)))
+    numba.set_num_threads(max(1, min(int(n), numba.config.NUMBA_NUM_THREADS)))  # type: ignore[attr-defined]
     try:
         yield
     finally:

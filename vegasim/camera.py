@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import limits as L
 from .errors import UserError
@@ -62,13 +63,13 @@ class Camera:
     # -- constructors --------------------------------------------------------------------
     @staticmethod
     def look_at(
-        eye: Sequence[float],
-        target: Sequence[float],
+        eye: ArrayLike,
+        target: ArrayLike,
         *,
         width: int,
         height: int,
         fov_x_deg: float = 60.0,
-        up: Sequence[float] = (0.0, 1.0, 0.0),
+        up: ArrayLike = (0.0, 1.0, 0.0),
         name: str = "",
     ) -> Camera:
         """A camera at ``eye`` looking at ``target``; ``up`` is world up. vegasim's synthetic
@@ -89,8 +90,8 @@ class Camera:
 
     @staticmethod
     def from_pose(
-        position: Sequence[float],
-        quat_wxyz: Sequence[float],
+        position: ArrayLike,
+        quat_wxyz: ArrayLike,
         *,
         width: int,
         height: int,
@@ -99,7 +100,9 @@ class Camera:
     ) -> Camera:
         """A camera from a centre and a camera-to-world rotation quaternion (w, x, y, z)."""
         fx = 0.5 * width / math.tan(math.radians(fov_x_deg) / 2)
-        return Camera(width, height, fx, fx, quat_to_rotmat(quat_wxyz), position, name=name)
+        return Camera(
+            width, height, fx, fx, quat_to_rotmat(quat_wxyz), np.asarray(position), name=name
+        )
 
     # -- derived -------------------------------------------------------------------------
     @property
@@ -180,7 +183,7 @@ class Camera:
         )
 
 
-def quat_to_rotmat(q: Sequence[float]) -> np.ndarray:
+def quat_to_rotmat(q: ArrayLike) -> np.ndarray:
     """Unit quaternion (w, x, y, z) -> 3x3 rotation matrix (float64)."""
     w, x, y, z = np.asarray(q, np.float64) / np.linalg.norm(q)
     return np.array(
@@ -208,9 +211,9 @@ def rotmat_to_quat(r: np.ndarray) -> np.ndarray:
         q[1 + i] = 0.25 * s
         q[1 + j] = (r[j, i] + r[i, j]) / s
         q[1 + k] = (r[k, i] + r[i, k]) / s
-    q = np.asarray(q)
-    q /= np.linalg.norm(q)
-    return q if q[0] >= 0 else -q
+    qa = np.asarray(q)
+    qa /= np.linalg.norm(qa)
+    return qa if qa[0] >= 0 else -qa
 
 
 # -- cameras.json ------------------------------------------------------------------------

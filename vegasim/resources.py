@@ -71,11 +71,11 @@ class PriorityRequest(Request):
         super().__init__(resource, tag)
 
 
-class FifoQueue(deque):
+class FifoQueue(deque[Request]):
     """Waiting requests, served first come, first served."""
 
     push = deque.append
-    pop = deque.popleft  # type: ignore[assignment]
+    pop = deque.popleft
 
 
 class PriorityQueue:

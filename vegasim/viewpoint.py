@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import limits as L
 from .camera import Camera, rotmat_to_quat
@@ -57,7 +58,7 @@ def slerp(q0: np.ndarray, q1: np.ndarray, a: float) -> np.ndarray:
 
 
 def look_rotation(
-    forward: Sequence[float], up: Sequence[float] = (0.0, 1.0, 0.0), roll_rad: float = 0.0
+    forward: ArrayLike, up: ArrayLike = (0.0, 1.0, 0.0), roll_rad: float = 0.0
 ) -> np.ndarray:
     """Camera-to-world rotation [3, 3] looking along ``forward`` with world ``up`` (the
     convention of :meth:`Camera.look_at`), rolled by ``roll_rad`` about the view axis."""
@@ -188,14 +189,17 @@ class ViewpointTrace:
             raise UserError(
                 f"cannot read viewpoint trace ({e.strerror or e})", where=where
             ) from None
-        rows = list(csv.reader(text.splitlines()))
-        rows = [(k + 1, r) for k, r in enumerate(rows) if r and any(c.strip() for c in r)]
+        rows = [
+            (k + 1, r)
+            for k, r in enumerate(csv.reader(text.splitlines()))
+            if r and any(c.strip() for c in r)
+        ]
         if not rows:
             raise UserError(
                 f"empty viewpoint trace (expected header {','.join(COLUMNS)})", where=where
             )
-        line, header = rows[0]
-        header = [h.strip() for h in header]
+        line, raw_header = rows[0]
+        header = [h.strip() for h in raw_header]
         with_fov = header == list(COLUMNS) + [FOV_COLUMN]
         if header != list(COLUMNS) and not with_fov:
             raise UserError(
@@ -298,7 +302,7 @@ def _times(duration_s: float, rate_hz: float) -> np.ndarray:
 
 # -- generators ---------------------------------------------------------------------------
 def orbit(
-    center: Sequence[float],
+    center: ArrayLike,
     radius: float,
     height: float,
     period_s: float,
@@ -306,8 +310,8 @@ def orbit(
     *,
     start_deg: float = 0.0,
     sweep_deg: float | None = None,
-    target: Sequence[float] | None = None,
-    up: Sequence[float] = (0.0, 1.0, 0.0),
+    target: ArrayLike | None = None,
+    up: ArrayLike = (0.0, 1.0, 0.0),
     rate_hz: float = DEFAULT_RATE_HZ,
     fov_deg: float | None = None,
 ) -> ViewpointTrace:
@@ -343,9 +347,9 @@ def _catmull_rom(points: np.ndarray, samples_per_seg: int = 64) -> np.ndarray:
     for i in range(1, len(p) - 2):
         p0, p1, p2, p3 = p[i - 1], p[i], p[i + 1], p[i + 2]
         t0 = 0.0
-        t1 = t0 + max(np.linalg.norm(p1 - p0), 1e-6) ** 0.5
-        t2 = t1 + max(np.linalg.norm(p2 - p1), 1e-6) ** 0.5
-        t3 = t2 + max(np.linalg.norm(p3 - p2), 1e-6) ** 0.5
+        t1 = t0 + max(float(np.linalg.norm(p1 - p0)), 1e-6) ** 0.5
+        t2 = t1 + max(float(np.linalg.norm(p2 - p1)), 1e-6) ** 0.5
+        t3 = t2 + max(float(np.linalg.norm(p3 - p2)), 1e-6) ** 0.5
         for s in np.linspace(t1, t2, samples_per_seg, endpoint=False):
             a1 = (t1 - s) / (t1 - t0) * p0 + (s - t0) / (t1 - t0) * p1
             a2 = (t2 - s) / (t2 - t1) * p1 + (s - t1) / (t2 - t1) * p2
@@ -358,14 +362,14 @@ def _catmull_rom(points: np.ndarray, samples_per_seg: int = 64) -> np.ndarray:
 
 
 def walk(
-    waypoints: Sequence[Sequence[float]],
+    waypoints: ArrayLike,
     speed: float,
     *,
-    look_at: Sequence[float] | None = None,
+    look_at: ArrayLike | None = None,
     look_weight: float = 0.6,
     bob_m: float = 0.015,
     step_hz: float = 1.8,
-    up: Sequence[float] = (0.0, 1.0, 0.0),
+    up: ArrayLike = (0.0, 1.0, 0.0),
     rate_hz: float = DEFAULT_RATE_HZ,
     fov_deg: float | None = None,
     seed: int = 0,
@@ -413,8 +417,8 @@ def walk(
 
 
 def seated(
-    eye: Sequence[float],
-    target: Sequence[float],
+    eye: ArrayLike,
+    target: ArrayLike,
     duration_s: float,
     seed: int = 0,
     *,
@@ -424,7 +428,7 @@ def seated(
     turn_deg: tuple[float, float] = (60.0, 110.0),
     turn_speed_dps: float = 300.0,
     hold_s: tuple[float, float] = (0.6, 1.6),
-    up: Sequence[float] = (0.0, 1.0, 0.0),
+    up: ArrayLike = (0.0, 1.0, 0.0),
     rate_hz: float = DEFAULT_RATE_HZ,
     fov_deg: float | None = None,
 ) -> ViewpointTrace:

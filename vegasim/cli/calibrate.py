@@ -57,10 +57,10 @@ def run(args: argparse.Namespace) -> int:
             )
         from ..tasks.host import measure_host
 
-        rows = measure_host(
-            repeats=max(1, args.repeats),
-            progress=lambda msg: sys.stderr.write(f"measuring {msg}\n"),
-        )
+        def progress(msg: str) -> None:
+            sys.stderr.write(f"measuring {msg}\n")
+
+        rows = measure_host(repeats=max(1, args.repeats), progress=progress)
         source = "host kernels"
         args.device = args.device or "host"
         args.out = args.out or str(host_profile_path())

@@ -35,14 +35,14 @@ def parse_background(text: str) -> tuple[float, float, float]:
 
     parts = [s.strip() for s in text.split(",")]
     try:
-        vals = tuple(float(s) for s in parts)
+        vals = [float(s) for s in parts]
     except ValueError:
-        vals = ()
+        vals = []
     if len(vals) != 3 or not all(math.isfinite(v) for v in vals):
         raise UserError(
             f"expected three numbers r,g,b (e.g. 1,1,1), got {text!r}", where="--background"
         )
-    return vals  # type: ignore[return-value]
+    return vals[0], vals[1], vals[2]
 
 
 def run(args: argparse.Namespace) -> int:

@@ -202,7 +202,9 @@ def _writable(a: np.ndarray) -> np.ndarray:
     return a if a.flags.writeable else a.copy()
 
 
-def _inputs(positions: np.ndarray, sh: np.ndarray, weights) -> tuple[torch.Tensor, ...]:
+def _inputs(
+    positions: np.ndarray, sh: np.ndarray, weights: np.ndarray | None
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
     pos, coef = _writable(positions), _writable(sh)
     if pos.ndim != 2 or pos.shape[1] != 3:
         raise ValueError(f"positions must be [N, 3], got {pos.shape}")

@@ -123,6 +123,7 @@ class DirSampler:
             rig = self.positions[gidx].repeat_interleave(d, 0) - self.origins[pick]
             rig = _unit(rig)
         else:
+            assert self.dirs is not None  # biased
             pick = torch.randint(0, self.dirs.shape[0], (m,), generator=gen)
             rig = self.dirs[pick]
         rig = _unit(rig + DIR_JITTER * torch.randn(m, 3, generator=gen))

@@ -469,6 +469,7 @@ class GovCoder:
             .round()
             .astype(np.int64)
         )
+        assert gov.emb_key is not None, "the key frame's embedding comes first"
         with_tiny, key_only = emb_tiny[pick - s.start], gov.emb_key[pick]
         err_tiny = err_key = 0.0
         for cam in self.job.rig.rd:

@@ -27,6 +27,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 import torch
@@ -169,7 +170,7 @@ def normalise(positions: torch.Tensor, aabb: torch.Tensor) -> torch.Tensor:
 
 # -- torch encoding ----------------------------------------------------------------------
 @lru_cache(maxsize=16)
-def _level_tensors(spec: GridSpec) -> dict[str, torch.Tensor]:
+def _level_tensors(spec: GridSpec) -> dict[str, Any]:
     res = torch.tensor(spec.resolutions, dtype=torch.int64)
     k = sum(spec.dense)  # dense levels come first: resolution grows with the level
     return {
@@ -240,7 +241,7 @@ class _Interp(torch.autograd.Function):
         return (g * w[..., None]).sum(2).reshape(b, lv * f)
 
     @staticmethod
-    def backward(ctx, grad: torch.Tensor):  # type: ignore[override]
+    def backward(ctx, grad: torch.Tensor):
         rows, w = ctx.saved_tensors
         p, f = ctx.table_shape
         b, lv, _ = rows.shape
@@ -302,7 +303,7 @@ class _FastEncode(torch.autograd.Function):
         return torch.from_numpy(out)
 
     @staticmethod
-    def backward(ctx, grad: torch.Tensor):  # type: ignore[override]
+    def backward(ctx, grad: torch.Tensor):
         from . import colour_kernels as ck
 
         spec: GridSpec = ctx.spec

@@ -74,9 +74,9 @@ def pair_sum_bound(act_qmax: int = ACT_QMAX, weight_qmax: int = WEIGHT_QMAX) -> 
     return 2 * act_qmax * weight_qmax
 
 
-def _const(name: str, a: np.ndarray) -> TensorProto:
-    a = np.asarray(a)  # scalars stay 0-d (ascontiguousarray would make them [1])
-    return numpy_helper.from_array(a if a.ndim == 0 else np.ascontiguousarray(a), name)
+def _const(name: str, a: np.ndarray | np.generic) -> TensorProto:
+    arr = np.asarray(a)  # scalars stay 0-d (ascontiguousarray would make them [1])
+    return numpy_helper.from_array(arr if arr.ndim == 0 else np.ascontiguousarray(arr), name)
 
 
 def _graph(nodes, inits, spec: MLPSpec, name: str) -> onnx.ModelProto:

@@ -13,13 +13,16 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..camera import Camera
 from ..gaussians import Gaussians
 from .container import GovData, Manifest, StreamReader
+
+if TYPE_CHECKING:
+    from .decode import MlpKind
 
 BYTES_3DGS = 59 * 4  # per Gaussian per frame, as the paper counts per-frame 3DGS
 COLOUR_SHARE_3DGS = 48 / 59  # SH floats of the 59
@@ -48,7 +51,7 @@ class FrameDecoder:
     (:func:`~vegasim.codec.decode.tiny_applies`); the others keep the key embedding.
     """
 
-    def __init__(self, gov: GovData, mlp: str = "fp32") -> None:
+    def __init__(self, gov: GovData, mlp: MlpKind = "fp32") -> None:
         self.gov = gov
         self.ids = gov.manifest.object_ids
         self.key_pos = (
@@ -175,7 +178,7 @@ def evaluate_quality(
     cur, dec = -1, None
     for f in want:
         g = reader.gov_of(f)
-        if g != cur:
+        if dec is None or g != cur:
             dec, cur = FrameDecoder(reader.load_gov(g)), g
         imgs = dec.render(f, cameras, background)
         truth = frame_source(f)

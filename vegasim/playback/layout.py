@@ -13,7 +13,7 @@ tests and benchmarks.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -65,6 +65,8 @@ class StreamLayout:
     """[K, S, 3] float64: positions of S of each object's Gaussians (an even stride over them,
     at the first frame) relative to the object's box centre there; they follow the box centre
     from frame to frame (:meth:`distance`). None: the box's 8 corners and its centre."""
+    _gov_of: np.ndarray = field(init=False, repr=False)
+    """[F] int64: each frame's GOV (set in ``__post_init__``, read by :meth:`gov_of`)."""
 
     def __post_init__(self) -> None:
         k = len(self.object_ids)
@@ -97,17 +99,19 @@ class StreamLayout:
         assert self.colour_key.shape == (f,) and self.colour_key_bytes.shape == (f,), (
             "colour_key(_bytes): [F]"
         )
-        if self.samples is None:
+        samples = self.samples
+        if samples is None:
             lo, hi = self.boxes[0, :, 0], self.boxes[0, :, 1]  # [K, 3]
             half = 0.5 * (hi - lo)
             signs = np.array(
                 [[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)] + [[0, 0, 0]], float
             )
-            object.__setattr__(self, "samples", signs[None] * half[:, None])
-        object.__setattr__(self, "samples", _ro(self.samples, np.float64))
-        assert (
-            self.samples.ndim == 3 and self.samples.shape[0] == k and self.samples.shape[2] == 3
-        ), f"samples: [K, S, 3], got {self.samples.shape}"
+            samples = signs[None] * half[:, None]
+        samples = _ro(samples, np.float64)
+        object.__setattr__(self, "samples", samples)
+        assert samples.ndim == 3 and samples.shape[0] == k and samples.shape[2] == 3, (
+            f"samples: [K, S, 3], got {samples.shape}"
+        )
         assert not self.object_names or len(self.object_names) == k, "object_names: [K] or empty"
         if not self.chunk_names:
             object.__setattr__(self, "chunk_names", tuple(f"gov{i:04d}" for i in range(g)))
@@ -143,7 +147,8 @@ class StreamLayout:
         b = self.boxes[frame]
         pts = 0.5 * (b[:, 0] + b[:, 1])[:, None, :] + self.samples  # [K, S, 3]
         d = pts - np.asarray(point, np.float64).reshape(1, 1, 3)
-        return np.sqrt((d * d).sum(axis=2)).mean(axis=1)
+        dist: np.ndarray = np.sqrt((d * d).sum(axis=2)).mean(axis=1)
+        return dist
 
     @property
     def duration_s(self) -> float:

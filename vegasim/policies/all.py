@@ -8,7 +8,7 @@ first allowed processor (the CPU in the ``cpu`` configuration). Budgets are igno
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 from ..soc.configs import BASE_PLACEMENT
 from .base import Decision, PolicyBase, View
@@ -20,7 +20,7 @@ class AllPolicy(PolicyBase):
 
     name: ClassVar[str] = "all"
 
-    def decide(self, view: View, state: dict) -> Decision:
+    def decide(self, view: View, state: dict[str, Any]) -> Decision:
         want = BASE_PLACEMENT["hash"]
         proc = want if want in view.processors else view.processors[0]
         return Decision({o.id: proc for o in view.objects})

@@ -32,7 +32,7 @@ come from the budget, the critical path and (optionally) the error alone.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -65,10 +65,10 @@ class CriticalPathPolicy(PolicyBase):
         if self.error_weight < 0:
             raise ValueError("error_weight must be >= 0")
 
-    def initialize_state(self, seed: int) -> dict:
+    def initialize_state(self, seed: int) -> dict[str, Any]:
         return {"ratios": {}}
 
-    def _scale(self, state: dict, view: View, proc: str) -> float | None:
+    def _scale(self, state: dict[str, Any], view: View, proc: str) -> float | None:
         hist = state["ratios"].setdefault(proc, [])
         r = view.observed_ratio.get(proc)
         if r is not None and state.get("seen_frame") != view.frame:
@@ -78,11 +78,12 @@ class CriticalPathPolicy(PolicyBase):
             return None
         return max(1.0, float(np.quantile(hist, self.quantile)))
 
-    def decide(self, view: View, state: dict) -> Decision:
+    def decide(self, view: View, state: dict[str, Any]) -> Decision:
         procs = list(view.processors) + (["npu"] if view.mlp_on_npu else [])
-        scales = {p: self._scale(state, view, p) for p in procs}
+        seen = {p: self._scale(state, view, p) for p in procs}
         state["seen_frame"] = view.frame
-        if any(s is None for s in scales.values()):
+        scales: dict[str, float] = {p: s for p, s in seen.items() if s is not None}
+        if len(scales) < len(seen):
             # Not enough history: the scenario's margin, as vega uses it.
             budget = {p: view.budgets_ms[p] for p in view.processors}
             scales = {p: 1.0 for p in procs}

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import ClassVar, Literal
+from typing import Any, ClassVar, Literal
 
 from .base import Decision, ObjectView, PolicyBase, View, fresh_first, greedy_assign
 
@@ -46,7 +46,7 @@ class GreedyPolicy(PolicyBase):
         if self.key not in _KEYS:
             raise ValueError(f"key must be one of {', '.join(_KEYS)}, not {self.key!r}")
 
-    def decide(self, view: View, state: dict) -> Decision:
+    def decide(self, view: View, state: dict[str, Any]) -> Decision:
         rank = _KEYS[self.key]
         order = fresh_first(view.objects, key=lambda o: rank(o, view.delta))
         return Decision(greedy_assign(order, view.budgets_ms, view.processors))

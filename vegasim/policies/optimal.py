@@ -19,8 +19,9 @@ work per frame (a few ms for 50 objects).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -42,7 +43,7 @@ class OptimalPolicy(PolicyBase):
                 f"resolution must be an integer from 10 to 2000, not {self.resolution!r}"
             )
 
-    def decide(self, view: View, state: dict) -> Decision:
+    def decide(self, view: View, state: dict[str, Any]) -> Decision:
         objs = sorted(view.objects, key=lambda o: o.id)
         procs = tuple(view.processors)
         if len(procs) > 2:
@@ -53,7 +54,10 @@ class OptimalPolicy(PolicyBase):
         m = 1.0 + sum(max(o.prio, 0.0) for o in objs)
         value = np.array([o.prio + (m if o.fresh else 0.0) for o in objs])
         dp_assign = _knapsack(objs, value, procs, view.budgets_ms, self.resolution)
-        score = lambda a: float(sum(v for o, v in zip(objs, value) if a[o.id] != REUSE))  # noqa: E731
+
+        def score(a: Mapping[int, str]) -> float:
+            return float(sum(v for o, v in zip(objs, value) if a[o.id] != REUSE))
+
         best = dp_assign if score(dp_assign) >= score(greedy) else greedy
         return Decision(best)
 
@@ -62,7 +66,7 @@ def _knapsack(
     objs: list[ObjectView],
     value: np.ndarray,
     procs: tuple[str, ...],
-    budgets: dict,
+    budgets: Mapping[str, float],
     resolution: int,
 ) -> dict[int, str]:
     """The DP of the module docstring; returns object id -> processor or reuse."""

@@ -8,7 +8,7 @@ the gap between the two is what the priority is worth. Seeded from the run's see
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -21,10 +21,10 @@ class RandomPolicy(PolicyBase):
 
     name: ClassVar[str] = "random"
 
-    def initialize_state(self, seed: int) -> dict:
+    def initialize_state(self, seed: int) -> dict[str, Any]:
         return {"rng": np.random.default_rng(np.random.SeedSequence([int(seed), 0x52414E44]))}
 
-    def decide(self, view: View, state: dict) -> Decision:
+    def decide(self, view: View, state: dict[str, Any]) -> Decision:
         objs = sorted(view.objects, key=lambda o: o.id)
         perm = state["rng"].permutation(len(objs))
         shuffled = [objs[i] for i in perm]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -37,7 +38,7 @@ def render(
     :param depth, alpha, object_map: also return these maps (see :class:`RenderOutput`).
     :raises ValueError: on malformed arrays, an unknown backend or a bad background.
     """
-    kwargs = dict(
+    kwargs: dict[str, Any] = dict(
         colors=colors,
         order=order,
         background=background,

@@ -253,6 +253,10 @@ class Reference:
     """
 
     __slots__ = ("image", "mean", "var", "lab", "shape", "_flat")
+    image: np.ndarray
+    mean: np.ndarray
+    var: np.ndarray
+    lab: np.ndarray
 
     def __init__(self, ref: np.ndarray, *, reuse: Reference | None = None) -> None:
         from . import _metric_kernels as K

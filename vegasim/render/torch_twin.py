@@ -33,8 +33,10 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..camera import Camera
 from ..gaussians import Gaussians
@@ -77,8 +79,11 @@ def _pairs_numba(mx, my, ca, cb, cc, op, rect, w, h):  # [V] x6, [V, 4] tiles
 
     from . import _twin_kernels as tk
 
-    cols = [np.ascontiguousarray(x.numpy(), dtype=np.float64) for x in (mx, my, ca, cb, cc, op)]
-    pix, sid = tk.blend_pairs(*cols, np.ascontiguousarray(rect.numpy(), dtype=np.int32), w, h)
+    mx_, my_, ca_, cb_, cc_, op_ = (
+        np.ascontiguousarray(x.numpy(), dtype=np.float64) for x in (mx, my, ca, cb, cc, op)
+    )
+    rect32 = np.ascontiguousarray(rect.numpy(), dtype=np.int32)
+    pix, sid = tk.blend_pairs(mx_, my_, ca_, cb_, cc_, op_, rect32, w, h)
     return torch.from_numpy(pix), torch.from_numpy(sid)
 
 
@@ -281,7 +286,7 @@ def rasterize_torch(
     opacities,
     colors_or_sh,  # [N,3] [N,4] [N,3] [N] [N,3]|[N,K,3]
     camera: Camera,
-    background: Sequence[float] = (0.0, 0.0, 0.0),
+    background: ArrayLike = (0.0, 0.0, 0.0),
     order=None,  # [M] int
     *,
     object_ids=None,  # [N] int, for the object map
@@ -378,7 +383,7 @@ def rasterize_torch(
     log_tf = torch.zeros(npx, dtype=torch.float64).index_add(0, pix, la)
     t_final = torch.exp(log_tf).to(dt)
     image = (img + t_final * bg[:, None]).T.reshape(h, w, 3)
-    out = {"image": image}
+    out: dict[str, Any] = {"image": image}
     if aux:
         out["depth"] = torch.zeros(npx, dtype=dt).index_add(0, pix, wgt * gp[9]).reshape(h, w)
         out["alpha"] = (1.0 - t_final).reshape(h, w)
@@ -416,7 +421,7 @@ def render_torch(
     opacities,
     colors_or_sh,  # [N,3] [N,4] [N,3] [N] [N,3]|[N,K,3]
     camera: Camera,
-    background: Sequence[float] = (0.0, 0.0, 0.0),
+    background: ArrayLike = (0.0, 0.0, 0.0),
     order=None,  # [M] int
 ):
     """Differentiable render: image tensor [H, W, 3] in the dtype of ``means``.

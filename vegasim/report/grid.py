@@ -154,9 +154,9 @@ def plan_grid(
             for dev in devs:
                 for cfg in cfgs:
                     for pol in pols:
-                        c = Cell(pol, dev, cfg, seed, trace)
-                        cells.append(c)
-                        scenarios.append(load_scenario(scenario, {**overrides, **c.overrides()}))
+                        cell = Cell(pol, dev, cfg, seed, trace)
+                        cells.append(cell)
+                        scenarios.append(load_scenario(scenario, {**overrides, **cell.overrides()}))
     n_frames = _video_frames(base)
     save = (
         tuple(sorted(set(show_frames)))

@@ -17,6 +17,7 @@ script reads the same numbers the figure shows.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -371,7 +372,7 @@ def section(
             f"object_choices_{i}",
             f"What {pol} computed, object by object",
             cap,
-            lambda pol=pol: fig_object_choices(groups, pol, table),
+            partial(fig_object_choices, groups, pol, table),
         )
     return Section(
         "Why each policy chose what it chose",

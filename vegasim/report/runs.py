@@ -143,20 +143,20 @@ def load_slices(path: str | Path):  # -> pandas.DataFrame
     events = data["traceEvents"] if isinstance(data, dict) else data
     names: dict[int, str] = {}
     rows = []
-    for e in events:
-        ph = e.get("ph")
-        if ph == "M" and e.get("name") == "thread_name":
-            names[int(e["tid"])] = str(e["args"]["name"])
+    for ev in events:
+        ph = ev.get("ph")
+        if ph == "M" and ev.get("name") == "thread_name":
+            names[int(ev["tid"])] = str(ev["args"]["name"])
         elif ph == "X":
-            a = e.get("args") or {}
-            ts = float(e["ts"]) / 1e3
+            a = ev.get("args") or {}
+            ts = float(ev["ts"]) / 1e3
             rows.append(
                 (
-                    int(e["tid"]),
-                    e["name"],
-                    e.get("cat", ""),
+                    int(ev["tid"]),
+                    ev["name"],
+                    ev.get("cat", ""),
                     ts,
-                    ts + float(e["dur"]) / 1e3,
+                    ts + float(ev["dur"]) / 1e3,
                     int(a.get("frame", -1)),
                     int(a.get("object", -1)),
                     int(a.get("gaussians", -1)),

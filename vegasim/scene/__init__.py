@@ -30,7 +30,6 @@ def build_scene(scenario: Scenario) -> SceneSource:
         from .synth import build_preset
 
         return build_preset(sc.preset, seed=scenario.scene_seed, scale=sc.scale, frames=sc.frames)
-    orient = {"up": sc.up, "front": sc.front}
     labels = scenario.resolve_path(sc.labels, "scene.labels") if sc.labels else None
     path = scenario.resolve_path(sc.path, "scene.path")
     if sc.source == "ply-sequence":
@@ -38,13 +37,14 @@ def build_scene(scenario: Scenario) -> SceneSource:
 
         return PlySequence(
             path, labels, fps=sc.fps, frames=sc.frames,
-            cluster_objects=sc.cluster_objects, seed=scenario.scene_seed, **orient,
+            cluster_objects=sc.cluster_objects, seed=scenario.scene_seed, up=sc.up, front=sc.front,
         )  # fmt: skip
     if sc.source == "ply-motion":
         from .sequence import PlyMotion
 
         return PlyMotion(
             path, labels, sc.motions, fps=sc.fps, duration_s=sc.duration_s, frames=sc.frames,
-            cluster_objects=sc.cluster_objects, seed=scenario.scene_seed, where=where, **orient,
+            cluster_objects=sc.cluster_objects, seed=scenario.scene_seed, where=where,
+            up=sc.up, front=sc.front,
         )  # fmt: skip
     raise AssertionError(f"unhandled scene.source {sc.source!r}")  # the schema forbids others

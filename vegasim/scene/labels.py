@@ -404,14 +404,14 @@ def kmeans_labels(
         counts = np.bincount(assign, minlength=k)
         if (counts == 0).any():
             cost = dist[np.arange(n), assign]
-            for j in np.flatnonzero(counts == 0):
+            for empty in np.flatnonzero(counts == 0):
                 cost[counts[assign] <= 1] = -np.inf  # never empty another cluster
                 far = int(np.argmax(cost))
                 if not cost[far] > 0:
                     break  # every point sits on a centre: fewer distinct points than clusters
                 counts[assign[far]] -= 1
-                assign[far] = j
-                counts[j] = 1
+                assign[far] = empty
+                counts[empty] = 1
                 cost[far] = -np.inf
         for d in range(x.shape[1]):
             sums = np.bincount(assign, weights=x[:, d], minlength=k)

@@ -48,6 +48,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..camera import rotmat_to_quat
 from ..errors import UserError
@@ -237,7 +238,7 @@ class _Params:
         return v
 
     def vector(
-        self, name: str, default: Sequence[float] | None = None, *, unit: bool = False
+        self, name: str, default: ArrayLike | None = None, *, unit: bool = False
     ) -> np.ndarray:
         self.used.add(name)
         if name not in self.params:
@@ -246,12 +247,13 @@ class _Params:
             v = np.asarray(default, np.float64)
         else:
             got = self.params[name]
-            v = _vec3(got)
-            if v is None:
+            vec = _vec3(got)
+            if vec is None:
                 raise self.fail(
                     name,
                     f"expected [x, y, z] of finite numbers within ±{MAX_PARAM:g} (got {got!r})",
                 )
+            v = vec
         if unit:
             norm = float(np.linalg.norm(v))
             if norm == 0:
@@ -313,10 +315,11 @@ def _path(p: _Params, oid: int) -> Motion:
             )
         wp.append(a)
     ts = p.params.get("times_s")
-    numbers = isinstance(ts, (list, tuple)) and all(
-        isinstance(x, (int, float)) and not isinstance(x, bool) for x in ts
-    )
-    if not numbers or len(ts) != len(wp):
+    if not (
+        isinstance(ts, (list, tuple))
+        and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in ts)
+        and len(ts) == len(wp)
+    ):
         raise p.fail("times_s", f"required: a list of {len(wp)} numbers, one per waypoint")
     times = np.asarray(ts, np.float64)
     if (

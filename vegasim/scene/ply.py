@@ -543,7 +543,9 @@ def _float_block(table: np.ndarray, names: list[str]) -> tuple[np.ndarray, dict[
     never used); otherwise a gathered copy."""
     n = table.shape[0]
     dt = table.dtype
-    offsets = {k: dt.fields[k][1] for k in names}
+    fields = dt.fields
+    assert fields is not None, "a structured array"
+    offsets = {k: fields[k][1] for k in names}
     if dt.itemsize % 4 == 0 and all(
         dt[k] == np.dtype("<f4") and o % 4 == 0 for k, o in offsets.items()
     ):

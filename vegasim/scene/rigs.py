@@ -12,16 +12,14 @@ Both return :class:`vegasim.camera.Camera` s named ``cam_00``, ``cam_01``, ... b
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..camera import Camera
 
 
-def _basis(
-    up: Sequence[float], facing: Sequence[float]
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _basis(up: ArrayLike, facing: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Unit up, front (``facing`` made orthogonal to up) and side vectors."""
     u = np.asarray(up, np.float64)
     u = u / np.linalg.norm(u)
@@ -34,7 +32,7 @@ def _basis(
 
 
 def front_arc(
-    center: Sequence[float],
+    center: ArrayLike,
     radius: float,
     *,
     n: int = 20,
@@ -43,8 +41,8 @@ def front_arc(
     fov_x_deg: float = 60.0,
     arc_deg: float = 120.0,
     height_offset: float = 0.0,
-    up: Sequence[float] = (0.0, 1.0, 0.0),
-    facing: Sequence[float] = (0.0, 0.0, 1.0),
+    up: ArrayLike = (0.0, 1.0, 0.0),
+    facing: ArrayLike = (0.0, 0.0, 1.0),
 ) -> list[Camera]:
     """``n`` cameras evenly spread over an ``arc_deg`` arc of ``radius`` around ``center``,
     on the ``facing`` side (the scene's front), ``height_offset`` above the centre along
@@ -66,7 +64,7 @@ def front_arc(
 
 
 def dome(
-    center: Sequence[float],
+    center: ArrayLike,
     radius: float,
     *,
     n: int = 31,
@@ -75,7 +73,7 @@ def dome(
     fov_x_deg: float = 60.0,
     min_elev_deg: float = 5.0,
     max_elev_deg: float = 65.0,
-    up: Sequence[float] = (0.0, 1.0, 0.0),
+    up: ArrayLike = (0.0, 1.0, 0.0),
 ) -> list[Camera]:
     """``n`` cameras spread evenly (a Fibonacci spiral, equal area per camera) over the
     zone of a sphere of ``radius`` between two elevations above ``center``, looking at it.
@@ -85,7 +83,8 @@ def dome(
     if not -90 < min_elev_deg < max_elev_deg < 90:
         raise ValueError("dome needs -90 < min_elev_deg < max_elev_deg < 90")
     c = np.asarray(center, np.float64)
-    u, f, s = _basis(up, (0.0, 0.0, 1.0) if abs(up[2]) < 0.9 else (1.0, 0.0, 0.0))
+    up_z = float(np.asarray(up, np.float64)[2])
+    u, f, s = _basis(up, (0.0, 0.0, 1.0) if abs(up_z) < 0.9 else (1.0, 0.0, 0.0))
     z0, z1 = math.sin(math.radians(min_elev_deg)), math.sin(math.radians(max_elev_deg))
     golden = math.pi * (3 - math.sqrt(5))
     cams = []

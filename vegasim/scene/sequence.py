@@ -222,6 +222,7 @@ class PlySequence(SceneSource):
                     f"have {self._n}",
                     where=where,
                 )
+            assert self._fixed_ids is not None, "one labelling for every frame"
             ids = self._fixed_ids
         return self._order(pf.gaussians, ids)
 

@@ -26,7 +26,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
@@ -177,7 +177,7 @@ def load_profile(name_or_path: str | Path) -> DeviceProfile:
     return parse_profile(data, str(p))
 
 
-def parse_profile(data: dict, where: str) -> DeviceProfile:
+def parse_profile(data: dict[str, Any], where: str) -> DeviceProfile:
     """Validate raw profile data (as read from TOML); errors name ``where`` and the key."""
     try:
         raw = _RawProfile.model_validate(data)

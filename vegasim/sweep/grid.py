@@ -135,7 +135,9 @@ class Grid:
 def split_values(text: str) -> list[str]:
     """``vega,random`` -> ``["vega", "random"]``; commas inside ``[]``, ``{}`` or quotes do
     not split (``player.policy_params={a = 1, b = 2},{}``)."""
-    out, depth, quote, cur = [], 0, "", []
+    out: list[str] = []
+    cur: list[str] = []
+    depth, quote = 0, ""
     for ch in text:
         if quote:
             quote = "" if ch == quote else quote

@@ -394,7 +394,7 @@ def bouncing(
         s = half * math.sin(2 * math.pi * t / travel_s)  # signed distance from the middle
         u = (t / bounce_s) % 1.0
         y = radius + height * 4 * u * (1 - u)
-        return axis_angle(roll_axis, s / radius), (a + b) / 2 + axis_dir * s + [0, y, 0]
+        return axis_angle(roll_axis, float(s / radius)), (a + b) / 2 + axis_dir * s + [0, y, 0]
 
     return Rigid(fn)
 

@@ -131,7 +131,7 @@ def build_object(
         sh = object_sh(albedo, normals, part.material, lighting, rng)
         op = part.material.opacity * rng.uniform(0.95, 1.0, s.n)
         chunks.append((part.bone, means, quats, scales, op, sh))
-    n_bones = 1 if static else spec.motion.n_bones
+    n_bones = 1 if spec.motion is None else spec.motion.n_bones
     chunks.sort(key=lambda c: c[0])  # stable: parts keep their order within a bone
     slices, start = [], 0
     for b in range(n_bones):

@@ -22,6 +22,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ...errors import UserError
+from ..base import Role
 from ..rigs import dome as dome_rig
 from ..rigs import front_arc
 from . import actors as A
@@ -48,7 +49,7 @@ def _normalise(specs: list[ObjectSpec], total: int) -> list[ObjectSpec]:
 
 def _s(
     name: str,
-    role: str,
+    role: Role,
     parts: list[Part],
     n: int,
     pos=(0.0, 0.0, 0.0),
@@ -61,7 +62,7 @@ def _s(
         tuple(parts),
         int(n),
         motion,
-        tuple(float(v) for v in pos),
+        (float(pos[0]), float(pos[1]), float(pos[2])),
         rot_y(math.radians(yaw_deg)),
     )
 

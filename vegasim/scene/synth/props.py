@@ -177,7 +177,7 @@ def cabinet(
 
 def _base_rgb(m: Material) -> tuple[float, float, float]:
     rgb = m.albedo(np.zeros((1, 3)), np.zeros((1, 2)), 0)[0]
-    return tuple(float(c) for c in rgb)
+    return float(rgb[0]), float(rgb[1]), float(rgb[2])
 
 
 def fridge(w: float = 0.8, h: float = 1.85, d: float = 0.7) -> list[Part]:

@@ -20,7 +20,7 @@ import numpy as np
 from ...camera import Camera
 from ...gaussians import Gaussians
 from ..base import ObjectInfo, SceneSource
-from .objects import CanonObject, ObjectSpec, build_object
+from .objects import CanonObject, Motion, ObjectSpec, build_object
 from .shading import Lighting
 from .xform import quat_mul_left, rotmats_to_quats
 
@@ -38,6 +38,13 @@ class _Dyn:
     start: int
     canon: CanonObject
     spec: ObjectSpec
+
+    @property
+    def motion(self) -> Motion:
+        """The object's motion (a _Dyn is only made for an object that has one)."""
+        m = self.spec.motion
+        assert m is not None, "a _Dyn is made only for a moving object"
+        return m
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -96,8 +103,8 @@ class SynthScene(SceneSource):
         self._ids = _readonly(
             np.repeat(np.arange(len(canons), dtype=np.int32), [c.n for c in canons])
         )
-        self._deforms = any(d.spec.motion.deforms for d in self._dyn)
-        self._recolours = any(d.spec.motion.recolours for d in self._dyn)
+        self._deforms = any(d.motion.deforms for d in self._dyn)
+        self._recolours = any(d.motion.recolours for d in self._dyn)
         self._last: tuple[int, Gaussians] | None = None
         self.build_s = time.perf_counter() - t0
         log.info(
@@ -137,7 +144,7 @@ class SynthScene(SceneSource):
 
     def _pose(self, d: _Dyn, t: float, means, quats, scales, sh) -> None:
         """Write object ``d`` at time ``t`` into the frame arrays (in place)."""
-        m = d.spec.motion
+        m = d.motion
         c = d.canon
         lm = c.means
         if m.deforms:
@@ -181,9 +188,9 @@ class SynthScene(SceneSource):
         return lo.copy(), hi.copy()
 
     def _dyn_corners(self, d: _Dyn, times: np.ndarray) -> np.ndarray:
-        c, m = d.canon, d.spec.motion
+        c, m = d.canon, d.motion
         out = []
-        boxes = []
+        boxes: list[np.ndarray | None] = []
         for a, z in c.bone_slices:
             if z == a:
                 boxes.append(None)

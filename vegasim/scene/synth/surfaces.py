@@ -23,6 +23,7 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .xform import rotmats_to_quats
 
@@ -48,7 +49,9 @@ class Surfels:
     def n(self) -> int:
         return int(self.points.shape[0])
 
-    def transformed(self, rot: np.ndarray, trans: np.ndarray, scale=None) -> Surfels:
+    def transformed(
+        self, rot: ArrayLike, trans: ArrayLike, scale: ArrayLike | None = None
+    ) -> Surfels:
         """Apply ``p -> rot @ (scale * p) + trans`` (``scale`` [3] diagonal, optional);
         normals follow the inverse transpose, spacings stretch with the tangents."""
         p, nrm, tan, sp = self.points, self.normals, self.tangents, self.spacing
@@ -82,7 +85,10 @@ class Surfels:
 class Shape(ABC):
     """A surface that can be sampled with about ``n`` points."""
 
-    area: float  # m² (for a Blob: the equivalent area that sets its share of points)
+    @property
+    @abstractmethod
+    def area(self) -> float:
+        """m² (for a Blob: the equivalent area that sets its share of points)."""
 
     @abstractmethod
     def sample(self, n: int, rng: np.random.Generator) -> Surfels:
