@@ -17,11 +17,10 @@ from vegasim.codec import container as C
 from vegasim.codec.decode import ColourDecoder, tiny_applies
 from vegasim.codec.encoder import build_rig, encode_scenario
 from vegasim.codec.framecoder import KEY_TOLERANCE_DB, key_report
-from vegasim.codec.stream import FrameDecoder
+from vegasim.codec.stream import FrameDecoder, unit_dirs
 from vegasim.render.common import eval_sh
 from vegasim.scenario import load_scenario
 from vegasim.scene import build_scene
-from vegasim.tasks.colour import view_dirs
 
 # Reduced quickstart (person, ball and flame move; the flame recolours; table, plant and room
 # are static): two GOVs of three frames, a codec small enough to encode in seconds.
@@ -62,7 +61,7 @@ def small():
 
 def _sh_colours(sh: np.ndarray, means: np.ndarray, cam) -> np.ndarray:
     """Ground truth: the uncompressed SH colours along the camera's view directions."""
-    return np.clip(np.maximum(eval_sh(sh, view_dirs(means, cam)) + 0.5, 0.0), 0.0, 1.0)
+    return np.clip(np.maximum(eval_sh(sh, unit_dirs(means, cam.position)) + 0.5, 0.0), 0.0, 1.0)
 
 
 def _mse(a: np.ndarray, b: np.ndarray) -> float:
@@ -145,7 +144,7 @@ def test_the_tiny_table_applied_everywhere_would_break_it(small):
             res, truth = gov.residual_colour(f), scene.frame(f)
             for o in (o for o in m.object_ids if o not in ge.dynamic_objects):
                 kp = gov.key_positions(o)
-                d = view_dirs(kp, cam)
+                d = unit_dirs(kp, cam.position)
                 gt = _sh_colours(truth.sh[span[o]], truth.means[span[o]], cam)
                 worse += _mse(dec.colours(kp, d, res), gt) > _mse(dec.colours(kp, d, None), gt)
     assert worse > 0

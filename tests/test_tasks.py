@@ -12,9 +12,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from vegasim.camera import Camera
+from vegasim.codec.stream import unit_dirs
 from vegasim.gaussians import Gaussians, rgb_to_sh_dc
 from vegasim.soc.latency import n_log2_n
-from vegasim.tasks.colour import sh_colours, view_dirs
+from vegasim.tasks.colour import sh_colours
 from vegasim.tasks.cull import cull_features, visible_boxes
 from vegasim.tasks.priority import DELTA, box_distance, priority, proximity
 from vegasim.tasks.raster import estimate_tile_pairs, merge_order, raster_features, screen_fraction
@@ -132,7 +133,7 @@ def test_tile_pair_estimate_is_near_the_renderers_count():
 
 def test_view_dirs_and_sh_colours():
     means = np.array([[0, 0, 2.0], [3, 0, 4.0]])
-    d = view_dirs(means, CAM)
+    d = unit_dirs(means, CAM.position)
     np.testing.assert_allclose(d, [[0, 0, 1], [0.6, 0, 0.8]], atol=1e-7)
     sh = np.zeros((2, 1, 3), np.float32)
     sh[:, 0] = rgb_to_sh_dc(np.array([[0.2, 0.4, 0.6], [1.0, 0.0, 0.5]]))
@@ -209,7 +210,7 @@ def test_embedding_cache_matches_the_codec_decoder():
     assert 3 in cache.big
     means = pos + 0.1
     np.testing.assert_allclose(
-        dec.mlp(cache.embed(3, pos, tiny), view_dirs(means, CAM)),
+        dec.mlp(cache.embed(3, pos, tiny), unit_dirs(means, CAM.position)),
         decode_colours(dec, pos, tiny, means, CAM),
         atol=1e-5,
     )

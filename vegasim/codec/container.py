@@ -548,7 +548,9 @@ class GovData:
         ablation's +big stores one per frame), else the key frame's."""
         from .colour import KeyColour
 
-        d = self.colour_tensors(frame, "key") or self.colour_tensors(self.key_frame, "key")
+        self._check(frame)
+        src = self.manifest.key_colour_frame(frame)
+        d = None if src is None else self.colour_tensors(src, "key")
         if d is None:
             raise KeyError(f"GOV {self.index} holds no key colour (colour = {self.colour!r})")
         return KeyColour.from_tensors(self.spec, d)

@@ -167,6 +167,19 @@ class Manifest:
     def n_gaussians(self) -> int:
         return sum(o.n_gaussians for o in self.objects)
 
+    def key_colour_frame(self, frame: int) -> int | None:
+        """The frame whose key colour (big hash + MLP) ``frame`` decodes with: its own where
+        it stores one (the ablation's +big stores one per frame), else its GOV's key frame's;
+        None where neither stores one (``sh`` streams). This is the rule's one owner: the
+        stream reader (:meth:`~vegasim.codec.container.GovData.big_colour`), the encoder's
+        quality check (:class:`~vegasim.codec.stream.FrameDecoder`) and the player's layout
+        (``StreamLayout.colour_key``) all ask it."""
+        for f in (frame, self.govs[self.frames[frame].gov].key_frame):
+            parts = self.frames[f].parts
+            if parts.get("big_hash", 0) > 0 or parts.get("mlp", 0) > 0:
+                return f
+        return None
+
 
 def build_manifest(
     *,

@@ -29,7 +29,15 @@ COLOUR_SHARE_3DGS = 48 / 59  # SH floats of the 59
 
 
 def unit_dirs(means: np.ndarray, origin: np.ndarray) -> np.ndarray:
-    """Unit view directions [N, 3] from a camera centre to each mean (as SH is evaluated)."""
+    """Unit view directions [N, 3] float32 from a camera centre ``origin`` [3] to each mean
+    [N, 3]: what the MLP (and explicit SH) is evaluated along. The one owner of this rule for
+    the encoder's quality check and the player alike (:mod:`vegasim.tasks.colour`).
+
+    Computed in float32, as the phone's GPU or NPU would from the stream's float32 means:
+    the result is float32 either way (the MLP's input), and a float64 pass would add an
+    [N, 3] float64 temporary (24 bytes a Gaussian) for a difference of an ulp or two
+    (about 1e-7), far below the int8 MLP's steps and the tests' colour tolerances (1e-6).
+    """
     d = np.asarray(means, np.float32) - np.asarray(origin, np.float32)
     n = np.linalg.norm(d, axis=1, keepdims=True)
     return d / np.where(n > 0, n, 1.0)
@@ -64,8 +72,8 @@ class FrameDecoder:
             o: slice(int(b - len(gov.key_positions(o))), int(b)) for o, b in zip(self.ids, ends)
         }
         self._mlp = mlp
-        self._decoders: dict[int, Any] = {}
-        self._emb_key: dict[int, np.ndarray] = {}
+        self._decoders: dict[int | None, Any] = {}
+        self._emb_key: dict[int | None, np.ndarray] = {}
 
     def geometry(self, frame: int) -> Gaussians:
         """Every object's Gaussians at ``frame`` (manifest order), with explicit SH for
@@ -91,7 +99,7 @@ class FrameDecoder:
     def _decoder(self, frame: int) -> Any:
         from .decode import ColourDecoder
 
-        big_frame = frame if self.gov.colour_tensors(frame, "key") else self.gov.key_frame
+        big_frame = self.gov.manifest.key_colour_frame(frame)
         dec = self._decoders.get(big_frame)
         if dec is None:
             self._decoders = {
@@ -105,7 +113,7 @@ class FrameDecoder:
         from .decode import tiny_applies
 
         dec = self._decoder(frame)
-        big_frame = frame if self.gov.colour_tensors(frame, "key") else self.gov.key_frame
+        big_frame = self.gov.manifest.key_colour_frame(frame)
         if big_frame not in self._emb_key:
             self._emb_key = {big_frame: dec.embed(self.key_pos)}
         emb = self._emb_key[big_frame]
@@ -142,8 +150,12 @@ class FrameDecoder:
 
 
 @dataclass(frozen=True)
-class Quality:
-    """Encoder-only quality per frame (mean over the cameras)."""
+class EncoderQuality:
+    """Encoder-only quality of a whole stream: PSNR and SSIM per frame, each the mean over the
+    quality cameras (the manifest's summary). Not the player's per-shown-frame record,
+    :class:`vegasim.playback.records.Quality`, the one ``Quality``: that one scores one image
+    with the fused metric pass and per-object errors; this one a series for ``vegasim encode``.
+    """
 
     psnr_db: tuple[float, ...]
     ssim: tuple[float, ...]
@@ -167,7 +179,7 @@ def evaluate_quality(
     background: Sequence[float] = (0.0, 0.0, 0.0),
     frames: Iterable[int] | None = None,
     progress: Callable[[int], None] | None = None,
-) -> Quality:
+) -> EncoderQuality:
     """PSNR and SSIM per frame of the stream against the uncompressed frames
     (``frame_source(i)``) rendered from the same ``cameras``; one GOV in memory at a time."""
     from ..render import render
@@ -191,7 +203,7 @@ def evaluate_quality(
         ss.append(float(np.mean(fs)))
         if progress is not None:
             progress(1)
-    return Quality(tuple(ps), tuple(ss), len(cameras))
+    return EncoderQuality(tuple(ps), tuple(ss), len(cameras))
 
 
 def summarise(m: Manifest) -> dict[str, Any]:

@@ -91,9 +91,6 @@ def layout_from_reader(reader: Any, name: str = "") -> StreamLayout:
     colour_key = np.full(f, -1, np.int64)
     key_bytes = np.zeros(f, np.int64)
 
-    def key_size(fr: Any) -> int:
-        return int(fr.parts.get("big_hash", 0)) + int(fr.parts.get("mlp", 0))
-
     gov_start, chunk_bytes, dyn = [], [], np.zeros((len(m.govs), k))
     for gi, g in enumerate(m.govs):
         frames = g.frames
@@ -106,17 +103,15 @@ def layout_from_reader(reader: Any, name: str = "") -> StreamLayout:
         chunk_bytes.append(g.nbytes)
         if g.dynamicity is not None:
             dyn[gi] = np.asarray(g.dynamicity, np.float64)
-        key_fr = m.frames[g.key_frame]
         for v in frames:
             fr = m.frames[v]
             for o in fr.stored_objects:
                 stored[v, pos[int(o)]] = True
-            if m.colour == "hash":
-                own = key_size(fr)
-                src = fr if own > 0 else key_fr
-                if key_size(src) > 0:
-                    colour_key[v] = src.index
-                    key_bytes[v] = key_size(src)
+            src = m.key_colour_frame(v) if m.colour == "hash" else None
+            if src is not None:  # the frame's key colour, and its size for a gov_switch
+                parts = m.frames[src].parts
+                colour_key[v] = src
+                key_bytes[v] = int(parts.get("big_hash", 0)) + int(parts.get("mlp", 0))
         stored[g.key_frame] = True
     return StreamLayout(
         name=name or m.codec,

@@ -32,9 +32,10 @@ from typing import Any
 import numpy as np
 
 from ..camera import Camera
+from ..codec.stream import unit_dirs
 from ..gaussians import Gaussians
 from ..render.metrics import Reference, reference, score
-from ..tasks.colour import EmbeddingCache, sh_colours, view_dirs
+from ..tasks.colour import EmbeddingCache, sh_colours
 from ..tasks.raster import merge_order
 from ..tasks.sort import depth_sort
 from .layout import StreamLayout
@@ -138,7 +139,7 @@ class FrameQuality:
             return sh_colours(gov.sh(v, obj), means, cam)
         cache = self._decoder(gov, v)
         emb = cache.embed(obj, gov.key_positions(obj), self._residual(gov, v, obj))
-        return cache.decoder.mlp(emb, view_dirs(means, cam))
+        return cache.decoder.mlp(emb, unit_dirs(means, cam.position))
 
     def _residual(self, gov: Any, v: int, obj: int) -> Any:
         """Frame ``v``'s tiny hash where it applies to ``obj``, parsed once per frame; None at

@@ -18,13 +18,7 @@ from typing import Any
 import numpy as np
 
 from ..camera import Camera
-
-
-def view_dirs(means: np.ndarray, camera: Camera) -> np.ndarray:
-    """Unit directions [N, 3] float32 from the camera centre to each mean [N, 3]."""
-    d = np.asarray(means, np.float64) - camera.position
-    n = np.linalg.norm(d, axis=1, keepdims=True)
-    return (d / np.where(n > 0, n, 1.0)).astype(np.float32)
+from ..codec.stream import unit_dirs
 
 
 def decode_colours(
@@ -33,7 +27,7 @@ def decode_colours(
     """RGB [N, 3] float32 of one object: hash at ``key_positions`` [N, 3] (+ ``residual``'s
     tiny table), MLP along the view directions to the current ``means`` [N, 3]."""
     emb = decoder.embed(key_positions, residual)
-    return decoder.mlp(emb, view_dirs(means, camera))
+    return decoder.mlp(emb, unit_dirs(means, camera.position))
 
 
 class EmbeddingCache:
@@ -99,5 +93,5 @@ def sh_colours(sh: np.ndarray, means: np.ndarray, camera: Camera) -> np.ndarray:
     the 3DGS rasterizer colours a Gaussian: ``max(SH·basis + 0.5, 0)``."""
     from ..render.common import eval_sh
 
-    rgb = eval_sh(np.asarray(sh, np.float32), view_dirs(means, camera)) + 0.5
+    rgb = eval_sh(np.asarray(sh, np.float32), unit_dirs(means, camera.position)) + 0.5
     return np.maximum(rgb, 0.0).astype(np.float32)

@@ -63,10 +63,10 @@ def measure_host(
     from ..camera import Camera
     from ..codec.colour import ColourSpec, ResidualColour
     from ..codec.decode import ColourDecoder
+    from ..codec.stream import unit_dirs
     from ..gaussians import Gaussians
     from ..render import render
     from ..scenario import EncoderConfig
-    from .colour import view_dirs
     from .cull import visible_boxes
     from .sort import depth_sort, sort_features
 
@@ -90,7 +90,7 @@ def measure_host(
         say(f"hash/mlp/sort/reconstruct at {n} Gaussians")
         pos = rng.uniform(-0.9, 0.9, (n, 3)).astype(np.float32)
         emb = fp32.embed(pos, tiny)
-        dirs = view_dirs(pos, cam)
+        dirs = unit_dirs(pos, cam.position)
         add("hash", ("cpu", "gpu"), _median_ms(lambda: fp32.embed(pos, tiny), repeats), gaussians=n)
         add("mlp", ("cpu", "gpu"), _median_ms(lambda: fp32.mlp(emb, dirs), repeats), gaussians=n)
         add("mlp", ("npu",), _median_ms(lambda: int8.mlp(emb, dirs), repeats), gaussians=n)
