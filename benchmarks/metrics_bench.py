@@ -10,7 +10,7 @@ Usage::
     NUMBA_CPU_NAME=haswell NUMBA_CACHE_DIR=$(mktemp -d) python benchmarks/metrics_bench.py
 
 The images are renders, not noise: the ground truth is a 250K-Gaussian
-:func:`vegasim.render.scenes.surface_scene` frame (quantised to uint16 as the ground-truth
+:func:`vegasim.testing.scenes.surface_scene` frame (quantised to uint16 as the ground-truth
 cache stores it), the scored image the same scene with every third Gaussian dropped. The
 render timed is the ground truth's own. Also timed: computing the ground truth's terms
 (:func:`vegasim.render.metrics.reference`, into the last one's arrays as the player does,
@@ -63,7 +63,7 @@ def _timed(res: dict, key: str, fn, repeats: int) -> None:
 def _images(w: int, h: int, sigma: float):
     from vegasim.camera import Camera
     from vegasim.render import render
-    from vegasim.render.scenes import surface_scene
+    from vegasim.testing.scenes import surface_scene
 
     cam = Camera.look_at((0, 0, 0), (0, 0, 1), width=w, height=h, fov_x_deg=60, up=(0, -1, 0))
     g = surface_scene(GAUSSIANS, cam, seed=1, sigma_px=sigma)

@@ -8,7 +8,7 @@ Usage::
 
 The baseline is the anchor rasterizer kept beside the repository (``shared/anchors/
 raster_baseline.py`` next to the checkout); without it the script says so and exits. Both
-renderers see the same scene (:func:`vegasim.render.scenes.surface_scene`, written as a 3DGS
+renderers see the same scene (:func:`vegasim.testing.scenes.surface_scene`, written as a 3DGS
 PLY for the baseline, whose PLY load is done once, outside the timings) and the same camera,
 and both are compiled in this process for the same numba target (the host's, or
 ``NUMBA_CPU_NAME``; give that target its own ``NUMBA_CACHE_DIR``). The two are timed
@@ -103,8 +103,8 @@ def run_case(base, name: str, repeats: int, tmp: Path) -> dict:
     import numpy as np
 
     from vegasim.render import render
-    from vegasim.render.scenes import surface_scene
     from vegasim.scene.ply import read_ply, write_ply
+    from vegasim.testing.scenes import surface_scene
 
     n, w, h, sigma = CASES[name]
     cam = _camera(w, h)

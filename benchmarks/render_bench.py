@@ -6,7 +6,7 @@ Usage::
     python benchmarks/render_bench.py --quick    # fewer repeats
     python benchmarks/render_bench.py --only fast-250k
 
-Scenes come from :func:`vegasim.render.scenes.surface_scene`: flat Gaussians on a bumpy
+Scenes come from :func:`vegasim.testing.scenes.surface_scene`: flat Gaussians on a bumpy
 wall, a floor and six spheres filling the view, log-normal on-screen sizes (median sigma
 given per case), 60% nearly opaque, 15% outside the view (behind the camera or beside the
 frustum), SH degree 3. Each case runs in its own subprocess so that its peak RSS is its own
@@ -43,7 +43,7 @@ def _camera(w: int, h: int):
 
 
 def _scene(n: int, w: int, h: int, sigma: float):
-    from vegasim.render.scenes import surface_scene
+    from vegasim.testing.scenes import surface_scene
 
     return surface_scene(n, _camera(w, h), seed=1, sigma_px=sigma)
 

@@ -35,7 +35,7 @@ SCENE = """
 import numpy as np
 from vegasim.camera import Camera
 from vegasim.gaussians import Gaussians
-from vegasim.render.scenes import surface_scene
+from vegasim.testing.scenes import surface_scene
 cam = Camera.look_at((0, 0, 0), (0, 0, 1), width={w}, height={h}, fov_x_deg=60, up=(0, -1, 0))
 g = surface_scene({n}, cam, seed=1)
 """

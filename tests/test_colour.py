@@ -16,12 +16,12 @@ from vegasim.codec.colour import (
     train_key,
     train_residual,
 )
-from vegasim.codec.colour_testdata import textured_sphere
 from vegasim.codec.colour_train import DirSampler
 from vegasim.codec.hashgrid import GridSpec
 from vegasim.codec.mlp import MLPSpec
 from vegasim.errors import UserError
 from vegasim.scenario import EncoderConfig
+from vegasim.testing.colour import textured_sphere
 
 GRID = dict(levels=8, base_resolution=4, finest_resolution=128)
 SPEC = ColourSpec(

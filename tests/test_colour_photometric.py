@@ -9,10 +9,10 @@ import pytest
 from vegasim.camera import Camera
 from vegasim.codec.colour import ColourSpec, padded_aabb, train_key
 from vegasim.codec.colour_photometric import finetune_key
-from vegasim.codec.colour_testdata import textured_sphere
 from vegasim.codec.hashgrid import GridSpec
 from vegasim.codec.mlp import MLPSpec
 from vegasim.gaussians import Gaussians
+from vegasim.testing.colour import textured_sphere
 
 GRID = dict(levels=8, base_resolution=4, finest_resolution=128)
 SPEC = ColourSpec(

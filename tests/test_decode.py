@@ -9,10 +9,10 @@ import torch
 from vegasim.codec import colour_kernels as ck
 from vegasim.codec import hashgrid, onnx_mlp
 from vegasim.codec.colour import ColourSpec, padded_aabb, predict, train_key, train_residual
-from vegasim.codec.colour_testdata import textured_sphere
 from vegasim.codec.decode import ColourDecoder
 from vegasim.codec.hashgrid import GridSpec
 from vegasim.codec.mlp import MLPSpec
+from vegasim.testing.colour import textured_sphere
 
 GRID = dict(levels=6, base_resolution=4, finest_resolution=96)
 SPEC = ColourSpec(

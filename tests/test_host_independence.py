@@ -44,7 +44,7 @@ from vegasim.codec.hashgrid import GridSpec
 from vegasim.codec.mlp import MLPSpec
 from vegasim.render import render
 from vegasim.render.metrics import delta_e2000, psnr, ssim
-from vegasim.render.scenes import edge_case_scene
+from vegasim.testing.scenes import edge_case_scene
 
 out = {}
 cam = Camera.look_at((0.3, 0.1, -1.0), (0.0, 0.0, 3.0), width=96, height=64, fov_x_deg=70)

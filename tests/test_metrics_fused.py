@@ -51,7 +51,7 @@ def _rendered(w=96, h=64):
     Gaussians dropped (float32, as the player's images are)."""
     from vegasim.camera import Camera
     from vegasim.render import render
-    from vegasim.render.scenes import surface_scene
+    from vegasim.testing.scenes import surface_scene
 
     cam = Camera.look_at((0, 0, 0), (0, 0, 1), width=w, height=h, fov_x_deg=60, up=(0, -1, 0))
     g = surface_scene(4000, cam, seed=3, sigma_px=1.5)

@@ -8,7 +8,7 @@ from test_render_fast import assert_matches
 
 from vegasim.camera import Camera
 from vegasim.render import RenderOutput, render
-from vegasim.render.scenes import edge_case_scene
+from vegasim.testing.scenes import edge_case_scene
 
 
 def _cam(w=40, h=30) -> Camera:

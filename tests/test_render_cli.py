@@ -8,8 +8,8 @@ from PIL import Image
 from vegasim.camera import Camera, write_cameras_json
 from vegasim.cli.main import main
 from vegasim.render import render
-from vegasim.render.scenes import surface_scene
 from vegasim.scene.ply import read_ply, write_ply
+from vegasim.testing.scenes import surface_scene
 
 
 def _files(tmp_path):

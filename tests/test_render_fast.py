@@ -13,7 +13,7 @@ from vegasim.gaussians import Gaussians
 from vegasim.render import render
 from vegasim.render.metrics import psnr
 from vegasim.render.oracle import render_oracle
-from vegasim.render.scenes import edge_case_scene, surface_scene
+from vegasim.testing.scenes import edge_case_scene, surface_scene
 
 REAL = (
     Path(__file__).resolve().parents[1]

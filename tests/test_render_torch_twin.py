@@ -9,8 +9,8 @@ from test_render_fast import assert_matches
 
 from vegasim.camera import Camera
 from vegasim.render.oracle import render_oracle
-from vegasim.render.scenes import edge_case_scene, surface_scene
 from vegasim.render.torch_twin import rasterize_torch, render_torch, render_torch_output
+from vegasim.testing.scenes import edge_case_scene, surface_scene
 
 
 def _cam(w: int, h: int) -> Camera:
