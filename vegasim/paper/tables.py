@@ -213,15 +213,13 @@ def fig11(ablation: Mapping[str, Any], reduced: bool) -> list[dict[str, Any]]:
             if rung == "base":
                 continue
             prev = RUNGS[RUNGS.index(rung) - 1]
-            ch = (
-                [100.0 * (size[rung] / size[prev] - 1.0)]
-                if size[rung] is not None and size[prev]
-                else []
-            )
+            now, before = size[rung], size[prev]
+            ch = [100.0 * (now / before - 1.0)] if now is not None and before else []
             out.append(
                 value_row(keys, "size_change_pct", ch, paper[rung]["size_change_pct"], reduced)
             )
-            gain = [psnr[rung] - psnr["base"]] if None not in (psnr[rung], psnr["base"]) else []
+            q, q0 = psnr[rung], psnr["base"]
+            gain = [q - q0] if q is not None and q0 is not None else []
             out.append(
                 value_row(keys, "psnr_vs_base_db", gain, paper[rung]["psnr_vs_base_db"], reduced)
             )
