@@ -58,6 +58,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
 
 
+def _command(args: argparse.Namespace) -> str:
+    """The command as the page records it (from the parsed options, not sys.argv)."""
+    words = ["vegasim", "paper"] + (["--quick"] if args.quick else [])
+    if args.scenes != "kitchen,court":
+        words += ["--scenes", args.scenes]
+    for s in args.overrides:
+        words += ["--set", s]
+    for flag, v in (("--scheduler", args.scheduler), ("--workers", args.workers)):
+        if v is not None:
+            words += [flag, str(v)]
+    words += ["--in-process"] if args.in_process else []
+    return shlex.join(words + ["--out", str(args.out)])
+
+
 def run(args: argparse.Namespace) -> int:
     from ..paper import FULL, QUICK, run_paper
     from ..scenario import parse_override
@@ -92,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
         progress=not args.no_progress and sys.stderr.isatty(),
         on_start=started,
         on_sweep=swept,
-        command="vegasim " + shlex.join(sys.argv[2:] if len(sys.argv) > 2 else ["paper"]),
+        command=_command(args),
     )
     w(
         f"{res.runs} run(s), {res.reused} reused, {res.failed} failed; wall {res.wall_s:.0f} s, "
