@@ -217,6 +217,6 @@ def test_quick_runs_end_to_end(cli, tmp_path):
     assert "reduces:" in out and all(r[:20] in out for r in QUICK.reduced)
     for name in ("table1", "table2", "fig11", "fig12", "fig17"):
         assert (tmp_path / f"{name}.csv").is_file()
-    assert (tmp_path / "paper.md").is_file() and len(
-        list((tmp_path / "figures").glob("*.png"))
-    ) == 3
+    md = (tmp_path / "paper.md").read_text()
+    assert f"command: `vegasim paper --quick --out {tmp_path}`" in md
+    assert len(list((tmp_path / "figures").glob("*.png"))) == 3
