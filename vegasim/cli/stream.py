@@ -28,7 +28,7 @@ def run(args: argparse.Namespace) -> int:
     import math
 
     from ..codec.container import StreamReader, first_problem
-    from ..codec.manifest import QUALITY_KEYS
+    from ..codec.manifest_parse import QUALITY_KEYS
     from ..codec.stream import summarise
 
     r = StreamReader(args.stream)  # a bad manifest is one UserError line (exit 2)

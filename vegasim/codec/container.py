@@ -67,14 +67,12 @@ from .manifest import (  # noqa: F401  (re-exported: the container is the format
     ObjectEntry,
     build_manifest,
     colour_prefix,
-    colour_spec_from,
     dump_manifest,
-    format_version,
     geom_key,
-    parse_manifest,
     part_of,
     sh_key,
 )
+from .manifest_parse import colour_spec_from, format_version, parse_manifest  # noqa: F401
 from .quantize import INT16_LEVELS, SCALE_FLOOR, decode_attr, encode_attr  # noqa: F401
 
 __all__ = [

@@ -11,7 +11,7 @@ stream, the key or the chunk and what is wrong:
    ``sha256sum`` format, so ``sha256sum -c manifest.sha256`` checks it too). The digest
    catches damage and hand edits, not forgery: whoever can rewrite the manifest can rewrite
    its digest, which is why everything below is checked as well;
-3. every value of the manifest (:func:`vegasim.codec.manifest.parse_manifest`);
+3. every value of the manifest (:func:`vegasim.codec.manifest_parse.parse_manifest`);
 4. per chunk, when it is read: a plain file name inside the stream folder (no symlink out of
    it), a regular file of exactly ``nbytes`` bytes (so a huge or endless file is never read),
    the manifest's sha256, then its safetensors header: every tensor name one of the stream's,

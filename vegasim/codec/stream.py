@@ -211,7 +211,7 @@ def summarise(m: Manifest) -> dict[str, Any]:
     over key and residual frames, chunk headers included in the mean), the compression rate
     against per-frame 3DGS (59 float32 per Gaussian, the paper's count), sizes by part, GOV
     structure and the dynamic share of objects. A manifest's summary must agree with these
-    (:func:`vegasim.codec.manifest.parse_manifest` checks it)."""
+    (:func:`vegasim.codec.manifest_parse.parse_manifest` checks it)."""
     n = m.n_frames
     total = sum(g.nbytes for g in m.govs)
     payload = sum(f.nbytes for f in m.frames)
