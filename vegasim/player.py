@@ -163,6 +163,7 @@ def play(
                 "a rendering run compares each frame with the scene's",
                 where=str(getattr(stream, "path", "stream")),
             )
+        from .playback.display import DisplayQuality
         from .playback.groundtruth import GroundTruth
         from .playback.quality import FrameQuality
 
@@ -181,6 +182,17 @@ def play(
             fresh_every=sc.output.fresh_every,
             frames_dir=frames_dir,
             save_at=None if save_frames is True else list(save_frames or ()),
+            display=DisplayQuality(
+                scene,
+                cameras,
+                fps=layout.fps,
+                n_frames=layout.n_frames,
+                total_frames=layout.n_frames * settings.loops,
+                hz=sc.player.display_hz,
+                stride=sc.output.display_stride,
+                background=sc.render.background,
+                csv_path=run_dir.path("displays.csv"),
+            ),
         )
     env = Environment()
     device = build_device(
@@ -236,8 +248,12 @@ def play(
     wall1 = time.perf_counter()
     try:
         stats = engine.run()
+        if quality is not None:
+            quality.end_display(stats.end_ns, stats.stall_ns)
     finally:
         sink.close()
+        if quality is not None and quality.display is not None:
+            quality.display.close()
         if bar is not None:
             bar.close()
     wall2 = time.perf_counter()

@@ -345,6 +345,9 @@ class PlayerConfig(_Section):
     vsync_hz: Rate = 0.0
     """Show frames at the next display refresh of this rate (0: as soon as done; else at
     least 1 Hz)."""
+    display_hz: Annotated[float, Field(ge=1, le=L.MAX_FPS)] = 60.0
+    """The phone panel's refresh rate (not the video's): quality as displayed is scored at
+    its refreshes, each showing the last frame whose raster had finished (docs/outputs.md)."""
     policy_params: dict[str, Any] = Field(default_factory=dict)
     """Knobs passed to the policy (its dataclass fields)."""
     stream: str = "vega"
@@ -386,6 +389,9 @@ class OutputConfig(_Section):
     fresh_every: Count = 10
     """Every this many shown frames, also measure the all-computed image (every visible
     object decoded fresh): the encoder's own loss beside the scheduling loss (0: never)."""
+    display_stride: Annotated[int, Field(strict=True, gt=0, le=1_000_000)] = 1
+    """Score quality as displayed at every this many display refreshes (1: all of them;
+    docs/outputs.md measures what sampling costs and changes)."""
 
     @field_validator("dir")
     @classmethod

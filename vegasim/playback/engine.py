@@ -103,6 +103,13 @@ class QualityHooks(Protocol):
         """The frame's image measurements for a policy that declares ``needs_probe``, asked
         before it decides (:mod:`vegasim.playback.probe`); host time only."""
 
+    def displayed(
+        self, frame: int, start_ns: int, display_ns: int, t0_ns: int, stalled_ns: int
+    ) -> None:
+        """The frame just shown is on screen from ``display_ns`` (started at ``start_ns``,
+        after ``stalled_ns`` of stalls since playback start ``t0_ns``): score the display's
+        refreshes until then (:mod:`vegasim.playback.display`)."""
+
 
 class Sink(Protocol):
     def frame(self, rec: FrameRecord) -> None: ...
@@ -500,6 +507,9 @@ class Engine:
                 [o.id for o in plan.computed],
                 run.truth,
             )
+            st = self.stats
+            assert st.t0_ns is not None  # only shown frames get here
+            self.quality.displayed(k, timing.start_ns, timing.display_ns, st.t0_ns, st.stall_ns)
         if q is not None:
             self.reuse.learn(q.object_share, plan.decision)
         rec = frame_record(

@@ -5,6 +5,7 @@ Layout (docs/player.md lists every column)::
     <run>/summary.json   one JSON object (keys carry their units; ``wall`` keys are host time)
     <run>/frames.csv     one row per shown frame (:class:`~.records.FrameRecord`)
     <run>/objects.csv    one row per frame and object (:class:`~.records.ObjectRecord`)
+    <run>/displays.csv   one row per scored display refresh (:data:`DISPLAY_COLUMNS`)
     <run>/trace.json     Chrome Trace Event JSON for Perfetto (``output.trace``)
     <run>/scenario.json  the resolved scenario the run played
     <run>/frames/        rendered and ground-truth PNGs (``--save-frames``)
@@ -72,6 +73,50 @@ class CsvSink:
     def close(self) -> None:
         self._ff.close()
         self._of.close()
+
+
+DISPLAY_COLUMNS = (
+    "time_ns",
+    "media_ns",
+    "video_frame",
+    "shown_frame",
+    "age_ms",
+    "psnr_db",
+    "ssim",
+    "delta_e2000",
+)
+"""displays.csv: one row per scored refresh (:mod:`.display`): its simulated time, media time
+and the video frame playing then (absolute, over loops), the frame on screen (frames.csv's
+``frame``; empty before the first), its age and the scores against that refresh's truth."""
+
+
+class DisplayCsv:
+    """Streams displays.csv rows as the run goes (memory stays flat over long runs)."""
+
+    def __init__(self, path: Path) -> None:
+        self._f = open(path, "w", newline="", encoding="utf-8")
+        self._w = csv.writer(self._f, lineterminator="\n")
+        self._w.writerow(DISPLAY_COLUMNS)
+
+    def row(self, r: Any, psnr: float, ssim: float, delta_e: float) -> None:
+        """``r``: a :class:`~.display.Refresh`."""
+        age = r.age_ns
+        self._w.writerow(
+            [
+                r.time_ns,
+                r.media_ns,
+                r.video_frame,
+                _cell(r.shown),
+                _cell(None if age is None else age / 1e6),
+                _cell(float(psnr)),
+                _cell(float(ssim)),
+                _cell(float(delta_e)),
+            ]
+        )
+
+    def close(self) -> None:
+        if not self._f.closed:
+            self._f.close()
 
 
 def write_json(path: Path, data: Mapping[str, Any]) -> dict[str, Any]:

@@ -19,6 +19,11 @@ precomputed terms (:func:`vegasim.render.metrics.score`), and per object the MSE
 pixels it dominates in ground truth. Every ``fresh_every``-th frame the all-computed image
 (every visible object decoded fresh, exact order) is measured too: the encoder's own loss,
 so that the scheduling loss is the gap between the two.
+
+Per display refresh (:mod:`.display`, when the run has a :class:`~.display.DisplayQuality`):
+the shown frame's image, kept until the next frame is on screen, against the truth of the
+refresh's media time and pose (:meth:`FrameQuality.displayed`, then
+:meth:`FrameQuality.end_display` when playback ends).
 """
 
 from __future__ import annotations
@@ -74,6 +79,7 @@ class FrameQuality:
         frames_dir: Path | None = None,
         threads: int | None = None,
         save_at: Sequence[int] | None = None,
+        display: Any = None,
     ) -> None:
         self.reader, self.layout, self.gt = reader, layout, ground_truth
         self.mlp_kind, self.reuse, self.order = mlp, reuse, order
@@ -84,6 +90,8 @@ class FrameQuality:
         # policy skips video frames); None saves every shown frame.
         self._save_at = None if save_at is None else sorted(int(x) for x in save_at)
         self.threads = threads
+        self.display = display  # a DisplayQuality, or None: no display-time scores
+        self._image: np.ndarray | None = None  # the last shown frame's image
         self._govs: OrderedDict[int, Any] = OrderedDict()
         self._decoders: OrderedDict[tuple[int, int], Any] = OrderedDict()
         self.results: dict[int, _Result] = {}
@@ -208,6 +216,7 @@ class FrameQuality:
             )
             parts.append((obj, geom, r))
         image, tile_pairs = self._raster(parts, camera, exact=self.order == "exact")
+        self._image = image
         t1 = time.perf_counter()
         gt, omap = self.gt.get(truth_frame, camera)
         t2 = time.perf_counter()
@@ -249,6 +258,20 @@ class FrameQuality:
             delta_e2000_fresh=fresh[2],
             wall_render_ms=(t4 - t0) * 1e3,
         )
+
+    def displayed(
+        self, frame: int, start_ns: int, display_ns: int, t0_ns: int, stalled_ns: int
+    ) -> None:
+        """The frame just measured by :meth:`show` goes on screen at ``display_ns``: the
+        display scores the refreshes the previous frame held (nothing without a display)."""
+        if self.display is not None:
+            self.display.frame(frame, start_ns, display_ns, t0_ns, stalled_ns, self._image)
+
+    def end_display(self, end_ns: int, stalled_ns: int) -> None:
+        """Playback ended at ``end_ns`` after ``stalled_ns`` of stalls: the last frame's
+        refreshes."""
+        if self.display is not None:
+            self.display.end(end_ns, stalled_ns)
 
     def _truth_terms(self, gt: np.ndarray) -> Reference:
         """The ground truth's own terms of the fused metrics, computed once per ground-truth

@@ -16,6 +16,11 @@ Definitions (docs/player.md has the whole list):
 * ``psnr_mean`` (dB), ``ssim_mean``, ``delta_e2000_mean`` over shown frames; ``*_fresh_mean``
   over the frames where the all-computed image was measured (the encoder's own loss) and
   ``scheduling_loss_psnr_db`` the mean gap between the two on those frames;
+* ``psnr_display_mean``, ``ssim_display_mean``, ``delta_e2000_display_mean`` over the scored
+  display refreshes (``displays_scored`` of them, every ``display_stride``-th refresh of a
+  ``display_hz`` panel): the image on screen then against the truth of that instant's media
+  time and pose; ``display_age_mean_ms`` the mean of refresh time minus the shown frame's
+  start over the refreshes that showed a frame (:mod:`vegasim.playback.display`);
 * ``prio_sum_mean``: Eq. 8's objective per shown frame, the total priority of the objects
   the policy computed (what ``vega`` greedily and ``optimal`` exactly maximise);
 * ``concealed_govs`` (GOVs whose corrupt chunk was concealed, ``network.on_corrupt =
@@ -126,6 +131,7 @@ def summarize(
         "energy_per_frame_mj": sum(energy.values()) / n * 1e3 if n else None,
         **_quality_figures(stats),
     }
+    s.update(_display_figures(sc, quality))
     if quality is not None:
         s["objects_decoded"] = quality.decoded_objects
     s["wall"] = _wall_figures(wall, quality)
@@ -158,6 +164,21 @@ def _quality_figures(stats: RunStats) -> dict[str, Any]:
     }
 
 
+def _display_figures(sc: Any, quality: Any) -> dict[str, Any]:
+    """Quality as displayed (None on a timeline-only run, which scores no refresh)."""
+    d = getattr(quality, "display", None)
+    if d is not None:
+        return dict(d.figures())
+    keys = ("psnr_display_mean", "ssim_display_mean", "delta_e2000_display_mean")
+    return {
+        "display_hz": sc.player.display_hz,
+        "display_stride": sc.output.display_stride,
+        "displays_scored": 0,
+        **{k: None for k in keys},
+        "display_age_mean_ms": None,
+    }
+
+
 def _wall_figures(wall: dict[str, float], quality: Any) -> dict[str, Any]:
     """Host timings and cache counts (the only figures that differ between reruns)."""
     w: dict[str, Any] = {k if "wall" in k else f"wall_{k}": v for k, v in wall.items()}
@@ -165,4 +186,9 @@ def _wall_figures(wall: dict[str, float], quality: Any) -> dict[str, Any]:
         w.update({f"wall_quality_{k}": v for k, v in quality.wall.items()})
         w["wall_ground_truth_hits"] = quality.gt.hits
         w["wall_ground_truth_misses"] = quality.gt.misses
+        d = quality.display
+        if d is not None:
+            w["wall_display_s"] = d.wall_s
+            w["wall_display_ground_truth_hits"] = d.gt.hits
+            w["wall_display_ground_truth_misses"] = d.gt.misses
     return w
