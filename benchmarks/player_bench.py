@@ -302,6 +302,16 @@ def cmd_ab(a: argparse.Namespace) -> None:
         w.stdin.flush()
         return json.loads(w.stdout.readline())
 
+    digests = {label: once(label, "digest") for label in workers}
+    same = {n: digests["old"][n] == digests["new"][n] for n in digests["new"]}
+    print(
+        "outputs of the two trees (sha256): "
+        + ", ".join(
+            f"{n} {'byte-identical' if ok else 'DIFFER'} ({digests['new'][n][:16]})"
+            for n, ok in same.items()
+        ),
+        flush=True,
+    )
     res = {m: {"old": [], "new": []} for m in ("des only", "with csv + trace")}
     loads = []
     for i in range(a.pairs):
@@ -322,6 +332,8 @@ def cmd_ab(a: argparse.Namespace) -> None:
                 f"(min {min(o) * 1e3:.1f}), new {statistics.median(n) * 1e3:.1f} ms (min {min(n) * 1e3:.1f}); "
                 f"new/old {ratio:.3f} (median of the paired ratios)"
             )
+    if not all(same.values()):
+        sys.exit("the two trees' outputs differ (see above)")
 
 
 def cmd_ab_worker(a: argparse.Namespace) -> None:
@@ -344,6 +356,15 @@ def cmd_ab_worker(a: argparse.Namespace) -> None:
         tb._engine_once(sc, layout, cams)
     print(f"ready {machine_line()}", flush=True)
     for line in sys.stdin:
+        if line.strip() == "digest":  # the outputs' bytes, for the byte comparison of ``ab``
+            import hashlib
+
+            with tempfile.TemporaryDirectory() as d:
+                tb._engine_once(sc, layout, cams, csv_dir=d, trace_path=Path(d) / "trace.json")
+                names = ("trace.json", "frames.csv", "objects.csv")
+                out = {n: hashlib.sha256((Path(d) / n).read_bytes()).hexdigest() for n in names}
+            print(json.dumps(out), flush=True)
+            continue
         with tempfile.TemporaryDirectory() as d:
             kw = (
                 {}

@@ -24,20 +24,59 @@ from typing import Any, TextIO
 _dumps = json.JSONEncoder(
     ensure_ascii=True, separators=(",", ":"), sort_keys=False, allow_nan=False
 ).encode
+_float_repr = float.__repr__  # what the json module writes for a finite float
+_INF = float("inf")
 
 
 def us(ns: int) -> str:
     """Integer ns as an exact decimal number of µs (JSON text)."""
-    ns = int(ns)
-    sign = "-" if ns < 0 else ""
-    q, r = divmod(abs(ns), 1000)
-    return f"{sign}{q}.{r:03d}" if r else f"{sign}{q}"
+    if type(ns) is not int:
+        ns = int(ns)
+    if ns >= 0:
+        q, r = divmod(ns, 1000)
+        return f"{q}.{r:03d}" if r else str(q)
+    q, r = divmod(-ns, 1000)
+    return f"-{q}.{r:03d}" if r else f"-{q}"
+
+
+def _args(args: Mapping[str, Any], keys: dict[str, str]) -> str:
+    """``args`` as the JSON text the json module writes for it, built by hand for the plain
+    values events carry (ints, finite floats, bools, None, strings; keys quoted once per
+    writer in ``keys``); anything else goes to the json module itself, so the bytes are its
+    own either way."""
+    parts = []
+    for k, v in args.items():
+        kt = keys.get(k) if type(k) is str else None
+        if kt is None:
+            if type(k) is not str:
+                return _dumps(args)
+            kt = keys[k] = _dumps(k) + ":"
+        tv = type(v)
+        if tv is int:
+            parts.append(kt + int.__repr__(v))
+        elif tv is float and v - v == 0.0:  # finite (nan and inf go to the json module)
+            parts.append(kt + _float_repr(v))
+        elif v is True:
+            parts.append(kt + "true")
+        elif v is False:
+            parts.append(kt + "false")
+        elif v is None:
+            parts.append(kt + "null")
+        elif tv is str:
+            parts.append(kt + _dumps(v))
+        else:
+            return _dumps(args)
+    return "{" + ",".join(parts) + "}"
 
 
 class TraceWriter:
     """Writes trace events to ``path`` as they come; :meth:`close` finishes the file.
 
     ``pid`` is fixed (one simulated device per file); tracks are threads named on creation.
+
+    Speed: a run writes one event per task, so the constant head of each kind of event (its
+    phase, name, pid and tid) is formatted once per track and name and kept; an event costs
+    its times and args. The bytes are those the json module would write.
     """
 
     PID = 1
@@ -47,23 +86,20 @@ class TraceWriter:
         self._f: TextIO | None = open(
             self.path, "w", encoding="ascii", newline="\n", buffering=1 << 20
         )
-        self._f.write('{"displayTimeUnit":"ms","traceEvents":[\n')
-        self._first = True
         self._tracks: dict[str, int] = {}
-        self.n_events = 0
-        self._raw(
+        self._heads: dict[tuple[str, ...], str] = {}  # (kind, track or name[, name, cat])
+        self._keys: dict[str, str] = {}  # args key -> its JSON text and colon
+        self._f.write(
+            '{"displayTimeUnit":"ms","traceEvents":[\n'
             f'{{"ph":"M","name":"process_name","pid":{self.PID},"tid":0,"args":{{"name":{_dumps(process_name)}}}}}'
         )
+        self.n_events = 1
 
     # -- low level -----------------------------------------------------------------------
     def _raw(self, text: str) -> None:
         f = self._f
         assert f is not None, "trace already closed"
-        if self._first:
-            self._first = False
-        else:
-            f.write(",\n")
-        f.write(text)
+        f.write(",\n" + text)  # the process name is the first event: every later one follows one
         self.n_events += 1
 
     def track(self, name: str) -> int:
@@ -90,11 +126,30 @@ class TraceWriter:
         cat: str = "task",
     ) -> None:
         """A complete slice on ``track`` from ``start_ns`` to ``end_ns``."""
-        tid = self.track(track)
-        a = f',"args":{_dumps(args)}' if args else ""
+        head = self._heads.get(("X", track, name, cat))
+        if head is None:
+            tid = self.track(track)
+            head = self._heads[("X", track, name, cat)] = (
+                f'{{"ph":"X","cat":"{cat}","name":{_dumps(name)},"pid":{self.PID},"tid":{tid},"ts":'
+            )
+        a = ',"args":' + _args(args, self._keys) + "}" if args else "}"
+        self._raw(head + us(start_ns) + ',"dur":' + us(end_ns - start_ns) + a)
+
+    def task_slice(
+        self, track: str, name: str, start_ns: int, end_ns: int, frame: int, obj: int, n: int
+    ) -> None:
+        """:meth:`slice` of a task (category ``task``) with ``{"frame", "object",
+        "gaussians"}`` args, for int ``frame``, ``obj`` and ``n``: the same bytes, less
+        work (one per task of a run)."""
+        head = self._heads.get(("X", track, name, "task"))
+        if head is None:
+            tid = self.track(track)
+            head = self._heads[("X", track, name, "task")] = (
+                f'{{"ph":"X","cat":"task","name":{_dumps(name)},"pid":{self.PID},"tid":{tid},"ts":'
+            )
         self._raw(
-            f'{{"ph":"X","cat":"{cat}","name":{_dumps(name)},"pid":{self.PID},"tid":{tid},'
-            f'"ts":{us(start_ns)},"dur":{us(end_ns - start_ns)}{a}}}'
+            f'{head}{us(start_ns)},"dur":{us(end_ns - start_ns)},"args":{{"frame":{frame},'
+            f'"object":{obj},"gaussians":{n}}}}}'
         )
 
     def instant(
@@ -109,9 +164,12 @@ class TraceWriter:
 
     def counter(self, name: str, ts_ns: int, values: Mapping[str, float]) -> None:
         """A counter sample: a counter track ``name`` with one series per key."""
-        self._raw(
-            f'{{"ph":"C","name":{_dumps(name)},"pid":{self.PID},"ts":{us(ts_ns)},"args":{_dumps(values)}}}'
-        )
+        head = self._heads.get(("C", name, ""))
+        if head is None:
+            head = self._heads[("C", name, "")] = (
+                f'{{"ph":"C","name":{_dumps(name)},"pid":{self.PID},"ts":'
+            )
+        self._raw(head + us(ts_ns) + ',"args":' + _args(values, self._keys) + "}")
 
     def flow(
         self,
@@ -125,14 +183,17 @@ class TraceWriter:
         """An arrow from the slice enclosing ``src_ns`` on ``src_track`` to the slice that
         encloses ``dst_ns`` on ``dst_track`` (bound to the enclosing slice: ``"bp": "e"``)."""
         s, d = self.track(src_track), self.track(dst_track)
+        n = self._heads.get(("s", name, ""))
+        if n is None:
+            n = self._heads[("s", name, "")] = _dumps(name)
+        fid = int(flow_id)
         self._raw(
-            f'{{"ph":"s","cat":"flow","name":{_dumps(name)},"id":{int(flow_id)},"pid":{self.PID},'
-            f'"tid":{s},"ts":{us(src_ns)}}}'
-        )
-        self._raw(
-            f'{{"ph":"f","bp":"e","cat":"flow","name":{_dumps(name)},"id":{int(flow_id)},'
+            f'{{"ph":"s","cat":"flow","name":{n},"id":{fid},"pid":{self.PID},'
+            f'"tid":{s},"ts":{us(src_ns)}}},\n'
+            f'{{"ph":"f","bp":"e","cat":"flow","name":{n},"id":{fid},'
             f'"pid":{self.PID},"tid":{d},"ts":{us(dst_ns)}}}'
         )
+        self.n_events += 1  # two events in one write
 
     def close(self, metadata: Mapping[str, Any] | None = None) -> None:
         """Finish the file (``otherData`` carries ``metadata``); safe to call twice."""
@@ -164,6 +225,9 @@ class NullTrace:
         pass
 
     def instant(self, *a: Any, **k: Any) -> None:
+        pass
+
+    def task_slice(self, *a: Any) -> None:
         pass
 
     def counter(self, *a: Any, **k: Any) -> None:

@@ -280,4 +280,4 @@ def _noop(_t: Task) -> None:
 
 def index_map(object_ids: np.ndarray, visible: np.ndarray) -> dict[int, int]:
     """Object id -> index, for the visible objects."""
-    return {int(object_ids[i]): int(i) for i in visible}
+    return dict(zip(object_ids[visible].tolist(), visible.tolist(), strict=True))

@@ -136,38 +136,56 @@ class Lanes:
         q = self.queues[t.proc]
         heappush(q.heap, (t.key, next(self._seq), t))
         if self.tracing:
-            self._depth(q, self.env.now)
+            now = int(self.env._now)
+            if q.depth_ts != now:  # _depth, inlined: one call per task
+                if q.depth_ts >= 0:
+                    self.trace.counter(f"queue {q.name}", q.depth_ts, {"tasks": q.depth})
+                q.depth_ts = now
+            q.depth = len(q.heap)
         if q.idle:
             q.idle.pop(0).succeed()
         return t
 
     def _serve(self, q: _Queue, track: str) -> Generator[Event, Any, None]:
+        """One lane: the hot loop of a run (one pass per task), so the queue-depth sample and
+        the slice are written inline and the trace's task fast path is used when it has one
+        (the bytes are those of :meth:`_depth` and ``trace.slice``)."""
         env, proc, heap, trace, tracing = self.env, q.proc, q.heap, self.trace, self.tracing
+        name, idle, duration = q.name, q.idle, proc.duration_ns
+        task_slice = getattr(trace, "task_slice", None) if tracing else None
+        counter_name = f"queue {name}"
         while True:
             if not heap:
                 ev = env.event()
-                q.idle.append(ev)
+                idle.append(ev)
                 yield ev
                 continue
             t: Task = heappop(heap)[2]
-            start = env.now
+            start = int(env._now)
             if tracing:
-                self._depth(q, start)
-            dur = proc.duration_ns(t.model, t.feats, t.est_ms)
+                if q.depth_ts != start:
+                    if q.depth_ts >= 0:
+                        trace.counter(counter_name, q.depth_ts, {"tasks": q.depth})
+                    q.depth_ts = start
+                q.depth = len(heap)
+            dur = duration(t.model, t.feats, t.est_ms)
             t.start_ns = start
             yield env.timeout(dur)
             proc.busy_ns += dur
-            t.end_ns = start + dur  # now
+            t.end_ns = end = start + dur  # now
             t.track = track
             run = t.run
-            run.act_ns[q.name] = run.act_ns.get(q.name, 0) + dur
-            run.est_ns[q.name] = run.est_ns.get(q.name, 0) + t.est_ns
-            if tracing:
+            act, est = run.act_ns, run.est_ns
+            act[name] = act.get(name, 0) + dur
+            est[name] = est.get(name, 0) + t.est_ns
+            if task_slice is not None:
+                task_slice(track, t.task, start, end, t.frame, t.obj, t.gaussians)
+            elif tracing:
                 trace.slice(
                     track,
                     t.task,
-                    t.start_ns,
-                    t.end_ns,
+                    start,
+                    end,
                     {"frame": t.frame, "object": t.obj, "gaussians": t.gaussians},
                 )
             t.then(t)

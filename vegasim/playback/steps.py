@@ -119,7 +119,7 @@ def cull(layout: StreamLayout, v: int, camera: Camera, *, early_cull: bool) -> n
     """Indices [V] of the objects whose boxes at frame ``v`` meet the view frustum (every
     object without early culling)."""
     if not early_cull:
-        return np.flatnonzero(np.ones(layout.n_objects, bool))
+        return np.arange(layout.n_objects, dtype=np.intp)  # what flatnonzero of all-True gives
     return np.flatnonzero(visible_boxes(layout.boxes[v], camera.frustum_planes()))
 
 
@@ -214,23 +214,27 @@ def make_view(
     (``est_ms[i]`` per placement processor, ``own_ms[i]`` on the offloaded tasks' processor,
     ``reuse_error(i)`` learnt from the images), the budgets and the last frame's ratios; and
     ``probe``, the frame's image measurements for a policy that declares ``needs_probe``."""
-    ids, g = layout.object_ids, layout.gaussians
     r = ranked
+    vis = r.visible
+    # Whole arrays to Python scalars at once (tolist gives what float()/int()/bool() of each
+    # element gives), then one ObjectView per visible object.
+    idx = vis.tolist()
+    own = [float(own_ms[i]) for i in idx] if own_ms is not None else [None] * len(idx)
     objs = tuple(
-        ObjectView(
-            int(ids[i]),
-            float(r.dyn[j]),
-            float(r.prox[j]),
-            int(r.age[j]),
-            bool(r.fresh[j]),
-            int(g[i]),
-            float(r.distance[j]),
-            float(r.prio[j]),
-            est_ms[i],
-            float(own_ms[i]) if own_ms is not None else None,
-            reuse_error(i),
+        map(
+            ObjectView,
+            layout.object_ids[vis].tolist(),
+            r.dyn.astype(np.float64, copy=False).tolist(),
+            r.prox.astype(np.float64, copy=False).tolist(),
+            r.age.astype(np.int64, copy=False).tolist(),
+            r.fresh.astype(bool, copy=False).tolist(),
+            layout.gaussians[vis].astype(np.int64, copy=False).tolist(),
+            r.distance.astype(np.float64, copy=False).tolist(),
+            r.prio.astype(np.float64, copy=False).tolist(),
+            [est_ms[i] for i in idx],
+            own,
+            [reuse_error(i) for i in idx],
         )
-        for j, i in enumerate(r.visible)
     )
     return View(
         k,
@@ -318,17 +322,17 @@ class ObjectResults:
 
     def computed(self, indices: Sequence[int], k: int) -> None:
         """Objects ``indices`` were computed in frame ``k``."""
-        for i in indices:
-            self.has_result[i] = True
-            self.last_k[i] = k
+        if len(indices):
+            idx = np.asarray(indices, np.intp)
+            self.has_result[idx] = True
+            self.last_k[idx] = k
 
     def draw(self, layout: StreamLayout, ranked: Ranked) -> Drawn:
         """The visible objects that have results now."""
         vis = ranked.visible
         mask = self.has_result[vis]
-        ids = layout.object_ids
         return Drawn(
-            tuple([int(ids[i]) for i in vis if self.has_result[i]]),
+            tuple(layout.object_ids[vis[mask]].tolist()),
             int(layout.gaussians[vis][mask].sum()),
             float(ranked.tile_pairs[mask].sum()),
         )
@@ -427,6 +431,9 @@ def object_records(
     drawn_set = set(drawn.ids)
     gov = lay.gov_of(v)
     recs = []
+    dyn = lay.dyn[gov].astype(np.float64, copy=False).tolist()
+    gaussians = lay.gaussians.astype(np.int64, copy=False).tolist()
+    dist = np.asarray(distance_all, np.float64).tolist()
     for i, oid in enumerate(lay.object_ids.tolist()):
         o = by_id.get(oid)
         if o is None:
@@ -438,11 +445,11 @@ def object_records(
                     state="culled",
                     visible=False,
                     prio=None,
-                    dyn=float(lay.dyn[gov, i]),
+                    dyn=dyn[i],
                     prox=None,
                     age=None,
-                    gaussians=int(lay.gaussians[i]),
-                    distance=float(distance_all[i]),
+                    gaussians=gaussians[i],
+                    distance=dist[i],
                     est_ms=None,
                     mse=None,
                 )

@@ -80,15 +80,23 @@ class Jitter:
     task on one processor does not shift the random numbers of another.
     """
 
+    _BLOCK = 256  # normals drawn at a time: one numpy call per block, not per task
+
     def __init__(self, sigmas: Mapping[str, float], seed: int) -> None:
         names = sorted(sigmas)
         children = np.random.SeedSequence([seed, 0x5EED]).spawn(len(names))
         self._rngs = {n: np.random.default_rng(c) for n, c in zip(names, children)}
         self._sigma = dict(sigmas)
+        # Normals drawn ahead, last one next (a block is the stream's next values, so the
+        # factors are those of one draw per task, bit for bit).
+        self._ahead: dict[str, list[float]] = {n: [] for n in names}
 
     def factor(self, processor: str) -> float:
         """One multiplicative factor for a task on ``processor`` (1.0 where σ = 0)."""
         s = self._sigma.get(processor, 0.0)
         if s == 0.0:
             return 1.0
-        return math.exp(s * self._rngs[processor].standard_normal() - 0.5 * s * s)
+        ahead = self._ahead[processor]
+        if not ahead:
+            ahead += self._rngs[processor].standard_normal(self._BLOCK).tolist()[::-1]
+        return math.exp(s * ahead.pop() - 0.5 * s * s)

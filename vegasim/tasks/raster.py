@@ -59,14 +59,18 @@ def frustum_solid_angle_fraction(camera: Camera) -> float:
     return 4.0 * math.asin(math.sin(a) * math.sin(b)) / (4.0 * math.pi)
 
 
+# A box's 8 corners: corner c takes axis a from boxes[:, _CORNER[c, a], a] (low 0, high 1).
+_CORNER = np.array([[i, j, m] for i in (0, 1) for j in (0, 1) for m in (0, 1)])  # [8, 3]
+_AXIS = np.arange(3)[None, :]  # [1, 3]
+
+
 def screen_fraction(boxes: np.ndarray, camera: Camera) -> np.ndarray:
     """Fraction [K] of each box's projected rectangle that lies inside the image; boxes with a
     corner at view depth <= 0.2 (the camera inside or beside them) get the frustum's solid
     angle fraction instead."""
     boxes = np.asarray(boxes, np.float64)
     k = boxes.shape[0]
-    sel = np.array([[i, j, m] for i in (0, 1) for j in (0, 1) for m in (0, 1)])  # [8, 3]
-    corners = np.stack([boxes[:, sel[:, a], a] for a in range(3)], axis=-1)  # [K, 8, 3]
+    corners = boxes[:, _CORNER, _AXIS]  # [K, 8, 3]
     v = (corners - camera.position) @ camera.rotation  # [K, 8, 3] view space
     z = v[..., 2]
     out = np.full(k, frustum_solid_angle_fraction(camera))
