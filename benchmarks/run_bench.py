@@ -7,6 +7,7 @@ Usage::
     python benchmarks/run_bench.py --baseline 25e61f8    # the commit to compare with
     NUMBA_CPU_NAME=haswell python benchmarks/run_bench.py   # the AVX2 kernels (own caches)
     python benchmarks/run_bench.py --scratch /tmp/rb      # keep the caches for a later call
+    python benchmarks/run_bench.py --tree /tmp/wt0 --seed-cache ~/.cache/vegasim
 
 The baseline is checked out into a temporary git worktree (``git worktree add``), so both
 trees run the same scenario on the same machine in one invocation: each run is a child
@@ -14,7 +15,10 @@ process (``python -c`` with the tree on ``PYTHONPATH``), the two trees alternate
 so that the machine's load drifts over both alike, and each tree has its own numba cache (per
 numba target) and its own stream cache (an encoder change re-encodes; the stream does not
 depend on the target, so a second call with ``--scratch`` and another ``NUMBA_CPU_NAME``
-reuses it). A first, untimed run per tree and case encodes the stream, builds the ground
+reuses it). ``--tree`` names an existing checkout of the baseline instead (its numba cache then
+survives between calls); ``--seed-cache`` copies the streams a tree's scenarios need from another
+cache (an encoder cache is keyed by content, so a stream found there is the one the tree would
+encode) before the first run. A first, untimed run per tree and case encodes the stream, builds the ground
 truth and compiles the kernels; the timed runs then find everything cached, as every cell of
 a policy study after the first does. Each child checks that it imported vegasim from its own
 tree.
@@ -74,6 +78,41 @@ def _worktree(rev: str, parent: Path) -> Path:
     return tree
 
 
+SEED = r"""
+import json, shutil, sys
+from pathlib import Path
+from vegasim.codec.encoder import stream_key
+from vegasim.scenario import load_scenario
+from vegasim.scene import build_scene
+src, dst = Path(sys.argv[1]), Path(sys.argv[2])
+for name in sys.argv[3:]:
+    sc = load_scenario(name, {})
+    key = stream_key(sc, build_scene(sc), "vega")
+    for d in (src / "streams").glob(f"{name}-vega-{key}"):
+        if not (dst / "streams" / d.name).exists():
+            shutil.copytree(d, dst / "streams" / d.name)
+            print("seeded", d.name)
+"""
+
+
+def _seed(tree: Path, src: Path, caches: Path, names: list[str]) -> None:
+    """Copy the streams of ``names`` that ``tree`` would encode from cache ``src``."""
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    dst = caches / "vegasim"
+    (dst / "streams").mkdir(parents=True, exist_ok=True)
+    p = subprocess.run(
+        [sys.executable, "-c", SEED, str(src), str(dst), *names],
+        cwd=tree,
+        env=env,
+        capture_output=True,
+        text=True,
+    )
+    if p.returncode != 0:
+        raise SystemExit(f"{tree.name}: seeding the stream cache failed:\n{p.stderr[-2000:]}")
+    for line in p.stdout.splitlines():
+        print(f"{tree.name}: {line}", flush=True)
+
+
 def _run(tree: Path, case: str, caches: Path, target: str, out: Path) -> dict:
     name, over = CASES[case]
     env = dict(
@@ -103,12 +142,15 @@ def _run(tree: Path, case: str, caches: Path, target: str, out: Path) -> dict:
         )
     res["cpu_s"] = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     res["process_wall_s"] = wall
+    res["load"] = os.getloadavg()[0]
     return res
 
 
 def _table(case: str, runs: dict[str, list[dict]]) -> None:
     keys = ["cpu_s", "process_wall_s"] + sorted(
-        k for k, v in runs["today"][0]["wall"].items() if isinstance(v, float) and k.endswith("_s")
+        k
+        for k, v in runs["today"][0]["wall"].items()
+        if isinstance(v, (int, float)) and k.endswith("_s")
     )
 
     def med(tree: str, k: str) -> float:
@@ -119,7 +161,9 @@ def _table(case: str, runs: dict[str, list[dict]]) -> None:
         f"\n{case}: {runs['today'][0]['frames_shown']} frames shown; PSNR today "
         f"{runs['today'][0]['psnr_mean']:.2f} dB, baseline {runs['baseline'][0]['psnr_mean']:.2f} dB"
     )
-    print(f"{'phase':34s} {'baseline':>10s} {'today':>10s} {'ratio':>7s}")
+    loads = [r["load"] for rs in runs.values() for r in rs]
+    print(f"load average over the timed runs: {min(loads):.1f} to {max(loads):.1f}")
+    print(f"{'phase (median s)':34s} {'baseline':>10s} {'today':>10s} {'ratio':>7s}")
     for k in keys:
         b, t = med("baseline", k), med("today", k)
         ratio = b / t if t > 0 else float("nan")
@@ -136,17 +180,28 @@ def main() -> None:
     ap.add_argument(
         "--scratch", help="folder for the caches and runs, kept (default: a temporary one)"
     )
+    ap.add_argument("--tree", help="an existing checkout of the baseline (default: a new worktree)")
+    ap.add_argument(
+        "--seed-cache", help="a vegasim cache to copy the trees' streams from (if it has them)"
+    )
     a = ap.parse_args()
     print(machine_line(), flush=True)
-    for case in a.cases.split(","):
+    cases = a.cases.split(",")
+    for case in cases:
         if case not in CASES:
             raise SystemExit(f"unknown case {case!r}; cases: {', '.join(CASES)}")
     scratch = Path(a.scratch) if a.scratch else Path(tempfile.mkdtemp(prefix="vegasim-runbench-"))
     scratch.mkdir(parents=True, exist_ok=True)
     target = os.environ.get("NUMBA_CPU_NAME", "host")
-    base = _worktree(a.baseline, Path(tempfile.mkdtemp(prefix="vegasim-baseline-")))
+    if a.tree:
+        base = Path(a.tree).resolve()
+    else:
+        base = _worktree(a.baseline, Path(tempfile.mkdtemp(prefix="vegasim-baseline-")))
     trees = {"baseline": base, "today": ROOT}
     caches = {k: scratch / k for k in trees}
+    if a.seed_cache:
+        for k, tree in trees.items():
+            _seed(tree, Path(a.seed_cache).expanduser(), caches[k], [CASES[c][0] for c in cases])
     tag = f"{target}-{os.getpid()}"
     try:
         for case in a.cases.split(","):
@@ -165,11 +220,12 @@ def main() -> None:
                 )
             _table(case, runs)
     finally:
-        subprocess.run(
-            ["git", "-C", str(ROOT), "worktree", "remove", "--force", str(base)],
-            capture_output=True,
-        )
-        shutil.rmtree(base.parent, ignore_errors=True)
+        if not a.tree:
+            subprocess.run(
+                ["git", "-C", str(ROOT), "worktree", "remove", "--force", str(base)],
+                capture_output=True,
+            )
+            shutil.rmtree(base.parent, ignore_errors=True)
         if not a.scratch:
             shutil.rmtree(scratch, ignore_errors=True)
 
