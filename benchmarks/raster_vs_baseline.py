@@ -64,7 +64,7 @@ def _camera_dict(cam) -> dict:
 
 def _baseline_arrays(base, ply: Path):
     """The baseline's inputs from the PLY: its own loader when ``plyfile`` is installed, else
-    the same three arrays built from :func:`vegasim.scene.ply.read_ply_raw` (the float32
+    the same three arrays built from :func:`vegasim.scene.ply_format.read_ply_raw` (the float32
     property matrix in file order, the columns of x y z opacity scale_0..2 rot_0..3, and
     per channel the columns of f_dc and its f_rest run)."""
     try:
@@ -73,7 +73,7 @@ def _baseline_arrays(base, ply: Path):
         pass
     import numpy as np
 
-    from vegasim.scene.ply import read_ply_raw
+    from vegasim.scene.ply_format import read_ply_raw
 
     props, n = read_ply_raw(ply)
     names = list(props)

@@ -11,14 +11,8 @@ from hypothesis import strategies as st
 
 from vegasim.errors import UserError
 from vegasim.gaussians import Gaussians
-from vegasim.scene.ply import (
-    read_header,
-    read_ply,
-    read_ply_file,
-    read_ply_raw,
-    write_ply,
-    write_ply_raw,
-)
+from vegasim.scene.ply import read_ply, read_ply_file, write_ply
+from vegasim.scene.ply_format import read_header, read_ply_raw, write_ply_raw
 
 
 def _random_gaussians(n: int, degree: int = 3, seed: int = 0) -> Gaussians:

@@ -125,7 +125,7 @@ def scene_size(sc: Scenario) -> tuple[int, int, int]:
             n, k, f = small.n_gaussians * 100, len(small.objects), small.n_frames
         gaussians = max(int(round(n * s.scale)), k * PRESET_MIN_PER_OBJECT)
         return (s.frames or f), gaussians, k
-    from .scene.ply import read_header
+    from .scene.ply_format import read_header
 
     path = sc.resolve_path(s.path, "scene.path")
     if s.source == "ply-sequence":

@@ -27,8 +27,9 @@ rounded to float32). Means, SH, quaternions and object ids therefore survive wri
 bit for bit (a quaternion already unit to float32 precision is not normalised again);
 opacities and scales survive to float32 rounding (relative error below 3e-7, usually exact).
 Opacities of exactly 0 or 1 are clipped to ``[1e-12, 1 - 2^-24]`` so that their logit is
-finite, and scales of 0 to 1e-30. For a bit-exact copy of a file use :func:`read_ply_raw` and
-:func:`write_ply_raw`, which move the stored (un-activated) values untouched.
+finite, and scales of 0 to 1e-30. For a bit-exact copy of a file use
+:func:`~vegasim.scene.ply_format.read_ply_raw` and
+:func:`~vegasim.scene.ply_format.write_ply_raw`, which move the stored (un-activated) values untouched.
 
 Checks on read (:func:`read_ply_file`), each a one-line :class:`UserError` naming the file,
 the property and the row: every float finite; means within
@@ -37,7 +38,7 @@ the property and the row: every float finite; means within
 Gaussian is far inside; beyond it the renderer's projected covariances overflow float32); SH
 coefficients within ±:data:`~vegasim.limits.MAX_SH`; no all-zero rotation.
 
-Speed: the header is parsed here and the body is read with a single ``np.fromfile`` into a
+Speed: the header is parsed (:mod:`.ply_format`) and the body is read with a single ``np.fromfile`` into a
 structured dtype; one numba pass over its rows (:mod:`vegasim.scene._ply_kernels`) then
 makes every check above and writes the activated columns, so a row is read once whatever the
 number of checks, and only a file that fails is examined again (in numpy) to name the first
@@ -48,7 +49,6 @@ bad property and row. 250K Gaussians load in about 3 times the raw read
 from __future__ import annotations
 
 import math
-import os
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -59,25 +59,7 @@ import numpy as np
 from .. import limits as L
 from ..errors import UserError
 from ..gaussians import Gaussians
-
-# PLY scalar type names (both spellings of the spec) -> little-endian numpy dtype.
-PLY_TYPES: dict[str, str] = {
-    "char": "i1", "int8": "i1",
-    "uchar": "u1", "uint8": "u1",
-    "short": "<i2", "int16": "<i2",
-    "ushort": "<u2", "uint16": "<u2",
-    "int": "<i4", "int32": "<i4",
-    "uint": "<u4", "uint32": "<u4",
-    "float": "<f4", "float32": "<f4",
-    "double": "<f8", "float64": "<f8",
-}  # fmt: skip
-# numpy dtype -> the PLY type name 3DGS tools expect when we write.
-_NP_TO_PLY = {
-    np.dtype("i1"): "char", np.dtype("u1"): "uchar",
-    np.dtype("<i2"): "short", np.dtype("<u2"): "ushort",
-    np.dtype("<i4"): "int", np.dtype("<u4"): "uint",
-    np.dtype("<f4"): "float", np.dtype("<f8"): "double",
-}  # fmt: skip
+from .ply_format import NP_TO_PLY, ply_type, read_vertex_table, write_table
 
 REQUIRED = (
     "x", "y", "z", "f_dc_0", "f_dc_1", "f_dc_2", "opacity",
@@ -85,42 +67,6 @@ REQUIRED = (
 )  # fmt: skip
 F_REST_COUNTS = {0: 0, 9: 1, 24: 2, 45: 3}  # number of f_rest properties -> SH degree
 _STANDARD_RE = re.compile(r"^(x|y|z|nx|ny|nz|opacity|f_dc_\d+|f_rest_\d+|scale_\d+|rot_\d+)$")
-_MAX_HEADER = 1 << 20  # a header longer than 1 MiB is not a 3DGS PLY
-
-
-@dataclass(frozen=True)
-class PlyElement:
-    """One element of a PLY header: its name, row count and scalar properties."""
-
-    name: str
-    count: int
-    properties: tuple[tuple[str, str], ...]  # (name, numpy dtype string)
-    lists: tuple[str, ...] = ()  # names of list properties (variable-length rows)
-
-    @property
-    def has_lists(self) -> bool:
-        return bool(self.lists)
-
-    @property
-    def dtype(self) -> np.dtype:
-        """The structured dtype of one row (only defined without list properties)."""
-        return np.dtype([(n, t) for n, t in self.properties])
-
-
-@dataclass(frozen=True)
-class PlyHeader:
-    """A parsed PLY header: where the body starts and what it holds."""
-
-    path: Path
-    header_bytes: int
-    elements: tuple[PlyElement, ...]
-    comments: tuple[str, ...] = ()
-
-    def element(self, name: str) -> PlyElement:
-        for e in self.elements:
-            if e.name == name:
-                return e
-        raise UserError(f"no '{name}' element in the PLY header", where=str(self.path))
 
 
 @dataclass(frozen=True, eq=False)
@@ -142,186 +88,13 @@ class PlyFile:
         return self.gaussians.n
 
 
-# -- header ------------------------------------------------------------------------------
-def read_header(path: str | Path) -> PlyHeader:
-    """Parse the header of a binary little-endian PLY; anything else is a :class:`UserError`."""
-    path = Path(path)
-    where = str(path)
-    try:
-        with open(path, "rb") as f:
-            head = f.read(min(_MAX_HEADER, max(os.fstat(f.fileno()).st_size, 0)))
-    except FileNotFoundError:
-        raise UserError("file not found", where=where) from None
-    except IsADirectoryError:
-        raise UserError("is a folder, expected a .ply file", where=where) from None
-    if not head.startswith(b"ply"):
-        raise UserError("not a PLY file (it does not start with 'ply')", where=where)
-    end = head.find(b"end_header")
-    if end < 0:
-        raise UserError("not a PLY file (no 'end_header' in its first 1 MiB)", where=where)
-    stop = head.find(b"\n", end)
-    if stop < 0:
-        raise UserError("PLY header ends without a newline after 'end_header'", where=where)
-    try:
-        lines = head[:end].decode("ascii").splitlines()
-    except UnicodeDecodeError:
-        raise UserError("PLY header is not ASCII text", where=where) from None
-    elements: list[PlyElement] = []
-    comments: list[str] = []
-    fmt = None
-    cur: dict | None = None
-    for lineno, raw in enumerate(lines[1:], start=2):
-        words = raw.split()
-        if not words:
-            continue
-        kw = words[0]
-        if kw in ("comment", "obj_info"):
-            comments.append(raw[len(kw) :].strip())
-        elif kw == "format":
-            fmt = words[1] if len(words) > 1 else ""
-            if fmt == "ascii":
-                raise UserError(
-                    "ascii PLY is not supported; save it as binary_little_endian "
-                    "(e.g. plyfile: PlyData(..., text=False))",
-                    where=where,
-                )
-            if fmt != "binary_little_endian":
-                raise UserError(
-                    f"PLY format {fmt!r} is not supported; expected binary_little_endian "
-                    "(the 3DGS layout)",
-                    where=where,
-                )
-        elif kw == "element":
-            if len(words) != 3 or not words[2].isdigit():
-                raise UserError(f"bad PLY header line {lineno}: {raw.strip()!r}", where=where)
-            if cur is not None:
-                elements.append(_element(cur))
-            cur = {"name": words[1], "count": int(words[2]), "props": [], "lists": []}
-        elif kw == "property":
-            if cur is None:
-                msg = f"PLY header line {lineno}: property before any element"
-                raise UserError(msg, where=where)
-            if len(words) >= 2 and words[1] == "list":
-                cur["lists"].append(words[-1])
-                continue
-            if len(words) != 3:
-                raise UserError(f"bad PLY header line {lineno}: {raw.strip()!r}", where=where)
-            if words[1] not in PLY_TYPES:
-                raise UserError(
-                    f"property {words[2]!r} has unknown PLY type {words[1]!r}", where=where
-                )
-            cur["props"].append((words[2], PLY_TYPES[words[1]]))
-        else:
-            raise UserError(f"bad PLY header line {lineno}: {raw.strip()!r}", where=where)
-    if fmt is None:
-        raise UserError("PLY header has no 'format' line", where=where)
-    if cur is not None:
-        elements.append(_element(cur))
-    for e in elements:
-        seen = [n for n, _ in e.properties]
-        dup = {n for n in seen if seen.count(n) > 1}
-        if dup:
-            raise UserError(f"element {e.name!r} repeats property {sorted(dup)[0]!r}", where=where)
-    return PlyHeader(path, stop + 1, tuple(elements), tuple(comments))
-
-
-def _element(d: dict) -> PlyElement:
-    return PlyElement(d["name"], d["count"], tuple(d["props"]), tuple(d["lists"]))
-
-
-# -- raw body ----------------------------------------------------------------------------
-def _read_vertex_table(path: Path) -> tuple[PlyHeader, np.ndarray]:
-    """The header and the ``vertex`` rows as one structured array (one ``np.fromfile``)."""
-    header = read_header(path)
-    where = str(path)
-    offset = header.header_bytes
-    vertex = None
-    for e in header.elements:
-        if e.name == "vertex":
-            vertex = e
-            break
-        if e.has_lists:
-            # Rows of variable length before the vertices: we cannot seek past them cheaply.
-            raise UserError(
-                f"element {e.name!r} with list properties comes before 'vertex' (not a 3DGS PLY)",
-                where=where,
-            )
-        offset += e.count * e.dtype.itemsize
-    if vertex is None:
-        raise UserError("no 'vertex' element in the PLY header (not a 3DGS PLY)", where=where)
-    if vertex.has_lists:
-        raise UserError(
-            f"vertex property {vertex.lists[0]!r} is a list; 3DGS PLYs hold scalar properties only",
-            where=where,
-        )
-    dtype = vertex.dtype
-    need = offset + vertex.count * dtype.itemsize
-    size = path.stat().st_size
-    if size < need:
-        raise UserError(
-            f"truncated PLY body: expected {need - header.header_bytes} bytes after the header "
-            f"for {vertex.count} vertices, found {size - header.header_bytes}",
-            where=where,
-        )
-    with open(path, "rb") as f:
-        f.seek(offset)
-        table = np.fromfile(f, dtype=dtype, count=vertex.count)
-    if table.shape[0] != vertex.count:  # the file shrank under us
-        raise UserError(
-            f"truncated PLY body: expected {vertex.count} vertices, read {table.shape[0]}",
-            where=where,
-        )
-    return header, table
-
-
-def read_ply_raw(path: str | Path) -> tuple[dict[str, np.ndarray], int]:
-    """Every vertex property as stored (no activation, no checks): ``({name: [N]}, N)``.
-
-    The arrays are columns of one structured array read in a single ``np.fromfile``; they are
-    strided views, copy them if you need contiguous memory."""
-    _, table = _read_vertex_table(Path(path))
-    return {name: table[name] for name in table.dtype.names or ()}, int(table.shape[0])
-
-
-def write_ply_raw(path: str | Path, props: Mapping[str, np.ndarray]) -> None:
-    """Write ``{name: [N]}`` as one binary little-endian ``vertex`` element, in the order given
-    (the inverse of :func:`read_ply_raw`: a raw read-then-write copies a file's vertex data
-    bit for bit)."""
-    if not props:
-        raise ValueError("write_ply_raw: no properties to write")
-    cols = {k: np.asarray(v) for k, v in props.items()}
-    n = next(iter(cols.values())).shape[0]
-    fields = []
-    for k, v in cols.items():
-        if v.shape != (n,):
-            raise ValueError(f"write_ply_raw: property {k!r} has shape {v.shape}, expected ({n},)")
-        dt = v.dtype.newbyteorder("<") if v.dtype.byteorder == ">" else v.dtype
-        if dt not in _NP_TO_PLY:
-            raise ValueError(f"write_ply_raw: property {k!r} has unsupported dtype {v.dtype}")
-        fields.append((k, dt))
-    table = np.empty(n, dtype=fields)
-    for k, v in cols.items():
-        table[k] = v
-    _write_table(Path(path), table)
-
-
-def _write_table(path: Path, table: np.ndarray) -> None:
-    lines = ["ply", "format binary_little_endian 1.0", f"element vertex {table.shape[0]}"]
-    for name in table.dtype.names or ():
-        lines.append(f"property {_NP_TO_PLY[table.dtype[name]]} {name}")
-    lines.append("end_header")
-    with open(path, "wb") as f:
-        f.write(("\n".join(lines) + "\n").encode("ascii"))
-        table.tofile(f)
-
-
 # -- 3DGS --------------------------------------------------------------------------------
 def read_ply_file(path: str | Path) -> PlyFile:
     """Read a 3DGS PLY (see the module docstring); bad input is a one-line :class:`UserError`
     naming the file and what is wrong."""
     path = Path(path)
     where = str(path)
-    _, table = _read_vertex_table(path)
+    _, table = read_vertex_table(path)
     n = int(table.shape[0])
     dtypes = {name: table.dtype[name] for name in table.dtype.names or ()}
 
@@ -347,7 +120,7 @@ def read_ply_file(path: str | Path) -> PlyFile:
     for p in float_names:
         if dtypes[p].kind != "f":
             raise UserError(
-                f"vertex property {p!r} is {_ply_type(dtypes[p])}; expected float", where=where
+                f"vertex property {p!r} is {ply_type(dtypes[p])}; expected float", where=where
             )
 
     # The float columns as one float32 matrix [N, W] (a view of the table in the 3DGS layout),
@@ -437,7 +210,7 @@ def write_ply(
     for name, v in extra.items():
         dt = np.asarray(v).dtype
         dt = dt.newbyteorder("<") if dt.byteorder == ">" else dt
-        if dt not in _NP_TO_PLY:
+        if dt not in NP_TO_PLY:
             raise ValueError(f"write_ply: extra property {name!r} has unsupported dtype {dt}")
         fields.append((name, dt.str))
 
@@ -462,7 +235,7 @@ def write_ply(
             table["object_id"] = g.object_ids
         for name, v in extra.items():
             table[name] = v
-    _write_table(path, table)
+    write_table(path, table)
 
 
 # -- helpers -----------------------------------------------------------------------------
@@ -607,7 +380,3 @@ def _suffix(name: str, where: str) -> int:
     if not tail.isdigit():
         raise UserError(f"vertex property {name!r} does not end in a number", where=where)
     return int(tail)
-
-
-def _ply_type(dt: np.dtype) -> str:
-    return _NP_TO_PLY.get(dt.newbyteorder("<") if dt.byteorder == ">" else dt, str(dt))
