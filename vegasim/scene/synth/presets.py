@@ -26,6 +26,7 @@ from ..base import Role
 from ..rigs import dome as dome_rig
 from ..rigs import front_arc
 from . import actors as A
+from . import kitchenware as K
 from . import props as P
 from .objects import ObjectSpec, Part
 from .scene import SynthScene
@@ -101,7 +102,7 @@ def quickstart(seed: int, scale: float, frames: int) -> SynthScene:
             p.scale,
             weight=p.weight,
         )
-        for p in P.picture(0.8, 0.55, rng)
+        for p in K.picture(0.8, 0.55, rng)
     ]
     candle = [
         Part(
@@ -118,7 +119,7 @@ def quickstart(seed: int, scale: float, frames: int) -> SynthScene:
         _s(
             "plant",
             "static",
-            P.plant(rng, height=0.9, pot_r=0.16, leaves=16),
+            K.plant(rng, height=0.9, pot_r=0.16, leaves=16),
             5_000,
             (-2.3, 0, -1.8),
         ),
@@ -237,7 +238,7 @@ def kitchen(seed: int, scale: float, frames: int) -> SynthScene:
         _s("fridge", "static", P.fridge(), 18_000, (2.3, 0, -2.2)),
         _s("hob", "static", P.hob(), 5_000, (0.35, 0.92, -0.95)),
         _s("hood", "static", P.hood(), 8_000, (0.35, 1.95, -0.95)),
-        _s("sink", "static", P.sink(), 4_000, (-1.3, 0.92, -2.3)),
+        _s("sink", "static", K.sink(), 4_000, (-1.3, 0.92, -2.3)),
         _s("dining_table", "static", P.table(1.4, 0.8), 14_000, (-2.3, 0, -0.6)),
         *[
             _s(f"chair_{k}", "static", P.chair(), 5_000, (x, 0, z), yaw)
@@ -255,46 +256,46 @@ def kitchen(seed: int, scale: float, frames: int) -> SynthScene:
         _s(
             "plant_big",
             "static",
-            P.plant(rng, height=1.1, pot_r=0.2, leaves=20),
+            K.plant(rng, height=1.1, pot_r=0.2, leaves=20),
             7_000,
             (-2.8, 0, -2.1),
         ),
         _s(
             "plant_small",
             "static",
-            P.plant(rng, height=0.35, pot_r=0.08, leaves=10),
+            K.plant(rng, height=0.35, pot_r=0.08, leaves=10),
             4_000,
             (-0.75, 0.92, -0.75),
         ),
         _s(
             "picture",
             "static",
-            on_wall_x(P.picture(0.9, 0.6, rng), w / 2 - P.DECAL_GAP, 1.6, -1.0, P.FACING_NEG_X),
+            on_wall_x(K.picture(0.9, 0.6, rng), w / 2 - P.DECAL_GAP, 1.6, -1.0, P.FACING_NEG_X),
             4_000,
         ),
-        _s("clock", "static", P.clock_face(), 2_000, clock_pos),
-        _s("pot", "static", P.pot(lid=False), 4_000, (0.75, 0.92, -2.3)),
-        _s("kettle", "static", P.kettle(), 3_000, (0.1, 0.92, -2.35)),
-        _s("toaster", "static", P.toaster(), 3_000, (-0.45, 0.92, -2.4)),
-        _s("microwave", "static", P.microwave(), 5_000, (1.35, 0.92, -2.35)),
-        _s("cutting_board", "static", P.cutting_board(), 2_500, (-0.4, 0.92, -0.85)),
-        _s("fruit_bowl", "static", P.fruit_bowl(rng), 3_000, (-2.3, 0.75, -0.6)),
+        _s("clock", "static", K.clock_face(), 2_000, clock_pos),
+        _s("pot", "static", K.pot(lid=False), 4_000, (0.75, 0.92, -2.3)),
+        _s("kettle", "static", K.kettle(), 3_000, (0.1, 0.92, -2.35)),
+        _s("toaster", "static", K.toaster(), 3_000, (-0.45, 0.92, -2.4)),
+        _s("microwave", "static", K.microwave(), 5_000, (1.35, 0.92, -2.35)),
+        _s("cutting_board", "static", K.cutting_board(), 2_500, (-0.4, 0.92, -0.85)),
+        _s("fruit_bowl", "static", K.fruit_bowl(rng), 3_000, (-2.3, 0.75, -0.6)),
         *[
-            _s(f"plate_{k}", "static", P.plate(), 1_500, (x, 0.75, z))
+            _s(f"plate_{k}", "static", K.plate(), 1_500, (x, 0.75, z))
             for k, (x, z) in enumerate([(-2.3, -0.9), (-2.3, -0.3), (-2.75, -0.6)])
         ],
         *[
-            _s(f"cup_{k}", "static", P.cup(), 1_000, (x, 0.75, z))
+            _s(f"cup_{k}", "static", K.cup(), 1_000, (x, 0.75, z))
             for k, (x, z) in enumerate([(-2.0, -0.85), (-2.6, -0.3)])
         ],
         *[
-            _s(f"bottle_{k}", "static", P.bottle(0.035, 0.28, c), 1_000, (x, 0.92, -2.45))
+            _s(f"bottle_{k}", "static", K.bottle(0.035, 0.28, c), 1_000, (x, 0.92, -2.45))
             for k, (x, c) in enumerate(
                 [(-2.0, (0.15, 0.4, 0.2)), (-1.9, (0.5, 0.15, 0.1)), (-1.8, (0.8, 0.7, 0.4))]
             )
         ],
-        _s("stool", "static", P.stool(), 3_000, (-1.35, 0, -0.55)),
-        _s("towel", "static", P.towel(), 1_500, (-0.3, 0.85, -1.99)),
+        _s("stool", "static", K.stool(), 3_000, (-1.35, 0, -0.55)),
+        _s("towel", "static", K.towel(), 1_500, (-0.3, 0.85, -1.99)),
         # moving
         _s(
             "cook",
@@ -339,11 +340,11 @@ def kitchen(seed: int, scale: float, frames: int) -> SynthScene:
             5_000,
             motion=A.Flame((pan_pos[0], pan_pos[1] + 0.04, pan_pos[2]), 0.26, seed),
         ),
-        _s("pan", "dynamic", P.pan(), 4_000, motion=A.shaking(pan_pos)),
+        _s("pan", "dynamic", K.pan(), 4_000, motion=A.shaking(pan_pos)),
         _s(
             "steak",
             "dynamic",
-            P.steak(),
+            K.steak(),
             2_000,
             motion=A.shaking(pan_pos, offset=(0.0, 0.008, 0.0), colour=A.browning(0.12)),
         ),
@@ -357,14 +358,14 @@ def kitchen(seed: int, scale: float, frames: int) -> SynthScene:
         _s(
             "clock_hands",
             "dynamic",
-            P.clock_hands(),
+            K.clock_hands(),
             600,
             motion=A.spinning((clock_pos[0], clock_pos[1], clock_pos[2] + 0.02), np.eye(3), 12.0),
         ),
         _s(
             "pendant_lamp",
             "dynamic",
-            P.pendant_lamp(),
+            K.pendant_lamp(),
             3_000,
             motion=A.swinging(lamp_pivot, 6.0, 2.4),
         ),
