@@ -146,12 +146,10 @@ def test_ground_truth_is_shared_between_policies_and_reruns_are_identical(moving
         (x["time_ns"], x["media_ns"]) for x in rb
     ]
     assert len({x["video_frame"] for x in ra}) > 1  # the media moved on between refreshes
-    again = run_scenario(
-        str(moving), overrides={**FAST, "player.policy": "all"}, out=tmp_path / "a2"
-    )
-    assert (a.run_dir / "displays.csv").read_bytes() == (
-        again.run_dir / "displays.csv"
-    ).read_bytes()
+    first = (a.run_dir / "displays.csv").read_bytes()
+    # Into the same folder: a run directory holding displays.csv is a run, replaced whole.
+    again = run_scenario(str(moving), overrides={**FAST, "player.policy": "all"}, out=a.run_dir)
+    assert (again.run_dir / "displays.csv").read_bytes() == first
     half = run_scenario(
         str(moving),
         overrides={**FAST, "player.policy": "all", "output.display_stride": 2},

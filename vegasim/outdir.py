@@ -102,7 +102,8 @@ class Kind:
 RUN = Kind(
     "run",
     "run directory",
-    files=r"summary\.json|frames\.csv|objects\.csv|trace\.json|scenario\.json|run-key\.txt",
+    files=r"summary\.json|frames\.csv|objects\.csv|displays\.csv|trace\.json|scenario\.json"
+    r"|run-key\.txt",
     folders={"frames": r"\d+-(render|truth|fresh)\.png"},
     needs=("summary.json+frames.csv+objects.csv",),
 )

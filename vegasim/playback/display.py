@@ -236,7 +236,7 @@ class DisplayQuality:
             if age is not None:
                 self.ages_ms.append(age / 1e6)
             if self._csv is not None:
-                self._csv.row(r, p, s, de)
+                self._csv.row(r, v, p, s, de)
 
     def _reference(self, key: tuple[int, str], v: int, cam: Any) -> Reference:
         """The truth's fused-metric terms, computed once per distinct truth (a still camera

@@ -86,8 +86,9 @@ DISPLAY_COLUMNS = (
     "delta_e2000",
 )
 """displays.csv: one row per scored refresh (:mod:`.display`): its simulated time, media time
-and the video frame playing then (absolute, over loops), the frame on screen (frames.csv's
-``frame``; empty before the first), its age and the scores against that refresh's truth."""
+(over loops) and the stream's video frame playing then (as frames.csv's ``video_frame``), the
+frame on screen (frames.csv's ``frame``; empty before the first), its age and the scores
+against that refresh's truth."""
 
 
 class DisplayCsv:
@@ -98,14 +99,14 @@ class DisplayCsv:
         self._w = csv.writer(self._f, lineterminator="\n")
         self._w.writerow(DISPLAY_COLUMNS)
 
-    def row(self, r: Any, psnr: float, ssim: float, delta_e: float) -> None:
-        """``r``: a :class:`~.display.Refresh`."""
+    def row(self, r: Any, video_frame: int, psnr: float, ssim: float, delta_e: float) -> None:
+        """``r``: a :class:`~.display.Refresh`; ``video_frame`` its frame of the stream."""
         age = r.age_ns
         self._w.writerow(
             [
                 r.time_ns,
                 r.media_ns,
-                r.video_frame,
+                video_frame,
                 _cell(r.shown),
                 _cell(None if age is None else age / 1e6),
                 _cell(float(psnr)),

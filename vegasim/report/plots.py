@@ -246,12 +246,13 @@ def fig_utilisation(groups: Sequence[Group]) -> Any:
 
 
 # -- per-frame series ------------------------------------------------------------------------
-def _series(run: Run, column: str, n_video: int) -> np.ndarray:
-    """One replicate's ``column`` interpolated onto video frames 0..n_video-1 (NaN outside
+def _series(run: Run, column: str, n_video: int, table: str = "frames") -> np.ndarray:
+    """One replicate's ``column`` of ``table`` (``frames``, or ``displays``: the refreshes,
+    by the video frame playing then) interpolated onto video frames 0..n_video-1 (NaN outside
     the shown range and where the column is empty)."""
-    f = run.frames
+    f = getattr(run, table)
     out = np.full(n_video, np.nan)
-    if column not in f or f[column].isna().all():
+    if f is None or column not in f or f[column].isna().all():
         return out
     d = f[["video_frame", column]].dropna().groupby("video_frame")[column].mean()
     x, y = d.index.to_numpy(float), d.to_numpy(float)
@@ -301,10 +302,11 @@ def _line(
     label: str | None = None,
     index: int = 0,
     alpha: float = 0.2,
+    table: str = "frames",
 ) -> Any:
     """The replicates' centre line and its band, computed in the column's space (SSIM in
     log(1 − SSIM), latency in log latency: :func:`~.stats.space_of`)."""
-    series = [_series(r, column, n_video) for r in g.runs]
+    series = [_series(r, column, n_video, table) for r in g.runs]
     centre, lo, hi = band_in(series, space_of(column))
     fps = g.runs[0].fps_video
     t = np.arange(n_video) / fps
@@ -329,12 +331,21 @@ def _has(groups: Sequence[Group], column: str) -> bool:
 
 
 def fig_quality_over_time(groups: Sequence[Group]) -> Any | None:
-    """PSNR and SSIM of each shown frame against ground truth, over video time (None when
-    the runs were timeline-only)."""
+    """PSNR and SSIM of each shown frame against ground truth, over video time, and where
+    the runs scored the display (displays.csv) the same as displayed, each refresh at the
+    video frame playing then, on the same scale as the per-frame row above it (None when the
+    runs were timeline-only)."""
     if not _has(groups, "psnr_db"):
         return None
+    shown = any(r.displays is not None and len(r.displays) for g in groups for r in g.runs)
+    rows = [("psnr_db", "frames", "PSNR (dB)", None), ("ssim", "frames", "SSIM", 1.0)]
+    if shown:
+        rows = [rows[0], ("psnr_db", "displays", "displayed PSNR (dB)", None)] + [
+            rows[1],
+            ("ssim", "displays", "displayed SSIM", 1.0),
+        ]
     cells = cells_of(groups)
-    fig, axes = _grid(len(cells), rows=2, width=5.0, height=2.9)
+    fig, axes = _grid(len(cells), rows=len(rows), width=5.0, height=2.9, sharey=False)
     n = _n_video(groups)
     pols = policies_of(groups)
     alpha = _band_alpha(len(pols))
@@ -342,17 +353,25 @@ def fig_quality_over_time(groups: Sequence[Group]) -> Any | None:
     for j, cell in enumerate(cells):
         for g in (g for g in groups if g.cell == cell):
             i = pols.index(g.policy)
-            handles[g.policy] = _line(axes[0][j], g, "psnr_db", n, index=i, alpha=alpha)
-            _line(axes[1][j], g, "ssim", n, index=i, alpha=alpha)
+            for r, (col, table, _, _) in enumerate(rows):
+                h = _line(axes[r][j], g, col, n, index=i, alpha=alpha, table=table)
+                handles.setdefault(g.policy, h)
         axes[0][j].set_title(cell_label(cell, cells))
-        axes[1][j].set_xlabel("video time (s)")
-        _limit_to_lines(axes[0][j])
-        _limit_to_lines(axes[1][j], hi=1.0)
-    axes[0][0].set_ylabel("PSNR (dB)")
-    axes[1][0].set_ylabel("SSIM")
+        axes[-1][j].set_xlabel("video time (s)")
+        for r, (_, _, _, hi) in enumerate(rows):
+            _limit_to_lines(axes[r][j], hi=hi)
+    for r, (_, _, label, _) in enumerate(rows):
+        axes[r][0].set_ylabel(label)
+    # One scale per metric across its per-frame and displayed rows and across cells.
+    for metric in ("psnr_db", "ssim"):
+        axs = [a for r, row in enumerate(rows) if row[0] == metric for a in axes[r]]
+        lims = [a.get_ylim() for a in axs]
+        for a in axs:
+            a.set_ylim(min(x for x, _ in lims), max(y for _, y in lims))
     reps = max(len(g.runs) for g in groups)
     note = f" (bands: 95% interval over {reps} replicates)" if reps > 1 else ""
-    _suptitle(fig, "Image quality per frame against the uncompressed Gaussians" + note)
+    what = "per frame and as displayed" if shown else "per frame"
+    _suptitle(fig, f"Image quality {what} against the uncompressed Gaussians" + note)
     _legend_below(fig, list(handles.values()), list(handles))
     return fig
 

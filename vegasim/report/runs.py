@@ -53,6 +53,15 @@ class Run:
         return pd.read_csv(self.path / "frames.csv")
 
     @cached_property
+    def displays(self):  # -> pandas.DataFrame | None
+        """displays.csv (one row per scored display refresh), None where the run has none
+        (timeline-only runs, older runs)."""
+        import pandas as pd
+
+        p = self.path / "displays.csv"
+        return pd.read_csv(p) if p.is_file() else None
+
+    @cached_property
     def objects(self):  # -> pandas.DataFrame
         import pandas as pd
 

@@ -104,9 +104,15 @@ def headline(groups: Sequence[Group]) -> Table:
     cells = cells_of(groups)
     devices = list(dict.fromkeys(d for d, _ in cells))
     configs = {c for _, c in cells}
-    header = ["policy (device)", "compression (%)", "PSNR (dB)", "SSIM", "ΔE2000"] + [
-        f"FPS {d}" for d in devices
-    ]
+    header = [
+        "policy (device)",
+        "compression (%)",
+        "PSNR (dB)",
+        "displayed PSNR (dB)",
+        "SSIM",
+        "displayed SSIM",
+        "ΔE2000",
+    ] + [f"FPS {d}" for d in devices]
     rows = []
     for g in groups:
         label = (
@@ -118,7 +124,9 @@ def headline(groups: Sequence[Group]) -> Table:
             label,
             estimate(compression(g)).fmt(1, 100.0),
             estimate(g.values("psnr_mean")).fmt(2),
+            estimate(g.values("psnr_display_mean")).fmt(2),
             estimate(g.values("ssim_mean")).fmt(4),
+            estimate(g.values("ssim_display_mean")).fmt(4),
             estimate(g.values("delta_e2000_mean")).fmt(2),
         ]
         row += [estimate(g.values("fps")).fmt(1) if d == g.device else "–" for d in devices]
@@ -126,7 +134,10 @@ def headline(groups: Sequence[Group]) -> Table:
     reps = max((len(g.runs) for g in groups), default=1)
     cap = (
         "Quality is measured against the uncompressed Gaussians rendered from the same viewpoint "
-        "(the paper's Table 1 measured against captured photographs). Compression is against per-frame 3DGS."
+        "(the paper's Table 1 measured against captured photographs). Compression is against per-frame 3DGS. "
+        "PSNR and SSIM score each rendered frame at its own start time and pose; displayed PSNR and SSIM "
+        "score what is on the panel at each refresh (player.display_hz): the last finished frame, held "
+        "through stalls, against the truth of that instant."
     )
     if reps > 1:
         cap += (
