@@ -206,7 +206,10 @@ def _write_report(
         "PSNR and SSIM per frame",
         "Each shown frame against the uncompressed Gaussians from the same viewpoint, over video time; "
         "higher is better. Peaks usually mark key frames (the first frame of each group of frames, GOV), which "
-        "the encoder stores best; dips follow frames where many objects were reused." + ci,
+        "the encoder stores best; dips follow frames where many objects were reused. The displayed rows (runs "
+        "that wrote displays.csv) score what was on the panel at each refresh against the truth of that "
+        "instant, placed at the video frame playing then: the gap to the row above is what holding a frame "
+        "while the scene and the head move on costs." + ci,
         lambda: fig_quality_over_time(groups),
     )
     if q:
