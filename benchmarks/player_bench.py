@@ -136,23 +136,45 @@ def cmd_timeline(a: argparse.Namespace) -> None:
     sc, layout, cams, _, _ = _content(a.scenario, a.approx, {"player.policy": a.policy})
     video_s = layout.n_frames / layout.fps
     _engine_once(sc, layout, cams)  # warm-up
+    import hashlib
+
     rows = {}
+    digest = None
     for label, kw in (("des only", {}), ("with csv", "csv"), ("with csv + trace", "trace")):
-        ts = []
+        ts, cpu = [], []
         for _ in range(a.repeats):
             with tempfile.TemporaryDirectory() as d:
                 extra = {} if kw == {} else {"csv_dir": d}
                 if kw == "trace":
                     extra["trace_path"] = Path(d) / "trace.json"
+                c = time.process_time()
                 dt, stats = _engine_once(sc, layout, cams, **extra)
+                cpu.append(time.process_time() - c)
                 ts.append(dt)
-        med = statistics.median(ts)
+                if kw == "trace":
+                    digest = hashlib.sha256((Path(d) / "trace.json").read_bytes()).hexdigest()
+        med, cmed = statistics.median(ts), statistics.median(cpu)
         rows[label] = med
         print(
-            f"{a.scenario} {a.policy} timeline ({label}): median {med * 1e3:.1f} ms over {a.repeats} "
-            f"(min {min(ts) * 1e3:.1f}) for {stats.frames_shown} shown frames of {video_s:.1f} s video: "
-            f"{video_s / med:.0f}x real time"
+            f"{a.scenario} {a.policy} timeline ({label}): median {med * 1e3:.1f} ms wall over "
+            f"{a.repeats} (min {min(ts) * 1e3:.1f}), {cmed * 1e3:.1f} ms CPU, for "
+            f"{stats.frames_shown} shown frames of {video_s:.1f} s video: {video_s / med:.0f}x real "
+            f"time by the wall clock, {video_s / cmed:.0f}x by CPU time (load {os.getloadavg()[0]:.1f})"
         )
+    want = None if a.approx else TRACE_SHA256.get((a.scenario, a.policy))
+    if digest is not None and want is not None:
+        ok = digest.startswith(want)
+        print(f"trace.json sha256 {digest[:16]}: {'as' if ok else 'NOT as'} stored ({want[:16]})")
+        if not ok:
+            sys.exit("trace.json differs from the stored digest: an event time or order changed")
+
+
+# sha256 prefixes of the timeline's trace.json (csv + trace, the stream of ENCODER_VERSION 4),
+# taken before the timeline's fast paths (commit bdf4f9c) and unchanged by them: every event
+# time and order. A new encoder version gives a new stream, and these must be taken again.
+TRACE_SHA256 = {
+    ("quickstart", "vega"): "ffdcdc3b9759438d",
+}
 
 
 class ResourceLanes:
