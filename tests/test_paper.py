@@ -178,6 +178,7 @@ def test_a_tiny_grid_through_the_paper_code_path(tmp_path):
     from test_sweep import TINY
 
     over = {**TINY, "scene.frames": 3, "render.width": 64, "render.height": 36}
+    over.update({"output.fresh_every": 0, "output.trace": False})  # less to compute and write
     tiny = Settings("tiny", seeds=2, overrides={"kitchen": over}, reduced=("tiny",))
     res = run_paper(
         tmp_path / "p",

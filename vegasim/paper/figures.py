@@ -102,7 +102,8 @@ def fig17(rows: Sequence[dict], path: Path) -> Path:
                 _val(rows, device=dev, task=t, gaussians=n, metric="latency_ms")[0] for t in tasks
             ]
             ax.bar(x + (j - 0.5) * 0.4, ms, 0.4, label=f"{n // 1000}K Gaussians")
-        ax.set_xticks(x, [f"{t}\n({P.FIG17_PROCESSORS[t]})" for t in tasks])
+        names = {"raster": "render"}  # the paper's name for the raster task
+        ax.set_xticks(x, [f"{names.get(t, t)}\n({P.FIG17_PROCESSORS[t]})" for t in tasks])
         ax.set_title(dev)
         ax.legend(fontsize=8)
     axes[0].set_ylabel("latency per object (ms)")
