@@ -16,7 +16,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from vegasim.render import _metric_kernels as K
+from vegasim.render import _lab_kernels as K
 from vegasim.render import metrics as M
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -234,7 +234,7 @@ def test_delta_e_edge_colours():
 def test_lab_is_colour_sciences():
     import colour
 
-    from vegasim.render._metric_kernels import SRGB_THRESHOLD
+    from vegasim.render._lab_kernels import SRGB_THRESHOLD
 
     assert SRGB_THRESHOLD == float(colour.models.eotf_inverse_sRGB(0.0031308))
     x = np.random.default_rng(5).random((200, 3))
