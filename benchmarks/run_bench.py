@@ -182,6 +182,11 @@ def main() -> None:
     )
     ap.add_argument("--tree", help="an existing checkout of the baseline (default: a new worktree)")
     ap.add_argument(
+        "--today",
+        help="a checkout to measure as today (default: this tree, uncommitted edits and all; "
+        "a worktree of HEAD keeps others' work in progress out)",
+    )
+    ap.add_argument(
         "--seed-cache", help="a vegasim cache to copy the trees' streams from (if it has them)"
     )
     a = ap.parse_args()
@@ -197,7 +202,7 @@ def main() -> None:
         base = Path(a.tree).resolve()
     else:
         base = _worktree(a.baseline, Path(tempfile.mkdtemp(prefix="vegasim-baseline-")))
-    trees = {"baseline": base, "today": ROOT}
+    trees = {"baseline": base, "today": Path(a.today).resolve() if a.today else ROOT}
     caches = {k: scratch / k for k in trees}
     if a.seed_cache:
         for k, tree in trees.items():
