@@ -151,10 +151,10 @@ def list_pairs(
                 cdet = a * c - b * b
                 ex = math.sqrt(max(0.0, 2.0 * lvl * c / cdet)) * (1.0 + 1e-5) + 1e-4
                 ey = math.sqrt(max(0.0, 2.0 * lvl * a / cdet)) * (1.0 + 1e-5) + 1e-4
-                xa = fk._clamp_int(np.ceil(mx[s] - ex), x0, x0 + tw)
-                xb = fk._clamp_int(np.floor(mx[s] + ex), x0 - 1, x0 + tw - 1)
-                ya = fk._clamp_int(np.ceil(my[s] - ey), y0, y0 + th)
-                yb = fk._clamp_int(np.floor(my[s] + ey), y0 - 1, y0 + th - 1)
+                xa = fk.clamp_int(np.ceil(mx[s] - ex), x0, x0 + tw)
+                xb = fk.clamp_int(np.floor(mx[s] + ex), x0 - 1, x0 + tw - 1)
+                ya = fk.clamp_int(np.ceil(my[s] - ey), y0, y0 + th)
+                yb = fk.clamp_int(np.floor(my[s] + ey), y0 - 1, y0 + th - 1)
                 for py in range(ya, yb + 1):
                     dy = my[s] - py
                     for px in range(xa, xb + 1):

@@ -18,8 +18,8 @@ from ..camera import Camera
 from ..gaussians import Gaussians
 
 # The numba kernels freeze these constants when they compile, and numba's on-disk cache is
-# keyed on the kernel's own file: after changing one, touch _fast_kernels.py and
-# _twin_kernels.py (or clear the cache, see vegasim._jit).
+# keyed on the kernel's own file: after changing one, touch _fast_kernels.py,
+# _blend_kernels.py and _twin_kernels.py (or clear the cache, see vegasim._jit).
 TILE = 16  # BLOCK_X = BLOCK_Y in the CUDA rasterizer
 # in_frustum drops view depth <= 0.2f; the float32 constant, so that a Gaussian at exactly
 # z = 0.2f is dropped here too.

@@ -29,6 +29,7 @@ import numpy as np
 from .._jit import num_threads, threads_for
 from ..camera import Camera
 from ..gaussians import Gaussians
+from . import _blend_kernels as bk
 from . import _fast_kernels as k
 from .common import TILE, CameraConsts, RenderOutput, camera_consts, check_inputs
 
@@ -116,7 +117,7 @@ def _render(
     out_obj = np.empty((h, w) if object_map else (1, 1), np.int32)
     n_work = min(gx * gy, 16 * num_threads())
     n_blends = np.zeros(n_work, np.int64)
-    k.blend(
+    bk.blend(
         rec_s.view(np.float32),
         rec_s.view(np.float64),
         rec_s,
