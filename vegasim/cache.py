@@ -50,11 +50,16 @@ def temp_path(final: Path, what: str = "tmp") -> Path:
     return final.parent / f".{final.name}.{what}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
 
 
-def write_atomic(final: Path, write: Callable[[BinaryIO], None]) -> Path:
-    """Write a file entry: ``write(f)`` fills a unique temporary file, which then replaces
-    ``final`` in one rename. Concurrent writers of the same entry each write their own file
-    and the last rename wins; a reader sees one complete file or none."""
-    tmp = temp_path(final)
+def write_atomic(
+    final: Path, write: Callable[[BinaryIO], None], *, tmp: Path | None = None
+) -> Path:
+    """Write a file atomically: ``write(f)`` fills a unique temporary file (``tmp``, by
+    default a fresh :func:`temp_path`), which then replaces ``final`` in one rename; on any
+    failure the temporary is removed and ``final`` is as it was. Concurrent writers of the
+    same file each write their own temporary and the last rename wins; a reader sees one
+    complete file or none. The one owner of this rule: cache entries and every output file
+    (:func:`vegasim.outdir.write_file`) are written through it."""
+    tmp = temp_path(final) if tmp is None else tmp
     try:
         with open(tmp, "wb") as f:
             write(f)

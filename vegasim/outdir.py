@@ -33,13 +33,13 @@ import json
 import os
 import re
 import shutil
-import uuid
 from collections.abc import Iterator, Mapping
 from contextlib import AbstractContextManager, contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
+from .cache import temp_path, write_atomic
 from .errors import UserError
 
 MARKER = ".vegasim-output"
@@ -256,11 +256,6 @@ def write_marker(folder: Path, kind: Kind) -> None:
 
 
 # -- temporary names ------------------------------------------------------------------------
-def temp_name(final: Path, what: str = "tmp") -> Path:
-    """A hidden, per-process unique sibling of ``final``, named as :func:`clean_stale` knows."""
-    return final.parent / f".{final.name}.{what}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
-
-
 def pid_alive(pid: int) -> bool:
     """Whether a process with this id exists (one we may not signal counts as alive)."""
     if pid <= 0:
@@ -397,7 +392,7 @@ class StagedDir:
         self.final = Path(final)
         self.kind = kind
         self.state = check(self.final, kind)
-        self.tmp = temp_name(self.final)
+        self.tmp = temp_path(self.final)
         with writing(self.final, kind.label, self.tmp):
             self.final.parent.mkdir(parents=True, exist_ok=True)
             clean_stale(self.final)
@@ -419,7 +414,7 @@ class StagedDir:
             check(self.final, self.kind)  # nothing foreign appeared there while we worked
             old = None
             if self.final.exists():
-                old = temp_name(self.final, "old")
+                old = temp_path(self.final, "old")
                 os.replace(self.final, old)
             try:
                 os.replace(self.tmp, self.final)
@@ -462,21 +457,11 @@ def write_file(path: str | Path, data: str | bytes, *, what: str | None = None) 
     path = Path(path)
     if path.is_dir():
         raise UserError("is a folder, not a file; not replacing it", where=str(path))
-    tmp = temp_name(path)
+    tmp = temp_path(path)
+    payload = data.encode("utf-8") if isinstance(data, str) else data
     with writing(path, what or "file", tmp):
         clean_stale(path)
-        try:
-            if isinstance(data, str):
-                tmp.write_text(data, encoding="utf-8")
-            else:
-                tmp.write_bytes(data)
-            os.replace(tmp, path)
-        except BaseException:
-            try:
-                tmp.unlink()
-            except OSError:
-                pass
-            raise
+        write_atomic(path, lambda f: f.write(payload), tmp=tmp)
     return path
 
 
@@ -485,7 +470,7 @@ def replace_dir(src: Path, dst: Path) -> None:
     place, e.g. a report's figures/): the old one is removed after the rename."""
     old = None
     if dst.exists():
-        old = temp_name(dst, "old")
+        old = temp_path(dst, "old")
         os.replace(dst, old)
     try:
         os.replace(src, dst)

@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from .. import outdir
+from ..cache import temp_path
 from .runs import Group, Run, cell_label, cells_of, group_runs, load_run, policies_of
 
 log = logging.getLogger(__name__)
@@ -93,7 +94,7 @@ def build_report(
     outdir.prepare(out, outdir.REPORT)
     # Everything is written into a hidden folder inside ``out`` and moved into place at the end:
     # an interrupted or failed report leaves the previous one (and its figures) as they were.
-    stage = outdir.temp_name(out / "report")
+    stage = temp_path(out / "report")
     with outdir.writing(out, outdir.REPORT.label, stage):
         outdir.clean_stale(out / "report")
         stage.mkdir()
