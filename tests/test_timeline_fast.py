@@ -46,7 +46,7 @@ def _events(path: Path) -> list[dict[str, object]]:
     return json.loads(path.read_text())["traceEvents"]
 
 
-def test_task_slice_counter_and_flow_bytes(tmp_path: Path) -> None:
+def test_task_slice_and_counter_fast_paths_write_the_same_bytes(tmp_path: Path) -> None:
     a, b = tmp_path / "a.json", tmp_path / "b.json"
     for path, fast in ((a, False), (b, True)):
         w = TraceWriter(path, process_name="p")
@@ -55,7 +55,10 @@ def test_task_slice_counter_and_flow_bytes(tmp_path: Path) -> None:
                 w.task_slice("gpu.1", "hash", start, end, 4, 17, 2048)
             else:
                 w.slice("gpu.1", "hash", start, end, {"frame": 4, "object": 17, "gaussians": 2048})
-        w.counter("queue gpu", 1234, {"tasks": 3})
+        if fast:
+            w.counter_int("queue gpu", 1234, "tasks", 3)
+        else:
+            w.counter("queue gpu", 1234, {"tasks": 3})
         w.flow(1, "gpu.1", 10, "npu", 2000, "hash->mlp")
         w.close({"seed": 1})
         assert w.n_events == 1 + 2 * 2 + 3 + 1 + 2  # process, 2 tracks named and sorted, ...

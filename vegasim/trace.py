@@ -171,6 +171,17 @@ class TraceWriter:
             )
         self._raw(head + us(ts_ns) + ',"args":' + _args(values, self._keys) + "}")
 
+    def counter_int(self, name: str, ts_ns: int, key: str, value: int) -> None:
+        """:meth:`counter` with one int series ``{key: value}``: the same bytes, less work
+        (the lanes' queue depths, one sample per queue and instant)."""
+        head = self._heads.get(("C1", name, key))
+        if head is None:
+            head = self._heads[("C1", name, key)] = (
+                f'{{"ph":"C","name":{_dumps(name)},"pid":{self.PID},"ts":'
+            )
+            self._keys.setdefault(key, _dumps(key) + ":")
+        self._raw(f'{head}{us(ts_ns)},"args":{{{self._keys[key]}{int.__repr__(value)}}}}}')
+
     def flow(
         self,
         flow_id: int,
@@ -231,6 +242,9 @@ class NullTrace:
         pass
 
     def counter(self, *a: Any, **k: Any) -> None:
+        pass
+
+    def counter_int(self, *a: Any) -> None:
         pass
 
     def flow(self, *a: Any, **k: Any) -> None:

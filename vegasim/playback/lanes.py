@@ -123,6 +123,10 @@ class Lanes:
     ) -> None:
         self.env, self.trace = env, trace
         self.tracing = not isinstance(trace, NullTrace) if tracing is None else tracing
+        # The trace's one-int counter fast path, when it has one (TraceWriter does).
+        self._counter: Callable[[str, int, str, int], None] | None = (
+            getattr(trace, "counter_int", None) if self.tracing else None
+        )
         self._seq = count()
         self.queues = {n: _Queue(n, p) for n, p in device.processors.items()}
         for n, p in device.processors.items():
@@ -138,7 +142,11 @@ class Lanes:
         if self.tracing:
             now = int(self.env._now)
             if q.depth_ts != now:  # _depth, inlined: one call per task
-                if q.depth_ts >= 0:
+                if q.depth_ts < 0:
+                    pass
+                elif self._counter is not None:
+                    self._counter(f"queue {q.name}", q.depth_ts, "tasks", q.depth)
+                else:
                     self.trace.counter(f"queue {q.name}", q.depth_ts, {"tasks": q.depth})
                 q.depth_ts = now
             q.depth = len(q.heap)
@@ -153,6 +161,7 @@ class Lanes:
         env, proc, heap, trace, tracing = self.env, q.proc, q.heap, self.trace, self.tracing
         name, idle, duration = q.name, q.idle, proc.duration_ns
         task_slice = getattr(trace, "task_slice", None) if tracing else None
+        counter = getattr(trace, "counter_int", None) if tracing else None
         counter_name = f"queue {name}"
         while True:
             if not heap:
@@ -164,7 +173,11 @@ class Lanes:
             start = int(env._now)
             if tracing:
                 if q.depth_ts != start:
-                    if q.depth_ts >= 0:
+                    if q.depth_ts < 0:
+                        pass
+                    elif counter is not None:
+                        counter(counter_name, q.depth_ts, "tasks", q.depth)
+                    else:
                         trace.counter(counter_name, q.depth_ts, {"tasks": q.depth})
                     q.depth_ts = start
                 q.depth = len(heap)
