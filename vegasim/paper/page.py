@@ -24,6 +24,9 @@ DIGITS = {
     "ratio_20k_5k": 2,
 }
 
+PAPER_METRIC = {"delta_e2000": "ssim"}
+"""The paper's column beside ΔE2000 is LPIPS, printed with three decimals like SSIM."""
+
 TITLES = {
     "table1": (
         "Table 1: quantitative results (Vega rows)",
@@ -65,6 +68,13 @@ def fmt(v: Any, metric: str = "", signed: bool = False) -> str:
     return str(v)
 
 
+def _key(v: Any) -> str:
+    """A key cell: a count as an integer (5000, not 5000.00), anything else as it is."""
+    if isinstance(v, float) and v.is_integer():
+        return str(int(v))
+    return "" if v is None else str(v)
+
+
 def markdown_table(rows: Sequence[Mapping[str, Any]]) -> str:
     """The rows as a markdown table: their key columns, then vegasim (± interval), paper,
     difference and note."""
@@ -82,10 +92,10 @@ def markdown_table(rows: Sequence[Mapping[str, Any]]) -> str:
         v = fmt(r["vegasim"], m)
         if v and r.get("ci95") is not None:
             v += f" ± {fmt(r['ci95'], m)}"
-        cells = [fmt(r[k]) for k in keys] + [
+        cells = [_key(r[k]) for k in keys] + [
             m,
             v or "n/a",
-            fmt(r["paper"], m) or "–",
+            fmt(r["paper"], PAPER_METRIC.get(m, m)) or "–",
             fmt(r["difference"], m, signed=True),
             str(r["note"] or ""),
         ]
