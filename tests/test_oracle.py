@@ -294,7 +294,7 @@ def test_headroom_share_by_hand():
     assert t.header[-1] == "share of headroom"
     row = {r[0]: r for r in t.rows}
     assert row["vega"][3] == "4.25 ± 0.00" and row["vega"][4] == f"{q:.2f} ± {half:.2f}"
-    assert row["random"][4].startswith("0.00")
+    assert row["random"][4].startswith("0 ") and row["oracle"][4].startswith("1 ")
     # Without an oracle (or without random) there is no share to show.
     assert "share of headroom" not in objective([rnd, veg]).header
     assert "share of headroom" not in objective([ora, veg]).header

@@ -35,6 +35,7 @@ def test_report_files_and_sections(report):
     for section in (
         "Policies",
         "Headline",
+        "Objective and headroom",
         "Frame rate and deadlines",
         "Image quality over time",
         "Frame latency",
@@ -56,6 +57,9 @@ def test_report_files_and_sections(report):
     ]
     assert "PSNR (dB)" in rows[0] and "FPS galaxy-s24" in rows[0] and "FPS galaxy-s25" in rows[0]
     assert rows[1].rstrip(" |").endswith("–")  # an S24 row has no S25 frame rate
+    # Σ prio beside PSNR; no headroom share without an oracle in the grid.
+    obj = md.split("## Objective and headroom")[1].split("##")[0]
+    assert "Σ prio / frame" in obj and "share of headroom" not in obj
 
 
 def test_html_is_self_contained(report):

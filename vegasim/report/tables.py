@@ -273,7 +273,9 @@ def objective(groups: Sequence[Group]) -> Table:
         ]
         if has:
             share = "–"
-            if g.cell in has:
+            if g.cell in has and g.policy in ("random", "oracle"):
+                share = "0 (the scale's zero)" if g.policy == "random" else "1 (the scale's top)"
+            elif g.cell in has:
                 e = headroom_share(g, by[("random", g.cell)], by[("oracle", g.cell)])
                 share = e.fmt(2) if e.mean is not None else "n/a (no headroom)"
             row.append(share)
