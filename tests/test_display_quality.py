@@ -158,6 +158,32 @@ def test_ground_truth_is_shared_between_policies_and_reruns_are_identical(moving
     rh = _csv(half.run_dir / "displays.csv")
     assert half.summary["displays_scored"] == len(rh) < n
     assert all(x in ra for x in rh)  # a sample of the same refreshes, the same scores
+    _report_shows_both(a, b)
+
+
+def _report_shows_both(*results) -> None:
+    """The report's headline has each run's displayed PSNR beside its per-frame PSNR, and its
+    quality-over-time figure a displayed row under each per-frame one, on the same scale."""
+    from vegasim.report.plots import fig_quality_over_time
+    from vegasim.report.runs import group_runs, load_run
+    from vegasim.report.tables import headline
+
+    groups = group_runs([load_run(r.run_dir) for r in results])
+    t = headline(groups)
+    i, j = t.header.index("PSNR (dB)"), t.header.index("displayed PSNR (dB)")
+    assert j == i + 1
+    assert [(row[i], row[j]) for row in t.rows] == [
+        (f"{r.summary['psnr_mean']:.2f}", f"{r.summary['psnr_display_mean']:.2f}") for r in results
+    ]
+    fig = fig_quality_over_time(groups)
+    axes = [ax for ax in fig.axes if ax.get_ylabel()]
+    labels = ["PSNR (dB)", "displayed PSNR (dB)", "SSIM", "displayed SSIM"]
+    assert [ax.get_ylabel() for ax in axes] == labels
+    assert axes[0].get_ylim() == axes[1].get_ylim() and axes[2].get_ylim() == axes[3].get_ylim()
+    assert all(len(ax.get_lines()) == len(results) for ax in axes)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
 
 
 @pytest.mark.parametrize(

@@ -102,7 +102,7 @@ class View:
         return {o.id: o for o in self.objects}
 
 
-class Decision(Mapping):
+class Decision(Mapping[int, str]):
     """A frozen mapping object id -> ``"cpu"``, ``"gpu"`` (compute there) or ``"reuse"``.
 
     ``order`` (optional) is the order in which the computed objects' tasks queue on the
@@ -111,6 +111,8 @@ class Decision(Mapping):
     """
 
     __slots__ = ("_m", "order")
+    _m: MappingProxyType[int, str]
+    order: tuple[int, ...] | None
 
     def __init__(
         self,
@@ -147,11 +149,11 @@ class Policy(Protocol):
 
     name: ClassVar[str]
 
-    def initialize_state(self, seed: int) -> dict:
+    def initialize_state(self, seed: int) -> dict[str, Any]:
         """Fresh running state for one run, from the run's seed."""
         ...
 
-    def decide(self, view: View, state: dict) -> Decision:
+    def decide(self, view: View, state: dict[str, Any]) -> Decision:
         """Which visible objects to compute, and where."""
         ...
 
@@ -166,12 +168,12 @@ class PolicyBase(ABC):
     """True for an instrument that measures the images (``View.probe``): it plays only on a
     rendering run."""
 
-    def initialize_state(self, seed: int) -> dict:
+    def initialize_state(self, seed: int) -> dict[str, Any]:
         """No state by default; override to keep some (seed any randomness from ``seed``)."""
         return {}
 
     @abstractmethod
-    def decide(self, view: View, state: dict) -> Decision:
+    def decide(self, view: View, state: dict[str, Any]) -> Decision:
         """Which visible objects to compute, and where."""
 
 
