@@ -27,7 +27,7 @@ import dataclasses
 import importlib
 from collections.abc import Mapping
 from importlib.metadata import entry_points
-from typing import Any
+from typing import Any, cast
 
 from ..errors import UserError
 from .base import (
@@ -99,7 +99,8 @@ def list_policies() -> list[str]:
 def _load(target: str, name: str) -> type:
     mod, _, attr = target.partition(":")
     try:
-        return getattr(importlib.import_module(mod), attr)
+        loaded: type = getattr(importlib.import_module(mod), attr)
+        return loaded
     except (ImportError, AttributeError) as e:
         raise UserError(
             f"policy {name!r} points at {target!r}, which cannot be loaded ({e})",
@@ -143,7 +144,7 @@ def get_policy(policy: str | type | Any, params: Mapping[str, Any] | None = None
                 where="player.policy_params",
             )
         _check_callables(policy, type(policy).__name__)
-        return policy
+        return cast(Policy, policy)
     if dataclasses.is_dataclass(cls):
         knobs = [f.name for f in dataclasses.fields(cls) if f.init]
         bad = [k for k in params if k not in knobs]
@@ -157,7 +158,7 @@ def get_policy(policy: str | type | Any, params: Mapping[str, Any] | None = None
     except (TypeError, ValueError) as e:
         raise UserError(f"policy {label}: {e}", where="player.policy_params") from None
     _check_callables(instance, label)
-    return instance
+    return cast(Policy, instance)
 
 
 def _check_callables(policy: Any, label: str) -> None:

@@ -30,7 +30,7 @@ keeps its cost to the measurements that can change the decision.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 from .base import REUSE, Decision, ObjectView, PolicyBase, PolicyError, View, greedy_assign
 
@@ -42,7 +42,7 @@ class OraclePolicy(PolicyBase):
     name: ClassVar[str] = "oracle"
     needs_probe: ClassVar[bool] = True
 
-    def decide(self, view: View, state: dict) -> Decision:
+    def decide(self, view: View, state: dict[str, Any]) -> Decision:
         if view.probe is None:
             raise PolicyError(
                 "has no image measurements (View.probe): it plays only on a rendering run",
