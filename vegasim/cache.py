@@ -51,7 +51,7 @@ def temp_path(final: Path, what: str = "tmp") -> Path:
 
 
 def write_atomic(
-    final: Path, write: Callable[[BinaryIO], None], *, tmp: Path | None = None
+    final: Path, write: Callable[[BinaryIO], object], *, tmp: Path | None = None
 ) -> Path:
     """Write a file atomically: ``write(f)`` fills a unique temporary file (``tmp``, by
     default a fresh :func:`temp_path`), which then replaces ``final`` in one rename; on any

@@ -90,7 +90,7 @@ def _blend_px(row, i, al, ok, col):
     """One pixel's front-to-back step with alpha ``al`` (``ok``: alpha >= 1/255), the
     reference tests as selects, no branches. ``row[i]`` is its transmittance, negated once
     it has stopped; ``row[i + 16]``... its colour sums and blend count; ``col`` the splat's
-    RGB. Returns whether it stopped now."""
+    RGB. Returns whether it stopped now and the pixel's blend weight."""
     ti = row[i]
     tt = ti * (_F1 - al)
     hit = (ti > _F0) & ok
@@ -102,28 +102,18 @@ def _blend_px(row, i, al, ok, col):
     row[i + _S_C2] += w * col[2]
     row[i] = tt if keep else (-ti if stop else ti)
     row[i + _S_N] += _F1 if keep else _F0
-    return stop
+    return stop, w
 
 
 @njit(inline="always")
 def _blend_px_full(row, oid, i, j, al, ok, col, z, gid):
     """:func:`_blend_px` that also sums depth and keeps the object of the largest weight
     (``oid[j]``; the front-most one on ties)."""
-    ti = row[i]
-    tt = ti * (_F1 - al)
-    hit = (ti > _F0) & ok
-    keep = hit & (tt >= _TSTOP)
-    stop = hit & (tt < _TSTOP)
-    w = al * ti if keep else _F0
-    row[i + _S_C0] += w * col[0]
-    row[i + _S_C1] += w * col[1]
-    row[i + _S_C2] += w * col[2]
+    stop, w = _blend_px(row, i, al, ok, col)
     row[i + _S_D] += w * z
     best = w > row[i + _S_W]
     row[i + _S_W] = w if best else row[i + _S_W]
     oid[j] = gid if best else oid[j]
-    row[i] = tt if keep else (-ti if stop else ti)
-    row[i + _S_N] += _F1 if keep else _F0
     return stop
 
 
@@ -141,7 +131,7 @@ def _splat_row(row, n, u0, rp, sp, col):
     stopped = False
     for c in range(n):
         al, ok = _alpha(u0 - _COLS[c], rp, sp)
-        stopped = stopped | _blend_px(row, c, al, ok, col)
+        stopped = stopped | _blend_px(row, c, al, ok, col)[0]
     return stopped
 
 
@@ -151,8 +141,8 @@ def _splat_rows2(row, n, ua, rpa, ub, rpb, sp, col):
     for c in range(n):
         ala, oka = _alpha(ua - _COLS[c], rpa, sp)
         alb, okb = _alpha(ub - _COLS[c], rpb, sp)
-        sa = _blend_px(row, c, ala, oka, col)
-        sb = _blend_px(row, ROW + c, alb, okb, col)
+        sa = _blend_px(row, c, ala, oka, col)[0]
+        sb = _blend_px(row, ROW + c, alb, okb, col)[0]
         stopped = stopped | sa | sb
     return stopped
 
