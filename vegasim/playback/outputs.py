@@ -123,7 +123,7 @@ class DisplayCsv:
 def write_json(path: Path, data: Mapping[str, Any]) -> dict[str, Any]:
     """Deterministic JSON: keys in insertion order, floats rounded to 6 decimals, NaN as
     null. Returns the data as written."""
-    clean = _clean(data)
+    clean: dict[str, Any] = _clean(data)
     path.write_text(json.dumps(clean, indent=2, allow_nan=False) + "\n")
     return clean
 

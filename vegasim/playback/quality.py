@@ -32,7 +32,7 @@ import time
 from collections import OrderedDict
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -46,13 +46,23 @@ from ..tasks.sort import depth_sort
 from .layout import StreamLayout
 from .records import Quality
 
+if TYPE_CHECKING:
+    from ..codec.decode import MlpKind
+
 
 class _Result:
     """An object's last computed results."""
 
     __slots__ = ("colours", "order", "keys", "geom", "video_frame")
 
-    def __init__(self, colours, order, keys, geom, video_frame):
+    def __init__(
+        self,
+        colours: np.ndarray,
+        order: np.ndarray,
+        keys: np.ndarray,
+        geom: tuple[np.ndarray, ...] | None,
+        video_frame: int,
+    ) -> None:
         self.colours, self.order, self.keys, self.geom, self.video_frame = (
             colours,
             order,
@@ -71,7 +81,7 @@ class FrameQuality:
         layout: StreamLayout,
         ground_truth: Any,
         *,
-        mlp: str,
+        mlp: MlpKind,
         reuse: str,
         order: str,
         background: Sequence[float],
@@ -147,7 +157,8 @@ class FrameQuality:
             return sh_colours(gov.sh(v, obj), means, cam)
         cache = self._decoder(gov, v)
         emb = cache.embed(obj, gov.key_positions(obj), self._residual(gov, v, obj))
-        return cache.decoder.mlp(emb, unit_dirs(means, cam.position))
+        rgb: np.ndarray = cache.decoder.mlp(emb, unit_dirs(means, cam.position))
+        return rgb
 
     def _residual(self, gov: Any, v: int, obj: int) -> Any:
         """Frame ``v``'s tiny hash where it applies to ``obj``, parsed once per frame; None at
@@ -225,7 +236,7 @@ class FrameQuality:
         p, s, de = m.psnr_db, m.ssim, m.delta_e
         obj_mse, obj_share = _object_mse(image, gt, omap, visible, err=m.error_map)
         t3 = time.perf_counter()
-        fresh = (None, None, None)
+        fresh: tuple[float | None, float | None, float | None] = (None, None, None)
         fresh_img = None
         if self.fresh_every > 0 and frame % self.fresh_every == 0:
             now = set(computed)
@@ -296,7 +307,13 @@ class FrameQuality:
         return hit
 
     # -- raster --------------------------------------------------------------------------
-    def _raster(self, parts: list, camera: Camera, *, exact: bool) -> tuple[np.ndarray, int]:
+    def _raster(
+        self,
+        parts: list[tuple[int, tuple[np.ndarray, ...], _Result]],
+        camera: Camera,
+        *,
+        exact: bool,
+    ) -> tuple[np.ndarray, int]:
         """Rasterize (object, geometry, result) parts; returns (image, real tile pairs)."""
         from ..render import render
 

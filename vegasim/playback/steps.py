@@ -277,7 +277,7 @@ def decide(
         decision = balanced(view)
     else:
         decision = validate_decision(policy.decide(view, state), view, name)
-    order: tuple[int, ...] | None = decision.order  # type: ignore[attr-defined]  # a slot
+    order: tuple[int, ...] | None = decision.order
     if order is not None:
         by_id = view.by_id()
         computed = tuple(by_id[i] for i in order)

@@ -17,6 +17,7 @@ import shutil
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -248,7 +249,7 @@ def _write_report(
             "around its first missed deadline (or mid-run when it missed none). Bars are tasks, numbered "
             "by object; solid lines are frame starts, dashed lines deadlines (red: missed, with the "
             "overrun shaded).",
-            lambda firsts=firsts: fig_gantt(firsts, gantt_frames),
+            partial(fig_gantt, firsts, gantt_frames),
         )
     secs.append(
         Section(
@@ -282,7 +283,7 @@ def _write_report(
                 "Each row: a policy's ground truth (from its own viewpoint at that time), its render, the "
                 "per-pixel error on one scale for the whole grid, and a zoom on the region (cyan box) "
                 "where the errors are largest.",
-                lambda cell=cell, v=v: fig_image_grid(groups, cell, v, cells),
+                partial(fig_image_grid, groups, cell, v, cells),
             )
     if grids:
         secs.append(Section("Images", figures=grids))

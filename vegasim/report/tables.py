@@ -34,7 +34,7 @@ class Table:
     def markdown(self) -> str:
         head = self.header
         if self.groups:  # Markdown has no column groups: prefix the group to each column name
-            names = []
+            names: list[str] = []
             for label, span in self.groups:
                 names += [
                     f"{label} {h}".strip() if label else h
@@ -197,7 +197,7 @@ def details(groups: Sequence[Group]) -> Table:
 def policy_gaps(groups: Sequence[Group], reference: str = "vega") -> list[str]:
     """Sentences like "vega − random on galaxy-s24: +0.62 ± 0.30 dB PSNR (95% interval over
     paired replicates)": the difference the report's reader usually asks about."""
-    out = []
+    out: list[str] = []
     if reference not in policies_of(groups):
         return out
     by = {(g.policy, g.cell): g for g in groups}

@@ -110,7 +110,7 @@ def estimate_tile_pairs(
 
 
 def merge_order(
-    offsets: Sequence[int], orders: Sequence[np.ndarray], keys: Sequence[np.ndarray]
+    offsets: Sequence[int] | np.ndarray, orders: Sequence[np.ndarray], keys: Sequence[np.ndarray]
 ) -> np.ndarray:
     """One front-to-back sequence from per-object sorted lists.
 
