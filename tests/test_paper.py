@@ -185,6 +185,7 @@ def test_a_tiny_grid_through_the_paper_code_path(tmp_path):
         settings=tiny,
         scenes=("kitchen",),
         scenarios={"kitchen": "quickstart-testcam"},
+        extra_overrides={"player.safety_margin": 0.1},
         in_process=True,
     )
     assert res.failed == 0 and res.runs == len(MAIN_POINTS) * 2 * 2 + len(RUNGS)
@@ -197,12 +198,14 @@ def test_a_tiny_grid_through_the_paper_code_path(tmp_path):
     assert t1.vegasim.notna().all() and set(t1.row) == {"Vega (Base)", "Vega (S24)", "Vega (S25)"}
     md = res.markdown.read_text()
     assert "Table 1" in md and "Fig. 17" in md and "machine:" in md and "- tiny" in md
+    assert "(--set): player.safety_margin=0.1" in md
     assert all(p.stat().st_size > 1000 for p in res.figures)
     again = run_paper(
         tmp_path / "p",
         settings=tiny,
         scenes=("kitchen",),
         scenarios={"kitchen": "quickstart-testcam"},
+        extra_overrides={"player.safety_margin": 0.1},
         in_process=True,
     )
     assert again.runs == 0 and again.reused == res.runs

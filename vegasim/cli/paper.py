@@ -81,6 +81,12 @@ def run(args: argparse.Namespace) -> int:
     overrides = dict(parse_override(s) for s in args.overrides)
     if settings.reduced:
         w("vegasim paper --quick reduces:\n" + "".join(f"  - {r}\n" for r in settings.reduced))
+    if overrides:
+        w(
+            "  and on every run (--set): "
+            + ", ".join(f"{k}={v}" for k, v in overrides.items())
+            + "\n"
+        )
     else:
         w(f"vegasim paper: the full protocol ({settings.seeds} seeds; hours: docs/paper.md)\n")
     sys.stdout.flush()

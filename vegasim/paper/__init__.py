@@ -184,6 +184,8 @@ def run_paper(
         "streams": sum(r.streams for r in results),
         "workers": max(r.workers for r in results),
     }
+    if extra_overrides:
+        timing = {**timing, "set": dict(extra_overrides)}
     md, csvs, figs = write_paper(out, tables, settings, timing, command=command)
     return PaperResult(
         md, csvs, figs, tables, wall, cpu, timing["runs"], timing["reused"], timing["failed"]

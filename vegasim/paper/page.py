@@ -127,6 +127,9 @@ def header(settings: Settings, timing: Mapping[str, Any], command: str) -> str:
         f"start, {timing.get('load_after', 0):.1f} at the end",
         f"- run seeds per cell: {settings.seeds}",
     ]
+    if timing.get("set"):
+        given = ", ".join(f"{k}={v}" for k, v in timing["set"].items())
+        lines.append(f"- on every run, on top of the settings below (--set): {given}")
     if settings.reduced:
         lines += ["", "Reduced (`--quick`):", ""] + [f"- {r}" for r in settings.reduced]
     return "\n".join(lines) + "\n"
