@@ -163,7 +163,7 @@ def test_ground_truth_is_shared_between_policies_and_reruns_are_identical(moving
 
 def _report_shows_both(*results) -> None:
     """The report's headline has each run's displayed PSNR beside its per-frame PSNR, and its
-    quality-over-time figure a displayed row under each per-frame one, on the same scale."""
+    quality-over-time figure a displayed row under each per-frame one."""
     from vegasim.report.plots import fig_quality_over_time
     from vegasim.report.runs import group_runs, load_run
     from vegasim.report.tables import headline
@@ -179,7 +179,6 @@ def _report_shows_both(*results) -> None:
     axes = [ax for ax in fig.axes if ax.get_ylabel()]
     labels = ["PSNR (dB)", "displayed PSNR (dB)", "SSIM", "displayed SSIM"]
     assert [ax.get_ylabel() for ax in axes] == labels
-    assert axes[0].get_ylim() == axes[1].get_ylim() and axes[2].get_ylim() == axes[3].get_ylim()
     assert all(len(ax.get_lines()) == len(results) for ax in axes)
     import matplotlib.pyplot as plt
 

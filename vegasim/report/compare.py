@@ -210,8 +210,9 @@ def _write_report(
         "higher is better. Peaks usually mark key frames (the first frame of each group of frames, GOV), which "
         "the encoder stores best; dips follow frames where many objects were reused. The displayed rows (runs "
         "that wrote displays.csv) score what was on the panel at each refresh against the truth of that "
-        "instant, placed at the video frame playing then: the gap to the row above is what holding a frame "
-        "while the scene and the head move on costs." + ci,
+        "instant, placed at the video frame playing then (the start-up's background left out of the figure, "
+        "not of the means): the gap to the row above is what holding a frame while the scene and the head "
+        "move on costs." + ci,
         lambda: fig_quality_over_time(groups),
     )
     if q:

@@ -247,10 +247,13 @@ def fig_utilisation(groups: Sequence[Group]) -> Any:
 
 # -- per-frame series ------------------------------------------------------------------------
 def _series(run: Run, column: str, n_video: int, table: str = "frames") -> np.ndarray:
-    """One replicate's ``column`` of ``table`` (``frames``, or ``displays``: the refreshes,
-    by the video frame playing then) interpolated onto video frames 0..n_video-1 (NaN outside
+    """One replicate's ``column`` of ``table`` (``frames``, or ``displays``: the refreshes
+    that showed a frame, by the video frame playing then; the start-up's background, tens of
+    dB below, would set the axis) interpolated onto video frames 0..n_video-1 (NaN outside
     the shown range and where the column is empty)."""
     f = getattr(run, table)
+    if f is not None and table == "displays":
+        f = f[f["shown_frame"].notna()]
     out = np.full(n_video, np.nan)
     if f is None or column not in f or f[column].isna().all():
         return out
@@ -333,7 +336,7 @@ def _has(groups: Sequence[Group], column: str) -> bool:
 def fig_quality_over_time(groups: Sequence[Group]) -> Any | None:
     """PSNR and SSIM of each shown frame against ground truth, over video time, and where
     the runs scored the display (displays.csv) the same as displayed, each refresh at the
-    video frame playing then, on the same scale as the per-frame row above it (None when the
+    video frame playing then, in a row of its own under the per-frame one (None when the
     runs were timeline-only)."""
     if not _has(groups, "psnr_db"):
         return None
@@ -345,7 +348,7 @@ def fig_quality_over_time(groups: Sequence[Group]) -> Any | None:
             ("ssim", "displays", "displayed SSIM", 1.0),
         ]
     cells = cells_of(groups)
-    fig, axes = _grid(len(cells), rows=len(rows), width=5.0, height=2.9, sharey=False)
+    fig, axes = _grid(len(cells), rows=len(rows), width=5.0, height=2.9)
     n = _n_video(groups)
     pols = policies_of(groups)
     alpha = _band_alpha(len(pols))
@@ -362,12 +365,6 @@ def fig_quality_over_time(groups: Sequence[Group]) -> Any | None:
             _limit_to_lines(axes[r][j], hi=hi)
     for r, (_, _, label, _) in enumerate(rows):
         axes[r][0].set_ylabel(label)
-    # One scale per metric across its per-frame and displayed rows and across cells.
-    for metric in ("psnr_db", "ssim"):
-        axs = [a for r, row in enumerate(rows) if row[0] == metric for a in axes[r]]
-        lims = [a.get_ylim() for a in axs]
-        for a in axs:
-            a.set_ylim(min(x for x, _ in lims), max(y for _, y in lims))
     reps = max(len(g.runs) for g in groups)
     note = f" (bands: 95% interval over {reps} replicates)" if reps > 1 else ""
     what = "per frame and as displayed" if shown else "per frame"
