@@ -216,13 +216,15 @@ def main() -> None:
             runs: dict[str, list[dict]] = {k: [] for k in trees}
             for i in range(a.repeats):
                 for k, tree in trees.items() if i % 2 == 0 else reversed(list(trees.items())):
-                    runs[k].append(
-                        _run(tree, case, caches[k], target, scratch / f"{case}-{k}-{tag}-{i}")
-                    )
+                    r = _run(tree, case, caches[k], target, scratch / f"{case}-{k}-{tag}-{i}")
+                    runs[k].append(r)
+                    print(f"{case} {k} run {i + 1}: " + json.dumps(r), flush=True)
                 print(
                     f"{case}: repeat {i + 1} of {a.repeats} done, load {os.getloadavg()[0]:.1f}",
                     flush=True,
                 )
+                if i + 1 < a.repeats:  # what there is so far, should the machine run out of time
+                    _table(case, runs)
             _table(case, runs)
     finally:
         if not a.tree:
