@@ -139,8 +139,9 @@ def test_ground_truth_is_shared_between_policies_and_reruns_are_identical(moving
     wa, wb = a.summary["wall"], b.summary["wall"]
     n = a.summary["displays_scored"]
     assert n > 0 and b.summary["displays_scored"] == n
-    assert wa["wall_display_ground_truth_hits"] + wa["wall_display_ground_truth_misses"] > 0
-    assert wb["wall_display_ground_truth_misses"] == 0 and wb["wall_display_ground_truth_hits"] > 0
+    # The viewer moves: every refresh is a truth of its own, read or rendered once.
+    assert wa["wall_display_ground_truth_hits"] + wa["wall_display_ground_truth_misses"] == n
+    assert wb["wall_display_ground_truth_misses"] == 0 and wb["wall_display_ground_truth_hits"] == n
     ra, rb = _csv(a.run_dir / "displays.csv"), _csv(b.run_dir / "displays.csv")
     assert [(x["time_ns"], x["media_ns"]) for x in ra] == [
         (x["time_ns"], x["media_ns"]) for x in rb
