@@ -195,35 +195,70 @@ def details(groups: Sequence[Group]) -> Table:
 
 
 def policy_gaps(groups: Sequence[Group], reference: str = "vega") -> list[str]:
-    """Sentences like "vega − random on galaxy-s24: +0.62 ± 0.30 dB PSNR (95% interval over
-    paired replicates)": the difference the report's reader usually asks about."""
+    """Sentences like "vega − random on galaxy-s24: +0.62 ± 0.30 dB PSNR per frame
+    (significant), −0.35 ± 0.10 dB displayed (significant)" (95% intervals over replicates
+    paired by seed), and, where the cell has ``random`` and ``oracle``, the reference's share
+    of the headroom between them: the differences a report's reader usually asks about."""
     out: list[str] = []
     if reference not in policies_of(groups):
         return out
     by = {(g.policy, g.cell): g for g in groups}
-    for cell in cells_of(groups):
+    cells = cells_of(groups)
+    for cell in cells:
         ref = by.get((reference, cell))
         if ref is None:
             continue
+        where = cell_label(cell, cells)
         for pol in policies_of(groups):
             other = by.get((pol, cell))
             if pol == reference or other is None:
                 continue
-            # Pair replicates by their position (same seed and trace in the grid's order).
-            a, b = ref.values("psnr_mean"), other.values("psnr_mean")
-            d = estimate([x - y for x, y in zip(a, b) if x is not None and y is not None])
-            if d.mean is None:
-                continue
-            sign = "+" if d.mean >= 0 else "−"
-            ci = f" ± {d.half:.2f}" if d.half is not None else ""
-            verdict = ""
-            if d.half is not None:
-                verdict = " (significant)" if abs(d.mean) > d.half else " (within noise)"
-            out.append(
-                f"{reference} − {pol} on {cell_label(cell, cells_of(groups))}: {sign}{abs(d.mean):.2f}{ci} dB "
-                f"PSNR{verdict}"
-            )
+            parts = [
+                _gap(ref, other, key, what)
+                for key, what in (
+                    ("psnr_mean", "PSNR per frame"),
+                    ("psnr_display_mean", "displayed"),
+                )
+            ]
+            parts = [t for t in parts if t]
+            if parts:
+                out.append(f"{reference} − {pol} on {where}: " + ", ".join(parts))
+        if (
+            ("random", cell) in by
+            and ("oracle", cell) in by
+            and reference not in ("random", "oracle")
+        ):
+            shares = []
+            for key, what in (("psnr_mean", "per frame"), ("psnr_display_mean", "displayed")):
+                e = headroom_share(ref, by[("random", cell)], by[("oracle", cell)], key)
+                if e.n:
+                    shares.append(
+                        f"{e.fmt(2) if e.mean is not None else 'n/a (no headroom)'} {what}"
+                    )
+            if shares:
+                out.append(
+                    f"{reference}'s share of the headroom on {where}, (policy − random) / "
+                    f"(oracle − random) in PSNR: " + ", ".join(shares)
+                )
     return out
+
+
+def _gap(a: Group, b: Group, key: str, what: str) -> str:
+    """``+0.62 ± 0.30 dB PSNR per frame (significant)``: the mean of ``a − b`` over replicates
+    paired by seed, or '' where no pair has both values."""
+    x, y = _by_seed(a, key), _by_seed(b, key)
+    d = estimate([x[k] - y[k] for k in x if x[k] is not None and y.get(k) is not None])
+    if d.mean is None:
+        return ""
+    sign = "+" if d.mean >= 0 else "−"
+    ci = f" ± {d.half:.2f}" if d.half is not None else ""
+    verdict = ""
+    if d.half is not None:
+        if d.half == 0.0 and d.mean == 0.0:
+            verdict = " (identical in every replicate)"
+        else:
+            verdict = " (significant)" if abs(d.mean) > d.half else " (within noise)"
+    return f"{sign}{abs(d.mean):.2f}{ci} dB {what}{verdict}"
 
 
 def _by_seed(g: Group, key: str) -> dict[tuple[Any, int], Any]:
