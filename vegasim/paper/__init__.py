@@ -183,6 +183,9 @@ def run_paper(
         "failed": sum(r.failed for r in results),
         "streams": sum(r.streams for r in results),
         "workers": max(r.workers for r in results),
+        "cpu_scope": "this process only: the workers of the cluster at --scheduler are not counted"
+        if scheduler and cluster is None
+        else "this process and its workers",
     }
     if extra_overrides:
         timing = {**timing, "set": dict(extra_overrides)}

@@ -122,8 +122,8 @@ def header(settings: Settings, timing: Mapping[str, Any], command: str) -> str:
         f"- {timing.get('runs', 0)} run(s) now, {timing.get('reused', 0)} reused, "
         f"{timing.get('failed', 0)} failed; {timing.get('streams', 0)} stream task(s); "
         f"{timing.get('workers', 1)} worker(s)",
-        f"- wall {timing.get('wall_s', 0):.0f} s, CPU {timing.get('cpu_s', 0):.0f} s (this "
-        f"process and its workers); load average {timing.get('load_before', 0):.1f} at the "
+        f"- wall {timing.get('wall_s', 0):.0f} s, CPU {timing.get('cpu_s', 0):.0f} s "
+        f"({timing.get('cpu_scope', 'this process and its workers')}); load average {timing.get('load_before', 0):.1f} at the "
         f"start, {timing.get('load_after', 0):.1f} at the end",
         f"- run seeds per cell: {settings.seeds}",
     ]
