@@ -179,7 +179,7 @@ def main() -> None:
     import torch
 
     from vegasim.codec.colour import ColourSpec
-    from vegasim.scenario import EncoderConfig
+    from vegasim.scenario_tables import EncoderConfig
 
     cfg = EncoderConfig()
     args.key_iters = args.key_iters or cfg.key_iters

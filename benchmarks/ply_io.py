@@ -17,7 +17,7 @@ import numpy as np
 
 from vegasim.gaussians import Gaussians
 from vegasim.machine import machine_line
-from vegasim.scenario import MotionSpec
+from vegasim.scenario_tables import MotionSpec
 from vegasim.scene.ply import read_ply, write_ply
 from vegasim.scene.ply_format import read_ply_raw
 from vegasim.scene.sequence import PlyMotion, PlySequence

@@ -67,7 +67,7 @@ def test_export_writes_frames_cameras_labels_and_reads_back(cli, scenario, tmp_p
 
 
 def _bounce():
-    from vegasim.scenario import MotionSpec
+    from vegasim.scenario_tables import MotionSpec
 
     return (MotionSpec(object=1, kind="bounce", params={"height": 0.5, "period_s": 1.0}),)
 

@@ -20,7 +20,7 @@ from vegasim.codec.colour_train import DirSampler
 from vegasim.codec.hashgrid import GridSpec
 from vegasim.codec.mlp import MLPSpec
 from vegasim.errors import UserError
-from vegasim.scenario import EncoderConfig
+from vegasim.scenario_tables import EncoderConfig
 from vegasim.testing.colour import textured_sphere
 
 GRID = dict(levels=8, base_resolution=4, finest_resolution=128)

@@ -9,7 +9,7 @@ import pytest
 
 from vegasim.camera import quat_to_rotmat
 from vegasim.errors import UserError
-from vegasim.scenario import MotionSpec
+from vegasim.scenario_tables import MotionSpec
 from vegasim.scene.motion import (
     PathMotion,
     apply_rigid,

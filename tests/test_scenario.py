@@ -210,7 +210,7 @@ def test_ply_motion_length_is_bounded(tmp_path):
 
 
 def test_preset_fps_matches_the_presets():
-    from vegasim.scenario import PRESET_FPS
+    from vegasim.scenario_tables import PRESET_FPS
     from vegasim.scene.synth.presets import FPS
 
     assert PRESET_FPS == FPS

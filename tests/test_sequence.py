@@ -10,7 +10,8 @@ import pytest
 from vegasim.camera import Camera, write_cameras_json
 from vegasim.errors import UserError
 from vegasim.gaussians import Gaussians
-from vegasim.scenario import MotionSpec, Scenario, SceneConfig
+from vegasim.scenario import Scenario
+from vegasim.scenario_tables import MotionSpec, SceneConfig
 from vegasim.scene import build_scene
 from vegasim.scene.motion import compose
 from vegasim.scene.ply import write_ply

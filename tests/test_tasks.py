@@ -189,7 +189,7 @@ def test_host_measurements_fit_into_a_loadable_profile(tmp_path, monkeypatch):
 def test_embedding_cache_matches_the_codec_decoder():
     from vegasim.codec.colour import ColourSpec, ResidualColour
     from vegasim.codec.decode import ColourDecoder
-    from vegasim.scenario import EncoderConfig
+    from vegasim.scenario_tables import EncoderConfig
     from vegasim.tasks.colour import EmbeddingCache, decode_colours
     from vegasim.tasks.host import _random_key_colour
 

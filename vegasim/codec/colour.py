@@ -72,7 +72,7 @@ class ColourSpec:
 
     @classmethod
     def from_config(cls, cfg: Any) -> ColourSpec:
-        """From an :class:`vegasim.scenario.EncoderConfig` (its defaults are the paper's sizes)."""
+        """From an :class:`vegasim.scenario_tables.EncoderConfig` (its defaults are the paper's sizes)."""
         grid = dict(
             levels=cfg.levels,
             features=cfg.features,

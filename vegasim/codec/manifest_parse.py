@@ -409,7 +409,7 @@ def colour_spec_from(settings: Mapping[str, Any], where: str) -> Any:
     ``[encoder]`` keys it was encoded with), checked as a scenario's are."""
     from pydantic import ValidationError
 
-    from ..scenario import EncoderConfig
+    from ..scenario_tables import EncoderConfig
     from .colour import ColourSpec
 
     enc = settings.get("encoder")

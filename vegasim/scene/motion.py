@@ -1,6 +1,6 @@
 """Scripted rigid motions that make objects of a static PLY move (``scene.source = "ply-motion"``).
 
-Each :class:`vegasim.scenario.MotionSpec` becomes one :class:`Motion`: at time ``t`` it gives a
+Each :class:`vegasim.scenario_tables.MotionSpec` becomes one :class:`Motion`: at time ``t`` it gives a
 rotation ``R`` about a pivot ``p`` and a translation ``d``, so a point moves as
 ``x' = R (x - p) + p + d``. Several motions on one object compose in the order listed, each
 about the object's pivot *as the motions before it have left it* (a ``bounce`` then a
@@ -345,7 +345,7 @@ def parse_motion(
     centre: np.ndarray,
     where: str | None = None,
 ) -> Motion:
-    """A :class:`Motion` from a :class:`vegasim.scenario.MotionSpec` (``object``, ``kind``,
+    """A :class:`Motion` from a :class:`vegasim.scenario_tables.MotionSpec` (``object``, ``kind``,
     ``params``); ``up`` [3] unit and ``centre`` [3] give the defaults. Errors name
     ``scene.motions[index]`` and the key."""
     key = f"scene.motions[{index}]"

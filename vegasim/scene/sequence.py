@@ -298,7 +298,7 @@ class PlyMotion(SceneSource):
 
     ``labels``: a label/classifier file, a :class:`~vegasim.scene.labels.Labels`, or None (the
     PLY's ``object_id``, else k-means++ into ``cluster_objects``). ``motions``: the scenario's
-    :class:`~vegasim.scenario.MotionSpec` s; objects with a motion get role ``dynamic``. The
+    :class:`~vegasim.scenario_tables.MotionSpec` s; objects with a motion get role ``dynamic``. The
     video lasts ``round(duration_s * fps)`` frames (at least one); ``frames`` > 0 truncates."""
 
     def __init__(

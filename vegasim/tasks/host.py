@@ -66,7 +66,7 @@ def measure_host(
     from ..codec.stream import unit_dirs
     from ..gaussians import Gaussians
     from ..render import render
-    from ..scenario import EncoderConfig
+    from ..scenario_tables import EncoderConfig
     from .cull import visible_boxes
     from .sort import depth_sort, sort_features
 
