@@ -741,3 +741,31 @@ def test_compare_failed_runs_are_counted_and_all_failed_is_one_line(
     monkeypatch.setattr(vegasim.run, "run_scenario", broken)
     with pytest.raises(UserError, match=r"every run failed \(1\); the first, vega-galaxy-s24"):
         compare("quickstart", tmp_path, policies=["vega"], overrides=dict(TINY), in_process=True)
+
+
+def test_compare_cli_passes_the_sweep_options_and_exits_with_the_failures(
+    cli, tmp_path, monkeypatch
+):
+    import vegasim.report.compare as RC
+    from vegasim.report.compare import ReportResult
+
+    seen = {}
+
+    def fake(scenario, out, **kw):
+        seen.update(kw)
+        return ReportResult(
+            tmp_path / "report.html", tmp_path / "report.md", (), (), 3, 0, 1.0, 1, ("c1: boom",)
+        )
+
+    monkeypatch.setattr(RC, "compare", fake)
+    code, out, err = cli(
+        "compare", "quickstart", "--policies", "vega", "--seeds", "2", "--vary-seeds", "stream",
+        "--workers", "3", "--out", tmp_path, "--no-progress",
+    )  # fmt: skip
+    assert code == 1 and "vegasim compare: failed: c1: boom" in err
+    assert (seen["vary_seeds"], seen["workers"], seen["scheduler"], seen["in_process"]) == (
+        "stream",
+        3,
+        None,
+        False,
+    )
