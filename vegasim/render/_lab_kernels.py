@@ -187,6 +187,26 @@ def _hue_terms_by_angles(ap1, b1, ap2, b2, cprod):
     return d_big_h, hbar
 
 
+@njit(error_model="numpy", inline="always")
+def _hue_weight(ch, sh):
+    """CIEDE2000's T from the mean hue's cosine ``ch`` and sine ``sh``: its four cosines by
+    the multiple-angle formulas (no trigonometric call)."""
+    c2h = ch * ch - sh * sh
+    s2h = 2.0 * sh * ch
+    c3h = ch * c2h - sh * s2h
+    s3h = sh * c2h + ch * s2h
+    c4h = c2h * c2h - s2h * s2h
+    s4h = 2.0 * s2h * c2h
+    t = (
+        1.0
+        - 0.17 * (ch * _COS30 + sh * _SIN30)
+        + 0.24 * c2h
+        + 0.32 * (c3h * _COS6 - s3h * _SIN6)
+        - 0.20 * (c4h * _COS63 + s4h * _SIN63)
+    )
+    return t
+
+
 @njit(error_model="numpy")
 def ciede2000(l1, a1, b1, l2, a2, b2, c2):
     """CIEDE2000 ΔE of Lab colours 1 and 2 (``c2`` = chroma of colour 2, hypot(a2, b2))."""
@@ -220,19 +240,7 @@ def ciede2000(l1, a1, b1, l2, a2, b2, c2):
                 d_big_h = -d_big_h
             n = math.sqrt(n2)
             ch, sh = sx / n, sy / n
-    c2h = ch * ch - sh * sh
-    s2h = 2.0 * sh * ch
-    c3h = ch * c2h - sh * s2h
-    s3h = sh * c2h + ch * s2h
-    c4h = c2h * c2h - s2h * s2h
-    s4h = 2.0 * s2h * c2h
-    t = (
-        1.0
-        - 0.17 * (ch * _COS30 + sh * _SIN30)
-        + 0.24 * c2h
-        + 0.32 * (c3h * _COS6 - s3h * _SIN6)
-        - 0.20 * (c4h * _COS63 + s4h * _SIN63)
-    )
+    t = _hue_weight(ch, sh)
     cp_bar = (cp1 + cp2) * 0.5
     l50 = ((l1 + l2) * 0.5 - 50.0) ** 2
     s_l = 1.0 + 0.015 * l50 / math.sqrt(20.0 + l50)
@@ -360,19 +368,7 @@ def ciede2000_row(l1, a1, b1, lab2, de, redo):
         sh = sy / n if chromatic else (hy / na if na != 0.0 else 0.0)
         d_big_h = d_big_h if chromatic else 0.0
         redo[j] = chromatic & (n2 < _OPPOSITE)
-        c2h = ch * ch - sh * sh
-        s2h = 2.0 * sh * ch
-        c3h = ch * c2h - sh * s2h
-        s3h = sh * c2h + ch * s2h
-        c4h = c2h * c2h - s2h * s2h
-        s4h = 2.0 * s2h * c2h
-        t = (
-            1.0
-            - 0.17 * (ch * _COS30 + sh * _SIN30)
-            + 0.24 * c2h
-            + 0.32 * (c3h * _COS6 - s3h * _SIN6)
-            - 0.20 * (c4h * _COS63 + s4h * _SIN63)
-        )
+        t = _hue_weight(ch, sh)
         cp_bar = (cp1 + cp2) * 0.5
         l50 = ((la + lb) * 0.5 - 50.0) ** 2
         s_l = 1.0 + 0.015 * l50 / math.sqrt(20.0 + l50)
