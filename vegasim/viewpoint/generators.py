@@ -305,17 +305,10 @@ def default_viewpoint(
     period = 12.0
     rv = _rig_view(scene)
     if rv is not None:
-        if rv.az_span >= 2 * math.pi - 1e-9:
-            return orbit(
-                rv.center,
-                rv.radius,
-                rv.height,
-                period,
-                duration_s,
-                up=rv.up,
-                rate_hz=rate_hz,
-                start_deg=float(rng.uniform(0, 360)),
-            )
+        if rv.az_span >= 2 * math.pi - 1e-9:  # the rig surrounds the scene: a full circle
+            start, sweep = float(rng.uniform(0, 360)), None
+        else:  # sweep over the rig's arc
+            start, sweep = math.degrees(rv.az_mid), max(math.degrees(rv.az_span), 20.0)
         return orbit(
             rv.center,
             rv.radius,
@@ -324,8 +317,8 @@ def default_viewpoint(
             duration_s,
             up=rv.up,
             rate_hz=rate_hz,
-            start_deg=math.degrees(rv.az_mid),
-            sweep_deg=max(math.degrees(rv.az_span), 20.0),
+            start_deg=start,
+            sweep_deg=sweep,
         )
     lo, hi = scene.bounds()
     center = (lo + hi) / 2
