@@ -1,4 +1,5 @@
-"""vegasim demo: the quickstart comparison of vega, random and all on galaxy-s24."""
+"""vegasim demo: a contended case (quickstart on the S24's CPU at 40 FPS), vega, random, all and
+oracle over three seeds."""
 
 from __future__ import annotations
 
@@ -19,8 +20,16 @@ def test_demo_runs_the_quickstart_grid(cli, tmp_path, monkeypatch):
     monkeypatch.setattr(vegasim.report.compare, "compare", fake)
     code, out, err = cli("demo", "--out", tmp_path, "--no-progress")
     assert code == 0, err
-    assert seen["scenario"] == "quickstart" and seen["policies"] == ["vega", "random", "all"]
-    assert seen["devices"] == ["galaxy-s24"]
+    assert seen["scenario"] == "quickstart"
+    assert seen["policies"] == ["vega", "random", "all", "oracle"]
+    assert seen["devices"] == ["galaxy-s24"] and seen["configs"] == ["cpu"] and seen["seeds"] == 3
+    # The case's settings, and a user's --set on top of them.
+    assert seen["overrides"]["player.target_fps"] == 40.0
+    assert seen["overrides"]["scene.frames"] == 60
+
+    code, _, err = cli("demo", "--out", tmp_path, "--no-progress", "--set", "player.target_fps=45")
+    assert code == 0, err
+    assert seen["overrides"]["player.target_fps"] == 45
     assert f"open the report: {tmp_path / 'report.html'}" in out
 
 

@@ -1,9 +1,17 @@
-"""The one-command demo: the quickstart scenario end to end.
+"""The one-command demo: a case where scheduling matters, end to end.
 
-Encodes the quickstart scene (cached after the first time), plays it with the vega, random
-and all policies on a simulated Galaxy S24, and writes the comparison report; prints where it
-is. The first run takes a few minutes (encoding, and compiling the kernels); later ones reuse
-everything and only rewrite the report.
+Plays the quickstart scene on a simulated Galaxy S24 with the CPU alone and a player that
+aims at 40 FPS for its 60 Hz panel: the budget then holds about half of the visible objects,
+so what a policy computes shows in the image. Four policies, three paired seeds each:
+``vega`` (the paper's priority scheduler), ``random`` (the paper's baseline), ``all`` (Vega
+(Base): every object every frame, whatever the deadline) and ``oracle`` (the greedy on the
+true image error: the headroom any budget-respecting policy could reach). The report's
+headline gives per-frame and displayed quality, vega − random and each policy's share of the
+headroom, with their 95% intervals. To keep it within a few minutes on two cores it plays
+the first 2 s of the video at 320x180 and scores every other refresh of the panel.
+
+The first run encodes the stream and compiles the kernels; later ones reuse everything and
+only rewrite the report.
 """
 
 from __future__ import annotations
@@ -12,17 +20,36 @@ import argparse
 import sys
 import time
 
-HELP = "run the quickstart comparison (vega, random, all on galaxy-s24) and write its report"
+HELP = (
+    "play a contended case (quickstart on the S24's CPU at 40 FPS) with vega, random, all "
+    "and oracle over 3 seeds and write the comparison report"
+)
 
-POLICIES = ("vega", "random", "all")
+SCENARIO = "quickstart"
+POLICIES = ("vega", "random", "all", "oracle")
 DEVICE = "galaxy-s24"
+CONFIG = "cpu"
+SEEDS = 3
+SETTINGS = {
+    "scene.frames": 60,
+    "render.width": 320,
+    "render.height": 180,
+    "player.target_fps": 40.0,
+    "output.display_stride": 2,
+}
+"""What makes the quickstart a case where policies part, and what keeps the demo short
+(docs/guide.md, section 1)."""
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--out", default="runs/demo", help="output folder (empty, or an earlier report's)"
     )
-    p.add_argument("--frames", type=int, help="use the first N video frames (none given: all 90)")
+    p.add_argument(
+        "--frames",
+        type=int,
+        help=f"use the first N video frames (default {SETTINGS['scene.frames']})",
+    )
     p.add_argument(
         "--set",
         dest="overrides",
@@ -39,23 +66,28 @@ def run(args: argparse.Namespace) -> int:
     from ..report.compare import compare
     from ..scenario import parse_override
 
-    overrides = dict(parse_override(s) for s in args.overrides)
+    overrides: dict = dict(SETTINGS)
+    overrides.update(parse_override(s) for s in args.overrides)
     if args.frames is not None:
         if args.frames <= 0:
             raise UserError("must be a positive number of frames", where="--frames")
         overrides["scene.frames"] = args.frames
     w = sys.stdout.write
     w(
-        f"vegasim demo: quickstart, policies {', '.join(POLICIES)} on {DEVICE}\n"
-        "  (the first time, encoding the stream and compiling kernels takes several minutes)\n"
+        f"vegasim demo: {SCENARIO} on the {DEVICE}'s {CONFIG} at "
+        f"{overrides['player.target_fps']:g} FPS, policies {', '.join(POLICIES)}, "
+        f"{SEEDS} seeds\n"
+        "  (the first time, encoding the stream and compiling kernels takes a few minutes)\n"
     )
     sys.stdout.flush()
     t0 = time.perf_counter()
     res = compare(
-        "quickstart",
+        SCENARIO,
         args.out,
         policies=list(POLICIES),
         devices=[DEVICE],
+        configs=[CONFIG],
+        seeds=SEEDS,
         overrides=overrides,
         progress=not args.no_progress and sys.stderr.isatty(),
     )
