@@ -544,20 +544,24 @@ class Engine:
             )
         )
         if self.tracing:
-            self.trace.slice(
-                "frames",
-                f"frame {k}",
-                timing.start_ns,
-                timing.display_ns,
-                {
-                    "video_frame": v,
-                    "latency_ms": round(rec.latency_ms, 6),
-                    "deadline_met": rec.deadline_met,
-                    "computed": rec.objects_computed,
-                    "visible": rec.objects_visible,
-                },
-                cat="frame",
-            )
+            self._trace_frame(rec, timing)
         self.stats.add_frame(rec, q, drawn.tile_pairs)
         self.stats.prio_sum += sum(o.prio for o in plan.computed)  # Eq. 8's objective
         return rec
+
+    def _trace_frame(self, rec: FrameRecord, timing: FrameTiming) -> None:
+        """The frame's slice on the trace's frames track: start to display."""
+        self.trace.slice(
+            "frames",
+            f"frame {rec.frame}",
+            timing.start_ns,
+            timing.display_ns,
+            {
+                "video_frame": rec.video_frame,
+                "latency_ms": round(rec.latency_ms, 6),
+                "deadline_met": rec.deadline_met,
+                "computed": rec.objects_computed,
+                "visible": rec.objects_visible,
+            },
+            cat="frame",
+        )
