@@ -174,6 +174,7 @@ def cmd_timeline(a: argparse.Namespace) -> None:
 # time and order. A new encoder version gives a new stream, and these must be taken again.
 TRACE_SHA256 = {
     ("quickstart", "vega"): "ffdcdc3b9759438d",
+    ("court", "vega"): "b0886d3b50f82199",
 }
 
 
