@@ -1,0 +1,147 @@
+"""The policy study of docs/benchmarks/player.md: FPS, per-frame PSNR, displayed PSNR and the
+share of the headroom for `all`, `vega`, `random`, `critical` and `oracle`, each a mean with its
+95% interval over paired seeds, on the cases that page names.
+
+    python benchmarks/player_study.py --out runs/player-study                 # every case
+    python benchmarks/player_study.py --out runs/player-study --cases quickstart-cpu
+    python benchmarks/player_study.py --out runs/player-study --table-only    # reprint
+
+Each case is one ``vegasim sweep`` (policies × seeds, the seeds varying the run only, so every
+policy plays the same stream) into ``OUT/CASE``; a case already swept is reused cell by cell,
+so an interrupted study resumes. The table is printed as Markdown, ready for the page.
+
+The headroom share of a policy is ``(policy − random) / (oracle − random)`` on a PSNR, a ratio
+of paired means with its delta-method interval (:func:`vegasim.report.stats.ratio_estimate`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+POLICIES = ("all", "vega", "random", "critical", "oracle")
+
+
+@dataclass(frozen=True)
+class Case:
+    name: str
+    scenario: str
+    what: str
+    overrides: dict[str, object] = field(default_factory=dict)
+
+
+# The kitchen and court cases are cut (90 frames) and the kitchen reduced (a quarter of its
+# Gaussians at half its resolution) so that 25 runs of each fit an afternoon on 2 cores.
+_KITCHEN = {"scene.frames": 90, "scene.scale": 0.25, "render.width": 676, "render.height": 507}
+_COURT = {"scene.frames": 90}
+
+CASES = (
+    Case("quickstart-cpu", "quickstart", "quickstart, S24 CPU only", {"device.config": "cpu"}),
+    Case("kitchen-seated", "kitchen", "kitchen (reduced), S24, seated", dict(_KITCHEN)),
+    Case(
+        "kitchen-walk",
+        "kitchen",
+        "kitchen (reduced), S24, walk",
+        {**_KITCHEN, "viewpoint.trace": "traces/kitchen-walk.csv"},
+    ),
+    Case(
+        "kitchen-testcam", "kitchen-testcam", "kitchen (reduced), S24, test camera", dict(_KITCHEN)
+    ),
+    Case("court-orbit", "court", "court, S24, orbit", dict(_COURT)),
+    Case("court-testcam", "court-testcam", "court, S24, test camera", dict(_COURT)),
+)
+
+
+def run_case(case: Case, out: Path, seeds: int, workers: int | None) -> None:
+    from vegasim.sweep import parse_axis, sweep
+
+    t0 = time.perf_counter()
+    res = sweep(
+        case.scenario,
+        out / case.name,
+        axes=[parse_axis("player.policy=" + ",".join(POLICIES))],
+        seeds=seeds,
+        overrides={"device.name": "galaxy-s24", **case.overrides},
+        workers=workers,
+        progress=sys.stderr.isatty(),
+    )
+    print(
+        f"{case.name}: {res.ran} ran, {res.reused} reused, {res.failed} failed "
+        f"in {time.perf_counter() - t0:.0f} s",
+        file=sys.stderr,
+    )
+
+
+def table(cases: list[Case], out: Path) -> str:
+    import pandas as pd
+
+    from vegasim.report.stats import estimate, ratio_estimate
+
+    lines = [
+        "| case | policy | seeds | FPS | PSNR per frame (dB) | PSNR displayed (dB) "
+        "| headroom share, per frame | headroom share, displayed |",
+        "|---|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    for case in cases:
+        path = out / case.name / "results.parquet"
+        if not path.exists():
+            continue
+        df = pd.read_parquet(path)
+        df = df[df.status == "ok"]
+        by = {p: g.set_index("seed").sort_index() for p, g in df.groupby("player.policy")}
+        for p in POLICIES:
+            if p not in by:
+                continue
+            g = by[p]
+            shares = []
+            for col in ("psnr_mean", "psnr_display_mean"):
+                if "random" in by and "oracle" in by:
+                    seeds = g.index.intersection(by["random"].index).intersection(
+                        by["oracle"].index
+                    )
+                    r = by["random"].loc[seeds, col]
+                    num = (g.loc[seeds, col] - r).tolist()
+                    den = (by["oracle"].loc[seeds, col] - r).tolist()
+                    shares.append(ratio_estimate(num, den).fmt(2))
+                else:
+                    shares.append("n/a")
+            lines.append(
+                f"| {case.what} | {p} | {len(g)} | {estimate(g.fps).fmt(1)} "
+                f"| {estimate(g.psnr_mean).fmt(2)} | {estimate(g.psnr_display_mean).fmt(2)} "
+                f"| {shares[0]} | {shares[1]} |"
+            )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", type=Path, default=Path("runs/player-study"))
+    ap.add_argument(
+        "--cases",
+        help="comma-separated case names (default: all): " + ", ".join(c.name for c in CASES),
+    )
+    ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--workers", type=int, help="local Dask workers (default: the sweep's)")
+    ap.add_argument("--table-only", action="store_true", help="print the table of what exists")
+    a = ap.parse_args(argv)
+    names = [c.name for c in CASES]
+    wanted = a.cases.split(",") if a.cases else names
+    bad = [n for n in wanted if n not in names]
+    if bad:
+        ap.error(f"--cases: unknown case {bad[0]!r} (known: {', '.join(names)})")
+    cases = [c for c in CASES if c.name in wanted]
+    from vegasim.machine import machine_line
+
+    print(machine_line())
+    if not a.table_only:
+        for case in cases:
+            run_case(case, a.out, a.seeds, a.workers)
+    print(table(cases, a.out))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
