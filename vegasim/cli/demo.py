@@ -8,7 +8,8 @@ so what a policy computes shows in the image. Four policies, three paired seeds 
 true image error: the headroom any budget-respecting policy could reach). The report's
 headline gives per-frame and displayed quality, vega − random and each policy's share of the
 headroom, with their 95% intervals. To keep it within a few minutes on two cores it plays
-the first 2 s of the video at 320x180 and scores every other refresh of the panel.
+the first 2 s of the video at 320x180 (every refresh of the panel is scored: a sampled one
+can lock to a phase of the frames, docs/outputs.md).
 
 The first run encodes the stream and compiles the kernels; later ones reuse everything and
 only rewrite the report.
@@ -35,7 +36,6 @@ SETTINGS = {
     "render.width": 320,
     "render.height": 180,
     "player.target_fps": 40.0,
-    "output.display_stride": 2,
 }
 """What makes the quickstart a case where policies part, and what keeps the demo short
 (docs/guide.md, section 1)."""
