@@ -233,7 +233,7 @@ def policy_gaps(groups: Sequence[Group], reference: str = "vega") -> list[str]:
                 e = headroom_share(ref, by[("random", cell)], by[("oracle", cell)], key)
                 if e.n:
                     shares.append(
-                        f"{e.fmt(2) if e.mean is not None else 'n/a (no headroom)'} {what}"
+                        f"{e.fmt(2) if e.mean is not None else 'n/a (oracle not above random)'} {what}"
                     )
             if shares:
                 out.append(
@@ -312,7 +312,7 @@ def objective(groups: Sequence[Group]) -> Table:
                 share = "0 (the scale's zero)" if g.policy == "random" else "1 (the scale's top)"
             elif g.cell in has:
                 e = headroom_share(g, by[("random", g.cell)], by[("oracle", g.cell)])
-                share = e.fmt(2) if e.mean is not None else "n/a (no headroom)"
+                share = e.fmt(2) if e.mean is not None else "n/a (oracle not above random)"
             row.append(share)
         rows.append(row)
     cap = (
