@@ -33,10 +33,11 @@ class Case:
     overrides: dict[str, object] = field(default_factory=dict)
 
 
-# The kitchen and court cases are cut (90 frames) and the kitchen reduced (a quarter of its
-# Gaussians at half its resolution) so that 25 runs of each fit an afternoon on 2 cores.
+# The kitchen cases are cut (90 frames) and reduced (a quarter of its Gaussians at half its
+# resolution) so that 25 runs of each fit an afternoon on 2 cores; court plays whole (150
+# frames at 640x360), on the stream `vegasim run court` encodes.
 _KITCHEN = {"scene.frames": 90, "scene.scale": 0.25, "render.width": 676, "render.height": 507}
-_COURT = {"scene.frames": 90}
+_COURT: dict[str, object] = {}
 
 CASES = (
     Case("quickstart-cpu", "quickstart", "quickstart, S24 CPU only", {"device.config": "cpu"}),
