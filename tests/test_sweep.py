@@ -15,35 +15,12 @@ import time
 
 import pandas as pd
 import pytest
+from test_run import TINY  # the tiny quickstart encode: one cached stream per session
 
 from vegasim.errors import UserError
 from vegasim.sweep import build_grid, parse_axis, read_grid_file, split_values, sweep
 from vegasim.sweep.results import comparable
 
-# A tiny quickstart stream (the same settings as test_run.py's, so one session encodes it once).
-TINY = {
-    "scene.scale": 0.05,
-    "scene.frames": 6,
-    "render.width": 96,
-    "render.height": 54,
-    "encoder.key_iters": 20,
-    "encoder.residual_iters": 4,
-    "encoder.gov": "fixed",
-    "encoder.gov_length": 3,
-    "encoder.dyn_iters": 2,
-    "encoder.rig_width": 64,
-    "encoder.dyn_width": 64,
-    "encoder.rd_views": 2,
-    "encoder.quality_views": 1,
-    "encoder.batch": 8192,
-    "encoder.levels": 8,
-    "encoder.finest_resolution": 256,
-    "encoder.big_log2_table": 14,
-    "encoder.tiny_log2_table": 8,
-    "encoder.mlp_hidden": 32,
-    "player.max_fps": 30.0,
-    "output.fresh_every": 2,
-}
 POLICIES = parse_axis("player.policy=vega,random")
 CONFIGS = parse_axis("device.config=cpu,cpu+gpu+npu")
 
