@@ -56,14 +56,16 @@ CASES = (
 )
 
 
-def run_case(case: Case, out: Path, seeds: int, workers: int | None) -> None:
+def run_case(
+    case: Case, out: Path, seeds: int, workers: int | None, policies: tuple[str, ...] = POLICIES
+) -> None:
     from vegasim.sweep import parse_axis, sweep
 
     t0 = time.perf_counter()
     res = sweep(
         case.scenario,
         out / case.name,
-        axes=[parse_axis("player.policy=" + ",".join(POLICIES))],
+        axes=[parse_axis("player.policy=" + ",".join(policies))],
         seeds=seeds,
         overrides={"device.name": "galaxy-s24", **case.overrides},
         workers=workers,
@@ -125,6 +127,12 @@ def main(argv: list[str] | None = None) -> int:
         help="comma-separated case names (default: all): " + ", ".join(c.name for c in CASES),
     )
     ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument(
+        "--policies",
+        default=",".join(POLICIES),
+        help="comma-separated policies to run (default: all five); the table shows every "
+        "policy already run, so a study can be run in parts",
+    )
     ap.add_argument("--workers", type=int, help="local Dask workers (default: the sweep's)")
     ap.add_argument("--table-only", action="store_true", help="print the table of what exists")
     a = ap.parse_args(argv)
@@ -134,12 +142,15 @@ def main(argv: list[str] | None = None) -> int:
     if bad:
         ap.error(f"--cases: unknown case {bad[0]!r} (known: {', '.join(names)})")
     cases = [c for c in CASES if c.name in wanted]
+    policies = tuple(a.policies.split(","))
+    if any(p not in POLICIES for p in policies):
+        ap.error(f"--policies: each one of {', '.join(POLICIES)}")
     from vegasim.machine import machine_line
 
     print(machine_line())
     if not a.table_only:
         for case in cases:
-            run_case(case, a.out, a.seeds, a.workers)
+            run_case(case, a.out, a.seeds, a.workers, policies)
     print(table(cases, a.out))
     return 0
 

@@ -100,6 +100,30 @@ def test_error_removed_is_the_mse_difference_of_the_two_shown_images(player_qual
     assert any(v > 0 for v in got.values()) and len(set(got.values())) > 1
 
 
+def test_tile_masked_answers_are_the_whole_images_mse_difference(player_quality):
+    """The probe blends only the tiles an object reaches; its answers are the MSE difference
+    of the two whole images to float64 rounding."""
+    from vegasim.render.metrics import mse
+
+    make, cams, ids = player_quality
+    fq = make()
+    cam = cams.camera_at(2 / 30)
+    probe = fq.probe(2, 2, cam, ids, 2)
+    got = probe.error_removed(ids)
+    gt = probe._gt()
+    exact = fq.order == "exact"
+
+    def whole(override):
+        parts = [probe._part(o, override.get(o, fq.results.get(o))) for o in ids]
+        return mse(fq._raster(parts, cam, exact=exact)[0], gt)
+
+    base = whole({})
+    for o in ids:
+        want = base - whole({o: fq.prepared[2][o]})
+        assert got[o] == pytest.approx(want, rel=1e-9, abs=1e-15), o
+    assert any(v != 0 for v in got.values())
+
+
 def test_an_unchanged_object_removes_nothing_and_costs_no_render(player_quality, tiny_stream):  # noqa: F811
     """From the same viewpoint, an object whose fresh results are its held ones (any object
     at the same video frame; a static one later in its GOV) removes exactly 0, unrendered."""

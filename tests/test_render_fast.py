@@ -11,6 +11,7 @@ import pytest
 from vegasim.camera import Camera
 from vegasim.gaussians import Gaussians
 from vegasim.render import render
+from vegasim.render.fast import render_fast, tile_coverage
 from vegasim.render.metrics import psnr
 from vegasim.render.oracle import render_oracle
 from vegasim.testing.scenes import edge_case_scene, surface_scene
@@ -100,6 +101,52 @@ def test_deterministic_bytes():
     assert a.image.tobytes() == b.image.tobytes()
     assert a.depth.tobytes() == b.depth.tobytes()
     assert a.object_map.tobytes() == b.object_map.tobytes()
+
+
+def _tile_view(img: np.ndarray, gy: int, gx: int) -> np.ndarray:
+    """[gy, gx, 16, 16, 3] tiles of an image padded to the tile grid with NaN."""
+    pad = np.full((gy * 16, gx * 16, 3), np.nan, np.float32)
+    pad[: img.shape[0], : img.shape[1]] = img
+    return pad.reshape(gy, 16, gx, 16, 3).swapaxes(1, 2)
+
+
+def test_blending_some_tiles_gives_those_tiles_bit_for_bit():
+    cam = _cam(75, 53)  # a partial last tile column and row
+    gx, gy = (75 + 15) // 16, (53 + 15) // 16
+    g = surface_scene(4000, cam, seed=5)
+    bg = (0.1, 0.2, 0.3)
+    whole = render(g, cam, background=bg).image
+    rng = np.random.default_rng(5)
+    tiles = rng.random((gy, gx)) < 0.4
+    tiles[-1, -1] = True
+    part = render_fast(g, cam, background=bg, tiles=tiles).image
+    a, b = _tile_view(part, gy, gx), _tile_view(whole, gy, gx)
+    assert np.array_equal(a[tiles], b[tiles], equal_nan=True)
+    rest = a[~tiles]
+    assert np.all(np.isnan(rest) | (rest == np.float32(bg)))  # left out: the background
+    assert not np.array_equal(whole, part)
+    with pytest.raises(ValueError, match="tile grid"):
+        render_fast(g, cam, tiles=np.ones((gx, gy), bool))
+
+
+def test_tile_coverage_is_where_drawing_a_set_can_change_the_image():
+    cam = _cam(96, 64)
+    g = surface_scene(3000, cam, seed=8)
+    v = cam.to_view(g.means)
+    some = np.flatnonzero(v[:, 0] / v[:, 2] < -0.4)  # a strip at the left of the view
+    cover = tile_coverage(g, cam, order=some)
+    assert cover.shape == (4, 6) and cover.any() and not cover.all()
+    rest = np.setdiff1d(np.arange(g.n), some)
+    with_some = _tile_view(render(g, cam).image, 4, 6)
+    without = _tile_view(render(g, cam, order=_by_depth(g, cam, rest)).image, 4, 6)
+    assert np.array_equal(with_some[~cover], without[~cover], equal_nan=True)
+    assert not np.array_equal(with_some[cover], without[cover], equal_nan=True)
+
+
+def _by_depth(g: Gaussians, cam: Camera, idx: np.ndarray) -> np.ndarray:
+    """``idx`` in the rasterizer's own depth order (float32 view depths, stable)."""
+    z = cam.to_view(g.means[idx])[:, 2].astype(np.float32)
+    return idx[np.argsort(z, kind="stable")]
 
 
 def test_empty_and_fully_culled():

@@ -13,7 +13,12 @@ player shows (same geometry rule for reused objects, same order setting, same ba
 What keeps it cheap without changing a single answer:
 
 * ``A`` and its error are rendered and scored once per frame, however many objects are asked
-  about;
+  about, its squared error kept per 16x16 tile;
+* ``B_i`` differs from ``A`` only in the tiles that ``i``'s held or fresh Gaussians are
+  binned to (each tile composites its own list alone), so only those tiles are blended, from
+  only the objects binned to one of them, and the answer is the difference of the two
+  images' squared error summed over those tiles, over all pixels: the same number as the
+  whole images' MSE difference, without its cancellation;
 * an object whose fresh results equal its reused ones bit for bit (a static object under a
   still camera: same colours, same order and sort keys, same geometry) has ``B_i = A``: its
   answer is exactly 0, and nothing is rendered;
@@ -35,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from ..camera import Camera
-from ..render.metrics import mse
+from ..render.common import TILE
 
 
 class ImageProbe:
@@ -55,7 +60,8 @@ class ImageProbe:
         self.visible = tuple(int(o) for o in visible)
         self.truth_frame = truth_frame
         self._truth: np.ndarray | None = None
-        self._base_mse: float | None = None
+        self._base_sse: np.ndarray | None = None  # A's squared error per tile
+        self._held_cover: dict[int, np.ndarray] = {}
         self.renders = 0
         """Images rasterized so far (``A`` included): what the measurements cost."""
         self.answers: dict[int, float] = {}
@@ -72,19 +78,34 @@ class ImageProbe:
         geom = r.geom if (q.reuse == "object" and r.geom is not None) else q._geometry(self.v, obj)
         return obj, geom, r
 
-    def _mse(self, override: Mapping[int, Any]) -> float:
-        """The image MSE of the frame drawn with the held results, ``override`` replacing (or
-        adding) some objects' results."""
+    def _cover(self, obj: int, r: Any) -> np.ndarray:
+        """The tiles one object's result is binned to in this view (held results: once)."""
+        held = r is self.q.results.get(obj)
+        if held and obj in self._held_cover:
+            return self._held_cover[obj]
+        cover: np.ndarray = self.q._coverage(self._part(obj, r), self.camera)
+        if held:
+            self._held_cover[obj] = cover
+        return cover
+
+    def _sse(self, override: Mapping[int, Any], tiles: np.ndarray | None) -> np.ndarray:
+        """Per tile [gy, gx], the squared error against the ground truth of the frame drawn
+        with the held results, ``override`` replacing (or adding) some objects' results;
+        ``tiles``: only these tiles are drawn, from only the objects binned to one of them
+        (the others read 0)."""
         q = self.q
         parts = []
         for obj in self.visible:
             r = override.get(obj, q.results.get(obj))
-            if r is not None:
+            if r is None:
+                continue
+            if tiles is None or obj in override or (self._cover(obj, r) & tiles).any():
                 parts.append(self._part(obj, r))
-        image, _ = q._raster(parts, self.camera, exact=q.order == "exact")
+        image, _ = q._raster(parts, self.camera, exact=q.order == "exact", tiles=tiles)
         self.renders += 1
         q.wall["probe_renders"] = q.wall.get("probe_renders", 0) + 1
-        return mse(image, self._gt())
+        sse = _tile_sse(image, self._gt())
+        return sse if tiles is None else np.where(tiles, sse, 0.0)
 
     def error_removed(self, ids: Sequence[int]) -> dict[int, float]:
         """``MSE(A) − MSE(B_i)`` for each id (see the module docstring); answers are kept, so
@@ -104,12 +125,36 @@ class ImageProbe:
                 if held is not None and _same(held, fresh):
                     self.answers[obj] = 0.0
                 else:
-                    if self._base_mse is None:
-                        self._base_mse = self._mse({})
-                    self.answers[obj] = self._base_mse - self._mse({obj: fresh})
+                    self.answers[obj] = self._removed(obj, held, fresh)
             out[obj] = self.answers[obj]
         q.wall["probe_s"] = q.wall.get("probe_s", 0.0) + time.perf_counter() - t
         return out
+
+    def _removed(self, obj: int, held: Any, fresh: Any) -> float:
+        """``MSE(A) − MSE(B_obj)`` over the tiles where the two images can differ."""
+        tiles = self._cover(obj, fresh)
+        if held is not None:
+            tiles = tiles | self._cover(obj, held)
+        if not tiles.any():
+            return 0.0  # neither result reaches a pixel
+        if self._base_sse is None:
+            self._base_sse = self._sse({}, None)
+        changed = self._sse({obj: fresh}, tiles)
+        n = self._gt().size
+        return float(self._base_sse[tiles].sum() - changed[tiles].sum()) / n
+
+
+def _tile_sse(image: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """Per 16x16 tile [gy, gx], the squared error over its pixels and channels, both images
+    clipped to [0, 1] (:func:`vegasim.render.metrics.mse`'s terms)."""
+    h, w = truth.shape[:2]
+    d = np.clip(image, 0.0, 1.0).astype(np.float64) - np.clip(truth, 0.0, 1.0)
+    e = np.einsum("ijc,ijc->ij", d, d)
+    gy, gx = -(-h // TILE), -(-w // TILE)
+    pad = np.zeros((gy * TILE, gx * TILE))
+    pad[:h, :w] = e
+    sse: np.ndarray = pad.reshape(gy, TILE, gx, TILE).sum(axis=(1, 3))
+    return sse
 
 
 def _same(a: Any, b: Any) -> bool:

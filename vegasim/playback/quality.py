@@ -313,13 +313,37 @@ class FrameQuality:
         camera: Camera,
         *,
         exact: bool,
+        tiles: np.ndarray | None = None,
     ) -> tuple[np.ndarray, int]:
-        """Rasterize (object, geometry, result) parts; returns (image, real tile pairs)."""
-        from ..render import render
+        """Rasterize (object, geometry, result) parts; returns (image, real tile pairs).
+        ``tiles``: blend only these tiles (:func:`~vegasim.render.fast.render_fast`)."""
+        from ..render.fast import render_fast
 
         if not parts:
             h, w = camera.height, camera.width
             return np.broadcast_to(np.asarray(self.background, np.float32), (h, w, 3)).copy(), 0
+        g, colours, order = self._assemble(parts, exact)
+        out = render_fast(
+            g, camera, colors=colours, order=order, background=self.background, tiles=tiles
+        )
+        return out.image, int(out.stats.get("tile_pairs", 0))
+
+    def _coverage(
+        self, part: tuple[int, tuple[np.ndarray, ...], _Result], camera: Camera
+    ) -> np.ndarray:
+        """The tiles [gy, gx] one part is binned to (outside them, drawing it or not is the
+        same image)."""
+        from ..render.fast import tile_coverage
+
+        g, _, order = self._assemble([part], exact=self.order == "exact")
+        return tile_coverage(g, camera, order=order)
+
+    @staticmethod
+    def _assemble(
+        parts: list[tuple[int, tuple[np.ndarray, ...], _Result]], exact: bool
+    ) -> tuple[Gaussians, np.ndarray, np.ndarray | None]:
+        """The parts as one set of Gaussians, their colours and the drawing order (None:
+        the rasterizer's depth sort, for ``exact``)."""
         means = np.concatenate([g[0] for _, g, _ in parts])
         quats = np.concatenate([g[1] for _, g, _ in parts])
         scales = np.concatenate([g[2] for _, g, _ in parts])
@@ -334,8 +358,7 @@ class FrameQuality:
             order = merge_order(
                 offsets, [r.order for _, _, r in parts], [r.keys for _, _, r in parts]
             )
-        out = render(g, camera, colors=colours, order=order, background=self.background)
-        return out.image, int(out.stats.get("tile_pairs", 0))
+        return g, colours, order
 
 
 def _object_mse(

@@ -44,26 +44,48 @@ def render_fast(
     depth: bool = False,
     alpha: bool = False,
     object_map: bool = False,
+    tiles: np.ndarray | None = None,  # [gy, gx] bool
 ) -> RenderOutput:
-    """Render with the numba path (same arguments as :func:`vegasim.render.render`)."""
+    """Render with the numba path (same arguments as :func:`vegasim.render.render`).
+
+    ``tiles``: blend only these tiles of the image's grid (``Camera.grid``, row-major); the
+    others are left as background. A tile blended is bit for bit the tile of the whole
+    image, since each tile composites its own list alone."""
     colors, order, bg = check_inputs(gaussians, colors, order, background)
     cam = camera_consts(camera)
     g = gaussians
+    if tiles is not None:
+        gx, gy = cam.grid
+        tiles = np.asarray(tiles, bool)
+        if tiles.shape != (gy, gx):
+            raise ValueError(f"tiles must be the [{gy}, {gx}] tile grid, got {tiles.shape}")
     with threads_for(g.n + camera.width * camera.height):
-        return _render(g, cam, colors, order, bg, depth, alpha, object_map)
+        return _render(g, cam, colors, order, bg, depth, alpha, object_map, tiles)
 
 
-def _render(
-    g: Gaussians,
-    cam: CameraConsts,
-    colors: np.ndarray | None,
-    order: np.ndarray | None,
-    bg: np.ndarray,
-    depth: bool,
-    alpha: bool,
-    object_map: bool,
-) -> RenderOutput:
-    t0 = time.perf_counter()
+def tile_coverage(
+    gaussians: Gaussians,
+    camera: Camera,
+    *,
+    order: np.ndarray | None = None,
+) -> np.ndarray:
+    """The tiles [gy, gx] that the Gaussians (those of ``order`` where given) are binned to:
+    every pixel outside them is the same whether these Gaussians are drawn or not."""
+    _, order, _ = check_inputs(gaussians, None, order, (0.0, 0.0, 0.0))
+    cam = camera_consts(camera)
+    with threads_for(gaussians.n):
+        rec, _, brect, depth32 = _preprocess(gaussians, cam, None, order)
+        gx, gy = cam.grid
+        rect_s, pos, _ = k.draw_layout(brect, depth32, order is None, gx * gy, gx)
+        n_chunks = max(1, min(4 * num_threads(), pos.size // 4096 + 1))
+        tile_start, _ = k.bin_tiles(rect_s, pos, gx * gy, gx, n_chunks)
+    return (np.diff(tile_start) > 0).reshape(gy, gx)
+
+
+def _preprocess(
+    g: Gaussians, cam: CameraConsts, colors: np.ndarray | None, order: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Step 1: ``(records, tile rectangles, binned rectangles, float32 depths)``."""
     idx = np.arange(g.n, dtype=np.int64) if order is None else order
     m = idx.shape[0]
     rec = np.empty((m, k.PACK), np.float32)
@@ -97,6 +119,22 @@ def _render(
         brect,
         depth32,
     )
+    return rec, rect, brect, depth32
+
+
+def _render(
+    g: Gaussians,
+    cam: CameraConsts,
+    colors: np.ndarray | None,
+    order: np.ndarray | None,
+    bg: np.ndarray,
+    depth: bool,
+    alpha: bool,
+    object_map: bool,
+    tiles: np.ndarray | None = None,
+) -> RenderOutput:
+    t0 = time.perf_counter()
+    rec, rect, brect, depth32 = _preprocess(g, cam, colors, order)
     area = (rect[:, 2] - rect[:, 0]).astype(np.int64) * (rect[:, 3] - rect[:, 1])
     n_drawn = int(np.count_nonzero(area))
     t1 = time.perf_counter()
@@ -108,6 +146,10 @@ def _render(
     rec_s = k.gather_layout(rec.view(np.int32), src)
     n_chunks = max(1, min(4 * num_threads(), pos.size // 4096 + 1))
     tile_start, tile_list = k.bin_tiles(rect_s, pos, gx * gy, gx, n_chunks)
+    if tiles is not None:  # empty lists for the tiles left out: they stay background
+        counts = np.diff(tile_start) * tiles.reshape(-1)
+        tile_list = tile_list[np.repeat(tiles.reshape(-1), np.diff(tile_start))]
+        tile_start = np.concatenate(([0], np.cumsum(counts))).astype(np.int64)
     t2 = time.perf_counter()
 
     h, w = cam.height, cam.width
