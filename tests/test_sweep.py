@@ -746,3 +746,19 @@ def test_compare_cli_passes_the_sweep_options_and_exits_with_the_failures(
         None,
         False,
     )
+
+
+def test_a_dashboard_is_named_only_where_something_answers():
+    """A scheduler started with --no-dashboard still lists the default port among its
+    services; the sweep names a dashboard only where a connection is accepted."""
+    import socket
+
+    from vegasim.sweep.exec import answers
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        assert answers(f"http://127.0.0.1:{port}/status")
+    assert not answers(f"http://127.0.0.1:{port}/status")  # closed now
+    assert not answers("http://127.0.0.1/status") and not answers("not a url")

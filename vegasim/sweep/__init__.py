@@ -167,7 +167,7 @@ def sweep(
             if on_start is not None:
                 on_start(
                     f"{len(views)} worker(s) at {cluster.scheduler}; dashboard: "
-                    f"{dashboard or 'not served (the scheduler needs bokeh)'}"
+                    f"{dashboard or 'none answers (a scheduler serves one with bokeh, unless --no-dashboard)'}"
                 )
             bar.start(progress, len(graph.finished))
             ex.run_on_dask(graph, cluster, threads_per_worker(views), on_done, bar)

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import logging
 import os
+import socket
 import time
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
@@ -169,12 +170,17 @@ class Cluster:
 
     @property
     def dashboard(self) -> str | None:
-        """The dashboard's address, or None when the scheduler serves none (it needs bokeh)."""
+        """The dashboard's address, or None when nothing answers there: a scheduler without
+        bokeh serves none, and one started with ``--no-dashboard`` still names the default
+        port in its services."""
         try:
             services = self.client.scheduler_info().get("services", {})
         except Exception:  # noqa: BLE001 - the dashboard is a convenience
             return None
-        return self.client.dashboard_link if "dashboard" in services else None
+        if "dashboard" not in services:
+            return None
+        link = str(self.client.dashboard_link)
+        return link if answers(link) else None
 
     def close(self) -> None:
         try:
@@ -191,6 +197,20 @@ def quiet_dask() -> None:
     out of the sweep's output unless ``-v``."""
     if not log.isEnabledFor(logging.INFO):
         logging.getLogger("distributed").setLevel(logging.ERROR)
+
+
+def answers(url: str, timeout_s: float = 0.5) -> bool:
+    """Whether something accepts a TCP connection at the URL's host and port."""
+    from urllib.parse import urlsplit
+
+    parts = urlsplit(url)
+    if not parts.hostname or not parts.port:
+        return False
+    try:
+        with socket.create_connection((parts.hostname, parts.port), timeout=timeout_s):
+            return True
+    except OSError:
+        return False
 
 
 def connect(
