@@ -17,6 +17,7 @@ from PIL import Image
 from vegasim.codec.container import StreamReader
 from vegasim.run import run_scenario
 from vegasim.scenario import load_scenario
+from vegasim.testing.overrides import TINY_CODEC
 
 # quickstart at 10 frames, scale 0.1, 160x90, with a small codec so that it encodes in seconds;
 # fixed GOVs of 3 frames: gov_0001 holds frames 3..5 (a key frame and two residuals).
@@ -25,21 +26,7 @@ QS = {
     "scene.scale": 0.1,
     "render.width": 160,
     "render.height": 90,
-    "encoder.key_iters": 20,
-    "encoder.residual_iters": 4,
-    "encoder.gov": "fixed",
-    "encoder.gov_length": 3,
-    "encoder.dyn_iters": 2,
-    "encoder.rig_width": 64,
-    "encoder.dyn_width": 64,
-    "encoder.rd_views": 2,
-    "encoder.quality_views": 1,
-    "encoder.batch": 8192,
-    "encoder.levels": 8,
-    "encoder.finest_resolution": 256,
-    "encoder.big_log2_table": 14,
-    "encoder.tiny_log2_table": 8,
-    "encoder.mlp_hidden": 32,
+    **TINY_CODEC,
     "player.max_fps": 30.0,
     "output.fresh_every": 0,
     "output.trace": False,

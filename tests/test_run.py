@@ -16,6 +16,7 @@ from vegasim.playback.records import FRAME_COLUMNS, OBJECT_COLUMNS
 from vegasim.player import play
 from vegasim.run import RunResult, run_scenario
 from vegasim.scenario import load_scenario
+from vegasim.testing.overrides import TINY_CODEC
 
 REQUIRED = [
     "fps",
@@ -150,21 +151,7 @@ TINY = {
     "scene.frames": 6,
     "render.width": 96,
     "render.height": 54,
-    "encoder.key_iters": 20,
-    "encoder.residual_iters": 4,
-    "encoder.gov": "fixed",
-    "encoder.gov_length": 3,
-    "encoder.dyn_iters": 2,
-    "encoder.rig_width": 64,
-    "encoder.dyn_width": 64,
-    "encoder.rd_views": 2,
-    "encoder.quality_views": 1,
-    "encoder.batch": 8192,
-    "encoder.levels": 8,
-    "encoder.finest_resolution": 256,
-    "encoder.big_log2_table": 14,
-    "encoder.tiny_log2_table": 8,
-    "encoder.mlp_hidden": 32,
+    **TINY_CODEC,
     "player.max_fps": 30.0,
     "output.fresh_every": 2,
 }

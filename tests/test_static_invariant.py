@@ -21,6 +21,7 @@ from vegasim.codec.stream import FrameDecoder, unit_dirs
 from vegasim.render.common import eval_sh
 from vegasim.scenario import load_scenario
 from vegasim.scene import build_scene
+from vegasim.testing.overrides import TINY_CODEC
 
 # Reduced quickstart (person, ball and flame move; the flame recolours; table, plant and room
 # are static): two GOVs of three frames, a codec small enough to encode in seconds.
@@ -29,21 +30,9 @@ SMALL = {
     "scene.frames": 6,
     "render.width": 96,
     "render.height": 54,
-    "encoder.key_iters": 40,
+    **TINY_CODEC,
+    "encoder.key_iters": 40,  # twice the tests' usual training: the invariant is on quality
     "encoder.residual_iters": 8,
-    "encoder.gov": "fixed",
-    "encoder.gov_length": 3,
-    "encoder.dyn_iters": 2,
-    "encoder.rig_width": 64,
-    "encoder.dyn_width": 64,
-    "encoder.rd_views": 2,
-    "encoder.quality_views": 1,
-    "encoder.batch": 8192,
-    "encoder.levels": 8,
-    "encoder.finest_resolution": 256,
-    "encoder.big_log2_table": 14,
-    "encoder.tiny_log2_table": 8,
-    "encoder.mlp_hidden": 32,
 }
 
 
