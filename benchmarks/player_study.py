@@ -79,9 +79,13 @@ def run_case(
 
 
 def table(cases: list[Case], out: Path) -> str:
+    """The study's Markdown table: the report's own groups and headroom share
+    (:func:`vegasim.report.tables.headroom_share`), paired by seed."""
     import pandas as pd
 
-    from vegasim.report.stats import estimate, ratio_estimate
+    from vegasim.report.runs import group_runs, load_run
+    from vegasim.report.stats import estimate
+    from vegasim.report.tables import headroom_share
 
     lines = [
         "| case | policy | seeds | FPS | PSNR per frame (dB) | PSNR displayed (dB) "
@@ -93,27 +97,23 @@ def table(cases: list[Case], out: Path) -> str:
         if not path.exists():
             continue
         df = pd.read_parquet(path)
-        df = df[df.status == "ok"]
-        by = {p: g.set_index("seed").sort_index() for p, g in df.groupby("player.policy")}
-        for p in POLICIES:
-            if p not in by:
-                continue
+        runs = [load_run(out / case.name / d) for d in df[df.status == "ok"].run_dir]
+        by = {g.policy: g for g in group_runs(runs)}
+        for p in (p for p in POLICIES if p in by):
             g = by[p]
             shares = []
-            for col in ("psnr_mean", "psnr_display_mean"):
-                if "random" in by and "oracle" in by:
-                    seeds = g.index.intersection(by["random"].index).intersection(
-                        by["oracle"].index
-                    )
-                    r = by["random"].loc[seeds, col]
-                    num = (g.loc[seeds, col] - r).tolist()
-                    den = (by["oracle"].loc[seeds, col] - r).tolist()
-                    shares.append(ratio_estimate(num, den).fmt(2))
+            for key in ("psnr_mean", "psnr_display_mean"):
+                if p in ("random", "oracle"):
+                    shares.append("0" if p == "random" else "1")
+                elif "random" in by and "oracle" in by:
+                    e = headroom_share(g, by["random"], by["oracle"], key)
+                    shares.append(e.fmt(2) if e.mean is not None else "n/a")
                 else:
-                    shares.append("n/a")
+                    shares.append("–")
             lines.append(
-                f"| {case.what} | {p} | {len(g)} | {estimate(g.fps).fmt(1)} "
-                f"| {estimate(g.psnr_mean).fmt(2)} | {estimate(g.psnr_display_mean).fmt(2)} "
+                f"| {case.what} | {p} | {len(g.runs)} | {estimate(g.values('fps')).fmt(1)} "
+                f"| {estimate(g.values('psnr_mean')).fmt(2)} "
+                f"| {estimate(g.values('psnr_display_mean')).fmt(2)} "
                 f"| {shares[0]} | {shares[1]} |"
             )
     return "\n".join(lines)
