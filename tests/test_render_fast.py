@@ -11,7 +11,7 @@ import pytest
 from vegasim.camera import Camera
 from vegasim.gaussians import Gaussians
 from vegasim.render import render
-from vegasim.render.fast import render_fast, tile_coverage
+from vegasim.render.fast import draw, project
 from vegasim.render.metrics import psnr
 from vegasim.render.oracle import render_oracle
 from vegasim.testing.scenes import edge_case_scene, surface_scene
@@ -119,22 +119,55 @@ def test_blending_some_tiles_gives_those_tiles_bit_for_bit():
     rng = np.random.default_rng(5)
     tiles = rng.random((gy, gx)) < 0.4
     tiles[-1, -1] = True
-    part = render_fast(g, cam, background=bg, tiles=tiles).image
+    part = draw([project(g, cam)], cam, by_depth=True, background=bg, tiles=tiles).image
     a, b = _tile_view(part, gy, gx), _tile_view(whole, gy, gx)
     assert np.array_equal(a[tiles], b[tiles], equal_nan=True)
     rest = a[~tiles]
     assert np.all(np.isnan(rest) | (rest == np.float32(bg)))  # left out: the background
     assert not np.array_equal(whole, part)
     with pytest.raises(ValueError, match="tile grid"):
-        render_fast(g, cam, tiles=np.ones((gx, gy), bool))
+        draw([project(g, cam)], cam, by_depth=True, tiles=np.ones((gx, gy), bool))
 
 
-def test_tile_coverage_is_where_drawing_a_set_can_change_the_image():
+def test_sets_projected_apart_draw_as_their_concatenation():
+    """A record depends on its Gaussian alone: two sets projected apart and drawn together
+    are the render of the two concatenated, bit for bit, by depth and in a merged sequence."""
+    cam = _cam(96, 64)
+    g = surface_scene(5000, cam, seed=9)
+    cut = 2100
+    a, b = g.take(np.arange(cut)), g.take(np.arange(cut, g.n))
+    kw = dict(background=(0.3, 0.2, 0.1), depth=True, object_map=True)
+    want = render(g, cam, **kw)
+    got = draw([project(a, cam), project(b, cam)], cam, by_depth=True, **kw)
+    for x, y in (
+        (got.image, want.image),
+        (got.depth, want.depth),
+        (got.object_map, want.object_map),
+    ):
+        assert x.tobytes() == y.tobytes()
+    assert got.stats["n_drawn"] == want.stats["n_drawn"]
+    # Each set in its own (stale) order, merged by key as the player merges objects.
+    rng = np.random.default_rng(9)
+    oa, ob = rng.permutation(a.n), rng.permutation(b.n)
+    ka, kb = (
+        np.sort(rng.random(a.n)).astype(np.float32),
+        np.sort(rng.random(b.n)).astype(np.float32),
+    )
+    seq = np.argsort(np.concatenate([ka, kb]), kind="stable")
+    order = np.concatenate([oa, ob + cut])[seq]
+    want = render(g, cam, order=order).image
+    got = draw(
+        [project(a, cam, order=oa), project(b, cam, order=ob)], cam, by_depth=False, sequence=seq
+    )
+    assert got.image.tobytes() == want.tobytes()
+
+
+def test_coverage_is_where_drawing_a_set_can_change_the_image():
     cam = _cam(96, 64)
     g = surface_scene(3000, cam, seed=8)
     v = cam.to_view(g.means)
     some = np.flatnonzero(v[:, 0] / v[:, 2] < -0.4)  # a strip at the left of the view
-    cover = tile_coverage(g, cam, order=some)
+    cover = project(g, cam, order=some).coverage(cam)
     assert cover.shape == (4, 6) and cover.any() and not cover.all()
     rest = np.setdiff1d(np.arange(g.n), some)
     with_some = _tile_view(render(g, cam).image, 4, 6)

@@ -14,9 +14,12 @@ What keeps it cheap without changing a single answer:
 
 * ``A`` and its error are rendered and scored once per frame, however many objects are asked
   about, its squared error kept per 16x16 tile;
+* every object's held results are projected once per frame (:func:`vegasim.render.fast.project`:
+  a splat's record depends on its Gaussian alone), and each ``B_i`` projects only ``i``'s
+  fresh results;
 * ``B_i`` differs from ``A`` only in the tiles that ``i``'s held or fresh Gaussians are
   binned to (each tile composites its own list alone), so only those tiles are blended, from
-  only the objects binned to one of them, and the answer is the difference of the two
+  only the splats binned to one of them, and the answer is the difference of the two
   images' squared error summed over those tiles, over all pixels: the same number as the
   whole images' MSE difference, without its cancellation;
 * an object whose fresh results equal its reused ones bit for bit (a static object under a
@@ -35,12 +38,15 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..camera import Camera
 from ..render.common import TILE
+
+if TYPE_CHECKING:
+    from ..render.fast import Splats
 
 
 class ImageProbe:
@@ -61,7 +67,8 @@ class ImageProbe:
         self.truth_frame = truth_frame
         self._truth: np.ndarray | None = None
         self._base_sse: np.ndarray | None = None  # A's squared error per tile
-        self._held_cover: dict[int, np.ndarray] = {}
+        self._held: dict[int, Splats] = {}  # the held results projected in this view
+        self._held_cover: dict[int, np.ndarray] = {}  # and the tiles each is binned to
         self.renders = 0
         """Images rasterized so far (``A`` included): what the measurements cost."""
         self.answers: dict[int, float] = {}
@@ -78,15 +85,16 @@ class ImageProbe:
         geom = r.geom if (q.reuse == "object" and r.geom is not None) else q._geometry(self.v, obj)
         return obj, geom, r
 
-    def _cover(self, obj: int, r: Any) -> np.ndarray:
-        """The tiles one object's result is binned to in this view (held results: once)."""
+    def _splats(self, obj: int, r: Any) -> Splats:
+        """One object's result projected in this view (held results: once per frame)."""
         held = r is self.q.results.get(obj)
-        if held and obj in self._held_cover:
-            return self._held_cover[obj]
-        cover: np.ndarray = self.q._coverage(self._part(obj, r), self.camera)
+        if held and obj in self._held:
+            return self._held[obj]
+        sp: Splats = self.q._project(self._part(obj, r), self.camera)
         if held:
-            self._held_cover[obj] = cover
-        return cover
+            self._held[obj] = sp
+            self._held_cover[obj] = sp.coverage(self.camera)
+        return sp
 
     def _sse(self, override: Mapping[int, Any], tiles: np.ndarray | None) -> np.ndarray:
         """Per tile [gy, gx], the squared error against the ground truth of the frame drawn
@@ -99,9 +107,10 @@ class ImageProbe:
             r = override.get(obj, q.results.get(obj))
             if r is None:
                 continue
-            if tiles is None or obj in override or (self._cover(obj, r) & tiles).any():
-                parts.append(self._part(obj, r))
-        image, _ = q._raster(parts, self.camera, exact=q.order == "exact", tiles=tiles)
+            sp = self._splats(obj, r)
+            if tiles is None or obj in override or (self._held_cover[obj] & tiles).any():
+                parts.append((sp, r))
+        image = q._draw(parts, self.camera, tiles)
         self.renders += 1
         q.wall["probe_renders"] = q.wall.get("probe_renders", 0) + 1
         sse = _tile_sse(image, self._gt())
@@ -132,9 +141,10 @@ class ImageProbe:
 
     def _removed(self, obj: int, held: Any, fresh: Any) -> float:
         """``MSE(A) − MSE(B_obj)`` over the tiles where the two images can differ."""
-        tiles = self._cover(obj, fresh)
+        tiles = self._splats(obj, fresh).coverage(self.camera)
         if held is not None:
-            tiles = tiles | self._cover(obj, held)
+            self._splats(obj, held)
+            tiles = tiles | self._held_cover[obj]
         if not tiles.any():
             return 0.0  # neither result reaches a pixel
         if self._base_sse is None:

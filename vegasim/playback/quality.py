@@ -41,13 +41,14 @@ from ..codec.stream import unit_dirs
 from ..gaussians import Gaussians
 from ..render.metrics import Reference, reference, score
 from ..tasks.colour import EmbeddingCache, sh_colours
-from ..tasks.raster import merge_order
+from ..tasks.raster import merge_order, merge_sequence
 from ..tasks.sort import depth_sort
 from .layout import StreamLayout
 from .records import Quality
 
 if TYPE_CHECKING:
     from ..codec.decode import MlpKind
+    from ..render.fast import Splats
 
 
 class _Result:
@@ -313,30 +314,53 @@ class FrameQuality:
         camera: Camera,
         *,
         exact: bool,
-        tiles: np.ndarray | None = None,
     ) -> tuple[np.ndarray, int]:
-        """Rasterize (object, geometry, result) parts; returns (image, real tile pairs).
-        ``tiles``: blend only these tiles (:func:`~vegasim.render.fast.render_fast`)."""
-        from ..render.fast import render_fast
+        """Rasterize (object, geometry, result) parts; returns (image, real tile pairs)."""
+        from ..render import render
 
         if not parts:
-            h, w = camera.height, camera.width
-            return np.broadcast_to(np.asarray(self.background, np.float32), (h, w, 3)).copy(), 0
+            return self._blank(camera), 0
         g, colours, order = self._assemble(parts, exact)
-        out = render_fast(
-            g, camera, colors=colours, order=order, background=self.background, tiles=tiles
-        )
+        out = render(g, camera, colors=colours, order=order, background=self.background)
         return out.image, int(out.stats.get("tile_pairs", 0))
 
-    def _coverage(
-        self, part: tuple[int, tuple[np.ndarray, ...], _Result], camera: Camera
-    ) -> np.ndarray:
-        """The tiles [gy, gx] one part is binned to (outside them, drawing it or not is the
-        same image)."""
-        from ..render.fast import tile_coverage
+    def _blank(self, camera: Camera) -> np.ndarray:
+        h, w = camera.height, camera.width
+        return np.broadcast_to(np.asarray(self.background, np.float32), (h, w, 3)).copy()
 
-        g, _, order = self._assemble([part], exact=self.order == "exact")
-        return tile_coverage(g, camera, order=order)
+    def _project(self, part: tuple[int, tuple[np.ndarray, ...], _Result], camera: Camera) -> Splats:
+        """One part's projected splats in this view, rows in the order :meth:`_raster`
+        draws its Gaussians (its sort order, or all of them for the exact order)."""
+        from ..render.fast import project
+
+        g, colours, order = self._assemble([part], exact=self.order == "exact")
+        return project(g, camera, colors=colours, order=order)
+
+    def _draw(
+        self,
+        parts: Sequence[tuple[Splats, _Result]],
+        camera: Camera,
+        tiles: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """The image :meth:`_raster` draws, from parts projected beforehand (:meth:`_project`:
+        bit for bit the same), blending only ``tiles`` where given."""
+        from ..render.fast import draw
+
+        if not parts:
+            return self._blank(camera)
+        exact = self.order == "exact"
+        sequence = None
+        if not exact:  # the rows of the per-object sorted lists, merged as merge_order does
+            sequence = merge_sequence([r.keys for _, r in parts])
+        out = draw(
+            [sp for sp, _ in parts],
+            camera,
+            by_depth=exact,
+            sequence=sequence,
+            background=self.background,
+            tiles=tiles,
+        )
+        return out.image
 
     @staticmethod
     def _assemble(

@@ -122,5 +122,11 @@ def merge_order(
     if not orders:
         return np.zeros(0, np.int64)
     idx = np.concatenate([np.asarray(o, np.int64) + off for off, o in zip(offsets, orders)])
+    return idx[merge_sequence(keys)]
+
+
+def merge_sequence(keys: Sequence[np.ndarray]) -> np.ndarray:
+    """The merge of :func:`merge_order` as positions in the concatenated lists: a stable
+    sort of the float32 keys (ties keep object order)."""
     k = np.concatenate([np.asarray(x, np.float32) for x in keys])
-    return idx[np.argsort(k, kind="stable")]
+    return np.argsort(k, kind="stable")
