@@ -8,7 +8,8 @@ Every object is computed at frame 0 (as a player that just started would have it
 each later frame, the probe is asked about every visible object: once as the oracle asks
 (:class:`vegasim.playback.probe.ImageProbe`, tiles masked) and once by rendering the whole
 frame with everything reused and with each object computed. Printed: the median per frame of
-each, their ratio, and the largest difference of the answers (they are the same number to
+each (wall and the process's CPU time: on a shared machine the CPU time is the one to
+quote), their ratio, and the largest difference of the answers (they are the same number to
 float64 rounding).
 """
 
@@ -68,11 +69,11 @@ def main(argv: list[str] | None = None) -> int:
         for o in ids:
             fresh[o] = fq._fresh_result(f, o, cam)
         gt = probe._gt()
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         got = probe.error_removed(ids)
-        masked.append(time.perf_counter() - t)
+        masked.append((time.perf_counter() - t, time.process_time() - c))
         renders += probe.renders
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         base = mse(fq._raster([probe._part(o, held[o]) for o in ids], cam, exact=exact)[0], gt)
         for o in ids:
             if _same(held[o], fresh[o]):
@@ -80,13 +81,18 @@ def main(argv: list[str] | None = None) -> int:
             parts = [probe._part(j, fresh[o] if j == o else held[j]) for j in ids]
             want = base - mse(fq._raster(parts, cam, exact=exact)[0], gt)
             worst = max(worst, abs(got[o] - want) / max(abs(want), 1e-30))
-        whole.append(time.perf_counter() - t)
-    m, w = statistics.median(masked), statistics.median(whole)
+        whole.append((time.perf_counter() - t, time.process_time() - c))
+    (mw, mc), (ww, wc) = (
+        [statistics.median(x[i] for x in xs) for i in (0, 1)] for xs in (masked, whole)
+    )
     print(
-        f"{a.scenario}: {len(ids)} objects, {a.frames} frames, {renders} masked renders\n"
-        f"  probe, tiles masked: {m * 1e3:8.1f} ms per frame (median; decodes not timed)\n"
-        f"  whole images:        {w * 1e3:8.1f} ms per frame (median; 1 + one per changed object)\n"
-        f"  whole / masked: {w / m:.2f}x; largest relative difference of the answers {worst:.1e}"
+        f"{a.scenario}: {len(ids)} objects, {a.frames} frames, {renders} masked renders "
+        "(medians per frame, decodes not timed)\n"
+        f"  probe, tiles masked: {mw * 1e3:8.1f} ms wall, {mc * 1e3:8.1f} ms CPU\n"
+        f"  whole images:        {ww * 1e3:8.1f} ms wall, {wc * 1e3:8.1f} ms CPU "
+        "(1 + one per changed object)\n"
+        f"  whole / masked: {ww / mw:.2f}x wall, {wc / mc:.2f}x CPU; largest relative "
+        f"difference of the answers {worst:.1e}"
     )
     return 0
 
