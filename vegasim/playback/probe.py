@@ -67,8 +67,9 @@ class ImageProbe:
         self.truth_frame = truth_frame
         self._truth: np.ndarray | None = None
         self._base_sse: np.ndarray | None = None  # A's squared error per tile
-        self._held: dict[int, Splats] = {}  # the held results projected in this view
-        self._held_cover: dict[int, np.ndarray] = {}  # and the tiles each is binned to
+        # (object, held?) -> (result, its splats in this view); held results' tiles
+        self._proj: dict[tuple[int, bool], tuple[Any, Splats]] = {}
+        self._held_cover: dict[int, np.ndarray] = {}
         self.renders = 0
         """Images rasterized so far (``A`` included): what the measurements cost."""
         self.answers: dict[int, float] = {}
@@ -86,15 +87,19 @@ class ImageProbe:
         return obj, geom, r
 
     def _splats(self, obj: int, r: Any) -> Splats:
-        """One object's result projected in this view (held results: once per frame)."""
-        held = r is self.q.results.get(obj)
-        if held and obj in self._held:
-            return self._held[obj]
-        sp: Splats = self.q._project(self._part(obj, r), self.camera)
-        if held:
-            self._held[obj] = sp
-            self._held_cover[obj] = sp.coverage(self.camera)
-        return sp
+        """One object's result (held or fresh) projected in this view, once per frame."""
+        key = (obj, r is self.q.results.get(obj))
+        hit = self._proj.get(key)
+        if hit is None or hit[0] is not r:
+            hit = self._proj[key] = (r, self.q._project(self._part(obj, r), self.camera))
+        return hit[1]
+
+    def _held_tiles(self, obj: int) -> np.ndarray:
+        """The tiles the object's held result is binned to in this view."""
+        if obj not in self._held_cover:
+            r = self.q.results[obj]
+            self._held_cover[obj] = self._splats(obj, r).coverage(self.camera)
+        return self._held_cover[obj]
 
     def _sse(self, override: Mapping[int, Any], tiles: np.ndarray | None) -> np.ndarray:
         """Per tile [gy, gx], the squared error against the ground truth of the frame drawn
@@ -108,7 +113,7 @@ class ImageProbe:
             if r is None:
                 continue
             sp = self._splats(obj, r)
-            if tiles is None or obj in override or (self._held_cover[obj] & tiles).any():
+            if tiles is None or obj in override or (self._held_tiles(obj) & tiles).any():
                 parts.append((sp, r))
         image = q._draw(parts, self.camera, tiles)
         self.renders += 1
@@ -143,8 +148,7 @@ class ImageProbe:
         """``MSE(A) − MSE(B_obj)`` over the tiles where the two images can differ."""
         tiles = self._splats(obj, fresh).coverage(self.camera)
         if held is not None:
-            self._splats(obj, held)
-            tiles = tiles | self._held_cover[obj]
+            tiles = tiles | self._held_tiles(obj)
         if not tiles.any():
             return 0.0  # neither result reaches a pixel
         if self._base_sse is None:
