@@ -80,6 +80,28 @@ def num_threads() -> int:
     return int(numba.get_num_threads())
 
 
+def default_threads() -> int:
+    """Threads for training and decoding: the cores this process may run on, or 1 when the machine is
+    already oversubscribed (1-minute load average above cores + 0.5). Every torch op and
+    numba kernel is a parallel region that waits for its slowest thread; with other
+    processes competing for the cores a descheduled thread stalls each region, and on a busy
+    2-core machine 2 threads measured 3.5x slower than 1. Results do not depend on the
+    thread count (tested), so this choice changes speed only. ``OMP_NUM_THREADS``, when set,
+    caps it: a sweep's workers set it to their share of the cores (workers × threads = cores)."""
+    try:
+        cores = max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover  (not Linux)
+        cores = max(1, os.cpu_count() or 1)
+    try:
+        busy = os.getloadavg()[0] > cores + 0.5
+    except OSError:  # pragma: no cover
+        busy = False
+    omp = os.environ.get("OMP_NUM_THREADS", "")
+    if omp.isdigit() and int(omp) > 0:
+        cores = min(cores, int(omp))
+    return 1 if busy else cores
+
+
 @contextmanager
 def numba_threads(n: int) -> Iterator[None]:
     """Run the numba kernels inside on ``n`` threads (capped at numba's pool), restoring the

@@ -18,17 +18,15 @@ Public API (used by the encoder and the player)::
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from dataclasses import asdict, dataclass, field
-from functools import cached_property
-from typing import Any, Literal
+from dataclasses import asdict
+from typing import Literal
 
 import numpy as np
 import torch
 
-from ..errors import UserError
 from . import hashgrid
 from . import mlp as mlpmod
+from .colour_spec import ColourSpec, GridSpec, KeyColour, ResidualColour
 from .colour_train import (
     DirSampler,
     Progress,
@@ -37,8 +35,7 @@ from .colour_train import (
     fit,
     torch_threads,
 )
-from .hashgrid import GridSpec, check_aabb, padded_aabb
-from .mlp import MLPSpec
+from .hashgrid import check_aabb, padded_aabb
 
 __all__ = [
     "ColourSpec",
@@ -54,144 +51,6 @@ __all__ = [
 CHUNK = 65536  # Gaussians per chunk when embedding everything at once (bounds memory)
 CALIB_POINTS = 8192  # Gaussians in the int8 calibration set (x CALIB_DIRS directions)
 CALIB_DIRS = 4
-
-
-@dataclass(frozen=True)
-class ColourSpec:
-    """Shapes of the codec: the big and tiny grids (same levels) and the MLP."""
-
-    big: GridSpec = GridSpec()
-    tiny: GridSpec = GridSpec(log2_table=11)
-    mlp: MLPSpec = MLPSpec()
-
-    def __post_init__(self) -> None:
-        if not self.big.same_levels(self.tiny):
-            raise ValueError("big and tiny grids must share levels, features and resolutions")
-        if self.mlp.n_embedding != self.big.embedding_dim:
-            raise ValueError("MLP input width must equal the grid's L*F")
-
-    @classmethod
-    def from_config(cls, cfg: Any) -> ColourSpec:
-        """From an :class:`vegasim.scenario_tables.EncoderConfig` (its defaults are the paper's sizes)."""
-        grid = dict(
-            levels=cfg.levels,
-            features=cfg.features,
-            base_resolution=cfg.base_resolution,
-            finest_resolution=cfg.finest_resolution,
-        )
-        try:
-            big = GridSpec(log2_table=cfg.big_log2_table, **grid)
-            tiny = GridSpec(log2_table=cfg.tiny_log2_table, **grid)
-            net = MLPSpec(
-                n_embedding=big.embedding_dim, hidden=cfg.mlp_hidden, layers=cfg.mlp_layers
-            )
-        except ValueError as e:
-            raise UserError(str(e), where="encoder") from None
-        return cls(big, tiny, net)
-
-    @property
-    def big_nbytes(self) -> int:
-        """Bytes of one big table (fp16): 24,395,700 with the defaults."""
-        return self.big.nbytes
-
-    @property
-    def tiny_nbytes(self) -> int:
-        """Bytes of one tiny table (fp16): 131,072 (0.125 MiB) with the defaults."""
-        return self.tiny.nbytes
-
-    @property
-    def mlp_nbytes(self) -> int:
-        """Bytes of the MLP (fp32): 29,964 with the defaults."""
-        return self.mlp.nbytes
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain data for a stream manifest."""
-        return {"big": asdict(self.big), "tiny": asdict(self.tiny), "mlp": asdict(self.mlp)}
-
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> ColourSpec:
-        """Inverse of :meth:`to_dict`."""
-        try:
-            return cls(GridSpec(**d["big"]), GridSpec(**d["tiny"]), MLPSpec(**d["mlp"]))
-        except (KeyError, TypeError, ValueError) as e:
-            raise UserError(f"bad colour codec parameters ({e})", where="manifest codec") from None
-
-
-def _check_array(d: Mapping[str, np.ndarray], name: str, shape: tuple, dtype) -> np.ndarray:
-    if name not in d:
-        raise UserError(f"missing tensor {name!r}", where="colour tensors")
-    a = np.asarray(d[name])
-    if a.shape != shape:
-        raise UserError(f"{name!r} has shape {a.shape}, expected {shape}", where="colour tensors")
-    return np.ascontiguousarray(a, dtype=dtype)
-
-
-@dataclass(frozen=True, eq=False)
-class KeyColour:
-    """A key frame's colour model: big table (fp16, as stored), MLP (fp32), box, and the
-    activation ranges the int8 MLP is calibrated with."""
-
-    big_table: np.ndarray  # [P, F] float16
-    mlp: dict[str, np.ndarray]  # w0 [48, 64], b0 [64], ... float32
-    aabb: np.ndarray  # [2, 3] float32 (lo, hi)
-    act_range: np.ndarray  # [layers + 3, 2] float32 (min, max): emb, dir SH, hiddens, logits
-    stats: TrainStats | None = field(default=None, compare=False)
-
-    def tensors(self) -> dict[str, np.ndarray]:
-        """Named arrays for safetensors: ``big_table`` fp16 [P, F], ``mlp.<name>`` fp32,
-        ``aabb`` fp32 [2, 3], ``mlp_act_range`` fp32 (int8 calibration, 40 bytes)."""
-        out = {"big_table": self.big_table, "aabb": self.aabb, "mlp_act_range": self.act_range}
-        out.update({f"mlp.{k}": v for k, v in self.mlp.items()})
-        return out
-
-    @classmethod
-    def from_tensors(cls, spec: ColourSpec, d: Mapping[str, np.ndarray]) -> KeyColour:
-        """Inverse of :meth:`tensors`, checked against ``spec``."""
-        big = _check_array(d, "big_table", (spec.big.n_entries, spec.big.features), np.float16)
-        mlp = {}
-        for i, (n_in, n_out) in enumerate(spec.mlp.shapes):
-            mlp[f"w{i}"] = _check_array(d, f"mlp.w{i}", (n_in, n_out), np.float32)
-            mlp[f"b{i}"] = _check_array(d, f"mlp.b{i}", (n_out,), np.float32)
-        aabb = _check_array(d, "aabb", (2, 3), np.float32)
-        rng = _check_array(d, "mlp_act_range", (spec.mlp.layers + 3, 2), np.float32)
-        try:
-            check_aabb(aabb)
-        except ValueError as e:
-            raise UserError(str(e), where="colour tensors 'aabb'") from None
-        return cls(big, mlp, aabb, rng)
-
-    @cached_property
-    def torch_table(self) -> torch.Tensor:
-        """The stored (fp16-rounded) table as fp32 torch [P, F]."""
-        return torch.from_numpy(self.big_table.astype(np.float32))
-
-    @cached_property
-    def torch_mlp(self) -> dict[str, torch.Tensor]:
-        """The MLP parameters as torch tensors."""
-        return {k: torch.from_numpy(v.copy()) for k, v in self.mlp.items()}
-
-
-@dataclass(frozen=True, eq=False)
-class ResidualColour:
-    """A residual frame's colour model: the tiny table (fp16, as stored)."""
-
-    tiny_table: np.ndarray  # [P_tiny, F] float16
-    stats: TrainStats | None = field(default=None, compare=False)
-
-    def tensors(self) -> dict[str, np.ndarray]:
-        """Named arrays for safetensors: ``tiny_table`` fp16 [P_tiny, F]."""
-        return {"tiny_table": self.tiny_table}
-
-    @classmethod
-    def from_tensors(cls, spec: ColourSpec, d: Mapping[str, np.ndarray]) -> ResidualColour:
-        """Inverse of :meth:`tensors`, checked against ``spec``."""
-        shape = (spec.tiny.n_entries, spec.tiny.features)
-        return cls(_check_array(d, "tiny_table", shape, np.float16))
-
-    @cached_property
-    def torch_table(self) -> torch.Tensor:
-        """The stored (fp16-rounded) table as fp32 torch [P_tiny, F]."""
-        return torch.from_numpy(self.tiny_table.astype(np.float32))
 
 
 # -- inputs ------------------------------------------------------------------------------

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import contextlib
 import math
-import os
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -22,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from .._jit import default_threads  # noqa: F401  (re-exported: the encoder's callers use it)
 from . import mlp as mlpmod
 from .mlp import MLPSpec
 
@@ -29,28 +29,6 @@ Progress = Callable[[int, int], None]
 UNIFORM_FRACTION = 0.25  # share of uniform directions mixed into a rig-biased distribution
 DIR_JITTER = 0.25  # std of the Gaussian jitter added to rig directions (then renormalised)
 LR_FINAL = 0.1  # the learning rate decays exponentially to this fraction of its start
-
-
-def default_threads() -> int:
-    """Threads for training: the cores this process may run on, or 1 when the machine is
-    already oversubscribed (1-minute load average above cores + 0.5). Every torch op and
-    numba kernel is a parallel region that waits for its slowest thread; with other
-    processes competing for the cores a descheduled thread stalls each region, and on a busy
-    2-core machine 2 threads measured 3.5x slower than 1. Results do not depend on the
-    thread count (tested), so this choice changes speed only. ``OMP_NUM_THREADS``, when set,
-    caps it: a sweep's workers set it to their share of the cores (workers × threads = cores)."""
-    try:
-        cores = max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover  (not Linux)
-        cores = max(1, os.cpu_count() or 1)
-    try:
-        busy = os.getloadavg()[0] > cores + 0.5
-    except OSError:  # pragma: no cover
-        busy = False
-    omp = os.environ.get("OMP_NUM_THREADS", "")
-    if omp.isdigit() and int(omp) > 0:
-        cores = min(cores, int(omp))
-    return 1 if busy else cores
 
 
 @contextlib.contextmanager

@@ -544,7 +544,7 @@ class GovData:
     def big_colour(self, frame: int) -> Any:
         """The KeyColour that ``frame`` decodes with: its own where it stores one (the
         ablation's +big stores one per frame), else the key frame's."""
-        from .colour import KeyColour
+        from .colour_spec import KeyColour
 
         self._check(frame)
         src = self.manifest.key_colour_frame(frame)
@@ -556,7 +556,7 @@ class GovData:
     def residual_colour(self, frame: int) -> Any:
         """The :class:`~vegasim.codec.colour.ResidualColour` (tiny hash) of ``frame``, or
         None (key frames; codecs without tiny hashes)."""
-        from .colour import ResidualColour
+        from .colour_spec import ResidualColour
 
         d = self.colour_tensors(frame, "residual")
         return None if d is None else ResidualColour.from_tensors(self.spec, d)

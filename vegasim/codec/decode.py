@@ -3,8 +3,9 @@
 A :class:`ColourDecoder` is built once per GOV (key frame): it converts the big table from
 fp16 to fp32 once and keeps it (numba has no fp16 arithmetic; converting per lookup would
 cost a full pass over the 24 MB table every frame, while the fp32 copy costs 49 MB per open
-GOV), and builds the onnxruntime session of the fp32 or int8 MLP. A residual frame's tiny
-table (128 KiB) is converted per call, which is negligible.
+GOV), and builds the onnxruntime session of the fp32 or int8 MLP (its graph from a cache,
+:mod:`.onnx_session`). A residual frame's tiny table (128 KiB) is converted per call, which
+is negligible.
 
 The two halves are the player's two simulated tasks and are callable apart, on any subset of
 Gaussians: :meth:`ColourDecoder.embed` (the "hash" task) and :meth:`ColourDecoder.mlp` (the
@@ -21,11 +22,10 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .._jit import numba_threads
+from .._jit import default_threads, numba_threads
 from . import colour_kernels as ck
-from .colour import ColourSpec, KeyColour, ResidualColour
-from .colour_train import default_threads
-from .onnx_mlp import OnnxMLP, build_fp32, build_int8
+from .colour_spec import ColourSpec, KeyColour, ResidualColour
+from .onnx_session import OnnxMLP, graph_bytes
 
 MlpKind = Literal["fp32", "int8"]
 _DUMMY = np.zeros((1, 1), np.float32)  # the kernel's second table when there is none
@@ -58,7 +58,7 @@ class ColourDecoder:
         threads: int | None = None,
     ) -> None:
         """``threads``: onnxruntime intra-op threads and numba threads for the lookup (None:
-        :func:`~vegasim.codec.colour_train.default_threads` at construction, i.e. all cores
+        :func:`~vegasim._jit.default_threads` at construction, i.e. all cores
         unless the machine is oversubscribed)."""
         if mlp not in ("fp32", "int8"):
             raise ValueError(f"mlp must be 'fp32' or 'int8', got {mlp!r}")
@@ -69,11 +69,7 @@ class ColourDecoder:
         self.table = np.ascontiguousarray(key.big_table, np.float32)  # [P, F], once per GOV
         self.big = spec.big.level_arrays()
         self.tiny = spec.tiny.level_arrays()
-        model = (
-            build_fp32(spec.mlp, key.mlp)
-            if mlp == "fp32"
-            else build_int8(spec.mlp, key.mlp, key.act_range)
-        )
+        model = graph_bytes(mlp, spec.mlp, key.mlp, key.act_range if mlp == "int8" else None)
         self.threads = threads or default_threads()
         self.net = OnnxMLP(model, self.threads)
         self._tiny_src: np.ndarray | None = None

@@ -24,122 +24,19 @@ outside clamped onto its faces.
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
 
 import numpy as np
 import torch
 
+from .colour_spec import GridSpec, check_aabb  # noqa: F401  (re-exported)
+
 PRIMES = (1, 2654435761, 805459861)  # tcnn's spatial-hash primes, one per axis
 INIT_RANGE = 1e-4  # tcnn initialises hash features uniformly in +-1e-4
 
 
-@dataclass(frozen=True)
-class GridSpec:
-    """Shape of one multi-resolution hash grid (see the module docstring)."""
-
-    levels: int = 16
-    features: int = 2
-    log2_table: int = 19
-    base_resolution: int = 16
-    finest_resolution: int = 2048
-
-    def __post_init__(self) -> None:
-        if self.levels < 1 or self.features < 1:
-            raise ValueError("GridSpec needs at least one level and one feature")
-        if not 1 <= self.base_resolution <= self.finest_resolution:
-            raise ValueError("GridSpec needs 1 <= base_resolution <= finest_resolution")
-        if not 1 <= self.log2_table <= 30:
-            raise ValueError("GridSpec.log2_table must lie in 1..30")
-
-    @property
-    def table_size(self) -> int:
-        """T, the entries of one hashed level."""
-        return 1 << self.log2_table
-
-    @property
-    def growth(self) -> float:
-        """Per-level growth factor b (1 for a single level)."""
-        if self.levels == 1:
-            return 1.0
-        lo, hi = math.log(self.base_resolution), math.log(self.finest_resolution)
-        return math.exp((hi - lo) / (self.levels - 1))
-
-    @property
-    def resolutions(self) -> tuple[int, ...]:
-        """N_l = floor(N_min · b^l) per level. The 1e-9 guards against b^(L-1) landing a hair
-        under N_max in floating point (it lands a hair over with the defaults)."""
-        b = self.growth
-        return tuple(
-            int(math.floor(self.base_resolution * b**lvl + 1e-9)) for lvl in range(self.levels)
-        )
-
-    @property
-    def dense(self) -> tuple[bool, ...]:
-        """Whether each level is stored densely ((N_l + 1)^3 <= T)."""
-        return tuple((r + 1) ** 3 <= self.table_size for r in self.resolutions)
-
-    @property
-    def sizes(self) -> tuple[int, ...]:
-        """Entries per level: (N_l + 1)^3 when dense, else T."""
-        return tuple(
-            (r + 1) ** 3 if d else self.table_size for r, d in zip(self.resolutions, self.dense)
-        )
-
-    @property
-    def offsets(self) -> tuple[int, ...]:
-        """Start row of each level in the flattened table."""
-        return tuple(int(x) for x in np.concatenate([[0], np.cumsum(self.sizes)[:-1]]))
-
-    @property
-    def n_entries(self) -> int:
-        """P, the rows of the flattened table."""
-        return int(sum(self.sizes))
-
-    @property
-    def n_params(self) -> int:
-        """P · F parameters."""
-        return self.n_entries * self.features
-
-    @property
-    def embedding_dim(self) -> int:
-        """L · F, the width of the embedding."""
-        return self.levels * self.features
-
-    @property
-    def nbytes(self) -> int:
-        """Stored size in bytes (fp16 entries)."""
-        return self.n_params * 2
-
-    def same_levels(self, other: GridSpec) -> bool:
-        """Whether two grids share level structure (so their embeddings add elementwise)."""
-        return (self.levels, self.features, self.resolutions) == (
-            other.levels,
-            other.features,
-            other.resolutions,
-        )
-
-    def level_arrays(self) -> dict[str, np.ndarray]:
-        """Per-level metadata as arrays (what the numba kernels take): ``res`` int64 [L],
-        ``dense`` bool [L], ``offset`` int64 [L]."""
-        return {
-            "res": np.array(self.resolutions, np.int64),
-            "dense": np.array(self.dense, np.bool_),
-            "offset": np.array(self.offsets, np.int64),
-        }
-
-
 # -- normalisation -----------------------------------------------------------------------
-def check_aabb(aabb) -> np.ndarray:
-    """The box as float32 [2, 3] (lo, hi); raises ``ValueError`` unless hi > lo on every axis."""
-    box = np.asarray(aabb, dtype=np.float32).reshape(2, 3)
-    if not np.isfinite(box).all() or (box[1] <= box[0]).any():
-        raise ValueError(f"aabb must be finite with hi > lo on every axis, got {box.tolist()}")
-    return box
-
-
 def padded_aabb(
     positions: np.ndarray,  # [N, 3]
     pad: float = 0.02,

@@ -410,7 +410,7 @@ def colour_spec_from(settings: Mapping[str, Any], where: str) -> Any:
     from pydantic import ValidationError
 
     from ..scenario_tables import EncoderConfig
-    from .colour import ColourSpec
+    from .colour_spec import ColourSpec
 
     enc = settings.get("encoder")
     if not isinstance(enc, dict):

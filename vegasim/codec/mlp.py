@@ -24,59 +24,12 @@ the camera centre to the Gaussian, so a Gaussian's SH colour is exactly
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 import torch
 
 from ..render.common import SH_C0, SH_C1, SH_C2, SH_C3
-
-SH_DIM = 16  # degree-3 SH: (3 + 1)^2 basis values
-Activation = Literal["sigmoid", "relu"]
-
-
-@dataclass(frozen=True)
-class MLPSpec:
-    """Shape of the colour MLP."""
-
-    n_embedding: int = 32
-    hidden: int = 64
-    layers: int = 2
-    n_out: int = 3
-    activation: Activation = "relu"
-
-    def __post_init__(self) -> None:
-        if min(self.n_embedding, self.hidden, self.layers, self.n_out) < 1:
-            raise ValueError("MLPSpec sizes must be positive")
-        if self.activation not in ("sigmoid", "relu"):
-            raise ValueError(f"MLPSpec.activation must be sigmoid or relu, got {self.activation!r}")
-
-    @property
-    def n_in(self) -> int:
-        """Input width: embedding plus the 16 SH direction values."""
-        return self.n_embedding + SH_DIM
-
-    @property
-    def shapes(self) -> list[tuple[int, int]]:
-        """(in, out) of each layer, first to last."""
-        dims = [self.n_in] + [self.hidden] * self.layers + [self.n_out]
-        return list(zip(dims[:-1], dims[1:]))
-
-    @property
-    def names(self) -> list[str]:
-        """Parameter names in order: w0, b0, w1, b1, ..."""
-        return [f"{k}{i}" for i in range(len(self.shapes)) for k in ("w", "b")]
-
-    @property
-    def n_params(self) -> int:
-        """Weights plus biases (7,491 for 48 -> 64 -> 64 -> 3)."""
-        return sum(i * o + o for i, o in self.shapes)
-
-    @property
-    def nbytes(self) -> int:
-        """Stored size in bytes (fp32)."""
-        return self.n_params * 4
+from .colour_spec import SH_DIM, Activation, MLPSpec  # noqa: F401  (re-exported)
 
 
 def init_mlp(spec: MLPSpec, generator: torch.Generator) -> dict[str, torch.Tensor]:

@@ -44,12 +44,11 @@ import numpy as np
 import onnx
 from onnx import TensorProto, helper, numpy_helper
 
-from .mlp import SH_DIM, MLPSpec
+from .colour_spec import SH_DIM, MLPSpec
+from .onnx_session import INPUTS, OUTPUT, OnnxMLP  # noqa: F401  (OnnxMLP re-exported)
 
 OPSET = 17
 IR_VERSION = 8  # what every onnxruntime >= 1.14 reads
-INPUTS = ("embedding", "dir_sh")
-OUTPUT = "rgb"
 
 ACT_QMAX = 255
 """Largest raw activation value (uint8; the zero point lies inside 0..255, and integer
@@ -285,40 +284,6 @@ def build_int8(
     q.nodes.append(helper.make_node(act, [prev], ["out"]))
     q.qdq("out", m.out, out=OUTPUT)
     return _graph(q.nodes, q.inits, spec, "vegasim_colour_mlp_int8")
-
-
-# -- running -------------------------------------------------------------------------------
-class OnnxMLP:
-    """An onnxruntime session of one of the graphs above (built once per GOV)."""
-
-    def __init__(self, model: onnx.ModelProto, threads: int | None = None) -> None:
-        import onnxruntime as ort
-
-        opts = ort.SessionOptions()
-        opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
-        opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
-        opts.inter_op_num_threads = 1
-        if threads:
-            opts.intra_op_num_threads = int(threads)
-        opts.log_severity_level = 3  # ORT warns about QDQ nodes it leaves unfused
-        self.model = model
-        self.session = ort.InferenceSession(
-            model.SerializeToString(), opts, providers=["CPUExecutionProvider"]
-        )
-
-    def __call__(
-        self,
-        emb: np.ndarray,  # [M, E] float32
-        dsh: np.ndarray,  # [M, 16] float32
-    ) -> np.ndarray:
-        """RGB [M, 3] float32."""
-        if emb.shape[0] == 0:
-            return np.zeros((0, 3), np.float32)
-        feeds = {
-            INPUTS[0]: np.ascontiguousarray(emb, np.float32),
-            INPUTS[1]: np.ascontiguousarray(dsh, np.float32),
-        }
-        return self.session.run([OUTPUT], feeds)[0]
 
 
 # -- the exact integer reference and the error model ---------------------------------------

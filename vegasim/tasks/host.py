@@ -40,7 +40,7 @@ def _median_ms(fn: Callable[[], object], repeats: int) -> float:
 
 
 def _random_key_colour(spec, rng: np.random.Generator):
-    from ..codec.colour import KeyColour
+    from ..codec.colour_spec import KeyColour
 
     big = (rng.standard_normal((spec.big.n_entries, spec.big.features)) * 1e-2).astype(np.float16)
     mlp = {}
@@ -61,7 +61,7 @@ def measure_host(
     """Measurement rows (``task``, ``processor``, features, ``latency_ms``) for
     :func:`vegasim.soc.calibrate.fit_models` (see the module docstring)."""
     from ..camera import Camera
-    from ..codec.colour import ColourSpec, ResidualColour
+    from ..codec.colour_spec import ColourSpec, ResidualColour
     from ..codec.decode import ColourDecoder
     from ..codec.stream import unit_dirs
     from ..gaussians import Gaussians
