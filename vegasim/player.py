@@ -77,19 +77,20 @@ def check_names(sc: Scenario, policy: Any = None) -> tuple[Any, Any, Any, Any]:
     return policy, profile, config, bandwidth
 
 
-def open_stream(sc: Scenario, progress: bool = False) -> Any:
+def open_stream(sc: Scenario, progress: bool = False, scene: Any = None) -> Any:
     """A reader of the scenario's stream (``player.stream``) from the encoder's cache, encoded
-    on demand. The ablation rungs get Vega's GOVs (as the encoder's ablation does), so that
-    only the colour coding differs between them."""
+    on demand (``scene``: the scenario's scene, if built already). The ablation rungs get
+    Vega's GOVs (as the encoder's ablation does), so that only the colour coding differs
+    between them."""
     from .codec.container import StreamReader
     from .codec.encoder import encode_scenario
 
     kind = sc.player.stream
     key_frames = None
     if kind in ("base", "big", "tiny"):
-        vega = encode_scenario(sc, codec="vega", progress=progress)
+        vega = encode_scenario(sc, codec="vega", progress=progress, scene=scene)
         key_frames = [g.key_frame for g in vega.manifest.govs]
-    res = encode_scenario(sc, codec=kind, progress=progress, key_frames=key_frames)
+    res = encode_scenario(sc, codec=kind, progress=progress, key_frames=key_frames, scene=scene)
     return StreamReader(res.path)
 
 
@@ -137,7 +138,7 @@ def play(
         from .scene import build_scene
 
         scene = scene if scene is not None else build_scene(sc)
-        stream = stream if stream is not None else open_stream(sc, progress)
+        stream = stream if stream is not None else open_stream(sc, progress, scene)
         layout = layout_from_reader(stream, sc.player.stream)
         corrupt = check_chunks(stream)
     else:

@@ -131,6 +131,7 @@ def encode_scenario(
     force: bool = False,
     progress: bool = True,
     key_frames: Sequence[int] | None = None,
+    scene: Any = None,
 ) -> EncodeResult:
     """Encode ``scenario``'s scene with ``codec`` (``vega``, ``3dgs``, ``base``, ``big``,
     ``tiny``), or find it in the cache.
@@ -139,6 +140,9 @@ def encode_scenario(
     :param force: encode again even when a cached stream exists.
     :param key_frames: use these key frames instead of planning (``base``, ``big`` and ``tiny``
         default to Vega's, encoding Vega first if it is not cached).
+    :param scene: the scenario's scene (:func:`vegasim.scene.build_scene`) when the caller
+        has built it already, as the player has: building a preset's Gaussians costs about a
+        CPU-second, and a cached stream needs only the scene's content hash.
     """
     from ..scene import build_scene
 
@@ -148,9 +152,10 @@ def encode_scenario(
         )
     if codec in ("base", "big", "tiny") and key_frames is None:
         # Ablation rungs always take Vega's GOVs, so that they differ from it only in coding.
-        vega = encode_scenario(scenario, codec="vega", progress=progress)
+        vega = encode_scenario(scenario, codec="vega", progress=progress, scene=scene)
         key_frames = vega.summary["key_frames"]
-    scene = build_scene(scenario)
+    if scene is None:
+        scene = build_scene(scenario)
     key = stream_key(scenario, scene, codec, key_frames)
     cached = cache_dir("streams") / f"{scene.name}-{codec}-{key}"
     target = Path(out) if out is not None else None
