@@ -25,6 +25,7 @@ def bench(name: str, frames: int, repeats: int) -> dict:
     for _ in range(repeats):
         t0 = time.perf_counter()
         scene = build_preset(name)
+        assert scene.objects  # builds the canonical Gaussians (done on first use)
         builds.append(time.perf_counter() - t0)
     n = min(frames, scene.n_frames)
     times = []

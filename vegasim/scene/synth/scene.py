@@ -1,5 +1,10 @@
 """The synthetic scene source: canonical Gaussians built once, frames posed on demand.
 
+The canonical Gaussians are built on first use (a frame, the objects, the bounds), not when
+the scene is made: a run whose stream and ground truth are all cached needs only the scene's
+content hash, its size and its rig, and building quickstart's Gaussians costs about a CPU
+second. The build depends only on the scene's parameters, so when it happens changes nothing.
+
 Memory is the canonical arrays (one frame's worth) plus the last frame made. Per frame,
 static objects cost a copy of their slice; each moving object gets one rigid transform per
 bone, applied to contiguous slices with a matrix product (means) and a 4x4 quaternion
@@ -14,6 +19,7 @@ import logging
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -52,6 +58,22 @@ def _readonly(a: np.ndarray) -> np.ndarray:
     return a
 
 
+@dataclass(frozen=True, eq=False)
+class _Canon:
+    """The canonical Gaussians of every object, concatenated (read-only), and the moving ones."""
+
+    objects: tuple[ObjectInfo, ...]
+    dyn: tuple[_Dyn, ...]
+    means: np.ndarray  # [N, 3]
+    quats: np.ndarray  # [N, 4]
+    scales: np.ndarray  # [N, 3]
+    opacities: np.ndarray  # [N]
+    sh: np.ndarray  # [N, K, 3]
+    ids: np.ndarray  # [N] int32
+    deforms: bool
+    recolours: bool
+
+
 class SynthScene(SceneSource):
     """A synthetic video built from object specs (see :mod:`vegasim.scene.synth`)."""
 
@@ -68,7 +90,6 @@ class SynthScene(SceneSource):
         lighting: Lighting = Lighting(),  # noqa: B008 (a frozen dataclass)
         params: dict | None = None,
     ) -> None:
-        t0 = time.perf_counter()
         self.name = name
         self.fps = float(fps)
         self.n_frames = int(n_frames)
@@ -83,42 +104,53 @@ class SynthScene(SceneSource):
             "fps": self.fps,
             **(params or {}),
         }
+        self._specs, self._seed, self._scale, self._lighting = tuple(specs), seed, scale, lighting
+        self._last: tuple[int, Gaussians] | None = None
+
+    @cached_property
+    def _canon(self) -> _Canon:
+        """Every object sampled, textured and shaded (module docstring: built on first use)."""
+        t0 = time.perf_counter()
+        specs = self._specs
         canons: list[CanonObject] = []
         for k, spec in enumerate(specs):
-            rng = np.random.default_rng(np.random.SeedSequence([int(seed), k]))
-            n = max(64, int(round(spec.n * scale)))
-            canons.append(build_object(spec, n, rng, lighting))
-        self._objects = tuple(
-            ObjectInfo(k, s.name, s.role, c.n) for k, (s, c) in enumerate(zip(specs, canons))
-        )
+            rng = np.random.default_rng(np.random.SeedSequence([int(self._seed), k]))
+            n = max(64, int(round(spec.n * self._scale)))
+            canons.append(build_object(spec, n, rng, self._lighting))
         starts = np.cumsum([0] + [c.n for c in canons])
-        self._dyn = tuple(
+        dyn = tuple(
             _Dyn(k, int(starts[k]), c, s)
             for k, (s, c) in enumerate(zip(specs, canons))
             if s.motion is not None
         )
         cat = lambda f: _readonly(np.concatenate([getattr(c, f) for c in canons]))  # noqa: E731
-        self._means, self._quats, self._scales = cat("means"), cat("quats"), cat("scales")
-        self._opacities, self._sh = cat("opacities"), cat("sh")
-        self._ids = _readonly(
-            np.repeat(np.arange(len(canons), dtype=np.int32), [c.n for c in canons])
+        canon = _Canon(
+            objects=tuple(
+                ObjectInfo(k, s.name, s.role, c.n) for k, (s, c) in enumerate(zip(specs, canons))
+            ),
+            dyn=dyn,
+            means=cat("means"),
+            quats=cat("quats"),
+            scales=cat("scales"),
+            opacities=cat("opacities"),
+            sh=cat("sh"),
+            ids=_readonly(np.repeat(np.arange(len(canons), dtype=np.int32), [c.n for c in canons])),
+            deforms=any(d.motion.deforms for d in dyn),
+            recolours=any(d.motion.recolours for d in dyn),
         )
-        self._deforms = any(d.motion.deforms for d in self._dyn)
-        self._recolours = any(d.motion.recolours for d in self._dyn)
-        self._last: tuple[int, Gaussians] | None = None
-        self.build_s = time.perf_counter() - t0
         log.info(
             "built %s: %d objects, %d Gaussians in %.2f s",
-            name,
+            self.name,
             len(canons),
-            self.n_gaussians,
-            self.build_s,
+            sum(c.n for c in canons),
+            time.perf_counter() - t0,
         )
+        return canon
 
     # -- SceneSource --------------------------------------------------------------------
     @property
     def objects(self) -> tuple[ObjectInfo, ...]:
-        return self._objects
+        return self._canon.objects
 
     def params(self) -> dict:
         return dict(self._params)
@@ -132,13 +164,14 @@ class SynthScene(SceneSource):
         if self._last is not None and self._last[0] == index:
             return self._last[1]
         t = self.check_index(index) / self.fps
-        means = self._means.copy()
-        quats = self._quats.copy()
-        scales = self._scales.copy() if self._deforms else self._scales
-        sh = self._sh.copy() if self._recolours else self._sh
-        for d in self._dyn:
+        c = self._canon
+        means = c.means.copy()
+        quats = c.quats.copy()
+        scales = c.scales.copy() if c.deforms else c.scales
+        sh = c.sh.copy() if c.recolours else c.sh
+        for d in c.dyn:
             self._pose(d, t, means, quats, scales, sh)
-        g = Gaussians(means, quats, scales, self._opacities, sh, self._ids)
+        g = Gaussians(means, quats, scales, c.opacities, sh, c.ids)
         self._last = (index, g)
         return g
 
@@ -166,21 +199,20 @@ class SynthScene(SceneSource):
     @property
     def canonical_nbytes(self) -> int:
         """Bytes held for the whole video: the canonical arrays (one frame's worth)."""
-        return sum(
-            a.nbytes
-            for a in (self._means, self._quats, self._scales, self._opacities, self._sh, self._ids)
-        )
+        c = self._canon
+        return sum(a.nbytes for a in (c.means, c.quats, c.scales, c.opacities, c.sh, c.ids))
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Bounds of every frame's means: static Gaussians directly; moving objects by the
         corners of each bone's local box, posed at every frame (cheap and conservative)."""
         if not hasattr(self, "_bounds"):
-            moving = np.zeros(len(self._ids), bool)
-            for d in self._dyn:
+            c = self._canon
+            moving = np.zeros(len(c.ids), bool)
+            for d in c.dyn:
                 moving[d.start : d.start + d.canon.n] = True
-            pts = [self._means[~moving]] if (~moving).any() else []
+            pts = [c.means[~moving]] if (~moving).any() else []
             times = np.arange(self.n_frames) / self.fps
-            for d in self._dyn:
+            for d in c.dyn:
                 pts.append(self._dyn_corners(d, times))
             allp = np.concatenate(pts)
             self._bounds = (allp.min(0).astype(np.float64), allp.max(0).astype(np.float64))
