@@ -152,6 +152,24 @@ def test_bad_inputs():
         M.reference(np.zeros((10, 40, 3)))
 
 
+def test_an_images_lab_computed_once_scores_it_against_every_reference():
+    """The display scores a held frame against each refresh's truth with the frame's Lab
+    computed once (:func:`image_lab`): the same scores and maps, bit for bit, and the Lab is
+    left as it was."""
+    img = _smooth((40, 48, 3), seed=5).astype(np.float32) * np.float32(1.1)  # some above 1
+    lab = M.image_lab(img)
+    kept = lab.copy()
+    for seed in (6, 7):
+        ref = M.reference(_smooth((40, 48, 3), seed=seed))
+        once, each = M.score(img, ref, maps=True, lab=lab), M.score(img, ref, maps=True)
+        assert once[:3] == each[:3]
+        assert np.array_equal(once.error_map, each.error_map)
+        assert np.array_equal(once.delta_e_map, each.delta_e_map)
+    assert np.array_equal(lab, kept)
+    with pytest.raises(ValueError, match="image_lab"):
+        M.score(img, ref, lab=lab[:, :, :40])
+
+
 def test_reference_terms_are_scipys_filter():
     """The cached local means and variances are scikit-image's own (its Gaussian filter on
     the interior), to rounding."""

@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 
 from ..network import NS
-from ..render.metrics import Reference, reference, score
+from ..render.metrics import Reference, image_lab, reference, score
 from .groundtruth import GroundTruth, camera_key
 from .outputs import DisplayCsv
 
@@ -175,7 +175,8 @@ class DisplayQuality:
         self.background = tuple(float(x) for x in background)
         self._csv = DisplayCsv(csv_path) if csv_path is not None else None
         self._image: np.ndarray | None = None  # the shown frame's image (None: nothing yet)
-        self._blank: np.ndarray | None = None
+        self._lab: np.ndarray | None = None  # its Lab, computed once for all its refreshes
+        self._blank: tuple[np.ndarray, np.ndarray] | None = None  # the background and its Lab
         self._truth: tuple[tuple[int, str], Reference] | None = None
         self._last: tuple[tuple[int | None, int, str], tuple[float, float, float]] | None = None
         self.psnr: list[float] = []
@@ -196,12 +197,14 @@ class DisplayQuality:
         t0_ns: int,
         stalled_ns: int,
         image: np.ndarray | None,
+        lab: np.ndarray | None = None,
     ) -> None:
-        """Frame ``k`` (its rendered ``image``) goes on screen at ``display_ns``: score the
-        refreshes that the previous one held."""
+        """Frame ``k`` (its rendered ``image``, with its :func:`~vegasim.render.metrics.image_lab`
+        when the caller has it) goes on screen at ``display_ns``: score the refreshes that the
+        previous one held."""
         t = time.perf_counter()
         self._score(self.clock.frame(k, start_ns, display_ns, t0_ns, stalled_ns))
-        self._image = image
+        self._image, self._lab = image, lab
         self.wall_s += time.perf_counter() - t
 
     def end(self, end_ns: int, stalled_ns: int) -> None:
@@ -225,9 +228,8 @@ class DisplayQuality:
             if self._last is not None and self._last[0] == (r.shown, *key):
                 p, s, de = self._last[1]  # the same image against the same truth
             else:
-                img = self._image if r.shown is not None else self._nothing(cam)
-                assert img is not None
-                p, s, de = score(img, self._reference(key, v, cam))[:3]
+                img, lab = self._shown() if r.shown is not None else self._nothing(cam)
+                p, s, de = score(img, self._reference(key, v, cam), lab=lab)[:3]
                 self._last = ((r.shown, *key), (p, s, de))
             age = r.age_ns
             self.psnr.append(p)
@@ -248,12 +250,20 @@ class DisplayQuality:
         self._truth = (key, ref)
         return ref
 
-    def _nothing(self, cam: Any) -> np.ndarray:
-        """The panel before the first frame: the background."""
+    def _shown(self) -> tuple[np.ndarray, np.ndarray]:
+        """The shown frame's image and its Lab (computed at its first refresh if not given)."""
+        assert self._image is not None
+        if self._lab is None:
+            self._lab = image_lab(self._image)
+        return self._image, self._lab
+
+    def _nothing(self, cam: Any) -> tuple[np.ndarray, np.ndarray]:
+        """The panel before the first frame: the background, and its Lab."""
         if self._blank is None:
-            self._blank = np.broadcast_to(
+            blank = np.broadcast_to(
                 np.asarray(self.background, np.float32), (cam.height, cam.width, 3)
             ).copy()
+            self._blank = (blank, image_lab(blank))
         return self._blank
 
     def figures(self) -> dict[str, Any]:

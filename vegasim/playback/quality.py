@@ -39,7 +39,7 @@ import numpy as np
 from ..camera import Camera
 from ..codec.stream import unit_dirs
 from ..gaussians import Gaussians
-from ..render.metrics import Reference, reference, score
+from ..render.metrics import Reference, image_lab, reference, score
 from ..tasks.colour import EmbeddingCache, sh_colours
 from ..tasks.raster import merge_order
 from ..tasks.sort import depth_sort
@@ -102,6 +102,7 @@ class FrameQuality:
         self.threads = threads
         self.display = display  # a DisplayQuality, or None: no display-time scores
         self._image: np.ndarray | None = None  # the last shown frame's image
+        self._image_lab: np.ndarray | None = None  # and its Lab (the display scores it again)
         self._govs: OrderedDict[int, Any] = OrderedDict()
         self._decoders: OrderedDict[tuple[int, int], Any] = OrderedDict()
         self.results: dict[int, _Result] = {}
@@ -232,7 +233,8 @@ class FrameQuality:
         gt, omap = self.gt.get(truth_frame, camera)
         t2 = time.perf_counter()
         ref = self._truth_terms(gt)
-        m = score(image, ref, maps=True)
+        self._image_lab = image_lab(image)
+        m = score(image, ref, maps=True, lab=self._image_lab)
         p, s, de = m.psnr_db, m.ssim, m.delta_e
         obj_mse, obj_share = _object_mse(image, gt, omap, visible, err=m.error_map)
         t3 = time.perf_counter()
@@ -276,7 +278,9 @@ class FrameQuality:
         """The frame just measured by :meth:`show` goes on screen at ``display_ns``: the
         display scores the refreshes the previous frame held (nothing without a display)."""
         if self.display is not None:
-            self.display.frame(frame, start_ns, display_ns, t0_ns, stalled_ns, self._image)
+            self.display.frame(
+                frame, start_ns, display_ns, t0_ns, stalled_ns, self._image, self._image_lab
+            )
 
     def end_display(self, end_ns: int, stalled_ns: int) -> None:
         """Playback ended at ``end_ns`` after ``stalled_ns`` of stalls: the last frame's

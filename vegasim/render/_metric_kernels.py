@@ -206,23 +206,31 @@ def reference_terms(y, w11, mean, var, lab_out):
 
 
 @njit(parallel=True, error_model="numpy")
-def score_rows(x, y, mean, var, lab_y, w11, c1, c2, sse, de_sum, ssim_sum, err_map, de_map):
-    """Image ``x`` [H, W*3] (any float, clipped here) against a reference (``y`` and its
-    terms from :func:`reference_terms`): per row, the sum of squared errors ``sse[i]``, of ΔE
-    ``de_sum[i]`` and, for interior rows, of the SSIM map per channel ``ssim_sum[i - 5, c]``.
-    ``err_map`` / ``de_map`` [H, W] get the per-pixel mean squared error and ΔE when they
-    are not empty."""
+def image_lab(x, lab_out):
+    """An image ``x`` [H, W*3] (any float, clipped here) -> its Lab planes ``lab_out``
+    [H, 3, W] (L, a, b per row): the image's own term of ΔE, computed once however many
+    references the image is scored against."""
+    for i in prange(x.shape[0]):
+        lab_row(x[i], lab_out[i, 0], lab_out[i, 1], lab_out[i, 2])
+
+
+@njit(parallel=True, error_model="numpy")
+def score_rows(x, y, mean, var, lab_y, lab_x, w11, c1, c2, sse, de_sum, ssim_sum, err_map, de_map):
+    """Image ``x`` [H, W*3] (any float, clipped here; its Lab ``lab_x`` from
+    :func:`image_lab`) against a reference (``y`` and its terms from :func:`reference_terms`):
+    per row, the sum of squared errors ``sse[i]``, of ΔE ``de_sum[i]`` and, for interior rows,
+    of the SSIM map per channel ``ssim_sum[i - 5, c]``. ``err_map`` / ``de_map`` [H, W] get
+    the per-pixel mean squared error and ΔE when they are not empty."""
     h, w3 = y.shape
     wo3 = w3 - 30
     w = (w11[0], w11[1], w11[2], w11[3], w11[4], w11[5])
     maps = err_map.shape[0] > 0
     for i in prange(h):
-        xr, yr, ly = x[i], y[i], lab_y[i]
+        xr, yr, ly, lx = x[i], y[i], lab_y[i], lab_x[i]
         wd = w3 // 3
-        l1, a1, b1 = np.empty(wd), np.empty(wd), np.empty(wd)
+        l1, a1, b1 = lx[0], lx[1], lx[2]
         de = np.empty(wd)
         redo = np.empty(wd, np.bool_)
-        lab_row(xr, l1, a1, b1)
         ciede2000_row(l1, a1, b1, ly, de, redo)
         row_sse = 0.0
         for j in range(wd):

@@ -304,35 +304,68 @@ def reference(ref: np.ndarray, *, reuse: Reference | None = None) -> Reference:
     return Reference(ref, reuse=reuse)
 
 
-def score(img: np.ndarray, ref: Reference | np.ndarray, *, maps: bool = False) -> Scores:
+def _float_image(img: np.ndarray) -> np.ndarray:
+    a = np.asarray(img)
+    if a.ndim != 3 or a.shape[2] != 3:
+        raise ValueError(f"expected an [H, W, 3] image, got {a.shape}")
+    if a.dtype not in (np.float32, np.float64):
+        a = a.astype(np.float64)
+    return np.ascontiguousarray(a)
+
+
+def image_lab(img: np.ndarray) -> np.ndarray:
+    """The CIE Lab planes [H, 3, W] float64 of ``img`` [H, W, 3] (clipped to [0, 1]): its own
+    term of ΔE, for a caller that scores one image against several references (the display
+    holds a frame for several refreshes, each with its own truth) to compute once and pass
+    to :func:`score`."""
+    from . import _metric_kernels as K
+
+    a = _float_image(img)
+    h, wd = a.shape[:2]
+    lab = np.empty((h, 3, wd))
+    K.image_lab(a.reshape(h, wd * 3), lab)
+    return lab
+
+
+def score(
+    img: np.ndarray,
+    ref: Reference | np.ndarray,
+    *,
+    maps: bool = False,
+    lab: np.ndarray | None = None,
+) -> Scores:
     """PSNR, SSIM and mean CIEDE2000 ΔE of ``img`` against ``ref`` in one parallel pass.
 
     The same values as :func:`psnr`, :func:`ssim` (to rounding: the sums run in another
     order, a relative 1e-15) and :func:`delta_e2000` (float64, colour-science's formulas; see
     :mod:`vegasim.render._metric_kernels`), independent of the number of threads.
-    ``maps=True`` also returns the per-pixel squared error and ΔE.
+    ``maps=True`` also returns the per-pixel squared error and ΔE. ``lab``: ``img``'s
+    :func:`image_lab`, when the caller has it (computed here otherwise; the same numbers).
     """
     from . import _metric_kernels as K
 
     if not isinstance(ref, Reference):
         ref = Reference(ref)
-    a = np.asarray(img)
+    a = _float_image(img)
     if a.shape != ref.shape:
         raise ValueError(f"image shapes differ: {a.shape} vs {ref.shape}")
-    if a.dtype not in (np.float32, np.float64):
-        a = a.astype(np.float64)
     h, wd = a.shape[:2]
+    if lab is None:
+        lab = image_lab(a)
+    elif lab.shape != (h, 3, wd) or lab.dtype != np.float64:
+        raise ValueError(f"lab must be the image's image_lab(): [{h}, 3, {wd}] float64")
     r = _R
     sse, de = np.empty(h), np.empty(h)
     ss = np.empty((h - 2 * r, 3))
     err_map = np.empty((h, wd) if maps else (0, 0))
     de_map = np.empty((h, wd) if maps else (0, 0))
     K.score_rows(
-        np.ascontiguousarray(a).reshape(h, wd * 3),
+        a.reshape(h, wd * 3),
         ref._flat,
         ref.mean,
         ref.var,
         ref.lab,
+        np.ascontiguousarray(lab),
         _SSIM_W,
         (SSIM_K1 * 1.0) ** 2,
         (SSIM_K2 * 1.0) ** 2,
