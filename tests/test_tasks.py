@@ -208,6 +208,12 @@ def test_embedding_cache_matches_the_codec_decoder():
     np.testing.assert_allclose(cache.embed(3, pos, tiny), dec.embed(pos, tiny), atol=1e-6)
     np.testing.assert_array_equal(cache.embed(3, pos, None), dec.embed(pos, None))
     assert 3 in cache.big
+    # A frame's sum is kept while its tiny table is the one given; another frame's is its own.
+    kept = cache.embed(3, pos, tiny)
+    assert cache.embed(3, pos, tiny) is kept
+    other = ResidualColour((tiny.tiny_table * 2).astype(np.float16))
+    np.testing.assert_allclose(cache.embed(3, pos, other), dec.embed(pos, other), atol=1e-6)
+    assert not np.allclose(cache.embed(3, pos, other), kept, atol=1e-6)
     means = pos + 0.1
     np.testing.assert_allclose(
         dec.mlp(cache.embed(3, pos, tiny), unit_dirs(means, CAM.position)),

@@ -40,30 +40,42 @@ class EmbeddingCache:
     codec's one-pass ``ColourDecoder.embed`` to float rounding (the two tables' terms are added
     in another order: differences of about 1e-8). This is host arithmetic only: the simulated
     hash task costs what the device's latency model says.
+
+    The sum is kept too, per object, while the frame's tiny table stays the same: the player
+    shows more frames than the video has (46 against 30 a second on quickstart), so an object
+    computed again at the same video frame has the same embedding, and only its view
+    directions (the MLP's other input) changed.
     """
 
     def __init__(self, decoder: Any) -> None:
         self.decoder = decoder
         self.big: dict[int, np.ndarray] = {}  # object id -> [n, L·F] float32
-        self._tiny_src: Any = None
+        self._tiny_src: Any = None  # the tiny table (fp16) the sums below were made with
         self._tiny_f32: np.ndarray | None = None
+        self._sums: dict[int, np.ndarray] = {}  # object id -> big + tiny [n, L·F] float32
 
     def embed(self, obj: int, key_positions: np.ndarray, residual: Any) -> np.ndarray:
-        """Embeddings [n, L·F] float32 of object ``obj`` (positions [n, 3] at the key frame)."""
+        """Embeddings [n, L·F] float32 of object ``obj`` (positions [n, 3] at the key frame);
+        the caller must not write into them (they are kept)."""
         big = self.big.get(obj)
         if big is None:
             big = self.big[obj] = self.decoder.embed(key_positions, None)
         if residual is None:
             return big
-        return big + self._tiny(key_positions, residual)
+        if self._tiny_src is not residual.tiny_table:  # another frame's tiny table
+            self._tiny_src = residual.tiny_table
+            self._tiny_f32 = np.ascontiguousarray(residual.tiny_table, np.float32)
+            self._sums = {}
+        total = self._sums.get(obj)
+        if total is None:
+            total = self._sums[obj] = big + self._tiny(key_positions)
+        return total
 
-    def _tiny(self, positions: np.ndarray, residual: Any) -> np.ndarray:
+    def _tiny(self, positions: np.ndarray) -> np.ndarray:
         from ..codec import colour_kernels as ck
 
         dec = self.decoder
-        if self._tiny_src is not residual.tiny_table:
-            self._tiny_src = residual.tiny_table
-            self._tiny_f32 = np.ascontiguousarray(residual.tiny_table, np.float32)
+        assert self._tiny_f32 is not None  # set by embed() for this frame's table
         pos = np.ascontiguousarray(positions, np.float32).reshape(-1, 3)
         out = np.empty((pos.shape[0], dec.spec.tiny.embedding_dim), np.float32)
         mask = np.int64(dec.spec.tiny.table_size - 1)
