@@ -321,3 +321,14 @@ def test_real_encode_and_run_rebuild_a_corrupt_cache_entry(cli, tmp_path, monkey
     assert C.StreamReader(tmp_path / "x").verify() == []
     code, out, err = cli("encode", scen, "--no-progress")
     assert code == 0 and "cached: nothing encoded" in out
+
+
+def test_ground_truth_levels_read_back_as_float32_divisions():
+    """Every stored uint16 level reads back as ``float32(q) / 65535`` computed in float32, the
+    value the ground truth had before it went through the cache (scores depend on its bits)."""
+    from vegasim.playback.groundtruth import _unquantize
+
+    q = np.arange(65536, dtype=np.uint16).reshape(256, 256)
+    got = _unquantize(q)
+    assert got.dtype == np.float32
+    np.testing.assert_array_equal(got, q.astype(np.float32) / np.float32(65535.0))

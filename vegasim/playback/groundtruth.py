@@ -79,7 +79,7 @@ class GroundTruth:
             small = omap.size == 0 or (omap.min() >= -32768 and omap.max() <= 32767)
             stored = omap.astype(np.int16 if small else np.int32)
             write_atomic(path, lambda f: np.savez(f, image=q, object_map=stored))
-            img = q.astype(np.float32) / 65535.0  # what a cache hit would give: reruns agree
+            img = _unquantize(q)  # what a cache hit would give: reruns agree
         return img, omap
 
 
@@ -106,4 +106,11 @@ def _load(path: Path, camera: Camera) -> tuple[np.ndarray, np.ndarray] | None:
     except Exception as e:  # noqa: BLE001
         discard(path, f"{path}: {type(e).__name__}: {e}")
         return None
-    return img.astype(np.float32) / 65535.0, omap.astype(np.int32)
+    return _unquantize(img), omap.astype(np.int32)
+
+
+def _unquantize(q: np.ndarray) -> np.ndarray:
+    """A stored uint16 image as float32 in [0, 1]: ``float32(q) / 65535`` in float32 (the
+    same bits as ``q.astype(np.float32) / 65535.0``), converted inside the division's loop
+    rather than into a second frame-sized temporary."""
+    return np.divide(q, np.float32(65535.0), dtype=np.float32)
