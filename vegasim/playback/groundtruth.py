@@ -113,4 +113,5 @@ def _unquantize(q: np.ndarray) -> np.ndarray:
     """A stored uint16 image as float32 in [0, 1]: ``float32(q) / 65535`` in float32 (the
     same bits as ``q.astype(np.float32) / 65535.0``), converted inside the division's loop
     rather than into a second frame-sized temporary."""
-    return np.divide(q, np.float32(65535.0), dtype=np.float32)
+    out: np.ndarray = np.divide(q, np.float32(65535.0), dtype=np.float32)
+    return out
