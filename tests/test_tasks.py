@@ -220,3 +220,23 @@ def test_embedding_cache_matches_the_codec_decoder():
         decode_colours(dec, pos, tiny, means, CAM),
         atol=1e-5,
     )
+
+
+@pytest.mark.parametrize("n", [0, 1, 2, 7, 8000, 70000])
+def test_stable_argsort_is_numpys_stable_argsort(n):
+    """The depth sort's argsort is ``np.argsort(kind="stable")`` to the element: ties in index
+    order, -0.0 equal to +0.0, infinities at the ends and every NaN (any sign or payload)
+    last, in index order."""
+    from vegasim.tasks.sort import stable_argsort
+
+    rng = np.random.default_rng(n)
+    keys = rng.normal(3.0, 2.0, n).astype(np.float32)
+    if n > 2:
+        keys[rng.integers(0, n, n // 3)] = keys[0]  # many ties
+        special = np.array([0.0, -0.0, np.inf, -np.inf, np.nan, -np.nan], np.float32)
+        keys[rng.integers(0, n, max(1, n // 10))] = rng.choice(special, max(1, n // 10))
+        odd_nan = np.array([0x7FC00123, 0xFFC00001], np.uint32).view(np.float32)
+        keys[: len(odd_nan)] = odd_nan[: min(n, 2)]
+    got = stable_argsort(keys)
+    assert got.dtype == np.int32
+    np.testing.assert_array_equal(got, np.argsort(keys, kind="stable"))

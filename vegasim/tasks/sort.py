@@ -36,5 +36,22 @@ def depth_sort(means: np.ndarray, camera: Camera) -> tuple[np.ndarray, np.ndarra
     :returns: ``(order [N] int32 local indices, keys [N] float32 depths in that order)``.
     """
     keys = depth_keys(means, camera)
-    order = np.argsort(keys, kind="stable").astype(np.int32)
+    order = stable_argsort(keys)
     return order, keys[order]
+
+
+def stable_argsort(keys: np.ndarray) -> np.ndarray:
+    """``np.argsort(keys, kind="stable")`` of float32 keys [N] as int32, about 5x faster at
+    the player's object sizes: each key's bits, mapped to an unsigned integer that orders as
+    the float does, go above its index in one uint64, and those sort unstably (numpy's SIMD
+    sort) to the stable order, since no two are equal. -0.0 is taken as +0.0 and every NaN as
+    one NaN, after +inf, as argsort has them; the result is argsort's to the element."""
+    k = np.asarray(keys, np.float32).reshape(-1)
+    n = k.shape[0]
+    assert n < 2**32, "indices must fit the low 32 bits"
+    k = np.where(np.isnan(k), np.float32(np.nan), k + np.float32(0.0))  # one NaN, +0.0
+    bits = k.view(np.uint32)
+    bits = np.where(bits >> np.uint32(31), ~bits, bits | np.uint32(0x80000000))
+    packed = (bits.astype(np.uint64) << np.uint64(32)) | np.arange(n, dtype=np.uint64)
+    packed.sort()
+    return (packed & np.uint64(0xFFFFFFFF)).astype(np.int32)
