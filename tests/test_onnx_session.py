@@ -109,3 +109,14 @@ def test_a_warm_decoder_imports_neither_torch_nor_onnx() -> None:
         assert r.returncode == 0, r.stderr
     assert runs[0].stdout.strip() == "['onnx']"  # the first run builds the graphs
     assert runs[1].stdout.strip() == "[]"  # the second finds them cached
+
+
+def test_sessions_wait_without_spinning() -> None:
+    """A session's threads block while they wait: onnxruntime's default spin-wait cost a
+    2-thread session 2.3x the CPU of a 1-thread one, and a full run 6 CPU-s."""
+    from vegasim.codec.onnx_session import OnnxMLP
+
+    spec, params, _ = _params(4)
+    net = OnnxMLP(graph_bytes("fp32", spec, params), threads=2)
+    opts = net.session.get_session_options()
+    assert opts.get_session_config_entry("session.intra_op.allow_spinning") == "0"

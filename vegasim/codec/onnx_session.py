@@ -83,7 +83,13 @@ def graph_bytes(
 
 class OnnxMLP:
     """An onnxruntime session of one of the MLP's graphs (built once per GOV), from its
-    serialized bytes (:func:`graph_bytes`) or the ``onnx`` model itself."""
+    serialized bytes (:func:`graph_bytes`) or the ``onnx`` model itself.
+
+    Its threads block instead of spinning while they wait for work: onnxruntime's default
+    spin-wait made a 2-thread session cost 2.3x the CPU of a 1-thread one for the same
+    8,000-row call (6.9 against 3.0 CPU-ms, measured between calls that do other work, as
+    the player's do), for no gain in wall time on a shared machine. Waiting changes no
+    result."""
 
     def __init__(self, model: bytes | onnx.ModelProto, threads: int | None = None) -> None:
         import onnxruntime as ort
@@ -95,6 +101,7 @@ class OnnxMLP:
         if threads:
             opts.intra_op_num_threads = int(threads)
         opts.log_severity_level = 3  # ORT warns about QDQ nodes it leaves unfused
+        opts.add_session_config_entry("session.intra_op.allow_spinning", "0")
         data = model if isinstance(model, bytes) else model.SerializeToString()
         self.session = ort.InferenceSession(data, opts, providers=["CPUExecutionProvider"])
 
