@@ -4,8 +4,9 @@ Building a graph (:mod:`vegasim.codec.onnx_mlp`) needs the ``onnx`` package, who
 alone (with ``ml_dtypes``) cost about 1.2 CPU-s of every full run, for a few 30 KB graphs.
 So the serialized graph is kept under ``cache_dir("onnx")``, named by a hash of everything
 its bytes follow from: the graph kind (fp32 or int8), the MLP's shape, the parameters and
-calibration ranges (values, dtypes, shapes), and the source of ``onnx_mlp.py`` itself, so
-that any change to the builders is a new entry. A run that finds its graphs there imports
+calibration ranges (values, dtypes, shapes), the source of ``onnx_mlp.py`` itself and the
+installed ``onnx`` release (read from its package metadata, not imported), so that any
+change to the builders or to what serializes them is a new entry. A run that finds its graphs there imports
 neither ``onnx`` nor the builders, and gives onnxruntime the very bytes that building them
 would (the same session, so the same colours bit for bit).
 
@@ -40,6 +41,7 @@ def _key(
     kind: str, spec: MLPSpec, params: Mapping[str, np.ndarray], act_range: np.ndarray | None
 ) -> str:
     h = hashlib.sha256(_BUILDERS.read_bytes())
+    h.update(f"onnx {_onnx_release()}".encode())
     h.update(json.dumps({"kind": kind, "spec": asdict(spec)}, sort_keys=True).encode())
     arrays = sorted(params.items()) + ([("act_range", act_range)] if act_range is not None else [])
     for name, a in arrays:
@@ -47,6 +49,15 @@ def _key(
         h.update(f"{name}:{arr.dtype.str}:{arr.shape}".encode())
         h.update(arr.tobytes())
     return h.hexdigest()[:24]
+
+
+def _onnx_release() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("onnx")
+    except PackageNotFoundError:
+        return "absent"
 
 
 def graph_bytes(
