@@ -105,7 +105,7 @@ class ImageProbe:
         """Per tile [gy, gx], the squared error against the ground truth of the frame drawn
         with the held results, ``override`` replacing (or adding) some objects' results;
         ``tiles``: only these tiles are drawn, from only the objects binned to one of them
-        (the others read 0)."""
+        (the others hold the background's error: the caller reads these tiles alone)."""
         q = self.q
         parts = []
         for obj in self.visible:
@@ -118,8 +118,7 @@ class ImageProbe:
         image = q._draw(parts, self.camera, tiles)
         self.renders += 1
         q.wall["probe_renders"] = q.wall.get("probe_renders", 0) + 1
-        sse = _tile_sse(image, self._gt())
-        return sse if tiles is None else np.where(tiles, sse, 0.0)
+        return _tile_sse(image, self._gt())
 
     def error_removed(self, ids: Sequence[int]) -> dict[int, float]:
         """``MSE(A) − MSE(B_i)`` for each id (see the module docstring); answers are kept, so
