@@ -510,6 +510,17 @@ def _play(tmp_path, profile, config, policy, n_frames=20):
     )
 
 
+def test_csv_cells_of_a_row_are_those_of_one_cell_at_a_time():
+    """CsvSink's inlined row conversion against the one-cell rule: None and non-finite floats
+    empty, floats (numpy's too) rounded to 6 places, everything else as it is."""
+    from vegasim.playback.outputs import _cell, _cells
+
+    row = [None, 0.1234567, -2.5, float("nan"), float("inf"), -float("inf"), np.float64(1 / 3)]
+    row += [True, False, 0, 7, "gpu", 1e-9, 123456789.123456789, -0.0]
+    assert _cells(row) == [_cell(v) for v in row]
+    assert _cells(row)[:5] == ["", "0.123457", "-2.5", "", ""]
+
+
 def test_a_fourth_processor_plays_and_gets_its_columns(tmp_path):
     prof = _profile(
         (("cpu", "cpu"), ("gpu", "gpu"), ("npu", "npu"), ("dsp", "dsp")),

@@ -13,6 +13,22 @@ def test_us_is_exact():
     assert us(-1500) == "-1.500" and us(10**15 + 1) == "1000000000000.001"
 
 
+def test_us_is_the_quotient_and_remainder_written_out():
+    """The digit-slicing fast path against the arithmetic definition, across the boundaries
+    (three digits, whole µs, negatives) and at random."""
+    import random
+
+    def ref(ns: int) -> str:
+        q, r = divmod(abs(ns), 1000)
+        sign = "-" if ns < 0 else ""
+        return f"{sign}{q}.{r:03d}" if r else f"{sign}{q}"
+
+    rng = random.Random(7)
+    values = list(range(-2100, 2100)) + [k * 1000 for k in range(-40, 40)]
+    values += [rng.randrange(-(10**13), 10**13) for _ in range(5000)]
+    assert [us(v) for v in values] == [ref(v) for v in values]
+
+
 def test_writer_produces_trace_event_json(tmp_path):
     p = tmp_path / "t.json"
     with TraceWriter(p, process_name="phone") as t:

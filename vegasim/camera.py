@@ -17,6 +17,7 @@ naming the file, the entry and the key.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from collections.abc import Sequence
@@ -47,9 +48,12 @@ class Camera:
     def __post_init__(self) -> None:
         r = np.asarray(self.rotation, np.float64).reshape(3, 3)
         p = np.asarray(self.position, np.float64).reshape(3)
-        if not (np.isfinite(r).all() and np.isfinite(p).all()):
+        # On the 12 numbers as Python floats: a player builds a camera every frame, and these
+        # checks through numpy cost more than the rest of its construction.
+        rl = r.ravel().tolist()
+        if not all(map(math.isfinite, rl + p.tolist())):
             raise ValueError("camera rotation and position must be finite")
-        if abs(np.linalg.det(r) - 1.0) > 1e-3 or np.abs(r.T @ r - np.eye(3)).max() > 1e-3:
+        if not _proper_rotation(rl):
             raise ValueError("camera rotation must be a proper rotation matrix")
         if self.width <= 0 or self.height <= 0 or not (self.fx > 0 and self.fy > 0):
             raise ValueError("camera width, height, fx and fy must be positive")
@@ -145,21 +149,7 @@ class Camera:
         """The six frustum planes [6, 4] in world space as ``(n, d)`` with inward unit
         normals: a point ``x`` is inside when ``n·x + d >= 0`` for every plane. Order:
         near, far, left, right, top, bottom."""
-        tx = self.width / (2 * self.fx)
-        ty = self.height / (2 * self.fy)
-        # Inward normals in view space.
-        nv = np.array(
-            [
-                [0, 0, 1],
-                [0, 0, -1],
-                [1, 0, tx],
-                [-1, 0, tx],
-                [0, 1, ty],
-                [0, -1, ty],
-            ],
-            dtype=np.float64,
-        )
-        nv /= np.linalg.norm(nv, axis=1, keepdims=True)
+        nv = _view_normals(self.width / (2 * self.fx), self.height / (2 * self.fy))
         dv = np.zeros(6)
         dv[0] = -self.znear
         dv[1] = self.zfar
@@ -183,9 +173,40 @@ class Camera:
         )
 
 
+@functools.lru_cache(maxsize=64)
+def _view_normals(tx: float, ty: float) -> np.ndarray:
+    """The frustum's inward unit normals [6, 3] in view space for half-extents ``tx``, ``ty``
+    (near, far, left, right, top, bottom); read-only, shared by every camera of that field of
+    view."""
+    nv = np.array(
+        [[0, 0, 1], [0, 0, -1], [1, 0, tx], [-1, 0, tx], [0, 1, ty], [0, -1, ty]],
+        dtype=np.float64,
+    )
+    nv /= np.linalg.norm(nv, axis=1, keepdims=True)
+    nv.flags.writeable = False
+    return nv
+
+
+def _proper_rotation(r: list[float]) -> bool:
+    """Whether the row-major 3x3 ``r`` is a rotation to 1e-3: RᵀR = I entrywise and
+    det R = 1."""
+    a, b, c, d, e, f, g, h, i = r
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    if abs(det - 1.0) > 1e-3:
+        return False
+    cols = ((a, d, g), (b, e, h), (c, f, i))
+    for j in range(3):
+        for k in range(j, 3):
+            dot = sum(x * y for x, y in zip(cols[j], cols[k], strict=True))
+            if abs(dot - (j == k)) > 1e-3:
+                return False
+    return True
+
+
 def quat_to_rotmat(q: ArrayLike) -> np.ndarray:
     """Unit quaternion (w, x, y, z) -> 3x3 rotation matrix (float64)."""
-    w, x, y, z = np.asarray(q, np.float64) / np.linalg.norm(q)
+    # Python floats: the same double arithmetic as numpy's scalars, without their overhead.
+    w, x, y, z = (np.asarray(q, np.float64) / np.linalg.norm(q)).tolist()
     return np.array(
         [
             [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],

@@ -32,9 +32,12 @@ def us(ns: int) -> str:
     """Integer ns as an exact decimal number of µs (JSON text)."""
     if type(ns) is not int:
         ns = int(ns)
+    if ns >= 1000:  # the common case, by slicing the digits (one call per timestamp)
+        s = int.__repr__(ns)
+        head, tail = s[:-3], s[-3:]
+        return head if tail == "000" else head + "." + tail
     if ns >= 0:
-        q, r = divmod(ns, 1000)
-        return f"{q}.{r:03d}" if r else str(q)
+        return f"0.{ns:03d}" if ns else "0"
     q, r = divmod(-ns, 1000)
     return f"-{q}.{r:03d}" if r else f"-{q}"
 

@@ -23,7 +23,8 @@ from __future__ import annotations
 import csv
 import json
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
+from operator import attrgetter
 from pathlib import Path
 from typing import Any
 
@@ -32,11 +33,22 @@ from .records import OBJECT_COLUMNS, SHIPPED_COLUMNS, FrameColumns, FrameRecord,
 
 
 def _cell(v: Any) -> Any:
+    """A CSV cell: None and non-finite floats empty, floats rounded to 6 places."""
     if v is None:
         return ""
     if isinstance(v, float):
         return repr(round(v, 6)) if math.isfinite(v) else ""
     return v
+
+
+def _cells(values: Iterable[Any]) -> list[Any]:
+    """``[_cell(v) for v in values]``, inlined (one row per object and frame)."""
+    return [
+        (repr(round(v, 6)) if v - v == 0.0 else "")
+        if isinstance(v, float)
+        else ("" if v is None else v)
+        for v in values
+    ]
 
 
 class RunDir(StagedDir):
@@ -59,16 +71,18 @@ class CsvSink:
         self._fw = csv.writer(self._ff, lineterminator="\n")
         self._ow = csv.writer(self._of, lineterminator="\n")
         self._get = columns.getters
+        self._object_row = attrgetter(*OBJECT_COLUMNS)
         self._fw.writerow(columns.names)
         self._ow.writerow(OBJECT_COLUMNS)
         self.n_frames = 0
 
     def frame(self, rec: FrameRecord) -> None:
-        self._fw.writerow([_cell(g(rec)) for g in self._get])
+        self._fw.writerow(_cells([g(rec) for g in self._get]))
         self.n_frames += 1
 
     def objects(self, recs: list[ObjectRecord]) -> None:
-        self._ow.writerows([_cell(getattr(r, c)) for c in OBJECT_COLUMNS] for r in recs)
+        row = self._object_row
+        self._ow.writerows([_cells(row(r)) for r in recs])
 
     def close(self) -> None:
         self._ff.close()

@@ -68,23 +68,33 @@ def screen_fraction(boxes: np.ndarray, camera: Camera) -> np.ndarray:
     """Fraction [K] of each box's projected rectangle that lies inside the image; boxes with a
     corner at view depth <= 0.2 (the camera inside or beside them) get the frustum's solid
     angle fraction instead."""
+    # Called once per frame on a few objects, so numpy's per-call overhead is the cost: the
+    # ufuncs are called directly (np.clip(x, lo, hi) is maximum then minimum, bit for bit).
     boxes = np.asarray(boxes, np.float64)
     k = boxes.shape[0]
     corners = boxes[:, _CORNER, _AXIS]  # [K, 8, 3]
     v = (corners - camera.position) @ camera.rotation  # [K, 8, 3] view space
     z = v[..., 2]
     out = np.full(k, frustum_solid_angle_fraction(camera))
-    front = (z > NEAR_Z).all(axis=1)
+    front = _all(z > NEAR_Z, axis=1)
     if front.any():
         vf, zf = v[front], z[front]
         u = camera.fx * vf[..., 0] / zf + camera.width / 2
         w = camera.fy * vf[..., 1] / zf + camera.height / 2
-        u0, u1, w0, w1 = u.min(1), u.max(1), w.min(1), w.max(1)
+        u0, u1, w0, w1 = _min(u, 1), _max(u, 1), _min(w, 1), _max(w, 1)
         area = np.maximum(u1 - u0, 1e-9) * np.maximum(w1 - w0, 1e-9)
-        iu = np.clip(np.minimum(u1, camera.width) - np.maximum(u0, 0), 0, None)
-        iw = np.clip(np.minimum(w1, camera.height) - np.maximum(w0, 0), 0, None)
-        out[front] = np.clip(iu * iw / area, 0.0, 1.0)
+        iu = np.maximum(np.minimum(u1, camera.width) - np.maximum(u0, 0), 0)
+        iw = np.maximum(np.minimum(w1, camera.height) - np.maximum(w0, 0), 0)
+        out[front] = np.minimum(np.maximum(iu * iw / area, 0.0), 1.0)
     return out
+
+
+_all, _min, _max = np.logical_and.reduce, np.minimum.reduce, np.maximum.reduce
+
+
+def _norm_rows(x: np.ndarray) -> np.ndarray:
+    """``np.linalg.norm(x, axis=1)`` of a float64 [N, 3], bit for bit (the same reduction)."""
+    return np.sqrt(np.add.reduce(x * x, axis=1))
 
 
 def estimate_tile_pairs(
@@ -100,8 +110,8 @@ def estimate_tile_pairs(
     s = np.asarray(mean_scale, np.float64)
     assert boxes.shape == (n.shape[0], 2, 3), f"boxes: [V, 2, 3], got {boxes.shape}"
     centre = 0.5 * (boxes[:, 0] + boxes[:, 1])
-    half_diag = 0.5 * np.linalg.norm(boxes[:, 1] - boxes[:, 0], axis=1)
-    d = np.linalg.norm(centre - camera.position, axis=1)
+    half_diag = 0.5 * _norm_rows(boxes[:, 1] - boxes[:, 0])
+    d = _norm_rows(centre - camera.position)
     d = np.maximum(np.maximum(d, 0.5 * half_diag), NEAR_Z)
     sigma = 0.5 * (camera.fx + camera.fy) * s / d
     r = 3.0 * np.sqrt(sigma * sigma + COV2D_BLUR)
