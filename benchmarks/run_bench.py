@@ -53,6 +53,9 @@ CASES = {
     "quickstart": ("quickstart", {}),
     # Court as shipped, a 6DoF orbit, rendered and scored.
     "court": ("court", {}),
+    # Court's first second (30 frames): the same scene, Gaussians and resolution, on a stream
+    # each tree encodes in a fifth of the time (the baseline's whole court stream is ~80 min).
+    "court-cut": ("court", {"scene.frames": 30}),
 }
 
 CHILD = r"""
