@@ -15,9 +15,9 @@ def test_demo_runs_the_quickstart_grid(cli, tmp_path, monkeypatch):
         seen.update(kw, scenario=scenario, out=out)
         return ReportResult(tmp_path / "report.html", tmp_path / "report.md", (), (), 3, 0, 1.0)
 
-    import vegasim.report.compare
+    import vegasim.sweep.compare
 
-    monkeypatch.setattr(vegasim.report.compare, "compare", fake)
+    monkeypatch.setattr(vegasim.sweep.compare, "compare", fake)
     code, out, err = cli("demo", "--out", tmp_path, "--no-progress")
     assert code == 0, err
     assert seen["scenario"] == "quickstart"

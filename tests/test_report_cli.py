@@ -47,9 +47,9 @@ def test_arguments_reach_compare(cli, tmp_path, monkeypatch):
         seen.update(kw, scenario=scenario, out=out)
         return ReportResult(tmp_path / "report.html", tmp_path / "report.md", (), (), 2, 4, 1.0)
 
-    import vegasim.report.compare
+    import vegasim.sweep.compare
 
-    monkeypatch.setattr(vegasim.report.compare, "compare", fake)
+    monkeypatch.setattr(vegasim.sweep.compare, "compare", fake)
     code, out, err = cli(
         "compare",
         "quickstart",

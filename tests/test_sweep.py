@@ -657,7 +657,8 @@ def test_compare_runs_its_grid_as_a_sweep(tiny_stream, tmp_path, monkeypatch):
     an incomplete one and one whose key changed run again, results.parquet is written."""
     import vegasim.report.compare as RC
     import vegasim.run
-    from vegasim.report.compare import ReportResult, compare
+    from vegasim.report.compare import ReportResult
+    from vegasim.sweep.compare import compare
 
     calls, reported = [], []
 
@@ -710,7 +711,7 @@ def test_compare_failed_runs_are_counted_and_all_failed_is_one_line(
     tiny_stream, tmp_path, monkeypatch
 ):
     import vegasim.run
-    from vegasim.report.compare import compare
+    from vegasim.sweep.compare import compare
 
     def broken(sc, **kw):
         raise RuntimeError("disk on fire")
@@ -723,7 +724,7 @@ def test_compare_failed_runs_are_counted_and_all_failed_is_one_line(
 def test_compare_cli_passes_the_sweep_options_and_exits_with_the_failures(
     cli, tmp_path, monkeypatch
 ):
-    import vegasim.report.compare as RC
+    import vegasim.sweep.compare as SC
     from vegasim.report.compare import ReportResult
 
     seen = {}
@@ -734,7 +735,7 @@ def test_compare_cli_passes_the_sweep_options_and_exits_with_the_failures(
             tmp_path / "report.html", tmp_path / "report.md", (), (), 3, 0, 1.0, 1, ("c1: boom",)
         )
 
-    monkeypatch.setattr(RC, "compare", fake)
+    monkeypatch.setattr(SC, "compare", fake)
     code, out, err = cli(
         "compare", "quickstart", "--policies", "vega", "--seeds", "2", "--vary-seeds", "stream",
         "--workers", "3", "--out", tmp_path, "--no-progress",

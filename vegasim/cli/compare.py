@@ -120,8 +120,8 @@ def parse_frames(text: str | None, where: str) -> list[int] | None:
 
 def run(args: argparse.Namespace) -> int:
     from ..errors import UserError
-    from ..report.compare import compare
     from ..scenario import parse_override
+    from ..sweep.compare import compare
 
     overrides = dict(parse_override(s) for s in args.overrides)
     if args.frames is not None:

@@ -63,8 +63,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..errors import UserError
-    from ..report.compare import compare
     from ..scenario import parse_override
+    from ..sweep.compare import compare
 
     overrides: dict = dict(SETTINGS)
     overrides.update(parse_override(s) for s in args.overrides)

@@ -16,11 +16,14 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ..errors import UserError
 from ..scenario import Scenario
 from .grid import SEED_STAGES, Axis, Cell
+
+if TYPE_CHECKING:
+    from ..report.compare import ReportResult
 
 
 def seeds_note(scenarios: Sequence[Scenario]) -> str:
@@ -80,7 +83,7 @@ def _axes(plan: Any, seeds: int, vary_seeds: str) -> list[Axis]:
     return axes
 
 
-def compare_sweep(
+def compare(
     scenario: str | Path,
     out: str | Path,
     *,
@@ -101,9 +104,12 @@ def compare_sweep(
     workers: int | None = None,
     in_process: bool = False,
     on_start: Callable[[str], None] | None = None,
-):  # -> vegasim.report.compare.ReportResult
-    """Run the comparison's grid as a sweep into ``out`` and write its report (module
-    docstring); the arguments are :func:`vegasim.report.compare.compare`'s."""
+) -> ReportResult:
+    """Run the comparison's grid as a sweep into ``out`` (module docstring: a local Dask
+    cluster unless ``scheduler`` or ``in_process``; reusing what exists) and write the report
+    (:func:`vegasim.report.compare.build_report`). ``seeds`` replicates vary what
+    ``vary_seeds`` says (``run``, ``stream`` or ``scene``); ``reference``: the policy the
+    report's PSNR gaps are taken from (default ``vega``, else the first)."""
     from .. import outdir
     from ..report.compare import ReportResult, build_report
     from ..report.grid import _split, plan_grid
