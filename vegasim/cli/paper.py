@@ -21,6 +21,8 @@ import argparse
 import shlex
 import sys
 
+from .options import add_cluster_options
+
 HELP = "reproduce the paper's tables and figures, each beside the paper's number"
 
 
@@ -42,19 +44,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="KEY=VALUE",
         help="override a scenario key for every run, on top of --quick's (repeatable)",
     )
-    p.add_argument(
-        "--scheduler",
-        metavar="tcp://HOST:PORT",
-        help="an existing Dask scheduler (none given: a local cluster)",
-    )
-    p.add_argument(
-        "--workers",
-        type=int,
-        help="worker processes of the local cluster (none given: one per core)",
-    )
-    p.add_argument(
-        "--in-process", action="store_true", help="run every task in this process, without Dask"
-    )
+    add_cluster_options(p, "task")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
 
 

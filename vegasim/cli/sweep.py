@@ -21,6 +21,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from .options import add_cluster_options
+
 HELP = "run a grid of scenario variants on Dask and write results.parquet"
 
 MAX_EXIT = 100
@@ -66,21 +68,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--frames", type=int, help="use the first N video frames")
     p.add_argument("--no-render", action="store_true", help="timeline only: no images or quality")
-    p.add_argument(
-        "--scheduler",
-        metavar="tcp://HOST:PORT",
-        help="an existing Dask scheduler (none given: a local cluster)",
-    )
-    p.add_argument(
-        "--workers",
-        type=int,
-        help="worker processes of the local cluster (none given: one per core)",
-    )
-    p.add_argument(
-        "--in-process",
-        action="store_true",
-        help="run every task in this process, one after another, without Dask",
-    )
+    add_cluster_options(p, "task")
     p.add_argument(
         "--force", action="store_true", help="rerun every cell even when its run is finished"
     )
