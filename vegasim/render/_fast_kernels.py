@@ -34,6 +34,7 @@ from .common import (
     SH_C2,
     SH_C3,
     TILE,
+    CameraConsts,
 )
 
 # The per-splat record: 16 float32 words, one 64-byte cache line. Words 0-3 hold the 2D mean
@@ -98,6 +99,55 @@ def _sh_channel(sh, i, c, k, x, y, z):  # sh [N, K, 3]
                 + _C3_6 * x * (xx - 3.0 * yy) * sh[i, 15, c]
             )
     return r
+
+
+def project_rows(
+    means: np.ndarray,
+    quats: np.ndarray,
+    scales: np.ndarray,
+    opac: np.ndarray,
+    sh: np.ndarray,
+    colors: np.ndarray,
+    use_colors: bool,
+    obj_ids: np.ndarray,
+    idx: np.ndarray,
+    cam: CameraConsts,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`preprocess` of the Gaussians ``idx`` under ``cam`` into new arrays: the
+    records [M, PACK] float32, tile rectangles and binned rectangles [M, 4] int32 and float32
+    view depths [M] (the caller sets the kernel's threads)."""
+    m = idx.shape[0]
+    rec = np.empty((m, PACK), np.float32)
+    rect = np.empty((m, 4), np.int32)
+    brect = np.empty((m, 4), np.int32)
+    depth32 = np.empty(m, np.float32)
+    preprocess(
+        means,
+        quats,
+        scales,
+        opac,
+        sh,
+        colors,
+        use_colors,
+        obj_ids,
+        idx,
+        cam.world_to_view,
+        cam.translation,
+        cam.campos,
+        cam.fx,
+        cam.fy,
+        cam.width,
+        cam.height,
+        cam.tan_fovx,
+        cam.tan_fovy,
+        rec,
+        rec.view(np.float64),
+        rec.view(np.int32),
+        rect,
+        brect,
+        depth32,
+    )
+    return rec, rect, brect, depth32
 
 
 @njit(parallel=True)

@@ -29,13 +29,9 @@ def drawn_in_order(
     order when ``ordered``, else by float32 view depth, stably), with their tile rectangles:
     ``(indices [V] int64, rect [V, 4] int32)``. Uses the fast path's preprocess kernel."""
     m = idx.shape[0]
-    rec = np.empty((m, fk.PACK), np.float32)
-    rect = np.empty((m, 4), np.int32)
-    brect = np.empty((m, 4), np.int32)
-    depth32 = np.empty(m, np.float32)
     n = means.shape[0]
     with threads_for(m):
-        fk.preprocess(
+        _, rect, _, depth32 = fk.project_rows(
             means,
             quats,
             scales,
@@ -45,21 +41,7 @@ def drawn_in_order(
             True,
             np.zeros(n, np.int32),
             idx,
-            cam.world_to_view,
-            cam.translation,
-            cam.campos,
-            cam.fx,
-            cam.fy,
-            cam.width,
-            cam.height,
-            cam.tan_fovx,
-            cam.tan_fovy,
-            rec,
-            rec.view(np.float64),
-            rec.view(np.int32),
-            rect,
-            brect,
-            depth32,
+            cam,
         )
         area = (rect[:, 2] - rect[:, 0]).astype(np.int64) * (rect[:, 3] - rect[:, 1])
         drawn = np.flatnonzero(area > 0)

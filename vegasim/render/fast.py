@@ -108,38 +108,18 @@ def project(
     cam = camera_consts(camera)
     g = gaussians
     idx = np.arange(g.n, dtype=np.int64) if order is None else order
-    m = idx.shape[0]
-    rec = np.empty((m, k.PACK), np.float32)
-    rect = np.empty((m, 4), np.int32)
-    brect = np.empty((m, 4), np.int32)
-    depth32 = np.empty(m, np.float32)
-    use_colors = colors is not None
     with threads_for(g.n):
-        k.preprocess(
+        rec, rect, brect, depth32 = k.project_rows(
             g.means,
             g.quats,
             g.scales,
             g.opacities,
             g.sh,
-            colors if use_colors else np.zeros((1, 3), np.float32),
-            use_colors,
+            colors if colors is not None else np.zeros((1, 3), np.float32),
+            colors is not None,
             g.object_ids,
             idx,
-            cam.world_to_view,
-            cam.translation,
-            cam.campos,
-            cam.fx,
-            cam.fy,
-            cam.width,
-            cam.height,
-            cam.tan_fovx,
-            cam.tan_fovy,
-            rec,
-            rec.view(np.float64),
-            rec.view(np.int32),
-            rect,
-            brect,
-            depth32,
+            cam,
         )
     return Splats(rec, rect, brect, depth32)
 
