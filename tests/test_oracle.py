@@ -124,6 +124,27 @@ def test_tile_masked_answers_are_the_whole_images_mse_difference(player_quality)
     assert any(v != 0 for v in got.values())
 
 
+def test_tile_squared_errors_are_the_whole_images_per_tile():
+    """The probe's numba pass over some tiles against numpy over the whole image (clip, square,
+    sum per 16x16 block): equal to 1e-12 in the tiles asked for, 0 elsewhere; on a size that
+    is not a multiple of 16, with values outside [0, 1] in both images."""
+    from vegasim.playback.probe import _tile_sse
+
+    rng = np.random.default_rng(3)
+    h, w = 37, 50
+    image = rng.uniform(-0.2, 1.2, (h, w, 3)).astype(np.float32)
+    truth = rng.uniform(-0.1, 1.1, (h, w, 3)).astype(np.float32)
+    d = np.clip(image, 0, 1).astype(np.float64) - np.clip(truth, 0, 1)
+    pad = np.zeros((48, 64))
+    pad[:h, :w] = (d * d).sum(axis=2)
+    want = pad.reshape(3, 16, 4, 16).sum(axis=(1, 3))
+    np.testing.assert_allclose(_tile_sse(image, truth, None), want, rtol=1e-12, atol=0)
+    tiles = rng.random((3, 4)) < 0.5
+    got = _tile_sse(image, truth, tiles)
+    np.testing.assert_allclose(got[tiles], want[tiles], rtol=1e-12, atol=0)
+    assert (got[~tiles] == 0).all()
+
+
 def test_an_unchanged_object_removes_nothing_and_costs_no_render(player_quality, tiny_stream):  # noqa: F811
     """From the same viewpoint, an object whose fresh results are its held ones (any object
     at the same video frame; a static one later in its GOV) removes exactly 0, unrendered."""

@@ -118,7 +118,7 @@ class ImageProbe:
         image = q._draw(parts, self.camera, tiles)
         self.renders += 1
         q.wall["probe_renders"] = q.wall.get("probe_renders", 0) + 1
-        return _tile_sse(image, self._gt())
+        return _tile_sse(image, self._gt(), tiles)
 
     def error_removed(self, ids: Sequence[int]) -> dict[int, float]:
         """``MSE(A) − MSE(B_i)`` for each id (see the module docstring); answers are kept, so
@@ -157,16 +157,21 @@ class ImageProbe:
         return float(self._base_sse[tiles].sum() - changed[tiles].sum()) / n
 
 
-def _tile_sse(image: np.ndarray, truth: np.ndarray) -> np.ndarray:
+def _tile_sse(image: np.ndarray, truth: np.ndarray, tiles: np.ndarray | None) -> np.ndarray:
     """Per 16x16 tile [gy, gx], the squared error over its pixels and channels, both images
-    clipped to [0, 1] (:func:`vegasim.render.metrics.mse`'s terms)."""
+    clipped to [0, 1] (:func:`vegasim.render.metrics.mse`'s terms), in the tiles ``tiles``
+    (all when None; the others are 0). One numba pass over just those tiles: the probe reads
+    a few tiles of each image, and clipping and squaring whole images in numpy was most of an
+    oracle run's time on kitchen."""
+    from .._jit import threads_for
+    from ..render._metric_kernels import tile_sse
+
     h, w = truth.shape[:2]
-    d = np.clip(image, 0.0, 1.0).astype(np.float64) - np.clip(truth, 0.0, 1.0)
-    e = np.einsum("ijc,ijc->ij", d, d)
     gy, gx = -(-h // TILE), -(-w // TILE)
-    pad = np.zeros((gy * TILE, gx * TILE))
-    pad[:h, :w] = e
-    sse: np.ndarray = pad.reshape(gy, TILE, gx, TILE).sum(axis=(1, 3))
+    mask = np.ones((gy, gx), np.bool_) if tiles is None else np.ascontiguousarray(tiles)
+    sse = np.zeros((gy, gx))
+    with threads_for(int(mask.sum()) * TILE * TILE):
+        tile_sse(image, truth, mask, TILE, sse)
     return sse
 
 

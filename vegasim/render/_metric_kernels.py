@@ -264,3 +264,25 @@ def score_rows(x, y, mean, var, lab_y, lab_x, w11, c1, c2, sse, de_sum, ssim_sum
         ssim_sum[i - 5, 0] = s0
         ssim_sum[i - 5, 1] = s1
         ssim_sum[i - 5, 2] = s2
+
+
+@njit(parallel=True, error_model="numpy")
+def tile_sse(x, y, tiles, tile, out):
+    """Per ``tile`` x ``tile`` block [gy, gx] of the image where ``tiles`` is set, the
+    squared error between ``x`` and ``y`` [H, W, 3], both clipped to [0, 1], summed in
+    float64 over its pixels and channels (row by row, channels innermost) into ``out``
+    [gy, gx]; the other blocks of ``out`` are left as they are. Parallel over blocks."""
+    h, w = y.shape[0], y.shape[1]
+    gy, gx = tiles.shape
+    for t in prange(gy * gx):
+        ty = t // gx
+        tx = t - ty * gx
+        if not tiles[ty, tx]:
+            continue
+        s = 0.0
+        for i in range(ty * tile, min(h, ty * tile + tile)):
+            for j in range(tx * tile, min(w, tx * tile + tile)):
+                for c in range(3):
+                    d = clip01(x[i, j, c]) - clip01(y[i, j, c])
+                    s += d * d
+        out[ty, tx] = s
