@@ -81,8 +81,6 @@ def run_case(
 def table(cases: list[Case], out: Path) -> str:
     """The study's Markdown table: the report's own groups and headroom share
     (:func:`vegasim.report.tables.headroom_share`), paired by seed."""
-    import pandas as pd
-
     from vegasim.report.runs import group_runs, load_run
     from vegasim.report.stats import estimate
     from vegasim.report.tables import headroom_share
@@ -93,11 +91,21 @@ def table(cases: list[Case], out: Path) -> str:
         "|---|---|---:|---:|---:|---:|---:|---:|",
     ]
     for case in cases:
-        path = out / case.name / "results.parquet"
-        if not path.exists():
+        # Every finished run of the case (the sweep renames a run's folder into place only
+        # when it is complete), not results.parquet: a sweep of some policies (--policies)
+        # writes the parquet of its own cells alone.
+        runs_dir = out / case.name / "runs"
+        if not runs_dir.is_dir():
             continue
-        df = pd.read_parquet(path)
-        runs = [load_run(out / case.name / d) for d in df[df.status == "ok"].run_dir]
+        dirs = sorted(d for d in runs_dir.iterdir() if d.is_dir() and not d.name.startswith("."))
+        cells = [d.name.rsplit("-", 1)[0] for d in dirs]  # policy-sSEED (then the run key)
+        twice = sorted({c for c in cells if cells.count(c) > 1})
+        if twice:
+            raise SystemExit(
+                f"{runs_dir}: more than one run of {', '.join(twice)} (a changed scenario "
+                "leaves its old runs beside the new): move the stale ones away"
+            )
+        runs = [load_run(d) for d in dirs]
         by = {g.policy: g for g in group_runs(runs)}
         for p in (p for p in POLICIES if p in by):
             g = by[p]
