@@ -181,6 +181,27 @@ def test_a_long_run_says_so_first(tmp_path, caplog):
     assert caplog.text == ""
 
 
+def test_an_instrument_policy_is_sized_by_its_raster_and_its_probes():
+    """The oracle may compute almost nothing per frame: its frames are bounded by the raster
+    alone, and it renders a probe image per visible object and frame, so its estimate has
+    several times the frames and the time of vega's on the same scenario; a timeline-only
+    run has no probe (and the oracle refuses it)."""
+    from vegasim.preflight import _frame_ms, estimate
+    from vegasim.scenario import load_scenario
+
+    over = {"scene.frames": 90, "scene.scale": 0.25, "render.width": 676, "render.height": 507}
+    vega = estimate(load_scenario("kitchen", over))
+    oracle = estimate(load_scenario("kitchen", {**over, "player.policy": "oracle"}))
+    assert oracle.shown_frames > 5 * vega.shown_frames  # measured on the walk: ~750 against ~100
+    assert oracle.play_s > 10 * vega.play_s  # measured: 19 minutes against 1-2
+    sc = load_scenario("kitchen", {**over, "player.policy": "oracle"})
+    assert _frame_ms(sc, 124_092, 49, least=True) < _frame_ms(sc, 124_092, 49)
+    assert (
+        estimate(sc, render=False).shown_frames
+        == estimate(load_scenario("kitchen", over), render=False).shown_frames
+    )
+
+
 def test_simulated_time_beyond_what_the_des_holds_is_refused(tmp_path):
     import pytest
 

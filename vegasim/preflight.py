@@ -17,7 +17,12 @@ quality views) plus per training sample (Adam steps times the batch); its memory
 of frames plus the hash tables; playback costs per shown frame and object, rendering per
 Gaussian and pixel. Shown frames follow from the device's latency models: a frame takes the
 time to compute every object (or the frame budget, when that is shorter) and at least the
-raster, bounded by ``player.max_fps`` and ``player.vsync_hz``.
+raster, bounded by ``player.max_fps`` and ``player.vsync_hz``. An instrument policy that
+measures the images (``oracle``) may compute almost nothing in a frame, so its frames are
+bounded by the raster alone, and each costs a probe image per visible object: measured, a
+kitchen walk played ~750 frames in 19 minutes where every object computed gives ~100, so its
+estimate leans long (court: about twice the measured time; quickstart, whose oracle computes
+most objects, about six times) rather than twenty times short.
 """
 
 from __future__ import annotations
@@ -58,6 +63,9 @@ PLAY_S_PER_OBJECT_FRAME = 1e-3  # DES, policy, CSV and trace rows per shown fram
 RENDER_S_PER_FRAME = 0.02
 RENDER_S_PER_GAUSSIAN = 2e-6  # decode (hash, MLP) and rasterize: court, docs/benchmarks/player.md
 RENDER_S_PER_PIXEL = 8e-7  # metrics and the all-fresh image
+PROBE_S_PER_GAUSSIAN = (
+    4e-6  # an instrument policy's probe, per frame (kitchen 5.8e-6, court 2.6e-6)
+)
 PLAY_BYTES_PER_FRAME = 150  # per shown frame: latencies, records, quality rows
 PLAY_BYTES_PER_OBJECT_FRAME = 400  # per video frame and object: boxes and flags of the layout
 VIEWPOINT_RATE_HZ = 90.0  # generated viewpoint traces sample at a headset's pose rate
@@ -140,10 +148,21 @@ def scene_size(sc: Scenario) -> tuple[int, int, int]:
     return frames, gaussians, s.cluster_objects
 
 
-def _frame_ms(sc: Scenario, gaussians: int, objects: int) -> float:
+def _measures_images(sc: Scenario) -> bool:
+    """Whether the scenario's policy is an instrument that measures the images (its name is
+    checked later, where a bad one is the error)."""
+    from .policies import get_policy, needs_probe
+
+    try:
+        return needs_probe(get_policy(sc.player.policy, sc.player.policy_params))
+    except UserError:
+        return False
+
+
+def _frame_ms(sc: Scenario, gaussians: int, objects: int, *, least: bool = False) -> float:
     """A frame's latency from the device's models: the raster of the whole scene plus, within
-    the frame budget, every object's per-object tasks on their fastest processor. 1 ms when
-    the profile cannot say."""
+    the frame budget, every object's per-object tasks on their fastest processor (``least``:
+    the raster alone, a frame that computes nothing). 1 ms when the profile cannot say."""
     from .soc import load_profile
 
     name = sc.device.name
@@ -167,7 +186,7 @@ def _frame_ms(sc: Scenario, gaussians: int, objects: int) -> float:
     except (UserError, StopIteration, ValueError):
         return 1.0
     budget = 1000.0 / sc.player.target_fps
-    return max(raster + min(per_object * objects, budget), 0.05)
+    return max(raster + (0.0 if least else min(per_object * objects, budget)), 0.05)
 
 
 def estimate(sc: Scenario, render: bool | None = None) -> Estimate:
@@ -179,13 +198,17 @@ def estimate(sc: Scenario, render: bool | None = None) -> Estimate:
     loops = p.loops
     video_s = frames / fps * loops
     simulated_s = video_s + sc.network.startup_s + sc.network.stall_allowance_s
-    rate = 1000.0 / _frame_ms(sc, gaussians, objects)
+    render = sc.output.render if render is None else render and sc.output.render
+    # An instrument policy (``oracle``) may compute next to nothing in a frame, so its frames
+    # can be as short as the raster alone, and it renders an image per visible object and
+    # frame besides: kitchen's walk showed ~750 frames where every object computed gives 100.
+    probing = render and _measures_images(sc)
+    rate = 1000.0 / _frame_ms(sc, gaussians, objects, least=probing)
     for cap in (p.max_fps, p.vsync_hz):
         if cap > 0:
             rate = min(rate, cap)
     shown = int(math.ceil(video_s * rate)) + 1
     pixels = r.width * r.height
-    render = sc.output.render if render is None else render and sc.output.render
 
     # Encoding: per Gaussian and frame, plus training samples.
     govs = max(1, math.ceil(frames / e.gov_length))
@@ -214,6 +237,8 @@ def estimate(sc: Scenario, render: bool | None = None) -> Estimate:
         play_s += shown * (
             RENDER_S_PER_FRAME + gaussians * RENDER_S_PER_GAUSSIAN + pixels * RENDER_S_PER_PIXEL
         )
+    if probing:
+        play_s += shown * gaussians * PROBE_S_PER_GAUSSIAN
     samples_vp = 0 if sc.viewpoint.trace else int((video_s + 2.0) * VIEWPOINT_RATE_HZ)
     play_s += samples_vp * VIEWPOINT_S_PER_SAMPLE
     play_mem = (
