@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -99,7 +100,7 @@ def table(cases: list[Case], out: Path) -> str:
             continue
         dirs = sorted(d for d in runs_dir.iterdir() if d.is_dir() and not d.name.startswith("."))
         cells = [d.name.rsplit("-", 1)[0] for d in dirs]  # policy-sSEED (then the run key)
-        twice = sorted({c for c in cells if cells.count(c) > 1})
+        twice = sorted(c for c, n in Counter(cells).items() if n > 1)
         if twice:
             raise SystemExit(
                 f"{runs_dir}: more than one run of {', '.join(twice)} (a changed scenario "

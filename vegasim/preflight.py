@@ -63,9 +63,7 @@ PLAY_S_PER_OBJECT_FRAME = 1e-3  # DES, policy, CSV and trace rows per shown fram
 RENDER_S_PER_FRAME = 0.02
 RENDER_S_PER_GAUSSIAN = 2e-6  # decode (hash, MLP) and rasterize: court, docs/benchmarks/player.md
 RENDER_S_PER_PIXEL = 8e-7  # metrics and the all-fresh image
-PROBE_S_PER_GAUSSIAN = (
-    4e-6  # an instrument policy's probe, per frame (kitchen 5.8e-6, court 2.6e-6)
-)
+PROBE_S_PER_GAUSSIAN = 4e-6  # the oracle's probe per frame (measured 2.6e-6 to 5.8e-6)
 PLAY_BYTES_PER_FRAME = 150  # per shown frame: latencies, records, quality rows
 PLAY_BYTES_PER_OBJECT_FRAME = 400  # per video frame and object: boxes and flags of the layout
 VIEWPOINT_RATE_HZ = 90.0  # generated viewpoint traces sample at a headset's pose rate

@@ -64,6 +64,14 @@ _CORNER = np.array([[i, j, m] for i in (0, 1) for j in (0, 1) for m in (0, 1)]) 
 _AXIS = np.arange(3)[None, :]  # [1, 3]
 
 
+_all, _min, _max = np.logical_and.reduce, np.minimum.reduce, np.maximum.reduce
+
+
+def _norm_rows(x: np.ndarray) -> np.ndarray:
+    """``np.linalg.norm(x, axis=1)`` of a float64 [N, 3], bit for bit (the same reduction)."""
+    return np.sqrt(np.add.reduce(x * x, axis=1))
+
+
 def screen_fraction(boxes: np.ndarray, camera: Camera) -> np.ndarray:
     """Fraction [K] of each box's projected rectangle that lies inside the image; boxes with a
     corner at view depth <= 0.2 (the camera inside or beside them) get the frustum's solid
@@ -87,14 +95,6 @@ def screen_fraction(boxes: np.ndarray, camera: Camera) -> np.ndarray:
         iw = np.maximum(np.minimum(w1, camera.height) - np.maximum(w0, 0), 0)
         out[front] = np.minimum(np.maximum(iu * iw / area, 0.0), 1.0)
     return out
-
-
-_all, _min, _max = np.logical_and.reduce, np.minimum.reduce, np.maximum.reduce
-
-
-def _norm_rows(x: np.ndarray) -> np.ndarray:
-    """``np.linalg.norm(x, axis=1)`` of a float64 [N, 3], bit for bit (the same reduction)."""
-    return np.sqrt(np.add.reduce(x * x, axis=1))
 
 
 def estimate_tile_pairs(
