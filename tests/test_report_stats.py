@@ -31,6 +31,12 @@ def test_one_replicate_has_no_interval_and_none_is_skipped():
     assert estimate([]).fmt() == "n/a"
 
 
+def test_a_negative_mean_is_written_with_the_minus_sign():
+    e = estimate([-0.5, -0.1])
+    assert e.fmt(2) == f"−0.30 ± {e.half:.2f}"
+    assert estimate([-1.25]).fmt(1, 100.0, "%") == "−125.0%"
+
+
 def test_band_pointwise_with_gaps():
     a = np.array([[1.0, 2.0, np.nan], [3.0, 4.0, np.nan], [5.0, 6.0, 7.0]])
     mean, half = band(a)

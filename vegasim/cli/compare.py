@@ -18,7 +18,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .options import add_cluster_options
+from .options import add_cluster_options, add_scenario_options, scenario_overrides
 
 HELP = "run policies × devices on a scenario and write a comparison report"
 
@@ -55,15 +55,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="comma-separated viewpoint traces (CSV files, or orbit/walk/seated) "
         "as further replicates; none given: the scenario's",
     )
-    p.add_argument("--frames", type=int, help="use the first N video frames")
-    p.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a scenario key for every run (repeatable)",
-    )
+    add_scenario_options(p)
     p.add_argument(
         "--show-frames",
         help="comma-separated video frames for the image grid "
@@ -108,14 +100,9 @@ def parse_frames(text: str | None, where: str) -> list[int] | None:
 
 def run(args: argparse.Namespace) -> int:
     from ..errors import UserError
-    from ..scenario import parse_override
     from ..sweep.compare import compare
 
-    overrides = dict(parse_override(s) for s in args.overrides)
-    if args.frames is not None:
-        if args.frames <= 0:
-            raise UserError("must be a positive number of frames", where="--frames")
-        overrides["scene.frames"] = args.frames
+    overrides = scenario_overrides(args)
     if args.gantt_frames < 1:
         raise UserError("must be at least 1", where="--gantt-frames")
     w = sys.stdout.write

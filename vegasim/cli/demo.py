@@ -21,6 +21,8 @@ import argparse
 import sys
 import time
 
+from .options import add_scenario_options, scenario_overrides
+
 HELP = (
     "play a contended case (quickstart on the S24's CPU at 40 FPS) with vega, random, all "
     "and oracle over 3 seeds and write the comparison report"
@@ -45,33 +47,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--out", default="runs/demo", help="output folder (empty, or an earlier report's)"
     )
-    p.add_argument(
-        "--frames",
-        type=int,
-        help=f"use the first N video frames (default {SETTINGS['scene.frames']})",
-    )
-    p.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a scenario key, e.g. --set scene.scale=0.25 (repeatable)",
+    add_scenario_options(
+        p,
+        frames_help=f"use the first N video frames (default {SETTINGS['scene.frames']})",
+        set_help="override a scenario key, e.g. --set scene.scale=0.25 (repeatable)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..errors import UserError
-    from ..scenario import parse_override
     from ..sweep.compare import compare
 
-    overrides: dict = dict(SETTINGS)
-    overrides.update(parse_override(s) for s in args.overrides)
-    if args.frames is not None:
-        if args.frames <= 0:
-            raise UserError("must be a positive number of frames", where="--frames")
-        overrides["scene.frames"] = args.frames
+    overrides = scenario_overrides(args, SETTINGS)
     w = sys.stdout.write
     w(
         f"vegasim demo: {SCENARIO} on the {DEVICE}'s {CONFIG} at "

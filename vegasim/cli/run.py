@@ -14,6 +14,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from .options import add_scenario_options, scenario_overrides
+
 HELP = "play a scenario with a policy on a simulated device"
 
 
@@ -31,15 +33,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="run directory (default: the scenario's output.dir); only an empty folder "
         "or an earlier run is replaced",
     )
-    p.add_argument("--frames", type=int, help="use the first N video frames")
     p.add_argument("--seed", type=int, help="seed of every random stream of the run")
-    p.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a scenario key, e.g. --set player.safety_margin=0.05 (repeatable)",
+    add_scenario_options(
+        p, set_help="override a scenario key, e.g. --set player.safety_margin=0.05 (repeatable)"
     )
     p.add_argument(
         "--no-render", action="store_true", help="timeline only: no decoding, images or quality"
@@ -51,22 +47,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..errors import UserError
     from ..run import run_scenario
-    from ..scenario import parse_override
 
-    overrides: dict = dict(parse_override(s) for s in args.overrides)
+    overrides = scenario_overrides(args)
     for key, val in (
         ("player.policy", args.policy),
         ("device.name", args.device),
         ("device.config", args.config),
-        ("scene.frames", args.frames),
         ("seed", args.seed),
     ):
         if val is not None:
             overrides[key] = val
-    if args.frames is not None and args.frames <= 0:
-        raise UserError("must be a positive number of frames", where="--frames")
     if args.save_frames:
         overrides["output.save_frames"] = True
     res = run_scenario(

@@ -21,7 +21,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .options import add_cluster_options
+from .options import add_cluster_options, add_scenario_options, scenario_overrides
 
 HELP = "run a grid of scenario variants on Dask and write results.parquet"
 
@@ -58,15 +58,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "(replicates on one stream), the stream too (an encode per seed) or the scene as well; none "
         "given: the grid file's, else run",
     )
-    p.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a scenario key for every run (repeatable)",
-    )
-    p.add_argument("--frames", type=int, help="use the first N video frames")
+    add_scenario_options(p)
     p.add_argument("--no-render", action="store_true", help="timeline only: no images or quality")
     add_cluster_options(p, "task")
     p.add_argument(
@@ -80,14 +72,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..errors import UserError
-    from ..scenario import parse_override
     from ..sweep import parse_axis, sweep
 
-    overrides = dict(parse_override(s) for s in args.overrides)
-    if args.frames is not None:
-        if args.frames <= 0:
-            raise UserError("must be a positive number of frames", where="--frames")
-        overrides["scene.frames"] = args.frames
+    overrides = scenario_overrides(args)
     if not args.axes and not args.grid_file and not args.seeds:
         raise UserError(
             "give at least one --grid KEY=V1,V2,..., a --grid-file or --seeds",

@@ -38,10 +38,11 @@ class Estimate:
     n: int
 
     def fmt(self, digits: int = 2, scale: float = 1.0, suffix: str = "") -> str:
-        """``31.20 ± 0.41`` (or ``31.20`` with one replicate, ``n/a`` with none)."""
+        """``31.20 ± 0.41`` (or ``31.20`` with one replicate, ``n/a`` with none); a negative
+        mean with the minus sign (``−0.30``) that the report's differences use."""
         if self.mean is None:
             return "n/a"
-        m = f"{self.mean * scale:.{digits}f}{suffix}"
+        m = f"{self.mean * scale:.{digits}f}".replace("-", "−") + suffix
         return m if self.half is None else f"{m} ± {self.half * scale:.{digits}f}"
 
 
