@@ -4,6 +4,8 @@ the manifest digest, chunk paths and chunk contents checked against the manifest
 from __future__ import annotations
 
 import json
+import os
+import time
 
 import numpy as np
 import pytest
@@ -245,6 +247,34 @@ def test_corrupt_chunk_names_it(tmp_path):
     assert r.manifest.govs[1].sha256 in msg and C.sha256_bytes(bytes(blob)) in msg
     bad = r.verify()
     assert len(bad) == 1 and "gov_0001.safetensors" in bad[0]
+
+
+def test_a_chunk_is_hashed_once_while_unchanged_and_again_after_a_write(tmp_path, monkeypatch):
+    path, _ = _write(tmp_path)
+    hashed = []
+    real = C.sha256_bytes
+    monkeypatch.setattr(C, "sha256_bytes", lambda b: hashed.append(len(b)) or real(b))
+    C.StreamReader(path).check()
+    C.StreamReader(path).check()  # just written: not yet settled, so hashed each time
+    assert len(hashed) == 4
+    hour_ago = time.time() - 3600
+    for chunk in path.glob("gov_*.safetensors"):
+        os.utime(chunk, (hour_ago, hour_ago))
+    C.StreamReader(path).check()
+    n = len(hashed)
+    C.StreamReader(path).check()  # another reader, same process, files untouched
+    C.StreamReader(path).load_gov(1)
+    assert len(hashed) == n == 6
+    # The same number of bytes, one bit flipped in place: its times change, so it is hashed
+    # again and refused, by the reader that verified it before too.
+    chunk = path / "gov_0001.safetensors"
+    blob = bytearray(chunk.read_bytes())
+    blob[len(blob) // 2] ^= 0x01
+    with open(chunk, "r+b") as f:
+        f.write(bytes(blob))
+    with pytest.raises(UserError, match="gov_0001.safetensors: checksum mismatch"):
+        C.StreamReader(path).load_gov(1)
+    assert len(hashed) == n + 1
 
 
 def test_truncated_and_missing_chunk(tmp_path):

@@ -142,6 +142,22 @@ def test_view_dirs_and_sh_colours():
     )
 
 
+def test_view_dirs_are_unit_to_float32_rounding_and_zero_at_the_camera():
+    rng = np.random.default_rng(1)
+    means = (rng.standard_normal((20000, 3)) * rng.uniform(1e-3, 300, (20000, 1))).astype(
+        np.float32
+    )
+    means[7] = CAM.position
+    d = unit_dirs(means, CAM.position)
+    assert d.dtype == np.float32
+    # Against the same differences normalised in float64: a float32 rounding or two.
+    diff = means - np.asarray(CAM.position, np.float32)
+    ref = diff.astype(np.float64) / np.linalg.norm(diff.astype(np.float64), axis=1)[:, None]
+    ref[7] = 0.0
+    np.testing.assert_allclose(d, ref, rtol=0, atol=3e-7)
+    assert not d[7].any()
+
+
 def test_cost_features():
     assert cull_features(7) == {"objects": 7.0}
     assert sort_features(1024) == {"gaussians": 1024.0, "gaussians_log2": n_log2_n(1024)}

@@ -40,6 +40,7 @@ import hashlib
 import json
 import os
 import shutil
+import time
 import uuid
 from collections.abc import Iterable, Mapping
 from functools import cached_property
@@ -87,6 +88,23 @@ __all__ = [
 # -- writing -------------------------------------------------------------------------------
 def sha256_bytes(blob: bytes) -> str:
     return hashlib.sha256(blob).hexdigest()
+
+
+_VERIFIED: dict[tuple[int, ...], str] = {}
+"""Chunk files whose bytes this process has hashed and found as their manifest says, by the
+file's identity and state (device, inode, size, modification and change times, the same before
+and after the read) -> the sha256 found. A run reads each chunk up to three times (the
+encoder's cache check, the player's check before playing, the GOV's load); a file still in the
+state it was verified in is not hashed again. Any later write changes its times, and so
+hashes it again: only a file last modified over :data:`_SETTLED_NS` before it was hashed is
+remembered, so that a write within the file system's timestamp granularity of the read
+(git's "racily clean" entries) cannot leave its modification time as it was."""
+
+_SETTLED_NS = 2_000_000_000
+
+
+def _file_state(st: os.stat_result) -> tuple[int, ...]:
+    return (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
 
 
 class StreamWriter:
@@ -315,16 +333,24 @@ class StreamReader:
         p, _ = self._chunk_file(g)
         try:
             with open(p, "rb") as f:
+                before = _file_state(os.fstat(f.fileno()))
                 blob = f.read(entry.nbytes + 1)
+                state = _file_state(os.fstat(f.fileno()))
         except OSError as e:
             raise UserError(f"cannot read chunk ({e.strerror})", where=str(p)) from None
-        found = sha256_bytes(blob)
-        if found != entry.sha256:
-            raise UserError(
-                f"checksum mismatch (expected sha256 {entry.sha256}, found {found}; "
-                f"{len(blob)} of {entry.nbytes} bytes)",
-                where=str(p),
-            )
+        if _VERIFIED.get(state) != entry.sha256:
+            found = sha256_bytes(blob)
+            if found != entry.sha256:
+                raise UserError(
+                    f"checksum mismatch (expected sha256 {entry.sha256}, found {found}; "
+                    f"{len(blob)} of {entry.nbytes} bytes)",
+                    where=str(p),
+                )
+            settled = time.time_ns() - state[3] > _SETTLED_NS
+            if state == before and settled:  # unchanged while read: these bytes are the file's
+                if len(_VERIFIED) >= 4096:
+                    _VERIFIED.clear()
+                _VERIFIED[state] = found
         tensors, meta = I.parse_header(blob, str(p))
         spec = self.colour_spec if self.manifest.colour == "hash" else None
         I.check_chunk(self.manifest, entry, tensors, meta, str(p), spec)
@@ -432,6 +458,10 @@ class GovData:
         self.tensors = tensors
         self._reader = reader
         self._cache: dict[tuple[int, int], tuple[np.ndarray, ...]] = {}
+        # The key frame's decoded attributes by (object, attribute), kept for the GOV's
+        # life: every residual frame falls back to them for what it does not store (a static
+        # object's every attribute), so each is dequantized and checked once, not per frame.
+        self._key: dict[tuple[int, str], np.ndarray | None] = {}
 
     @property
     def index(self) -> int:
@@ -477,6 +507,16 @@ class GovData:
         return self.manifest.frames[frame].stored_objects
 
     def _attr(self, frame: int, obj: int, attr: str) -> np.ndarray | None:
+        """``attr`` of ``obj`` as ``frame`` stores it, float32 and read-only (None: not
+        stored there)."""
+        if frame == self.key_frame:
+            k = (obj, attr)
+            if k not in self._key:
+                self._key[k] = self._decode(frame, obj, attr)
+            return self._key[k]
+        return self._decode(frame, obj, attr)
+
+    def _decode(self, frame: int, obj: int, attr: str) -> np.ndarray | None:
         name = geom_key(frame, obj, attr)
         if name not in self.tensors:
             return None
@@ -485,6 +525,7 @@ class GovData:
             v = decode_attr(attr, self.tensors[name], rng)
         if not np.isfinite(v).all() or (rng is not None and not np.isfinite(rng).all()):
             raise UserError(f"tensor {name!r} holds values that are not finite", where=self._where)
+        v.flags.writeable = False
         return v
 
     def geometry(
@@ -506,10 +547,7 @@ class GovData:
                     f"GOV {self.index} lacks {geom_key(self.key_frame, obj, attr)}",
                     where=self._where,
                 )
-            if attr == "opacities":
-                v = v.reshape(-1)
-            v.flags.writeable = False
-            out.append(v)
+            out.append(v.reshape(-1) if attr == "opacities" else v)
         res = tuple(out)
         if len(self._cache) > 4 * max(1, len(self.manifest.objects)):
             self._cache.clear()  # bound the cache to a few frames' worth

@@ -37,10 +37,15 @@ def unit_dirs(means: np.ndarray, origin: np.ndarray) -> np.ndarray:
     the result is float32 either way (the MLP's input), and a float64 pass would add an
     [N, 3] float64 temporary (24 bytes a Gaussian) for a difference of an ulp or two
     (about 1e-7), far below the int8 MLP's steps and the tests' colour tolerances (1e-6).
+
+    The length is ``sqrt((x*x + y*y) + z*z)`` in float32, summed in that order: the bits of
+    ``np.linalg.norm(d, axis=1)`` (whose reduction adds a row's three squares in that order),
+    written out because numpy's reduction over a 3-wide axis costs five times as much.
     """
     d = np.asarray(means, np.float32) - np.asarray(origin, np.float32)
-    n = np.linalg.norm(d, axis=1, keepdims=True)
-    return d / np.where(n > 0, n, 1.0)
+    x, y, z = d[:, 0], d[:, 1], d[:, 2]
+    n = np.sqrt(x * x + y * y + z * z)[:, None]
+    return d / np.where(n > 0, n, np.float32(1.0))
 
 
 def sse_8bit(img: np.ndarray, ref: np.ndarray) -> float:
