@@ -152,8 +152,8 @@ def test_view_dirs_are_unit_to_float32_rounding_and_zero_at_the_camera():
     assert d.dtype == np.float32
     # Against the same differences normalised in float64: a float32 rounding or two.
     diff = means - np.asarray(CAM.position, np.float32)
-    ref = diff.astype(np.float64) / np.linalg.norm(diff.astype(np.float64), axis=1)[:, None]
-    ref[7] = 0.0
+    n = np.linalg.norm(diff.astype(np.float64), axis=1)[:, None]
+    ref = np.divide(diff, n, out=np.zeros_like(n * diff), where=n > 0)
     np.testing.assert_allclose(d, ref, rtol=0, atol=3e-7)
     assert not d[7].any()
 
