@@ -54,7 +54,8 @@ CASES = {
     # Court as shipped, a 6DoF orbit, rendered and scored.
     "court": ("court", {}),
     # Court's first second (30 frames): the same scene, Gaussians and resolution, on a stream
-    # each tree encodes in a fifth of the time (the baseline's whole court stream is ~80 min).
+    # each tree encodes in a fifth of the time (the baseline's whole court stream takes its
+    # encoder about 20 minutes of wall on 2 cores).
     "court-cut": ("court", {"scene.frames": 30}),
 }
 

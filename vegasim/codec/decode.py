@@ -41,7 +41,7 @@ def tiny_applies(gov: Any, frame: int, obj: int) -> bool:
     everywhere, it would add noise trained for other objects to a static wall's colours, and
     a fresh decode of the wall would be worse than its reused key-frame result. False at a key
     frame. Format-1 streams were encoded with the table added to every Gaussian, and are read
-    that way. ``gov``: a :class:`~vegasim.codec.container.GovData`."""
+    that way. ``gov``: a :class:`~vegasim.codec.gov_data.GovData`."""
     if frame == gov.key_frame:
         return False
     return gov.manifest.version < 2 or obj in gov.stored_objects(frame)

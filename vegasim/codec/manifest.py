@@ -166,7 +166,7 @@ class Manifest:
         """The frame whose key colour (big hash + MLP) ``frame`` decodes with: its own where
         it stores one (the ablation's +big stores one per frame), else its GOV's key frame's;
         None where neither stores one (``sh`` streams). This is the rule's one owner: the
-        stream reader (:meth:`~vegasim.codec.container.GovData.big_colour`), the encoder's
+        stream reader (:meth:`~vegasim.codec.gov_data.GovData.big_colour`), the encoder's
         quality check (:class:`~vegasim.codec.stream.FrameDecoder`) and the player's layout
         (``StreamLayout.colour_key``) all ask it."""
         for f in (frame, self.govs[self.frames[frame].gov].key_frame):
