@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import os
 
-from vegasim.machine import cpu_model, machine_line, numba_target
+from vegasim.machine import cpu_model, host_cpu_name, machine_line, numba_target
 
 
-def test_the_forced_numba_target_is_the_one_named(monkeypatch):
+def test_the_forced_numba_target_is_the_one_named_beside_the_host(monkeypatch):
     monkeypatch.setenv("NUMBA_CPU_NAME", "haswell")
     assert numba_target() == "haswell"
-    assert "numba target haswell" in machine_line()
+    line = machine_line()
+    # The bracket's flags are the host's, so a forced target must not read as if it had them.
+    assert f"numba target haswell (forced; host {host_cpu_name()}" in line
 
 
 def test_the_host_target_is_llvms_name_for_this_cpu(monkeypatch):

@@ -41,11 +41,8 @@ def simd_flags() -> str:
     return ",".join(f for f in wanted if f in flags)
 
 
-def numba_target() -> str:
-    """The CPU name numba compiles for: ``NUMBA_CPU_NAME`` if set, else the host's."""
-    forced = os.environ.get("NUMBA_CPU_NAME")
-    if forced:
-        return forced
+def host_cpu_name() -> str:
+    """LLVM's name for this CPU (``znver3``, ``icelake-server``, ...)."""
     try:
         import llvmlite.binding as llvm
 
@@ -54,14 +51,28 @@ def numba_target() -> str:
         return "unknown"
 
 
+def numba_target() -> str:
+    """The CPU name numba compiles for: ``NUMBA_CPU_NAME`` if set, else the host's."""
+    return os.environ.get("NUMBA_CPU_NAME") or host_cpu_name()
+
+
 def machine_line() -> str:
-    """``machine: AMD EPYC, 2 cores, numba target znver3 (avx2), load 0.4; Python 3.11.7``."""
+    """``machine: AMD EPYC, 2 cores, numba target znver3 (avx2), load 0.4; Python 3.11.7``.
+
+    The flags in brackets are the host CPU's; where ``NUMBA_CPU_NAME`` forces another target
+    the line says so and names the host (``numba target haswell (forced; host znver5:
+    avx512f,avx2)``), since the kernels then use only the forced target's instructions."""
     try:
         load = f", load {os.getloadavg()[0]:.1f}"
     except OSError:
         load = ""
     flags = simd_flags()
+    target = numba_target()
+    if os.environ.get("NUMBA_CPU_NAME"):
+        about = f" (forced; host {host_cpu_name()}{f': {flags}' if flags else ''})"
+    else:
+        about = f" ({flags})" if flags else ""
     return (
-        f"machine: {cpu_model()}, {os.cpu_count()} cores, numba target {numba_target()}"
-        f"{f' ({flags})' if flags else ''}{load}; Python {platform.python_version()}"
+        f"machine: {cpu_model()}, {os.cpu_count()} cores, numba target {target}{about}"
+        f"{load}; Python {platform.python_version()}"
     )
