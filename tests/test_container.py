@@ -277,6 +277,36 @@ def test_a_chunk_is_hashed_once_while_unchanged_and_again_after_a_write(tmp_path
     assert len(hashed) == n + 1
 
 
+def test_a_preflight_of_a_chunk_hashed_before_reads_its_header_alone(tmp_path, monkeypatch):
+    path, _ = _write(tmp_path)
+    hour_ago = time.time() - 3600
+    for chunk in path.glob("gov_*.safetensors"):
+        os.utime(chunk, (hour_ago, hour_ago))
+    C.StreamReader(path).check()  # hashed, and remembered
+    reads = []
+    real = C.StreamReader.read_chunk_bytes
+    monkeypatch.setattr(
+        C.StreamReader, "read_chunk_bytes", lambda self, g: reads.append(g) or real(self, g)
+    )
+    assert C.StreamReader(path).verify() == []
+    assert reads == []
+    # Changed in place, same size: read and hashed again, and refused.
+    chunk = path / "gov_0001.safetensors"
+    blob = bytearray(chunk.read_bytes())
+    blob[len(blob) // 2] ^= 0x01
+    with open(chunk, "r+b") as f:
+        f.write(bytes(blob))
+    (bad,) = C.StreamReader(path).verify()
+    assert "gov_0001.safetensors: checksum mismatch" in bad
+    assert reads == [1]
+    # Another file put in its place (a new inode): likewise.
+    chunk.unlink()
+    chunk.write_bytes(bytes(blob))
+    os.utime(chunk, (hour_ago, hour_ago))
+    (bad,) = C.StreamReader(path).verify()
+    assert "checksum mismatch" in bad and reads == [1, 1]
+
+
 def test_truncated_and_missing_chunk(tmp_path):
     path, _ = _write(tmp_path)
     chunk = path / "gov_0000.safetensors"

@@ -357,32 +357,55 @@ class StreamReader:
         I.check_chunk(self.manifest, entry, tensors, meta, str(p), spec)
         return blob
 
+    def verify_chunk(self, g: int) -> None:
+        """Check GOV ``g``'s chunk as :meth:`read_chunk_bytes` does, without keeping its bytes.
+
+        A chunk file that this process has hashed already and that is, by its identity and
+        state, unchanged since (:data:`_VERIFIED`) has only its place, size and header checked
+        again, so a run's preflight of a chunk the encoder's cache check read a moment before
+        reads a few kilobytes, not the chunk. :meth:`load_gov` takes its bytes from a read of
+        its own, which is checked against the file's state at that read."""
+        entry = self.manifest.govs[g]
+        p, _ = self._chunk_file(g)
+        try:
+            state = _file_state(os.stat(p))
+        except OSError:
+            state = None  # read_chunk_bytes says why in its own words
+        if state is not None and _VERIFIED.get(state) == entry.sha256:
+            self._check_header(g)
+        else:
+            self.read_chunk_bytes(g)
+
     def verify(self) -> list[str]:
-        """Check every chunk; one line per bad chunk (empty when all are good). The manifest
-        itself was checked on opening."""
+        """Check every chunk (:meth:`verify_chunk`); one line per bad chunk (empty when all
+        are good). The manifest itself was checked on opening."""
         bad = []
         for g in range(self.n_govs):
             try:
-                self.read_chunk_bytes(g)
+                self.verify_chunk(g)
             except UserError as e:
                 bad.append(str(e))
         return bad
+
+    def _check_header(self, g: int) -> None:
+        """GOV ``g``'s chunk's place, size and header against the manifest."""
+        p, size = self._chunk_file(g)
+        try:
+            head = I.read_header(p, size, str(p))
+        except OSError as e:
+            raise UserError(f"cannot read chunk ({e.strerror})", where=str(p)) from None
+        tensors, meta = I.parse_header(head, str(p), size)
+        spec = self.colour_spec if self.manifest.colour == "hash" else None
+        I.check_chunk(self.manifest, self.manifest.govs[g], tensors, meta, str(p), spec)
 
     def check_headers(self) -> list[str]:
         """:meth:`verify` without reading the tensor data: every chunk's place, size and
         header against the manifest (what ``stream info`` checks before it reports them);
         one line per bad chunk."""
         bad = []
-        for g, entry in enumerate(self.manifest.govs):
+        for g in range(self.n_govs):
             try:
-                p, size = self._chunk_file(g)
-                try:
-                    head = I.read_header(p, size, str(p))
-                except OSError as e:
-                    raise UserError(f"cannot read chunk ({e.strerror})", where=str(p)) from None
-                tensors, meta = I.parse_header(head, str(p), size)
-                spec = self.colour_spec if self.manifest.colour == "hash" else None
-                I.check_chunk(self.manifest, entry, tensors, meta, str(p), spec)
+                self._check_header(g)
             except UserError as e:
                 bad.append(str(e))
         return bad

@@ -140,7 +140,7 @@ def check_chunks(reader: Any) -> dict[int, str]:
     bad: dict[int, str] = {}
     for g in range(reader.n_govs):
         try:
-            reader.read_chunk_bytes(g)
+            reader.verify_chunk(g)
         except UserError as e:
             bad[g] = str(e)
     return bad
