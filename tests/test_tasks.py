@@ -256,3 +256,37 @@ def test_stable_argsort_is_numpys_stable_argsort(n):
     got = stable_argsort(keys)
     assert got.dtype == np.int32
     np.testing.assert_array_equal(got, np.argsort(keys, kind="stable"))
+
+
+def test_row_norms_are_numpys_norm_to_the_bit_and_exact_to_rounding():
+    from vegasim.gaussians import row_norms
+
+    rng = np.random.default_rng(2)
+    for dtype in (np.float32, np.float64):
+        for d in (3, 4):
+            a = (rng.standard_normal((50_000, d)) * rng.uniform(1e-4, 1e3, (50_000, 1))).astype(
+                dtype
+            )
+            a[3] = 0.0
+            got = row_norms(a)
+            assert got.dtype == dtype and got.shape == (50_000,)
+            # What the callers relied on before (decoded quaternions, view directions): the
+            # same bits, so no image moved when they switched.
+            assert np.array_equal(got, np.linalg.norm(a, axis=1))
+            exact = np.sqrt(np.sum(a.astype(np.float64) ** 2, axis=1))
+            np.testing.assert_allclose(got, exact, rtol=4 * np.finfo(dtype).eps, atol=0)
+
+
+def test_gaussians_refuse_quaternions_off_unit_by_more_than_a_thousandth():
+    from vegasim.gaussians import Gaussians
+
+    def make(q):
+        n = len(q)
+        return Gaussians(
+            np.zeros((n, 3)), np.asarray(q), np.ones((n, 3)), np.full(n, 0.5),
+            np.zeros((n, 1, 3)), np.zeros(n, np.int32),
+        )  # fmt: skip
+
+    make([[1.0, 0, 0, 0], [0, 0.6, 0.8, 0], [1.0009, 0, 0, 0]])
+    with pytest.raises(ValueError, match="unit quaternions"):
+        make([[1.0, 0, 0, 0], [0, 0, 0, 1.0011]])

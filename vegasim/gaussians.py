@@ -22,6 +22,20 @@ from functools import cached_property
 
 import numpy as np
 
+
+def row_norms(a: np.ndarray) -> np.ndarray:
+    """Euclidean length of each row of ``a`` [n, d] (d small), in ``a``'s float dtype.
+
+    The bits of ``np.linalg.norm(a, axis=1)``: a row's squares added in column order and the
+    square root of the sum, which is what numpy's reduction over a short contiguous axis
+    does; written out because that reduction costs about three times as much over 3 or 4
+    columns (it sets up a reduction per row)."""
+    acc = a[:, 0] * a[:, 0]
+    for j in range(1, a.shape[1]):
+        acc = acc + a[:, j] * a[:, j]
+    return np.sqrt(acc)
+
+
 SH_COUNTS = {1: 0, 4: 1, 9: 2, 16: 3}  # K -> degree
 
 
@@ -107,7 +121,7 @@ class Gaussians:
                 bad = int(np.argwhere(~np.isfinite(a.reshape(n, -1)).all(axis=1))[0, 0])
                 raise ValueError(f"Gaussians.{name} is not finite (first at Gaussian {bad})")
         if n:
-            qn = np.linalg.norm(self.quats, axis=1)
+            qn = row_norms(self.quats)
             if np.abs(qn - 1.0).max() > 1e-3:
                 raise ValueError("Gaussians.quats must be unit quaternions (normalise on load)")
             if self.scales.min() < 0:

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..gaussians import row_norms
+
 SCALE_FLOOR = 1e-8  # scales are quantised as log(max(s, SCALE_FLOOR))
 INT16_LEVELS = 65535.0
 
@@ -69,5 +71,5 @@ def _from_code(attr: str, c: np.ndarray) -> np.ndarray:
 
 
 def _unit(q: np.ndarray) -> np.ndarray:  # [n, 4]
-    n = np.linalg.norm(q, axis=1, keepdims=True)
+    n = row_norms(q)[:, None]
     return (q / np.where(n > 0, n, 1.0)).astype(np.float32)

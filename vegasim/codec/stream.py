@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..camera import Camera
-from ..gaussians import Gaussians
+from ..gaussians import Gaussians, row_norms
 from .container import GovData, Manifest, StreamReader
 
 if TYPE_CHECKING:
@@ -38,13 +38,11 @@ def unit_dirs(means: np.ndarray, origin: np.ndarray) -> np.ndarray:
     [N, 3] float64 temporary (24 bytes a Gaussian) for a difference of an ulp or two
     (about 1e-7), far below the int8 MLP's steps and the tests' colour tolerances (1e-6).
 
-    The length is ``sqrt((x*x + y*y) + z*z)`` in float32, summed in that order: the bits of
-    ``np.linalg.norm(d, axis=1)`` (whose reduction adds a row's three squares in that order),
-    written out because numpy's reduction over a 3-wide axis costs five times as much.
+    The length is :func:`~vegasim.gaussians.row_norms` in float32: the bits of
+    ``np.linalg.norm(d, axis=1)`` at a fraction of its cost.
     """
     d = np.asarray(means, np.float32) - np.asarray(origin, np.float32)
-    x, y, z = d[:, 0], d[:, 1], d[:, 2]
-    n = np.sqrt(x * x + y * y + z * z)[:, None]
+    n = row_norms(d)[:, None]
     return d / np.where(n > 0, n, np.float32(1.0))
 
 
