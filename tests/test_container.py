@@ -158,6 +158,11 @@ def test_round_trip(tmp_path):
         assert gd.colour_tensors(gd.key_frame, "residual") is None
         assert set(gd.colour_tensors(gd.frames[1], "residual")) == {"tiny_table"}
         assert gd.key_colour.big_table.shape == (spec.big.n_entries, 2)
+        # One key colour per GOV, whichever frame asks: its decoders share one float32 table.
+        kc = gd.big_colour(gd.frames[-1])
+        assert kc is gd.key_colour
+        assert kc.table_f32.dtype == np.float32 and kc.table_f32 is kc.table_f32
+        np.testing.assert_array_equal(kc.table_f32, kc.big_table.astype(np.float32))
     # Frame sizes by part: residual frame 1 stores 4 means (48 B) and a tiny table.
     f1 = m.frames[1]
     assert (

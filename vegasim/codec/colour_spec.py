@@ -284,6 +284,13 @@ class KeyColour:
         return cls(big, mlp, aabb, rng)
 
     @cached_property
+    def table_f32(self) -> np.ndarray:
+        """The stored table as float32 [P, F], converted once and shared by every decoder of
+        this key colour (left writeable, as the lookup kernels are compiled for; nothing
+        writes it)."""
+        return np.ascontiguousarray(self.big_table, np.float32)
+
+    @cached_property
     def torch_table(self) -> torch.Tensor:
         """The stored (fp16-rounded) table as fp32 torch [P, F] (for training)."""
         import torch

@@ -66,7 +66,7 @@ class ColourDecoder:
         self.kind = mlp
         self.lo = np.ascontiguousarray(key.aabb[0], np.float32)
         self.ext = np.ascontiguousarray(key.aabb[1] - key.aabb[0], np.float32)
-        self.table = np.ascontiguousarray(key.big_table, np.float32)  # [P, F], once per GOV
+        self.table = key.table_f32  # [P, F], once per key colour
         self.big = spec.big.level_arrays()
         self.tiny = spec.tiny.level_arrays()
         model = graph_bytes(mlp, spec.mlp, key.mlp, key.act_range if mlp == "int8" else None)

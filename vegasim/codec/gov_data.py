@@ -51,6 +51,9 @@ class GovData:
         # life: every residual frame falls back to them for what it does not store (a static
         # object's every attribute), so each is dequantized and checked once, not per frame.
         self._key: dict[tuple[int, str], np.ndarray | None] = {}
+        # Key colours by the frame that stores them: the player's, the quality pass's and
+        # the fresh images' decoders of one GOV share one (and its float32 table).
+        self._key_colours: dict[int, Any] = {}
 
     @property
     def index(self) -> int:
@@ -175,10 +178,13 @@ class GovData:
 
         self._check(frame)
         src = self.manifest.key_colour_frame(frame)
+        if src is not None and src in self._key_colours:
+            return self._key_colours[src]
         d = None if src is None else self.colour_tensors(src, "key")
-        if d is None:
+        if src is None or d is None:
             raise KeyError(f"GOV {self.index} holds no key colour (colour = {self.colour!r})")
-        return KeyColour.from_tensors(self.spec, d)
+        self._key_colours[src] = KeyColour.from_tensors(self.spec, d)
+        return self._key_colours[src]
 
     def residual_colour(self, frame: int) -> Any:
         """The :class:`~vegasim.codec.colour.ResidualColour` (tiny hash) of ``frame``, or
