@@ -4,6 +4,7 @@ and against the renderer's real count), SH colours and cost features."""
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -262,19 +263,17 @@ def test_row_norms_are_numpys_norm_to_the_bit_and_exact_to_rounding():
     from vegasim.gaussians import row_norms
 
     rng = np.random.default_rng(2)
-    for dtype in (np.float32, np.float64):
-        for d in (3, 4):
-            a = (rng.standard_normal((50_000, d)) * rng.uniform(1e-4, 1e3, (50_000, 1))).astype(
-                dtype
-            )
-            a[3] = 0.0
-            got = row_norms(a)
-            assert got.dtype == dtype and got.shape == (50_000,)
-            # What the callers relied on before (decoded quaternions, view directions): the
-            # same bits, so no image moved when they switched.
-            assert np.array_equal(got, np.linalg.norm(a, axis=1))
-            exact = np.sqrt(np.sum(a.astype(np.float64) ** 2, axis=1))
-            np.testing.assert_allclose(got, exact, rtol=4 * np.finfo(dtype).eps, atol=0)
+    # A few rows (one reduction) and many (whole columns): both paths.
+    for dtype, d, n in itertools.product((np.float32, np.float64), (3, 4), (7, 50_000)):
+        a = (rng.standard_normal((n, d)) * rng.uniform(1e-4, 1e3, (n, 1))).astype(dtype)
+        a[3] = 0.0
+        got = row_norms(a)
+        assert got.dtype == dtype and got.shape == (n,)
+        # What the callers relied on before (decoded quaternions, view directions, box
+        # distances): the same bits, so no image or event time moved when they switched.
+        assert np.array_equal(got, np.linalg.norm(a, axis=1))
+        exact = np.sqrt(np.sum(a.astype(np.float64) ** 2, axis=1))
+        np.testing.assert_allclose(got, exact, rtol=4 * np.finfo(dtype).eps, atol=0)
 
 
 def test_gaussians_refuse_quaternions_off_unit_by_more_than_a_thousandth():

@@ -34,6 +34,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..camera import Camera
+from ..gaussians import row_norms
 
 TILE = 16
 NEAR_Z = 0.2
@@ -65,11 +66,6 @@ _AXIS = np.arange(3)[None, :]  # [1, 3]
 
 
 _all, _min, _max = np.logical_and.reduce, np.minimum.reduce, np.maximum.reduce
-
-
-def _norm_rows(x: np.ndarray) -> np.ndarray:
-    """``np.linalg.norm(x, axis=1)`` of a float64 [N, 3], bit for bit (the same reduction)."""
-    return np.sqrt(np.add.reduce(x * x, axis=1))
 
 
 def screen_fraction(boxes: np.ndarray, camera: Camera) -> np.ndarray:
@@ -110,8 +106,8 @@ def estimate_tile_pairs(
     s = np.asarray(mean_scale, np.float64)
     assert boxes.shape == (n.shape[0], 2, 3), f"boxes: [V, 2, 3], got {boxes.shape}"
     centre = 0.5 * (boxes[:, 0] + boxes[:, 1])
-    half_diag = 0.5 * _norm_rows(boxes[:, 1] - boxes[:, 0])
-    d = _norm_rows(centre - camera.position)
+    half_diag = 0.5 * row_norms(boxes[:, 1] - boxes[:, 0])
+    d = row_norms(centre - camera.position)
     d = np.maximum(np.maximum(d, 0.5 * half_diag), NEAR_Z)
     sigma = 0.5 * (camera.fx + camera.fy) * s / d
     r = 3.0 * np.sqrt(sigma * sigma + COV2D_BLUR)
