@@ -282,6 +282,32 @@ def test_a_chunk_is_hashed_once_while_unchanged_and_again_after_a_write(tmp_path
     assert len(hashed) == n + 1
 
 
+def test_a_chunk_that_changed_while_it_was_read_is_hashed(tmp_path, monkeypatch):
+    from types import SimpleNamespace
+
+    path, _ = _write(tmp_path)
+    hour_ago = time.time() - 3600
+    for chunk in path.glob("gov_*.safetensors"):
+        os.utime(chunk, (hour_ago, hour_ago))
+    C.StreamReader(path).check()  # every chunk's state remembered as good
+    hashed = []
+    real_hash, real_fstat = C.sha256_bytes, os.fstat
+    monkeypatch.setattr(C, "sha256_bytes", lambda b: hashed.append(len(b)) or real_hash(b))
+    calls = []
+
+    def fstat(fd):  # the state before the read differs; after it, it is the good one again
+        st = real_fstat(fd)
+        calls.append(fd)
+        if len(calls) % 2:
+            return SimpleNamespace(**{k: getattr(st, k) for k in dir(st) if k.startswith("st_")}
+                                   | {"st_mtime_ns": st.st_mtime_ns + 1})  # fmt: skip
+        return st
+
+    monkeypatch.setattr(C.os, "fstat", fstat)
+    C.StreamReader(path).load_gov(0)
+    assert len(hashed) == 1
+
+
 def test_a_preflight_of_a_chunk_hashed_before_reads_its_header_alone(tmp_path, monkeypatch):
     path, _ = _write(tmp_path)
     hour_ago = time.time() - 3600

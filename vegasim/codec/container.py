@@ -339,7 +339,8 @@ class StreamReader:
                 state = _file_state(os.fstat(f.fileno()))
         except OSError as e:
             raise UserError(f"cannot read chunk ({e.strerror})", where=str(p)) from None
-        if _VERIFIED.get(state) != entry.sha256:
+        # Trusted unhashed only if the file stayed in one known-good state through the read.
+        if state != before or _VERIFIED.get(state) != entry.sha256:
             found = sha256_bytes(blob)
             if found != entry.sha256:
                 raise UserError(
